@@ -1,0 +1,65 @@
+"""Setup for npam_ros: an ament_python package that also installs with pip."""
+
+from glob import glob
+import os
+
+from setuptools import find_packages, setup
+
+package_name = 'npam_ros'
+
+
+def _files(pattern):
+    return [f for f in glob(pattern) if os.path.isfile(f)]
+
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    package_data={'npam_ros': ['data/*.csv', 'data/*.json', 'data/reference/*']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', _files('config/*.yaml')),
+        ('share/' + package_name + '/launch', _files('launch/*.py')),
+        ('share/' + package_name + '/bags', _files('bags/*')),
+    ],
+    python_requires='>=3.10',
+    install_requires=[
+        'ros-jazzy-rclpy[fastrtps]',
+        'ros-jazzy-common-interfaces',
+        'numpy',
+        'scipy',
+        'mcap',
+        'matplotlib',
+        'PyYAML',
+        'tqdm',
+    ],
+    extras_require={
+        'test': [
+            'pytest',
+            'hypothesis',
+            'flake8',
+            'mcap-ros2-support',
+            'rosbags',
+            'colcon-common-extensions',
+        ],
+    },
+    zip_safe=True,
+    maintainer='npam_ros developers',
+    maintainer_email='npam-ros@example.org',
+    description='NPAM flapping-wing aerodynamic force estimator for ROS 2 Jazzy.',
+    license='Apache-2.0',
+    tests_require=['pytest'],
+    entry_points={
+        'console_scripts': [
+            'npam = npam_ros.cli:main',
+            'estimator = npam_ros.nodes.estimator:main',
+            'recorder = npam_ros.nodes.recorder:main',
+            'replay = npam_ros.nodes.replay:main',
+            'npam-estimator = npam_ros.nodes.estimator:main',
+            'npam-recorder = npam_ros.nodes.recorder:main',
+            'npam-replay = npam_ros.nodes.replay:main',
+        ],
+    },
+)
