@@ -84,7 +84,7 @@ class Kinematics:
     def pitch(self, t):
         """Pitch angle ``θ = θm + θ0 sin(k t̂ + φ)`` [rad] (eq. 3.1)."""
         return self.theta_m + self.theta0 * np.sin(self.k * np.asarray(t, dtype=float)
-                                                    + self.phi)
+                                                   + self.phi)
 
     def pitch_rate(self, t):
         """Pitch rate ``dθ/dt̂ = k θ0 cos(k t̂ + φ)`` [rad per unit t̂]."""
