@@ -279,12 +279,14 @@ def write_force_history(path: PathLike, history: ForceHistory) -> None:
 # ---------------------------------------------------------------------------
 # Period helpers
 
-def _period_range(history: ForceHistory, period: float) -> Tuple[int, int]:
+def whole_periods(history: ForceHistory, period: float) -> Tuple[int, int]:
     """Return ``m0, m1``: the periods [mT, (m+1)T), m0 ≤ m < m1, that the samples cover.
 
     The end of a period counts as covered when the last sample is within one
-    sample spacing of it (so endpoint-excluded sampling qualifies).
+    sample spacing of it (so endpoint-excluded sampling qualifies).  Period
+    indices count from the kinematics time origin t̂ = 0; ``period`` in c/U∞.
     """
+    period = check_positive('period (T_hat = 2 pi / k)', period)
     t = history.t_hat
     m1 = math.floor((t[-1] + (t[-1] - t[-2])) / period + 1e-9)
     m0 = math.ceil(t[0] / period - 1e-9)
@@ -302,7 +304,7 @@ def last_periods(history: ForceHistory, period: float, n_periods: int = 1) -> Fo
     """
     period = check_positive('period (T_hat = 2 pi / k)', period)
     n = int(n_periods)
-    m0, m1 = _period_range(history, period)
+    m0, m1 = whole_periods(history, period)
     available = max(m1 - m0, 0)
     if n < 1 or n > available:
         raise ValueError(f'n_periods = {n_periods} is invalid: allowed [1, {available}] '
@@ -355,7 +357,7 @@ def phase_average(history: ForceHistory, period: float, n_bins: int = 1000,
     nb = int(n_bins)
     if nb < MIN_ROWS:
         raise ValueError(f'n_bins = {n_bins} is invalid: allowed [{MIN_ROWS}, inf)')
-    m0, m1 = _period_range(history, period)
+    m0, m1 = whole_periods(history, period)
     available = max(m1 - m0, 0)
     n = available if n_periods is None else int(n_periods)
     if n < 1 or n > available:
