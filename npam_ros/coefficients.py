@@ -138,11 +138,20 @@ class ForceLaw:
         return cl, (1.0 if pos else -1.0) * cl * inv_e
 
     def breakpoints(self) -> Tuple[float, ...]:
-        """Angles [rad] where ``Cl`` or ``Cd`` jump: α = 0 and, for the parabolic
-        model with ``K1·K2 < 0``, the zeros ``±√(−K1/K2)`` of ``K1 + K2 α²``
-        where the sign-keeping cut-off flips the drag."""
+        """Sorted angles [rad] where ``Cl`` or ``Cd`` jump or kink.
+
+        Always α = 0 (eq. 2.39).  For the parabolic model also the zeros
+        ``±√(−K1/K2)`` of ``K1 + K2 α²`` (the sign-keeping cut-off flips the
+        drag there) and the kinks where ``|K1 + K2 α²| = 0.2 |Cl±|`` (the
+        cut-off starts or stops), so that every piece between two
+        breakpoints is smooth.
+        """
         c = self.coefficients
-        if self.e_model == 'parabolic' and c.k1 * c.k2 < 0.0:
-            a = math.sqrt(-c.k1 / c.k2)
-            return (-a, 0.0, a)
-        return (0.0,)
+        points = [0.0]
+        if self.e_model == 'parabolic' and c.k2 != 0.0:
+            for sign, cl in ((1.0, c.cl_pos), (-1.0, c.cl_neg)):
+                for level in (0.0, CUTOFF_RATIO * abs(cl), -CUTOFF_RATIO * abs(cl)):
+                    a2 = (level - c.k1) / c.k2
+                    if a2 > 0.0:
+                        points.append(sign * math.sqrt(a2))
+        return tuple(sorted(set(points)))

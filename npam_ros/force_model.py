@@ -151,7 +151,12 @@ def period_mean(kin: Kinematics, state: WingState, grid: Optional[PeriodGrid] = 
     if idx.size == 0:  # smooth periodic integrand: the trapezoid rule is spectral
         fx, fz, _ = state.force(grid.hdot, grid.theta)
         return float(np.mean(fx)), float(np.mean(fz))
-    a_brk = brk[np.minimum(branch[idx], nxt[idx])]  # breakpoint between the branches
+    # one crossing per breakpoint passed between two grid points
+    lo, hi = np.minimum(branch[idx], nxt[idx]), np.maximum(branch[idx], nxt[idx])
+    count = hi - lo
+    idx = np.repeat(idx, count)
+    a_brk = brk[np.repeat(lo, count) + np.arange(count.sum())
+                - np.repeat(np.cumsum(count) - count, count)]
     alpha_next = np.concatenate((alpha[1:], alpha[:1]))
     t0, t1 = grid.t[idx], grid.t[idx] + grid.dt
     g0, g1 = alpha[idx] - a_brk, alpha_next[idx] - a_brk
