@@ -30,10 +30,16 @@ Series = Union[Tuple[Sequence[float], Sequence[float]],
                Tuple[Sequence[float], Sequence[float], Sequence[float]]]
 
 
-def _phase(t: np.ndarray, period: float) -> Tuple[np.ndarray, np.ndarray]:
-    """Return the phase t/T̂ in [0, 1) and the order that sorts it."""
+def _folded(t: np.ndarray, y: np.ndarray, period: float) -> Tuple[np.ndarray, np.ndarray]:
+    """Fold ``y(t)`` onto one period: phase t/T̂ sorted in [0, 1], closed at 1.
+
+    The first sample is repeated at phase + 1 so that the curve of a periodic
+    signal closes the period.
+    """
     ph = np.mod(t, period) / period
-    return ph, np.argsort(ph, kind='stable')
+    order = np.argsort(ph, kind='stable')
+    ph, y = ph[order], y[order]
+    return np.append(ph, ph[0] + 1.0), np.append(y, y[0])
 
 
 def plot_ct_cz(t_hat, period: float, series: Dict[str, Series], h_hat=None,
@@ -73,22 +79,23 @@ def plot_ct_cz(t_hat, period: float, series: Dict[str, Series], h_hat=None,
         if not (ct.size == cz.size == ts.size):
             raise ValueError(f'series[{label!r}] has lengths t={ts.size}, ct={ct.size}, '
                              f'cz={cz.size}: allowed equal lengths')
-        ph, order = _phase(ts, period)
         if label == reference_label:
             style = dict(color='k', lw=2.0, zorder=3)
         else:
             style = dict(color=next(colours, None), lw=1.4, zorder=4)
-        axes[0].plot(ph[order], ct[order], label=label, **style)
-        axes[1].plot(ph[order], cz[order], label=label, **style)
+        axes[0].plot(*_folded(ts, ct, period), label=label, **style)
+        axes[1].plot(*_folded(ts, cz, period), label=label, **style)
     if h_hat is not None:
         h = check_array('h_hat (plunge h/c)', h_hat, min_len=2)
         if h.size != t.size:
             raise ValueError(f'h_hat has {h.size} samples: allowed {t.size} (len of t_hat)')
-        ph, order = _phase(t, period)
         for ax in axes:
             ax2 = ax.twinx()
-            ax2.plot(ph[order], h[order], 'k--', lw=0.9, alpha=0.6, label=r'$h/c$')
+            h_line, = ax2.plot(*_folded(t, h, period), 'k--', lw=0.9, alpha=0.6,
+                               label=r'$h/c$ (right axis)')
             ax2.set_ylabel(r'$h/c$')
+            ax.set_zorder(ax2.get_zorder() + 1)   # curves above the h line
+            ax.patch.set_visible(False)
     axes[0].set_ylabel(r'$C_t = -2\hat F_x$')
     axes[1].set_ylabel(r'$C_z = 2\hat F_z$')
     axes[1].set_xlabel(r'$t/T$')
@@ -96,7 +103,11 @@ def plot_ct_cz(t_hat, period: float, series: Dict[str, Series], h_hat=None,
     for ax in axes:
         ax.grid(True, alpha=0.3)
         ax.axhline(0.0, color='0.6', lw=0.6)
-    axes[0].legend(loc='best', fontsize='small')
+    handles, labels = axes[0].get_legend_handles_labels()
+    if h_hat is not None:
+        handles.append(h_line)
+        labels.append(h_line.get_label())
+    axes[0].legend(handles, labels, loc='best', fontsize='small')
     if title:
         fig.suptitle(title)
     fig.tight_layout()
