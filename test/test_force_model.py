@@ -132,7 +132,7 @@ def test_scalar_and_vector_paths_agree():
         for i, (hd, th) in enumerate([(0.7, 0.2), (-0.3, 0.9)]):
             sx, sz = r.state.force_scalar(hd, th)
             assert sx == pytest.approx(fx[i], rel=1e-13) and sz == pytest.approx(fz[i],
-                                                                               rel=1e-13)
+                                                                          rel=1e-13)
 
 
 def test_dimensional_round_trip_and_scale():
