@@ -131,8 +131,8 @@ def test_scalar_and_vector_paths_agree():
         fx, fz, _ = r.state.force(np.array([0.7, -0.3]), np.array([0.2, 0.9]))
         for i, (hd, th) in enumerate([(0.7, 0.2), (-0.3, 0.9)]):
             sx, sz = r.state.force_scalar(hd, th)
-            assert sx == pytest.approx(fx[i], rel=1e-13) and sz == pytest.approx(fz[i],
-                                                                          rel=1e-13)
+            assert sx == pytest.approx(fx[i], rel=1e-13)
+            assert sz == pytest.approx(fz[i], rel=1e-13)
 
 
 def test_dimensional_round_trip_and_scale():
