@@ -217,7 +217,12 @@ def fit_cd_cl2(cl_model, cd) -> CdParabolicModel:
 
 
 def mean_cd_by_sign(alpha, k1: float, k2: float) -> Tuple[float, float]:
-    """Means of ``C_d,model = K1 + K2 α_eff²`` over α>0 and α<0 samples (table 3.11); α in rad."""
+    """Means of ``C_d,model = K1 + K2 α_eff²`` over α>0 and α<0 samples (table 3.11); α in rad.
+
+    These are the raw means; table 3.11 prints them after the cut-off
+    (:func:`cutoff_drag` with the C_l± of table 3.5), which only matters where
+    the mean is below 0.2|C_l| (MAS 2000–2003, α < 0).
+    """
     a = check_array('alpha_eff [rad]', alpha)
     k1 = check_finite('k1 (drag constant K1)', k1)
     k2 = check_finite('k2 (drag constant K2)', k2)
@@ -305,7 +310,10 @@ class FitResult:
     Constants (nondimensional; the thesis table in brackets):
     ``cl_pos``, ``cl_neg`` (3.5); ``k1_alpha2``, ``k2_alpha2`` [K2 per rad²] (3.3);
     ``k1_cl2``, ``k2_cl2`` with C_l constant (3.7); ``cd_cl2_pos``,
-    ``cd_cl2_neg`` (3.8); ``cd_mean_pos``, ``cd_mean_neg`` (3.11); ``e_pos``,
+    ``cd_cl2_neg`` (3.8); ``cd_mean_pos``, ``cd_mean_neg`` (raw means of the α²
+    model) and ``cd_cut_pos``, ``cd_cut_neg`` (the same after the cut-off
+    ``|C_d| ≥ 0.2|C_l±|``, which is what table 3.11 prints: its MAS 2000–2003
+    C_d− entries equal 0.2|C_l−| exactly); ``e_pos``,
     ``e_neg`` (3.12); ``k1_cl2_linear``, ``k2_cl2_linear`` for C_d = K1 + K2 C_l²
     with C_l = 2π α (coincides with the α² model: K2 = K2,α/(4π²)).
 
@@ -330,6 +338,8 @@ class FitResult:
     cd_cl2_neg: float
     cd_mean_pos: float
     cd_mean_neg: float
+    cd_cut_pos: float
+    cd_cut_neg: float
     e_pos: float
     e_neg: float
     k1_cl2_linear: float
@@ -389,6 +399,8 @@ def fit_all(history, kin: Optional[Kinematics] = None) -> FitResult:
         k1_cl2=cd_c.k1, k2_cl2=cd_c.k2,
         cd_cl2_pos=float(cd_c_pos), cd_cl2_neg=float(cd_c_neg),
         cd_mean_pos=cd_mean_pos, cd_mean_neg=cd_mean_neg,
+        cd_cut_pos=float(cutoff_drag(cd_mean_pos, const.cl_pos)),
+        cd_cut_neg=float(cutoff_drag(cd_mean_neg, const.cl_neg)),
         e_pos=e_pos, e_neg=e_neg,
         k1_cl2_linear=cd_l.k1, k2_cl2_linear=cd_l.k2,
         stats_cl_linear=error_stats(cl_lin, cl),

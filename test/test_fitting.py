@@ -6,10 +6,10 @@ from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
 
-from npam_ros.fitting import (cutoff_drag, efficiency_constant, efficiency_from_coefficients,
-                              efficiency_parabolic, fit_all, fit_cd_alpha2, fit_cd_cl2,
-                              fit_cl_constant, fit_cl_linear, forces_from_lift_drag,
-                              lift_drag_from_forces, mean_cd_by_sign)
+from npam_ros.fitting import (CdParabolicModel, cutoff_drag, efficiency_constant,
+                              efficiency_from_coefficients, efficiency_parabolic, fit_all,
+                              fit_cd_alpha2, fit_cd_cl2, fit_cl_constant, fit_cl_linear,
+                              forces_from_lift_drag, lift_drag_from_forces, mean_cd_by_sign)
 from npam_ros.force_history import ForceHistory
 from npam_ros.kinematics import Kinematics
 
@@ -32,6 +32,33 @@ TABLE_3_11 = {
     '2000': (1.3516, 0.2241), '2001': (1.2156, 0.0860), '2002': (1.0350, 0.0950),
     '2003': (1.1194, 0.0921), '2004': (1.3402, 0.2351), '2005': (1.6809, 0.3881),
 }
+# Table 3.3: K1, K2 of C_d = K1 + K2 alpha_eff^2.
+TABLE_3_3 = {
+    '0000': (-0.0584, 2.3223), '0001': (0.1579, 1.7882), '0002': (0.2105, 1.6841),
+    '0003': (0.1436, 2.4975), '0004': (0.1181, 3.5312), '0005': (0.1851, 3.6427),
+    '1000': (0.0476, 1.8188), '1001': (0.0877, 1.8768), '1002': (0.1156, 2.3389),
+    '1003': (0.0788, 3.0640), '1004': (0.1313, 3.3893), '1005': (0.1991, 3.2622),
+    '2000': (-0.2487, 2.1473), '2001': (-0.1763, 2.5584), '2002': (-0.0128, 2.5237),
+    '2003': (0.0191, 2.8571), '2004': (0.1749, 2.8067), '2005': (0.1874, 2.7452),
+}
+# Table 3.7: K1, K2 of C_d = K1 + K2 C_l^2 (C_l constant model).
+TABLE_3_7 = {
+    '0000': (-1.9096, 1.9851), '0001': (0.3355, 0.2700), '0002': (0.2910, 0.1722),
+    '0003': (0.3169, 0.1461), '0004': (0.3930, 0.1786), '0005': (0.7387, 0.1296),
+    '1000': (1.3681, -0.4404), '1001': (1.4527, -0.8423), '1002': (-1.0518, 1.4628),
+    '1003': (0.1517, 0.3149), '1004': (0.1559, 0.3102), '1005': (-0.2626, 0.5006),
+    '2000': (1.8910, -1.2951), '2001': (-0.1383, 0.8893), '2002': (-0.0683, 0.9586),
+    '2003': (-0.0280, 0.5161), '2004': (0.1322, 0.3602), '2005': (0.2078, 0.4063),
+}
+# Table 3.8: C_d for alpha_eff > 0 and < 0 of the C_d = K1 + K2 C_l^2 model.
+TABLE_3_8 = {
+    '0000': (0.8192, 0.9506), '0001': (0.6264, 0.6264), '0002': (0.4932, 0.4932),
+    '0003': (0.4812, 0.4812), '0004': (0.7109, 0.7109), '0005': (1.1408, 1.1381),
+    '1000': (0.9971, 0.6427), '1001': (0.7972, 0.4223), '1002': (0.7958, 0.2923),
+    '1003': (0.8771, 0.2079), '1004': (1.1323, 0.3667), '1005': (1.5103, 0.6767),
+    '2000': (1.2513, 0.2646), '2001': (1.2076, 0.0262), '2002': (0.9850, 0.1482),
+    '2003': (1.0955, 0.0814), '2004': (1.3853, 0.1385), '2005': (1.7465, 0.2608),
+}
 # Table 3.12: E = constant, E for alpha_eff > 0 and < 0.
 TABLE_3_12 = {
     '0000': (1.3250, 1.3565), '0001': (1.6571, 1.6571), '0002': (2.1974, 2.1974),
@@ -51,6 +78,30 @@ def test_table_3_12_from_tables_3_5_and_3_11(case):
     assert e_pos == pytest.approx(TABLE_3_12[case][0], abs=2e-3)
     assert e_neg == pytest.approx(TABLE_3_12[case][1], abs=2e-3)
     assert abs(e_pos) <= 5.0 + 1e-12 and abs(e_neg) <= 5.0 + 1e-12
+
+
+@pytest.mark.parametrize('case', sorted(TABLE_3_11))
+def test_table_3_11_from_table_3_3_and_kinematics(case):
+    # Independent check of the alpha_eff convention (theta - atan(dh/dt)) and of
+    # mean_cd_by_sign: the means of K1 + K2 alpha^2 (table 3.3) over one period of
+    # the case's kinematics (table 3.1), cut off at 0.2|Cl| (table 3.5), give
+    # table 3.11.  The residual (< 6e-3, always slightly below the thesis) is
+    # the thesis's DNS sampling and rounding of K1, K2.
+    kin = Kinematics.from_degrees(theta_m_deg=10 * int(case[0]), phi_deg=30 + 20 * int(case[3]))
+    t = kin.period_samples(4000)
+    alpha = kin.pitch(t) - np.arctan(kin.plunge_rate(t))
+    cd_pos, cd_neg = mean_cd_by_sign(alpha, *TABLE_3_3[case])
+    cl_pos, cl_neg = TABLE_3_5[case]
+    assert float(cutoff_drag(cd_pos, cl_pos)) == pytest.approx(TABLE_3_11[case][0], abs=6e-3)
+    assert float(cutoff_drag(cd_neg, cl_neg)) == pytest.approx(TABLE_3_11[case][1], abs=6e-3)
+
+
+@pytest.mark.parametrize('case', sorted(TABLE_3_8))
+def test_table_3_8_from_tables_3_5_and_3_7(case):
+    # Table 3.8 is K1 + K2 Cl+-^2 of table 3.7 at the Cl+- of table 3.5 (no cut-off).
+    model = CdParabolicModel(*TABLE_3_7[case], variable='cl')
+    cd = model(np.array(TABLE_3_5[case]))
+    assert cd == pytest.approx(TABLE_3_8[case], abs=5e-4)
 
 
 def test_cutoff_worked_examples():
@@ -148,6 +199,7 @@ def test_round_trip_alpha2(tm, phi, beta):
     assert res.stats_cd_cl2_linear.eps_avg == pytest.approx(res.stats_cd_alpha2.eps_avg,
                                                             abs=1e-9)
     assert res.n_pos + res.n_neg <= res.n_samples
+    assert res.cd_cut_pos == pytest.approx(max(res.cd_mean_pos, 0.2 * abs(res.cl_pos)))
 
 
 def test_round_trip_cl2():
