@@ -77,6 +77,8 @@ def lift_drag_from_forces(t_hat, fx_hat, fz_hat, kin: Kinematics) -> LiftDrag:
     ``(1 − ḣ sin β, −ḣ cos β)`` (no induced velocity, as in the thesis), which
     for β = 0 gives ε = atan ḣ and Û_eff = sqrt(1 + ḣ²).
     """
+    if not isinstance(kin, Kinematics):
+        raise ValueError(f'kin = {kin!r} is invalid: allowed a Kinematics instance')
     t = check_array('t_hat (time)', t_hat)
     fx = check_array('fx_hat (force F_x/(rho U^2 c))', fx_hat)
     fz = check_array('fz_hat (force F_z/(rho U^2 c))', fz_hat)

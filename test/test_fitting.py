@@ -287,5 +287,7 @@ def test_bad_array_input():
         lift_drag_from_forces([0, 1], [0, float('nan')], [0, 0], kin)
     with pytest.raises(ValueError, match='equal lengths'):
         lift_drag_from_forces([0, 1], [0, 1, 2], [0, 0], kin)
+    with pytest.raises(ValueError, match='kin = None'):
+        lift_drag_from_forces([0, 1], [0, 1], [0, 0], None)
     with pytest.raises(ValueError, match='cd'):
         fit_cd_alpha2([0.1, 0.2], [0.1, float('inf')])
