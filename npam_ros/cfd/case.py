@@ -1,0 +1,368 @@
+"""OpenFOAM (v1912) case writer for the 18 plunging-and-pitching NACA 0012 cases.
+
+Frames and signs
+----------------
+* Our frame: x downstream, z up, pitch θ nose-up positive (npam_ros.kinematics).
+* Simulation plane: OpenFOAM x = our x, OpenFOAM y = our z (up); OpenFOAM z is
+  the empty (span) direction.  So ``F̂z = F_y(OpenFOAM) / (ρ U² c span)``.
+* A nose-up pitch raises the leading edge (at x = 0) and lowers the trailing
+  edge (at x = c): in the OpenFOAM x-y plane seen from +z this is clockwise,
+  i.e. a rotation about +z by ``-θ``.  The mesh is written already pitched
+  to the initial pose θ(0) (h(0) = 0), and the motion table holds the
+  rotation relative to it, ``(0, 0, -(θ(t) - θ(0)))`` in degrees.
+* The table translation is the displacement of the pivot (``CofG``) from its
+  rest position ``(x_p, 0, 0)``: ``ĥ(t) (sin β, cos β, 0)``; OpenFOAM maps a mesh
+  point by ``x' = R(x - CofG) + CofG + d(t)``.
+
+Nondimensionalisation: c = U∞ = ρ = 1, ν = 1 / Re = 1e-3, so OpenFOAM time
+is t̂ and forces per unit span are F̂.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+import os
+from typing import Dict, Optional, Tuple
+
+import numpy as np
+
+from ..kinematics import Kinematics
+from .mesh import LEVELS, MeshLevel, build_polymesh, write_polymesh
+
+#: The 18 cases of the thesis's table 3.1: name -> (θm [deg], φ [deg]).
+CASES: Dict[str, Tuple[float, float]] = {
+    f'{tm:d}00{j:d}': (float(tm * 10), float(phi))
+    for tm in (0, 1, 2) for j, phi in enumerate((30, 50, 70, 90, 110, 130))
+}
+
+#: Fixed parameters of the database (thesis section 3.2.1).
+H0 = 1.0          # plunge semi-amplitude h0 / c
+K_RED = 1.41      # reduced frequency k
+THETA0_DEG = 30.0  # pitch amplitude [deg]
+NU = 1e-3         # kinematic viscosity (Re = 1000 with c = U = 1)
+
+
+def case_kinematics(case: str) -> Kinematics:
+    """Kinematics of a table-3.1 case name such as ``'1003'``."""
+    if case not in CASES:
+        raise ValueError(f'case = {case!r} is invalid: allowed {sorted(CASES)}')
+    theta_m, phi = CASES[case]
+    return Kinematics.from_degrees(h0=H0, k=K_RED, theta_m_deg=theta_m,
+                                   theta0_deg=THETA0_DEG, phi_deg=phi)
+
+
+@dataclass(frozen=True)
+class CaseConfig:
+    """One simulation: case, mesh level, length and pivot.
+
+    Attributes
+    ----------
+    case: table-3.1 name (``'1003'``).
+    level: mesh level name (key of ``mesh.LEVELS``).
+    periods: number of motion periods to simulate.
+    pivot: pitch axis position x_p / c along the chord (0.25 = quarter chord).
+    steps_per_period: time steps per period (``None``: the level's default).
+    span: mesh thickness in OpenFOAM z [c].
+    table_per_period: motion-table rows per period.
+    checkpoints_per_period: restart writes per period.
+    """
+
+    case: str
+    level: str = 'L1'
+    periods: int = 6
+    pivot: float = 0.25
+    steps_per_period: Optional[int] = None
+    span: float = 0.1
+    table_per_period: int = 1000
+    checkpoints_per_period: int = 4
+
+    @property
+    def mesh_level(self) -> MeshLevel:
+        """The :class:`MeshLevel` object."""
+        if self.level not in LEVELS:
+            raise ValueError(f'level = {self.level!r} is invalid: allowed {sorted(LEVELS)}')
+        return LEVELS[self.level]
+
+    @property
+    def kinematics(self) -> Kinematics:
+        """The case's kinematics."""
+        return case_kinematics(self.case)
+
+    @property
+    def n_steps_period(self) -> int:
+        """Time steps per period."""
+        return int(self.steps_per_period or self.mesh_level.steps_per_period)
+
+    @property
+    def dt(self) -> float:
+        """Time step ``T̂ / steps_per_period``."""
+        return self.kinematics.period / self.n_steps_period
+
+    @property
+    def end_time(self) -> float:
+        """End time ``periods T̂``."""
+        return self.periods * self.kinematics.period
+
+    @property
+    def run_name(self) -> str:
+        """Directory / output name: the case, plus suffixes for non-default pivot or Δt."""
+        name = self.case
+        if abs(self.pivot - 0.25) > 1e-12:
+            name += f'_pivot{self.pivot:.4g}'
+        if self.steps_per_period and self.steps_per_period != self.mesh_level.steps_per_period:
+            name += f'_spp{self.steps_per_period}'
+        return name
+
+
+def motion_table(kin: Kinematics, t_end: float,
+                 n_per_period: int = 1000) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pivot motion for ``tabulated6DoFMotion`` from t = 0 to at least ``t_end``.
+
+    Returns ``(t, d, r)``: times (n,), pivot displacement (n, 3) in OpenFOAM
+    axes [c], and Euler angles (n, 3) in degrees with ``r_z = -(θ(t) - θ(0))``:
+    the mesh is written in the initial pose θ(0) (see ``write_case``), and
+    nose-up pitch is a clockwise rotation of the OpenFOAM x-y plane.
+    """
+    n = int(math.ceil(t_end / kin.period * n_per_period)) + 1
+    t = np.arange(n) * (kin.period / n_per_period)
+    h = kin.plunge(t)
+    d = np.column_stack([h * math.sin(kin.beta), h * math.cos(kin.beta), np.zeros(n)])
+    dtheta = kin.pitch(t) - kin.pitch(0.0)
+    r = np.column_stack([np.zeros(n), np.zeros(n), -np.degrees(dtheta)])
+    return t, d, r
+
+
+def format_motion_table(t: np.ndarray, d: np.ndarray, r: np.ndarray) -> str:
+    """OpenFOAM ``List<Tuple2<scalar, Vector2D<vector>>>`` text of the table."""
+    rows = [f'({ti:.15g} (({a:.15g} {b:.15g} {c:.15g}) ({e:.15g} {f:.15g} {g:.15g})))'
+            for ti, (a, b, c), (e, f, g) in zip(t, d, r)]
+    return f'{len(rows)}\n(\n' + '\n'.join(rows) + '\n)\n'
+
+
+def parse_motion_table(text: str) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Inverse of :func:`format_motion_table`: ``(t, d, r)`` arrays."""
+    body = text.split('(', 1)[1]
+    nums = np.array(body.replace('(', ' ').replace(')', ' ').split(), dtype=float)
+    nums = nums.reshape(-1, 7)
+    return nums[:, 0], nums[:, 1:4], nums[:, 4:7]
+
+
+def transform_points(xy: np.ndarray, pivot: float, d: np.ndarray, r_deg: np.ndarray) -> np.ndarray:
+    """Apply the tabulated6DoFMotion map ``x' = R(x - CofG) + CofG + d`` to 2-D points.
+
+    Only the rotation about OpenFOAM z is used (``r_deg[2]``, counter-clockwise
+    positive, right-handed).
+    """
+    a = math.radians(float(r_deg[2]))
+    rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+    cg = np.array([pivot, 0.0])
+    return (np.asarray(xy) - cg) @ rot.T + cg + np.asarray(d)[:2]
+
+
+_HDR = """/*--------------------------------*- C++ -*----------------------------------*\\
+  Written by npam_ros.cfd.case
+\\*---------------------------------------------------------------------------*/
+FoamFile
+{{
+    version     2.0;
+    format      ascii;
+    class       {cls};
+    location    "{loc}";
+    object      {obj};
+}}
+
+"""
+
+
+def _foam_file(path: str, cls: str, body: str) -> None:
+    """Write an OpenFOAM dictionary with a standard header."""
+    loc = os.path.basename(os.path.dirname(path))
+    with open(path, 'w', encoding='ascii') as fh:
+        fh.write(_HDR.format(cls=cls, loc=loc, obj=os.path.basename(path)))
+        fh.write(body)
+
+
+def control_dict(cfg: CaseConfig) -> str:
+    """Body of ``system/controlDict``: fixed Δt, restart writes, forces every step."""
+    write_every = max(1, cfg.n_steps_period // cfg.checkpoints_per_period)
+    return f"""application     pimpleFoam;
+startFrom       latestTime;
+startTime       0;
+stopAt          endTime;
+endTime         {cfg.end_time:.15g};
+deltaT          {cfg.dt:.15g};
+writeControl    timeStep;
+writeInterval   {write_every};
+purgeWrite      2;
+writeFormat     binary;
+writePrecision  12;
+writeCompression off;
+timeFormat      general;
+timePrecision   12;
+runTimeModifiable false;
+adjustTimeStep  no;
+
+functions
+{{
+    forces
+    {{
+        type            forces;
+        libs            ("libforces.so");
+        writeControl    timeStep;
+        writeInterval   1;
+        log             false;
+        patches         (airfoil);
+        rho             rhoInf;
+        rhoInf          1;
+        CofR            ({cfg.pivot:.15g} 0 0);
+    }}
+}}
+"""
+
+
+FV_SCHEMES = """ddtSchemes
+{
+    default         backward;
+}
+
+gradSchemes
+{
+    default         Gauss linear;
+    grad(U)         cellLimited Gauss linear 1;
+}
+
+divSchemes
+{
+    default         none;
+    div(phi,U)      Gauss linearUpwind grad(U);
+    div((nuEff*dev2(T(grad(U))))) Gauss linear;
+}
+
+laplacianSchemes
+{
+    default         Gauss linear limited corrected 0.5;
+}
+
+interpolationSchemes
+{
+    default         linear;
+}
+
+snGradSchemes
+{
+    default         limited corrected 0.5;
+}
+"""
+
+FV_SOLUTION = """solvers
+{
+    p
+    {
+        solver          GAMG;
+        smoother        GaussSeidel;
+        tolerance       1e-6;
+        relTol          0.05;
+    }
+
+    pFinal
+    {
+        $p;
+        relTol          0;
+    }
+
+    "(U|UFinal)"
+    {
+        solver          smoothSolver;
+        smoother        symGaussSeidel;
+        tolerance       1e-8;
+        relTol          0;
+    }
+}
+
+PIMPLE
+{
+    momentumPredictor   yes;
+    nOuterCorrectors    1;
+    nCorrectors         2;
+    nNonOrthogonalCorrectors 1;
+    correctPhi          no;
+    moveMeshOuterCorrectors no;
+    checkMeshCourantNo  no;
+}
+"""
+
+
+def dynamic_mesh_dict(cfg: CaseConfig) -> str:
+    """Body of ``constant/dynamicMeshDict``: rigid motion of the whole mesh."""
+    return f"""dynamicFvMesh   dynamicMotionSolverFvMesh;
+motionSolverLibs ("libfvMotionSolvers.so");
+motionSolver    solidBody;
+solidBodyMotionFunction tabulated6DoFMotion;
+CofG            ({cfg.pivot:.15g} 0 0);
+timeDataFileName "<constant>/6DoF.dat";
+"""
+
+
+def _field(name: str, dim: str, internal: str, far: str, wall: str) -> str:
+    """Body of an initial field file."""
+    return f"""dimensions      {dim};
+internalField   uniform {internal};
+boundaryField
+{{
+    farfield
+    {{
+{far}
+    }}
+    airfoil
+    {{
+{wall}
+    }}
+    frontAndBack
+    {{
+        type            empty;
+    }}
+}}
+"""
+
+
+def write_control(cfg: CaseConfig, case_dir: str) -> None:
+    """(Re)write the files that depend on the run length: controlDict and motion table."""
+    _foam_file(os.path.join(case_dir, 'system', 'controlDict'), 'dictionary', control_dict(cfg))
+    t_table = cfg.end_time + cfg.kinematics.period
+    t, d, r = motion_table(cfg.kinematics, t_table, cfg.table_per_period)
+    with open(os.path.join(case_dir, 'constant', '6DoF.dat'), 'w', encoding='ascii') as fh:
+        fh.write(format_motion_table(t, d, r))
+
+
+def write_case(cfg: CaseConfig, case_dir: str, mesh: bool = True) -> str:
+    """Write a complete pimpleFoam case into ``case_dir``; returns ``case_dir``.
+
+    With ``mesh=False`` the polyMesh is left untouched (used on resume).
+    """
+    for sub in ('system', 'constant', '0'):
+        os.makedirs(os.path.join(case_dir, sub), exist_ok=True)
+    if mesh:
+        theta_init = float(cfg.kinematics.pitch(0.0))
+        write_polymesh(build_polymesh(cfg.mesh_level, cfg.span, theta_init, cfg.pivot), case_dir)
+    write_control(cfg, case_dir)
+    _foam_file(os.path.join(case_dir, 'system', 'fvSchemes'), 'dictionary', FV_SCHEMES)
+    _foam_file(os.path.join(case_dir, 'system', 'fvSolution'), 'dictionary', FV_SOLUTION)
+    _foam_file(os.path.join(case_dir, 'constant', 'transportProperties'), 'dictionary',
+               f'transportModel  Newtonian;\nnu              {NU:g};\n')
+    _foam_file(os.path.join(case_dir, 'constant', 'turbulenceProperties'), 'dictionary',
+               'simulationType  laminar;\n')
+    _foam_file(os.path.join(case_dir, 'constant', 'dynamicMeshDict'), 'dictionary',
+               dynamic_mesh_dict(cfg))
+    u_far = ('        type            freestreamVelocity;\n'
+             '        freestreamValue uniform (1 0 0);')
+    u_wall = ('        type            movingWallVelocity;\n'
+              '        value           uniform (0 0 0);')
+    p_far = ('        type            freestreamPressure;\n'
+             '        freestreamValue uniform 0;')
+    p_wall = '        type            zeroGradient;'
+    _foam_file(os.path.join(case_dir, '0', 'U'), 'volVectorField',
+               _field('U', '[0 1 -1 0 0 0 0]', '(1 0 0)', u_far, u_wall))
+    _foam_file(os.path.join(case_dir, '0', 'p'), 'volScalarField',
+               _field('p', '[0 2 -2 0 0 0 0]', '0', p_far, p_wall))
+    return case_dir

@@ -1,0 +1,183 @@
+"""Post-processing of OpenFOAM ``forces`` output into npam force-history files.
+
+Reads every ``postProcessing/forces/<start>/force.dat`` of a run (one per
+restart), merges them (a later restart overrides the overlapping tail of an
+earlier one), converts to nondimensional forces in our frame
+(``F̂x = F_x / span``, ``F̂z = F_y / span`` with ρ = U = c = 1), downsamples
+and writes the ``npam-force-history v1`` CSV of docs/force_history_format.md.
+"""
+
+from __future__ import annotations
+
+import glob
+import json
+import math
+import os
+from typing import Dict, Iterable, List, Optional, Tuple
+
+import numpy as np
+
+from ..kinematics import Kinematics
+
+
+def parse_force_dat(text: str) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Parse a v1912 ``force.dat``: ``(t, pressure (n, 3), viscous (n, 3))``.
+
+    Rows are ``t (tot_x tot_y tot_z) (p_x p_y p_z) (v_x v_y v_z)``; comment
+    lines start with ``#``.  Incomplete (truncated) last lines are dropped.
+    """
+    rows = []
+    for line in text.splitlines():
+        if not line.strip() or line.lstrip().startswith('#'):
+            continue
+        vals = line.replace('(', ' ').replace(')', ' ').split()
+        if len(vals) != 10:
+            continue
+        try:
+            rows.append([float(v) for v in vals])
+        except ValueError:
+            continue
+    arr = np.array(rows, dtype=float).reshape(-1, 10)
+    return arr[:, 0], arr[:, 4:7], arr[:, 7:10]
+
+
+def merge_segments(segments: Iterable[Tuple[float, np.ndarray, np.ndarray]]
+                   ) -> Tuple[np.ndarray, np.ndarray]:
+    """Merge restart segments ``(start, t, F)``: each later start overrides ``t > start``.
+
+    Returns strictly increasing ``t`` and the matching rows of ``F``.
+    """
+    t_all: List[np.ndarray] = []
+    f_all: List[np.ndarray] = []
+    for start, t, f in sorted(segments, key=lambda s: s[0]):
+        keep_prev = [tt <= start + 1e-12 for tt in t_all]
+        t_all = [tt[k] for tt, k in zip(t_all, keep_prev)]
+        f_all = [ff[k] for ff, k in zip(f_all, keep_prev)]
+        t_all.append(t)
+        f_all.append(f)
+    if not t_all:
+        return np.zeros(0), np.zeros((0, 3))
+    t = np.concatenate(t_all)
+    f = np.concatenate(f_all)
+    order = np.argsort(t, kind='stable')
+    t, f = t[order], f[order]
+    keep = np.concatenate([[True], np.diff(t) > 0])
+    return t[keep], f[keep]
+
+
+def read_run_forces(run_dir: str) -> Tuple[np.ndarray, np.ndarray]:
+    """Total force (pressure + viscous) history of a run: ``(t, F (n, 3))`` per span."""
+    segs = []
+    for path in glob.glob(os.path.join(run_dir, 'postProcessing', 'forces', '*', 'force*.dat')):
+        try:
+            start = float(os.path.basename(os.path.dirname(path)))
+        except ValueError:
+            continue
+        with open(path, encoding='ascii', errors='replace') as fh:
+            t, fp, fv = parse_force_dat(fh.read())
+        segs.append((start, t, fp + fv))
+    return merge_segments(segs)
+
+
+def downsample(t: np.ndarray, dt: float, stride: int) -> np.ndarray:
+    """Boolean mask of samples whose step index ``round(t / dt)`` is a multiple of ``stride``."""
+    step = np.rint(np.asarray(t) / dt).astype(np.int64)
+    return (step % int(stride)) == 0
+
+
+def nondimensional(f: np.ndarray, span: float) -> Tuple[np.ndarray, np.ndarray]:
+    """``(F̂x, F̂z)`` from OpenFOAM forces: x stays x, OpenFOAM y is our z; per unit span."""
+    return f[:, 0] / span, f[:, 1] / span
+
+
+def write_force_history(path: str, t: np.ndarray, fx: np.ndarray, fz: np.ndarray,
+                        h: Optional[np.ndarray] = None, theta: Optional[np.ndarray] = None,
+                        meta: Optional[Dict[str, object]] = None) -> str:
+    """Write an ``npam-force-history v1`` CSV (docs/force_history_format.md)."""
+    t = np.asarray(t, dtype=float)
+    if t.size and np.any(np.diff(t) <= 0):
+        raise ValueError('t_hat must be strictly increasing')
+    cols = [t, np.asarray(fx, float), np.asarray(fz, float)]
+    names = ['t_hat', 'fx_hat', 'fz_hat']
+    if h is not None:
+        cols.append(np.asarray(h, float))
+        names.append('h_hat')
+    if theta is not None:
+        cols.append(np.asarray(theta, float))
+        names.append('theta')
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    with open(path, 'w', encoding='utf-8', newline='\n') as fh:
+        fh.write('# npam-force-history v1\n')
+        for key, val in (meta or {}).items():
+            fh.write(f'# {key}: {val}\n')
+        fh.write(','.join(names) + '\n')
+        data = np.column_stack(cols)
+        fmt = ['%.6f'] + ['%.6g'] * (len(cols) - 1)
+        np.savetxt(fh, data, delimiter=',', fmt=fmt)
+    return path
+
+
+def read_force_history(path: str) -> Tuple[Dict[str, str], Dict[str, np.ndarray]]:
+    """Minimal reader of our own CSV: ``(metadata, columns)`` (for round-trip checks)."""
+    meta: Dict[str, str] = {}
+    header = None
+    rows = []
+    with open(path, encoding='utf-8') as fh:
+        for line in fh:
+            line = line.strip()
+            if not line:
+                continue
+            if line.startswith('#'):
+                if ':' in line:
+                    key, val = line[1:].split(':', 1)
+                    meta[key.strip()] = val.strip()
+                continue
+            if header is None:
+                header = [c.strip().lower() for c in line.split(',')]
+                continue
+            rows.append([float(v) for v in line.split(',')])
+    arr = np.array(rows, dtype=float).reshape(-1, len(header or []))
+    return meta, {name: arr[:, i] for i, name in enumerate(header or [])}
+
+
+def period_means(t: np.ndarray, y: np.ndarray, period: float) -> np.ndarray:
+    """Mean of ``y`` over each complete period ``[n T, (n + 1) T)`` (sample mean)."""
+    idx = np.floor(np.asarray(t) / period * (1 + 1e-12)).astype(int)
+    n_full = int(math.floor(t[-1] / period + 1e-9)) if len(t) else 0
+    return np.array([np.mean(y[idx == n]) for n in range(n_full) if np.any(idx == n)])
+
+
+def relative_changes(means: np.ndarray) -> List[float]:
+    """Period-to-period change ``|m_n - m_{n-1}| / max(|m_n|, 1e-3)``."""
+    m = np.asarray(means, float)
+    return [float(abs(m[i] - m[i - 1]) / max(abs(m[i]), 1e-3)) for i in range(1, m.size)]
+
+
+def thesis_constants(t: np.ndarray, fx: np.ndarray, fz: np.ndarray,
+                     kin: Kinematics) -> Dict[str, float]:
+    """Cl±, K1, K2 of thesis eqs. 3.3-3.6 over the given samples.
+
+    ``ε = atan(ḣ)``, ``U_eff² = 1 + ḣ²``, ``Cl = 2 (F̂x sin ε + F̂z cos ε) / U_eff²``,
+    ``Cd = 2 (F̂x cos ε − F̂z sin ε) / U_eff²``, ``α_eff = θ − ε``;
+    Cl± are the means of Cl where α_eff ≷ 0, and ``Cd ≈ K1 + K2 α_eff²`` by
+    least squares.  A quick check only; the library's fitting code is the reference.
+    """
+    hd = kin.plunge_rate(t)
+    eps = np.arctan(hd)
+    u2 = 1.0 + hd ** 2
+    cl = 2.0 * (fx * np.sin(eps) + fz * np.cos(eps)) / u2
+    cd = 2.0 * (fx * np.cos(eps) - fz * np.sin(eps)) / u2
+    alpha = kin.pitch(t) - eps
+    a_mat = np.column_stack([np.ones_like(alpha), alpha ** 2])
+    k1, k2 = np.linalg.lstsq(a_mat, cd, rcond=None)[0]
+    return {'cl_pos': float(np.mean(cl[alpha > 0])), 'cl_neg': float(np.mean(cl[alpha < 0])),
+            'k1': float(k1), 'k2': float(k2)}
+
+
+def write_json(path: str, data: Dict[str, object]) -> str:
+    """Write provenance JSON (sorted keys, 2-space indent)."""
+    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+    with open(path, 'w', encoding='utf-8') as fh:
+        json.dump(data, fh, indent=2, sort_keys=True)
+        fh.write('\n')
+    return path

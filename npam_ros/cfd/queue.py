@@ -1,0 +1,314 @@
+"""Sequential, resumable OpenFOAM queue for the reference cases (one core).
+
+Usage::
+
+    python -m npam_ros.cfd.queue --cases 1003 2000 --periods 6 --level L1
+    python -m npam_ros.cfd.queue --status --cases all --level L1
+
+Each case runs in ``$NPAM_RUNS/<level>/<run_name>`` (default
+``/var/tmp/npam_runs``, outside the git work tree).  A case is set up once;
+afterwards pimpleFoam restarts from the latest complete time directory.  A
+case whose latest time reaches ``periods T̂`` is finished; its forces are then
+written to ``npam_ros/data/reference/<case>.csv`` + ``.json`` (base level L1,
+quarter-chord pivot, default Δt) or ``npam_ros/data/reference/studies/
+<level>/<run_name>.csv`` + ``.json`` (any other configuration).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from typing import Dict, List, Optional
+
+import numpy as np
+
+from .case import CASES, CaseConfig, write_case, write_control
+from . import postprocess as pp
+
+#: Base (production) configuration whose results go to ``reference/<case>.*``.
+BASE_LEVEL = 'L1'
+BASE_PIVOT = 0.25
+#: Default output samples per period of the CSV (must be >= 200).
+SAMPLES_PER_PERIOD = 240
+_FIELDS = ('U', 'p', 'phi', os.path.join('polyMesh', 'points'))
+_FOOTER = b'// ****'
+
+
+def runs_root() -> str:
+    """Root of run directories: ``$NPAM_RUNS`` or ``/var/tmp/npam_runs``."""
+    return os.environ.get('NPAM_RUNS', '/var/tmp/npam_runs')
+
+
+def run_dir(cfg: CaseConfig) -> str:
+    """Run directory of a configuration."""
+    return os.path.join(runs_root(), cfg.level, cfg.run_name)
+
+
+def reference_dir() -> str:
+    """``npam_ros/data/reference`` inside the package."""
+    return os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                        'data', 'reference')
+
+
+def output_stem(cfg: CaseConfig) -> str:
+    """Path stem (no extension) of the CSV/JSON of a configuration."""
+    if (cfg.level == BASE_LEVEL and cfg.run_name == cfg.case
+            and abs(cfg.pivot - BASE_PIVOT) < 1e-12):
+        return os.path.join(reference_dir(), cfg.case)
+    return os.path.join(reference_dir(), 'studies', cfg.level, cfg.run_name)
+
+
+def _complete(tdir: str) -> bool:
+    """True if every restart field of a time directory ends with the OpenFOAM footer."""
+    for name in _FIELDS:
+        path = os.path.join(tdir, name)
+        if not os.path.isfile(path) or os.path.getsize(path) < 64:
+            return False
+        with open(path, 'rb') as fh:
+            fh.seek(-200, os.SEEK_END)
+            if _FOOTER not in fh.read():
+                return False
+    return True
+
+
+def time_dirs(case_dir: str) -> List[float]:
+    """Numeric time directories (> 0) of a case, sorted."""
+    out = []
+    if not os.path.isdir(case_dir):
+        return out
+    for name in os.listdir(case_dir):
+        try:
+            val = float(name)
+        except ValueError:
+            continue
+        if val > 0 and os.path.isdir(os.path.join(case_dir, name)):
+            out.append((val, name))
+    return [v for v, _ in sorted(out)]
+
+
+def clean_incomplete(case_dir: str) -> List[str]:
+    """Delete time directories whose fields were cut short by a kill; return their names."""
+    removed = []
+    for name in os.listdir(case_dir) if os.path.isdir(case_dir) else []:
+        try:
+            val = float(name)
+        except ValueError:
+            continue
+        path = os.path.join(case_dir, name)
+        if val > 0 and os.path.isdir(path) and not _complete(path):
+            shutil.rmtree(path)
+            removed.append(name)
+    return removed
+
+
+def latest_time(case_dir: str) -> float:
+    """Latest complete time of a case (0 if none)."""
+    times = [t for t in time_dirs(case_dir)]
+    return times[-1] if times else 0.0
+
+
+def is_finished(cfg: CaseConfig) -> bool:
+    """True when the run reached ``cfg.end_time``."""
+    return latest_time(run_dir(cfg)) >= cfg.end_time - 0.5 * cfg.dt
+
+
+def _load_state(case_dir: str) -> Dict[str, object]:
+    path = os.path.join(case_dir, 'npam_state.json')
+    if os.path.isfile(path):
+        with open(path, encoding='utf-8') as fh:
+            return json.load(fh)
+    return {'segments': []}
+
+
+def _save_state(case_dir: str, state: Dict[str, object]) -> None:
+    with open(os.path.join(case_dir, 'npam_state.json'), 'w', encoding='utf-8') as fh:
+        json.dump(state, fh, indent=2)
+
+
+def solver_version(case_dir: str) -> str:
+    """``OpenFOAM v1912 (build ...)`` from the first pimpleFoam log of a run."""
+    for name in sorted(os.listdir(case_dir)):
+        if name.startswith('log.pimpleFoam'):
+            with open(os.path.join(case_dir, name), encoding='ascii', errors='replace') as fh:
+                for line in fh:
+                    if line.startswith('Build'):
+                        return 'OpenFOAM v1912 pimpleFoam (' + line.split(':', 1)[1].strip() + ')'
+    return 'OpenFOAM v1912 pimpleFoam'
+
+
+def run_case(cfg: CaseConfig, progress: bool = True) -> float:
+    """Run (or resume) one case to ``cfg.end_time``; returns wall time of this segment [s]."""
+    cdir = run_dir(cfg)
+    if not os.path.isfile(os.path.join(cdir, 'constant', 'polyMesh', 'owner')):
+        write_case(cfg, cdir)
+    else:
+        write_control(cfg, cdir)
+    clean_incomplete(cdir)
+    t0 = latest_time(cdir)
+    if t0 >= cfg.end_time - 0.5 * cfg.dt:
+        return 0.0
+    state = _load_state(cdir)
+    nseg = len(state['segments'])
+    log_path = os.path.join(cdir, f'log.pimpleFoam.{nseg:02d}')
+    env = dict(os.environ, WM_PROJECT_DIR=os.environ.get('WM_PROJECT_DIR',
+                                                         '/usr/share/openfoam'))
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=round(cfg.end_time / cfg.dt), initial=round(t0 / cfg.dt),
+                   desc=f'{cfg.level}/{cfg.run_name}', unit='step', mininterval=5,
+                   file=sys.stdout)
+    wall0 = time.time()
+    with open(log_path, 'w', encoding='ascii') as log:
+        proc = subprocess.Popen(['pimpleFoam', '-case', cdir], stdout=log,
+                                stderr=subprocess.STDOUT, env=env)
+        try:
+            while proc.poll() is None:
+                time.sleep(5)
+                if bar is not None:
+                    step = round(_log_time(log_path) / cfg.dt)
+                    bar.update(max(0, step - bar.n))
+        except BaseException:
+            proc.terminate()
+            proc.wait(timeout=60)
+            raise
+        finally:
+            if bar is not None:
+                bar.close()
+    wall = time.time() - wall0
+    state['segments'].append({'start': t0, 'end': latest_time(cdir), 'wall_s': wall,
+                              'returncode': proc.returncode, 'log': os.path.basename(log_path)})
+    _save_state(cdir, state)
+    if proc.returncode != 0:
+        raise RuntimeError(f'pimpleFoam failed (rc {proc.returncode}), see {log_path}')
+    return wall
+
+
+def _log_time(log_path: str) -> float:
+    """Last ``Time = ...`` value in a pimpleFoam log (0 if none)."""
+    try:
+        with open(log_path, 'rb') as fh:
+            fh.seek(0, os.SEEK_END)
+            size = fh.tell()
+            fh.seek(max(0, size - 20000))
+            tail = fh.read().decode('ascii', errors='replace')
+    except OSError:
+        return 0.0
+    for line in reversed(tail.splitlines()):
+        if line.startswith('Time = '):
+            try:
+                return float(line.split('=')[1])
+            except ValueError:
+                return 0.0
+    return 0.0
+
+
+def stride_for(steps_per_period: int, samples: int = SAMPLES_PER_PERIOD) -> int:
+    """Largest divisor ``s`` of ``steps_per_period`` with ``steps_per_period / s >= samples``."""
+    for s in range(max(1, steps_per_period // samples), 0, -1):
+        if steps_per_period % s == 0:
+            return s
+    return 1
+
+
+def postprocess_case(cfg: CaseConfig, samples: int = SAMPLES_PER_PERIOD) -> str:
+    """Write the CSV + JSON of a finished run; returns the CSV path."""
+    cdir = run_dir(cfg)
+    kin = cfg.kinematics
+    t, f = pp.read_run_forces(cdir)
+    sel = t <= cfg.end_time + 0.5 * cfg.dt
+    t, f = t[sel], f[sel]
+    fx, fz = pp.nondimensional(f, cfg.span)
+    stride = stride_for(cfg.n_steps_period, samples)
+    mask = pp.downsample(t, cfg.dt, stride)
+    ts, fxs, fzs = t[mask], fx[mask], fz[mask]
+    theta_m, phi = CASES[cfg.case]
+    version = solver_version(cdir)
+    meta = {'case': cfg.case, 'k': kin.k, 'h0': kin.h0, 'theta_m_deg': f'{theta_m:g}',
+            'theta0_deg': '30', 'phi_deg': f'{phi:g}',
+            'source': f'{version}, mesh {cfg.level} ({cfg.mesh_level.n_cells} cells), '
+                      f'dt {cfg.dt:.6g}, pivot x/c {cfg.pivot:g}'}
+    stem = output_stem(cfg)
+    csv = pp.write_force_history(stem + '.csv', ts, fxs, fzs, kin.plunge(ts), kin.pitch(ts), meta)
+    mfx = pp.period_means(t, fx, kin.period)
+    mfz = pp.period_means(t, fz, kin.period)
+    state = _load_state(cdir)
+    wall = float(sum(s['wall_s'] for s in state['segments']))
+    n_done = int(round(t[-1] / kin.period)) if t.size else 0
+    consts = {}
+    for label, n_last in (('last_period', 1), ('last_5_periods', 5)):
+        if n_done >= n_last:
+            w = t > t[-1] - n_last * kin.period
+            consts[label] = pp.thesis_constants(t[w], fx[w], fz[w], kin)
+    info = {
+        'case': cfg.case, 'solver': version, 'mesh_level': cfg.level,
+        'mesh_cells': cfg.mesh_level.n_cells, 'far_field_c': cfg.mesh_level.far_field,
+        'first_cell_c': cfg.mesh_level.first_cell, 'dt': cfg.dt,
+        'steps_per_period': cfg.n_steps_period, 'periods': n_done, 'period': kin.period,
+        'pivot_x_over_c': cfg.pivot, 'span': cfg.span, 'csv_samples_per_period':
+        cfg.n_steps_period // stride, 'wall_time_s': wall,
+        'wall_time_per_period_s': wall / max(n_done, 1),
+        'segments': state['segments'], 'mean_fx_per_period': mfx.tolist(),
+        'mean_fz_per_period': mfz.tolist(),
+        'rel_change_mean_fx': pp.relative_changes(mfx),
+        'rel_change_mean_fz': pp.relative_changes(mfz),
+        'thesis_constants_check': consts,
+        'run_dir': cdir,
+    }
+    pp.write_json(stem + '.json', info)
+    return csv
+
+
+def status_line(cfg: CaseConfig) -> str:
+    """One-line status of a configuration."""
+    cdir = run_dir(cfg)
+    t = latest_time(cdir)
+    done = os.path.isfile(output_stem(cfg) + '.csv')
+    return (f'{cfg.level:3s} {cfg.run_name:18s} t={t:8.3f}/{cfg.end_time:7.3f} '
+            f'({t / cfg.kinematics.period:4.2f} periods) '
+            f'{"FINISHED" if is_finished(cfg) else "pending"}{" csv" if done else ""}')
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    """Command-line entry point."""
+    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    ap.add_argument('--cases', nargs='+', default=['1003'],
+                    help='case names from table 3.1, or "all"')
+    ap.add_argument('--periods', type=int, default=6)
+    ap.add_argument('--level', default=BASE_LEVEL)
+    ap.add_argument('--pivot', type=float, default=BASE_PIVOT, help='pitch axis x/c')
+    ap.add_argument('--steps-per-period', type=int, default=None)
+    ap.add_argument('--samples', type=int, default=SAMPLES_PER_PERIOD,
+                    help='CSV samples per period (>= 200)')
+    ap.add_argument('--status', action='store_true', help='print status and exit')
+    ap.add_argument('--postprocess-only', action='store_true',
+                    help='rewrite CSV/JSON of finished runs without running')
+    ap.add_argument('--no-progress', action='store_true')
+    args = ap.parse_args(argv)
+    names = sorted(CASES) if args.cases == ['all'] else args.cases
+    cfgs = [CaseConfig(c, args.level, args.periods, args.pivot, args.steps_per_period)
+            for c in names]
+    if args.status:
+        for cfg in cfgs:
+            print(status_line(cfg))
+        return 0
+    for cfg in cfgs:
+        if not (args.postprocess_only or is_finished(cfg)):
+            print(f'[queue] running {status_line(cfg)}', flush=True)
+            run_case(cfg, progress=not args.no_progress)
+        if is_finished(cfg):
+            path = postprocess_case(cfg, args.samples)
+            print(f'[queue] finished {cfg.level}/{cfg.run_name} -> {path}', flush=True)
+        else:
+            print(f'[queue] not finished: {status_line(cfg)}', flush=True)
+    return 0
+
+
+if __name__ == '__main__':
+    np.seterr(all='ignore')
+    sys.exit(main())
