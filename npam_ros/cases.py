@@ -76,6 +76,16 @@ def thesis_case(name: str) -> Case:
     return cases[key]
 
 
+def reference_path(name: str):
+    """Path of the bundled reference force history of case ``name``, or None.
+
+    Our own OpenFOAM results (``npam_ros/data/reference/<case>.csv``, see
+    docs/cfd.md); absent until the simulation of that case has been run.
+    """
+    path = resources.files('npam_ros').joinpath(f'data/reference/{name}.csv')
+    return path if path.is_file() else None
+
+
 def nearest_case(theta_m: float, phi: float) -> Case:
     """The grid case closest to ``(θm, φ)`` given in **radians**.
 

@@ -42,18 +42,33 @@ def cutoff_drag(cd, cl):
 
 def efficiency_constant(cl_pos: float, cl_neg: float, cd_pos: float,
                         cd_neg: float) -> Tuple[float, float]:
-    """Constant efficiencies ``(E+, E−)`` with the cut-off (tables 3.5, 3.11 → 3.12)."""
-    e_pos = cl_pos / cutoff_drag(cd_pos, cl_pos)
-    e_neg = -cl_neg / cutoff_drag(cd_neg, cl_neg)
-    return float(e_pos), float(e_neg)
+    """Constant efficiencies ``(E+, E−)`` with the cut-off (tables 3.5, 3.11 → 3.12).
+
+    ``E+ = Cl+ / Cd+,cut`` and ``E− = −Cl− / Cd−,cut``, so ``|E±| <= 5``; e.g.
+    MAS 2001 (``Cl− = +0.4301``, ``Cd− = 0.0860``) gives ``E− = −5``.
+    """
+    cp = check_finite('cl_pos (Cl for alpha_eff > 0)', cl_pos)
+    cn = check_finite('cl_neg (Cl for alpha_eff < 0)', cl_neg)
+    dp = check_finite('cd_pos (Cd for alpha_eff > 0)', cd_pos)
+    dn = check_finite('cd_neg (Cd for alpha_eff < 0)', cd_neg)
+    for name, c, d in (('cl_pos, cd_pos', cp, dp), ('cl_neg, cd_neg', cn, dn)):
+        if c == 0.0 and d == 0.0:
+            raise ValueError(f'{name} = 0, 0 is invalid: allowed Cl or Cd nonzero '
+                             f'(E = Cl/Cd undefined)')
+    return float(cp / cutoff_drag(dp, cp)), float(-cn / cutoff_drag(dn, cn))
 
 
 def efficiency_parabolic(alpha, cl_pos: float, cl_neg: float, k1: float, k2: float):
     """``E(α) = sign(α) Cl± / Cd_cut(K1 + K2 α²)`` (section 3.2.3.2); α in rad."""
     alpha = np.asarray(alpha, dtype=float)
     pos = alpha >= 0.0
-    cl = np.where(pos, cl_pos, cl_neg)
-    return np.where(pos, 1.0, -1.0) * cl / cutoff_drag(k1 + k2 * alpha * alpha, cl)
+    cl = np.where(pos, check_finite('cl_pos (Cl for alpha_eff > 0)', cl_pos),
+                  check_finite('cl_neg (Cl for alpha_eff < 0)', cl_neg))
+    cd = cutoff_drag(check_finite('k1 (drag constant K1)', k1)
+                     + check_finite('k2 (drag constant K2)', k2) * alpha * alpha, cl)
+    with np.errstate(divide='ignore', invalid='ignore'):
+        return np.where(cd != 0.0, np.where(pos, 1.0, -1.0) * cl / np.where(cd != 0.0, cd, 1.0),
+                        0.0)
 
 
 @dataclass(frozen=True)

@@ -32,13 +32,10 @@ from typing import Optional, Tuple
 
 import numpy as np
 
+from .coefficients import cutoff_drag, efficiency_constant, efficiency_parabolic  # noqa: F401
 from .kinematics import Kinematics
 from .statistics import ErrorStats, error_stats
-from .validation import check_array, check_finite, check_positive
-
-#: Lower bound of |C_d| as a fraction of |C_l| (§3.2.3): |E| ≤ 1/0.2 = 5.
-CD_CUTOFF_RATIO = 0.2
-
+from .validation import check_array, check_finite
 
 @dataclass(frozen=True)
 class LiftDrag:
@@ -236,17 +233,6 @@ def mean_cd_by_sign(alpha, k1: float, k2: float) -> Tuple[float, float]:
 # ---------------------------------------------------------------------------
 # Efficiency models (§3.2.3)
 
-def cutoff_drag(cd, cl, ratio: float = CD_CUTOFF_RATIO) -> np.ndarray:
-    """Drag with the cut-off ``C_d,cut = sign(C_d) · max(|C_d|, ratio·|C_l|)`` (§3.2.3).
-
-    ``sign(0)`` is taken as +1.  Nondimensional; ``ratio`` = 0.2 bounds |E| by 5.
-    """
-    ratio = check_positive('ratio (drag cut-off |Cd|/|Cl|)', ratio)
-    cd = np.asarray(cd, dtype=float)
-    cl = np.asarray(cl, dtype=float)
-    return np.where(cd >= 0.0, 1.0, -1.0) * np.maximum(np.abs(cd), ratio * np.abs(cl))
-
-
 def _efficiency(alpha_sign, cl, cd) -> np.ndarray:
     cut = cutoff_drag(cd, cl)
     with np.errstate(divide='ignore', invalid='ignore'):
@@ -265,41 +251,6 @@ def efficiency_from_coefficients(alpha, cl, cd) -> np.ndarray:
     d = check_array('cd', cd)
     _same_length(alpha_eff=a, cl=c, cd=d)
     return _efficiency(np.where(a >= 0.0, 1.0, -1.0), c, d)
-
-
-def efficiency_constant(cl_pos: float, cl_neg: float, cd_pos: float,
-                        cd_neg: float) -> Tuple[float, float]:
-    """E± of the ``E ≡`` constant model (table 3.12) from C_l± (3.5) and C_d± (3.11).
-
-    ``E+ = C_l+ / C_d+,cut`` and ``E− = −C_l− / C_d−,cut`` with
-    ``C_d,cut = sign(C_d)·max(|C_d|, 0.2|C_l|)``, so |E±| ≤ 5.  For example MAS
-    2001 (C_l− = +0.4301, C_d− = 0.0860) gives E− = −5.
-    """
-    cp = check_finite('cl_pos (Cl for alpha_eff > 0)', cl_pos)
-    cn = check_finite('cl_neg (Cl for alpha_eff < 0)', cl_neg)
-    dp = check_finite('cd_pos (Cd for alpha_eff > 0)', cd_pos)
-    dn = check_finite('cd_neg (Cd for alpha_eff < 0)', cd_neg)
-    for name, c, d in (('cl_pos, cd_pos', cp, dp), ('cl_neg, cd_neg', cn, dn)):
-        if c == 0.0 and d == 0.0:
-            raise ValueError(f'{name} = 0, 0 is invalid: allowed Cl or Cd nonzero '
-                             f'(E = Cl/Cd undefined)')
-    e = _efficiency(np.array([1.0, -1.0]), np.array([cp, cn]), np.array([dp, dn]))
-    return float(e[0]), float(e[1])
-
-
-def efficiency_parabolic(alpha, cl_pos: float, cl_neg: float, k1: float,
-                         k2: float) -> np.ndarray:
-    """``E(α) = sign(α) · C_l,const(α) / C_d,cut(K1 + K2 α²)`` (§3.2.3.2); α in rad.
-
-    C_l,const is ``cl_pos`` for α ≥ 0 and ``cl_neg`` for α < 0; the cut-off is
-    ``|C_d| ≥ 0.2|C_l,const|``.
-    """
-    a = check_array('alpha_eff [rad]', alpha)
-    cl = ClConstantModel(check_finite('cl_pos (Cl for alpha_eff > 0)', cl_pos),
-                         check_finite('cl_neg (Cl for alpha_eff < 0)', cl_neg))(a)
-    cd = CdParabolicModel(check_finite('k1 (drag constant K1)', k1),
-                          check_finite('k2 (drag constant K2)', k2))(a)
-    return _efficiency(np.where(a >= 0.0, 1.0, -1.0), cl, cd)
 
 
 # ---------------------------------------------------------------------------

@@ -1,0 +1,424 @@
+"""The ``npam`` command: predict, fit and compare from the shell.
+
+Sub-commands (``npam <cmd> --help`` for all options):
+
+* ``npam predict --case 1003 --option 2 --e-model constant`` — run NPAM on
+  a thesis case (or explicit kinematics/coefficients); prints a table, and
+  with ``--plot out.png`` draws Ct and Cz over a period (thesis figs.
+  4.1–4.12), with ``--reference REF`` against a reference force history.
+* ``npam fit FORCES`` — chapter-3 constants and statistics of a force
+  history (docs/force_history_format.md).
+* ``npam compare --reference REF`` — ε_avg, ε_max, σ of Ct and Cz of a model
+  (NPAM run, ``--model`` force history, or ``--bag`` recording) against a
+  reference, overall and per stroke.
+
+Every sub-command takes ``--json`` for machine-readable output.  Bad input
+prints one line ``npam: error: …`` and exits with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from . import cases
+from .coefficients import Coefficients
+from .force_history import (ForceHistory, last_periods, phase_average, read_force_history,
+                            whole_periods)
+from .force_model import DEFAULT_SAMPLES, NpamResult, predict
+from .kinematics import Kinematics
+
+DEFAULT_CASE = '1003'
+KIN_FLAGS = ('k', 'h0', 'theta_m_deg', 'theta0_deg', 'phi_deg', 'beta_deg')
+COEFF_FLAGS = ('cl_pos', 'cl_neg', 'k1', 'k2', 'cd_pos', 'cd_neg')
+
+
+class CliError(Exception):
+    """An error to print as one line before exiting with status 2."""
+
+
+# ---------------------------------------------------------------------------
+# argument helpers
+
+def _add_model_args(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group('model', 'a thesis case, optionally overridden field by field')
+    g.add_argument('--case', default=None,
+                   help=f'thesis case {cases.CASE_NAMES[0]}…{cases.CASE_NAMES[-1]} '
+                        f'(default {DEFAULT_CASE}, or the reference file\'s case)')
+    g.add_argument('--option', type=int, choices=(1, 2), default=2,
+                   help='NPAM option: 1 = mean forces in, 2 = iterate (default 2)')
+    g.add_argument('--e-model', choices=('constant', 'parabolic'), default='constant',
+                   help='efficiency model (default constant)')
+    g.add_argument('--mean-fx', type=float, help='Option 1 input mean Fx_hat')
+    g.add_argument('--mean-fz', type=float, help='Option 1 input mean Fz_hat')
+    g.add_argument('--samples', type=int, default=DEFAULT_SAMPLES,
+                   help='samples per period (default 2000)')
+    g.add_argument('--tol', type=float, default=1e-8, help='Option 2 tolerance')
+    k = p.add_argument_group('explicit kinematics (override the case)')
+    k.add_argument('--k', type=float, help='reduced frequency k = 2 pi f c / U')
+    k.add_argument('--h0', type=float, help='plunge amplitude h0/c')
+    k.add_argument('--theta-m-deg', type=float, help='mean pitch [deg]')
+    k.add_argument('--theta0-deg', type=float, help='pitch amplitude [deg]')
+    k.add_argument('--phi-deg', type=float, help='pitch phase ahead of plunge [deg]')
+    k.add_argument('--beta-deg', type=float, help='stroke-plane tilt [deg]')
+    c = p.add_argument_group('explicit coefficients (override the case)')
+    c.add_argument('--cl-pos', type=float, help='Cl for alpha_eff > 0 (table 3.5)')
+    c.add_argument('--cl-neg', type=float, help='Cl for alpha_eff < 0 (table 3.5)')
+    c.add_argument('--k1', type=float, help='Cd = K1 + K2 alpha^2: K1 (table 3.3)')
+    c.add_argument('--k2', type=float, help='Cd = K1 + K2 alpha^2: K2 [1/rad^2]')
+    c.add_argument('--cd-pos', type=float, help='mean Cd for alpha_eff > 0 (table 3.11)')
+    c.add_argument('--cd-neg', type=float, help='mean Cd for alpha_eff < 0 (table 3.11)')
+
+
+def _add_output_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument('--json', action='store_true', help='print JSON instead of a table')
+    p.add_argument('--plot', metavar='PNG', help='write a figure to this PNG file')
+
+
+def model_from_args(args, reference: Optional[ForceHistory] = None
+                    ) -> Tuple[str, Kinematics, Coefficients]:
+    """Resolve case, kinematics and coefficients from the flags (flags override)."""
+    name = args.case
+    if name is None and reference is not None:
+        name = reference.metadata.get('case')
+    name = name or DEFAULT_CASE
+    case = cases.thesis_case(name)
+    base = case.kinematics
+    if reference is not None and reference.kinematics is not None and args.case is None:
+        base = reference.kinematics
+    kin_vals = {'k': base.k, 'h0': base.h0, 'theta_m_deg': math.degrees(base.theta_m),
+                'theta0_deg': math.degrees(base.theta0), 'phi_deg': math.degrees(base.phi),
+                'beta_deg': math.degrees(base.beta)}
+    kin_vals.update({f: getattr(args, f) for f in KIN_FLAGS if getattr(args, f) is not None})
+    kin = Kinematics.from_degrees(**kin_vals)
+    coeff_vals = {f: getattr(case.coefficients, f) for f in COEFF_FLAGS}
+    coeff_vals.update({f: getattr(args, f) for f in COEFF_FLAGS
+                       if getattr(args, f) is not None})
+    return name, kin, Coefficients(**coeff_vals)
+
+
+def _reference_means(ref: ForceHistory, kin: Kinematics) -> Tuple[float, float, str]:
+    """Mean forces of the reference over its last (up to 5) periods (section 3.2.1)."""
+    one = _reference_period(ref, kin)
+    n = one.metadata.get('phase_averaged_periods')
+    what = f'reference, mean of last {n} period(s)' if n else 'reference, all samples'
+    return float(np.mean(one.fx_hat)), float(np.mean(one.fz_hat)), what
+
+
+def run_model(args, kin: Kinematics, coeffs: Coefficients, name: str,
+              reference: Optional[ForceHistory]) -> Tuple[NpamResult, str]:
+    """Run NPAM; for Option 1 pick the input mean forces and say where they came from."""
+    source = ''
+    means = None
+    if args.mean_fx is not None or args.mean_fz is not None:
+        if args.mean_fx is None or args.mean_fz is None:
+            raise CliError('--mean-fx and --mean-fz go together: give both or neither')
+        means, source = (args.mean_fx, args.mean_fz), 'command line'
+    elif args.option == 1:
+        ref = reference if reference is not None else _bundled(name)
+        if ref is not None:
+            mfx, mfz, source = _reference_means(ref, kin)
+            means = (mfx, mfz)
+        else:
+            r2 = predict(kin, coeffs, 2, args.e_model, None, args.samples, args.tol)
+            means = (r2.mean_fx, r2.mean_fz)
+            source = 'Option 2 fixed point (no reference data for this case)'
+    result = predict(kin, coeffs, args.option, args.e_model, means, args.samples, args.tol)
+    return result, source
+
+
+def _bundled(name: str) -> Optional[ForceHistory]:
+    path = cases.reference_path(name)
+    return read_force_history(path) if path is not None else None
+
+
+def _load_reference(path: Optional[str]) -> Optional[ForceHistory]:
+    if path is None:
+        return None
+    p = Path(path)
+    if p.suffix == '.mcap' or p.is_dir():
+        from .bag_reference import reference_from_bag  # needs rclpy: imported lazily
+        return reference_from_bag(p)
+    return read_force_history(p)
+
+
+# ---------------------------------------------------------------------------
+# output helpers
+
+def _table(rows: Sequence[Tuple[str, str]]) -> str:
+    width = max(len(k) for k, _ in rows)
+    return '\n'.join(f'{k:<{width}}  {v}' for k, v in rows)
+
+
+def _stats_rows(comp) -> List[Tuple[str, str]]:
+    rows = [('', 'eps_avg    eps_max    sigma')]
+    for label, st in (('Ct', comp.ct), ('Cz', comp.cz)):
+        rows.append((label, f'{st.eps_avg:<10.4f} {st.eps_max:<10.4f} {st.sigma:.4f}'))
+    return rows
+
+
+def _stroke_rows(comp) -> List[Tuple[str, str]]:
+    rows = []
+    for s in comp.strokes:
+        rows.append((f'stroke {s.index} ({s.direction})',
+                     f'Ct {s.ct.eps_avg:.4f}/{s.ct.eps_max:.4f}/{s.ct.sigma:.4f}  '
+                     f'Cz {s.cz.eps_avg:.4f}/{s.cz.eps_max:.4f}/{s.cz.sigma:.4f}'))
+    return rows
+
+
+def _deg(rad: float) -> float:
+    return round(math.degrees(rad), 10)
+
+
+def _result_dict(name, r: NpamResult, source: str) -> dict:
+    kin = r.kinematics
+    return {
+        'case': name, 'option': r.option, 'e_model': r.e_model,
+        'kinematics': {'k': kin.k, 'h0': kin.h0, 'theta_m_deg': _deg(kin.theta_m),
+                       'theta0_deg': _deg(kin.theta0),
+                       'phi_deg': _deg(kin.phi), 'beta_deg': _deg(kin.beta)},
+        'converged': r.converged, 'iterations': r.iterations,
+        'mean_fx_in': r.mean_fx_in, 'mean_fz_in': r.mean_fz_in,
+        'mean_fx': r.mean_fx, 'mean_fz': r.mean_fz,
+        'mean_ct': -2.0 * r.mean_fx, 'mean_cz': 2.0 * r.mean_fz,
+        'u_i': r.induced.u, 'w_i': r.induced.w, 'cl0': r.cl0,
+        'mean_force_source': source or None,
+        'samples': int(r.t.size),
+    }
+
+
+def _result_rows(d: dict) -> List[Tuple[str, str]]:
+    k = d['kinematics']
+    rows = [('case', f"{d['case']}  (k {k['k']:.4g}, h0/c {k['h0']:.4g}, theta_m "
+                     f"{k['theta_m_deg']:.4g} deg, theta0 {k['theta0_deg']:.4g} deg, "
+                     f"phi {k['phi_deg']:.4g} deg)"),
+            ('model', f"NPAM Option {d['option']}, E model {d['e_model']}"),
+            ('converged', f"{d['converged']} in {d['iterations']} iteration(s)"),
+            ('mean Fx_hat, Fz_hat', f"{d['mean_fx']:+.6f}  {d['mean_fz']:+.6f}"),
+            ('mean Ct, Cz', f"{d['mean_ct']:+.6f}  {d['mean_cz']:+.6f}"),
+            ('induced u_i, w_i', f"{d['u_i']:+.6f}  {d['w_i']:+.6f}  (units of U_inf)")]
+    if d['cl0'] is not None:
+        rows.append(('C_L0 (eq. 2.43)', f"{d['cl0']:.6f}"))
+    if d['mean_force_source']:
+        rows.append(('input mean forces', f"{d['mean_fx_in']:+.6f}  {d['mean_fz_in']:+.6f}  "
+                                          f"({d['mean_force_source']})"))
+    return rows
+
+
+def _compare(result_t, ct, cz, ref: ForceHistory, kin: Kinematics):
+    from .statistics import compare_coefficients
+    return compare_coefficients(result_t, ct, cz, ref.t_hat, -2.0 * ref.fx_hat,
+                                2.0 * ref.fz_hat, kin=kin, period=kin.period)
+
+
+def _reference_period(ref: ForceHistory, kin: Kinematics) -> ForceHistory:
+    """The reference over one period: phase average of its last (up to 5) whole periods.
+
+    The thesis averaged five periods of its non-periodic cases (section 3.2.1);
+    a reference shorter than one period is used as it is.
+    """
+    m0, m1 = whole_periods(ref, kin.period)
+    if m1 - m0 < 1:
+        return ref
+    return phase_average(ref, kin.period, n_bins=DEFAULT_SAMPLES, n_periods=min(5, m1 - m0))
+
+
+def _plot(path, title, kin, series, reference_label=None):
+    from .plotting import plot_ct_cz
+    t = kin.period_samples(DEFAULT_SAMPLES)
+    return plot_ct_cz(t, kin.period, series, h_hat=kin.plunge(t), path=path, title=title,
+                      reference_label=reference_label)
+
+
+# ---------------------------------------------------------------------------
+# sub-commands
+
+def cmd_predict(args) -> int:
+    """``npam predict``: run NPAM and report it (and compare if a reference is given)."""
+    ref = _load_reference(args.reference)
+    name, kin, coeffs = model_from_args(args, ref)
+    r, source = run_model(args, kin, coeffs, name, ref)
+    out = _result_dict(name, r, source)
+    series = {f'NPAM option {r.option} ({r.e_model})': (r.t, r.ct, r.cz)}
+    comp = None
+    if ref is not None:
+        ref1 = _reference_period(ref, kin)
+        comp = _compare(r.t, r.ct, r.cz, ref1, kin)
+        out['comparison'] = comp.as_dict()
+        series['reference'] = (ref1.t_hat, -2.0 * ref1.fx_hat, 2.0 * ref1.fz_hat)
+    if args.csv:
+        from .force_history import write_force_history
+        meta = {'case': name, 'source': f'npam_ros NPAM option {r.option} E {r.e_model}'}
+        write_force_history(args.csv, ForceHistory(r.t, r.fx, r.fz, kin.plunge(r.t),
+                                                   kin.pitch(r.t), metadata=meta,
+                                                   kinematics=kin))
+        out['csv'] = str(args.csv)
+    if args.plot:
+        out['plot'] = _plot(args.plot, f'Case {name}: NPAM Option {r.option}, '
+                                       f'E {r.e_model}', kin, series, 'reference')
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    rows = _result_rows(out)
+    if comp is not None:
+        rows += [('vs reference', args.reference)] + _stats_rows(comp)
+    if args.csv:
+        rows.append(('forces written to', str(args.csv)))
+    if args.plot:
+        rows.append(('plot written to', out['plot']))
+    print(_table(rows))
+    return 0
+
+
+def cmd_fit(args) -> int:
+    """``npam fit``: chapter-3 constants and statistics of a force history."""
+    from .fitting import fit_all
+    hist = read_force_history(args.forces)
+    kin = hist.kinematics
+    if kin is None:
+        kin = model_from_args(args)[1]
+    data = hist
+    if args.periods is not None:
+        data = last_periods(hist, kin.period, args.periods)
+    fit = fit_all(data, kin)
+    out = fit.as_dict()
+    name = hist.metadata.get('case')
+    thesis = cases.thesis_case(name) if name in cases.CASE_NAMES else None
+    if args.plot:
+        from .plotting import plot_forces_periods
+        out['plot'] = plot_forces_periods(hist, kin.period, path=args.plot,
+                                          title=f'{name or args.forces}: F_hat over periods')
+    if args.json:
+        out['case'] = name
+        print(json.dumps(out, indent=2, default=float))
+        return 0
+    rows = [('file', f'{args.forces} ({fit.n_samples} samples, {fit.n_pos} with '
+                     f'alpha_eff > 0)')]
+    pairs = [('Cl+ (table 3.5)', fit.cl_pos, 'cl_pos'), ('Cl- (table 3.5)', fit.cl_neg, 'cl_neg'),
+             ('K1 (table 3.3)', fit.k1_alpha2, 'k1'), ('K2 (table 3.3)', fit.k2_alpha2, 'k2'),
+             ('Cd+ (table 3.11)', fit.cd_cut_pos, 'cd_pos'),
+             ('Cd- (table 3.11)', fit.cd_cut_neg, 'cd_neg'),
+             ('E+ (table 3.12)', fit.e_pos, 'e_pos'), ('E- (table 3.12)', fit.e_neg, 'e_neg')]
+    for label, value, key in pairs:
+        extra = f'   thesis {thesis.extras[key]:+.4f}' if thesis is not None else ''
+        rows.append((label, f'{value:+.4f}{extra}'))
+    for label, st in (('Cl = 2 pi alpha (3.2)', fit.stats_cl_linear),
+                      ('Cd = K1+K2 alpha^2 (3.4)', fit.stats_cd_alpha2),
+                      ('Cl constant (3.6)', fit.stats_cl_constant),
+                      ('Cd = K1+K2 Cl^2 (3.9)', fit.stats_cd_cl2),
+                      ('E constant (3.13)', fit.stats_e_constant),
+                      ('E = Cl/Cd(alpha^2) (3.14)', fit.stats_e_parabolic)):
+        rows.append((label, f'eps_avg {st.eps_avg:.4f}  eps_max {st.eps_max:.4f}  '
+                            f'sigma {st.sigma:.4f}'))
+    if args.plot:
+        rows.append(('plot written to', out['plot']))
+    print(_table(rows))
+    return 0
+
+
+def cmd_compare(args) -> int:
+    """``npam compare``: model (NPAM, --model file, or --bag) against a reference."""
+    ref = _load_reference(args.reference)
+    name, kin, coeffs = model_from_args(args, ref)
+    out = {'reference': args.reference}
+    if args.bag:
+        from .bag_reference import model_from_bag
+        model = model_from_bag(Path(args.bag), kin)
+        t, ct, cz, label = model.t_hat, -2 * model.fx_hat, 2 * model.fz_hat, 'recorded'
+        ref_c = ref
+    elif args.model:
+        model = read_force_history(args.model)
+        t, ct, cz, label = model.t_hat, -2 * model.fx_hat, 2 * model.fz_hat, args.model
+        ref_c = ref
+    else:
+        r, source = run_model(args, kin, coeffs, name, ref)
+        out.update(_result_dict(name, r, source))
+        t, ct, cz, label = r.t, r.ct, r.cz, f'NPAM option {r.option} ({r.e_model})'
+        ref_c = _reference_period(ref, kin)
+    comp = _compare(t, ct, cz, ref_c, kin)
+    out['comparison'] = comp.as_dict()
+    if args.plot:
+        ref1 = _reference_period(ref, kin)
+        out['plot'] = _plot(args.plot, f'Case {name}: {label} vs reference', kin,
+                            {label: (t, ct, cz) if not args.bag else
+                             _fold_one_period(t, ct, cz, kin),
+                             'reference': (ref1.t_hat, -2 * ref1.fx_hat, 2 * ref1.fz_hat)},
+                            'reference')
+    if args.json:
+        print(json.dumps(out, indent=2))
+    else:
+        rows = [('model', label), ('reference', args.reference)] + _stats_rows(comp)
+        rows += _stroke_rows(comp)
+        if args.plot:
+            rows.append(('plot written to', out['plot']))
+        print(_table(rows))
+    failed = []
+    if args.max_eps_ct is not None and comp.ct.eps_avg > args.max_eps_ct:
+        failed.append(f'Ct eps_avg {comp.ct.eps_avg:.4f} > {args.max_eps_ct}')
+    if args.max_eps_cz is not None and comp.cz.eps_avg > args.max_eps_cz:
+        failed.append(f'Cz eps_avg {comp.cz.eps_avg:.4f} > {args.max_eps_cz}')
+    if failed:
+        print('npam: FAIL: ' + '; '.join(failed), file=sys.stderr)
+        return 1
+    return 0
+
+
+def _fold_one_period(t, ct, cz, kin):
+    """Phase-average a multi-period recording onto one period for plotting."""
+    hist = ForceHistory(np.asarray(t), -0.5 * np.asarray(ct), 0.5 * np.asarray(cz),
+                        kinematics=kin)
+    one = _reference_period(hist, kin)
+    return one.t_hat, -2 * one.fx_hat, 2 * one.fz_hat
+
+
+# ---------------------------------------------------------------------------
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``npam`` argument parser."""
+    parser = argparse.ArgumentParser(prog='npam', description=__doc__.split('\n')[0])
+    sub = parser.add_subparsers(dest='command', required=True)
+    p = sub.add_parser('predict', help='run NPAM on a case or explicit inputs')
+    _add_model_args(p)
+    p.add_argument('--reference', help='reference force history (CSV) or bag to compare')
+    p.add_argument('--csv', help='write the predicted force history to this CSV')
+    _add_output_args(p)
+    p.set_defaults(func=cmd_predict)
+    p = sub.add_parser('fit', help='fit chapter-3 constants to a force history')
+    p.add_argument('forces', help='force-history CSV (docs/force_history_format.md)')
+    p.add_argument('--periods', type=int, help='use only the last N whole periods')
+    _add_model_args(p)
+    _add_output_args(p)
+    p.set_defaults(func=cmd_fit)
+    p = sub.add_parser('compare', help='model against a reference: eps_avg, eps_max, sigma')
+    p.add_argument('--reference', required=True, help='reference force history or bag')
+    p.add_argument('--model', help='model force history (default: run NPAM)')
+    p.add_argument('--bag', help='recorded bag whose `wrench` is the model')
+    p.add_argument('--max-eps-ct', type=float, help='exit 1 if Ct eps_avg exceeds this')
+    p.add_argument('--max-eps-cz', type=float, help='exit 1 if Cz eps_avg exceeds this')
+    _add_model_args(p)
+    _add_output_args(p)
+    p.set_defaults(func=cmd_compare)
+    return parser
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Entry point of the ``npam`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except (ValueError, OSError, CliError) as exc:
+        print(f'npam: error: {exc}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == '__main__':
+    sys.exit(main())
