@@ -37,6 +37,7 @@ from .kinematics import Kinematics
 from .statistics import ErrorStats, error_stats
 from .validation import check_array, check_finite
 
+
 @dataclass(frozen=True)
 class LiftDrag:
     """Section coefficients along a force history (eqs. 3.3–3.6).
