@@ -106,7 +106,7 @@ class WingState:
         return half * (cd * vx - cl * vz), half * (cl * vx + cd * vz)
 
 
-_GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(32)
+_GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(20)
 
 
 class PeriodGrid:
@@ -151,16 +151,18 @@ def period_mean(kin: Kinematics, state: WingState, grid: Optional[PeriodGrid] = 
     if idx.size == 0:  # smooth periodic integrand: the trapezoid rule is spectral
         fx, fz, _ = state.force(grid.hdot, grid.theta)
         return float(np.mean(fx)), float(np.mean(fz))
-    # one crossing per breakpoint passed between two grid points
-    lo, hi = np.minimum(branch[idx], nxt[idx]), np.maximum(branch[idx], nxt[idx])
-    count = hi - lo
-    idx = np.repeat(idx, count)
-    a_brk = brk[np.repeat(lo, count) + np.arange(count.sum())
-                - np.repeat(np.cumsum(count) - count, count)]
+    if brk.size == 1:  # the usual law: one breakpoint, alpha = 0
+        a_brk = brk[0]
+    else:  # one crossing per breakpoint passed between two grid points
+        lo, hi = np.minimum(branch[idx], nxt[idx]), np.maximum(branch[idx], nxt[idx])
+        count = hi - lo
+        idx = np.repeat(idx, count)
+        a_brk = brk[np.repeat(lo, count) + np.arange(count.sum())
+                    - np.repeat(np.cumsum(count) - count, count)]
     alpha_next = np.concatenate((alpha[1:], alpha[:1]))
     t0, t1 = grid.t[idx], grid.t[idx] + grid.dt
     g0, g1 = alpha[idx] - a_brk, alpha_next[idx] - a_brk
-    for _ in range(2):  # regula falsi keeps the bracket
+    for _ in range(1):  # regula falsi keeps the bracket
         tc = t0 - g0 * (t1 - t0) / (g1 - g0)
         gc = grid.alpha(state, tc) - a_brk
         left = np.sign(gc) == np.sign(g0)
@@ -288,7 +290,8 @@ def option2(kin: Kinematics, coeffs: Coefficients, e_model: str = 'constant',
     step = relaxation
     for it in range(1, int(max_iter) + 1):
         try:
-            state = WingState(induced_velocity(x[0], x[1], kin.h0), law, 1.0, kin.beta)
+            speed = 0.0 if it == 1 else state.induced.speed
+            state = WingState(induced_velocity(x[0], x[1], kin.h0, speed), law, 1.0, kin.beta)
         except MomentumDomainError as exc:
             raise ConvergenceError(f'Option 2 left the momentum-theory domain at iteration '
                                    f'{it}: {exc}') from exc

@@ -70,7 +70,7 @@ def _quartic(s: float, c2: float, n_x: float, u_inf: float):
     return p, dp
 
 
-def _speed_root(c2: float, n_x: float, u_inf: float) -> float:
+def _speed_root(c2: float, n_x: float, u_inf: float, guess: float = 0.0) -> float:
     """Smallest non-negative root ``s`` of ``s⁴ − 2 n_x U s³ + U² s² − c² = 0``.
 
     Where ``p`` rises monotonically (``n_x <= √(8/9)``) a bracketed Newton
@@ -81,7 +81,7 @@ def _speed_root(c2: float, n_x: float, u_inf: float) -> float:
         return 0.0
     c = math.sqrt(c2)
     if n_x <= _SQRT_8_9 or u_inf == 0.0:
-        lo, hi = 0.0, c / math.sqrt(u_inf * u_inf + c)
+        lo, hi = 0.0, guess if guess > 0.0 else c / math.sqrt(u_inf * u_inf + c)
         while _quartic(hi, c2, n_x, u_inf)[0] < 0.0:
             lo, hi = hi, 2.0 * hi
         s = hi
@@ -105,7 +105,7 @@ def _speed_root(c2: float, n_x: float, u_inf: float) -> float:
 
 
 def solve_disc(fx: float, fz: float, disc_height: float, u_inf: float = 1.0,
-               rho: float = 1.0) -> InducedVelocity:
+               rho: float = 1.0, guess: float = 0.0) -> InducedVelocity:
     """Induced velocity of a disc of height ``disc_height`` per unit span (eq. 2.74).
 
     Parameters are in any consistent unit system: ``fx, fz`` force on the
@@ -122,7 +122,7 @@ def solve_disc(fx: float, fz: float, disc_height: float, u_inf: float = 1.0,
         return InducedVelocity(0.0, 0.0)
     n_x, n_z = fx / f, fz / f
     c = f / (2.0 * rho * height)
-    s = _speed_root(c * c, n_x, u_inf)
+    s = _speed_root(c * c, n_x, u_inf, guess)
     if n_x > _SQRT_8_9 and u_inf > 0.0:
         s_max = (3.0 * n_x - math.sqrt(9.0 * n_x * n_x - 8.0)) * u_inf / 4.0
         g_max = s_max * math.sqrt(max(u_inf ** 2 - 2 * u_inf * n_x * s_max + s_max ** 2, 0.0))
@@ -135,13 +135,15 @@ def solve_disc(fx: float, fz: float, disc_height: float, u_inf: float = 1.0,
     return InducedVelocity(0.0 - s * n_x, 0.0 - s * n_z)
 
 
-def induced_velocity(mean_fx: float, mean_fz: float, h0: float) -> InducedVelocity:
+def induced_velocity(mean_fx: float, mean_fz: float, h0: float,
+                     guess: float = 0.0) -> InducedVelocity:
     """Nondimensional induced velocity ``(û_i, ŵ_i)`` from the mean forces (eq. 2.76).
 
     ``mean_fx, mean_fz`` are ``F̄/(ρ U∞² c)`` per unit span, ``h0`` is
     ``h0/c``; solves ``F̄ = −4 (h0/c) v̂ |e_x + v̂|``.
     """
-    return solve_disc(mean_fx, mean_fz, 2.0 * check_positive('h0 (h0/c)', h0), 1.0, 1.0)
+    return solve_disc(mean_fx, mean_fz, 2.0 * check_positive('h0 (h0/c)', h0), 1.0, 1.0,
+                      guess)
 
 
 def residual(v: InducedVelocity, mean_fx: float, mean_fz: float, h0: float):

@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# Set up everything npam_ros needs on a fresh Debian 12 / Python 3.11 machine:
+# a virtual environment in .venv with ROS 2 Jazzy (PyPI wheels) and the package
+# installed in editable mode with its test extras; as root, also Debian's
+# OpenFOAM (for the CFD smoke test).  Idempotent: reruns only what changed.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+
+PY=${PYTHON:-python3}
+as_root() { if [ "$(id -u)" = 0 ]; then "$@"; elif command -v sudo >/dev/null; then sudo "$@"; else return 1; fi; }
+apt_updated=0
+apt_install() {
+  [ "$apt_updated" = 1 ] || { as_root apt-get update -qq && apt_updated=1; }
+  as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "$@" >/dev/null
+}
+
+if [ ! -x .venv/bin/python ]; then
+  if ! "$PY" -m venv .venv 2>/dev/null; then
+    rm -rf .venv
+    apt_install python3-venv python3-pip
+    "$PY" -m venv .venv
+  fi
+fi
+
+stamp=.venv/.npam_setup_stamp
+want=$(cat setup.py setup.cfg package.xml | sha256sum | cut -c1-16)
+if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
+  .venv/bin/python -m pip install -q --upgrade pip 2>&1 | grep -v '^WARNING: Location' || true
+  .venv/bin/python -m pip install -q -e '.[test]' 2>&1 | grep -v '^WARNING: Location' || true
+  .venv/bin/python -c 'import rclpy, npam_ros, mcap' && echo "$want" > "$stamp"
+fi
+
+if [ "${NPAM_SKIP_OPENFOAM:-0}" != 1 ] && ! command -v pimpleFoam >/dev/null 2>&1 \
+   && [ ! -x /usr/bin/pimpleFoam ] && command -v apt-get >/dev/null 2>&1; then
+  apt_install openfoam || echo "setup: OpenFOAM not installed (needs root); its smoke test will be skipped"
+fi

@@ -1,0 +1,12 @@
+#!/usr/bin/env bash
+# Set up (scripts/setup.sh) and run the whole test suite: lint, then pytest.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-42}
+export MPLBACKEND=Agg
+export AMENT_PREFIX_PATH="$PWD/.venv${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
+export WM_PROJECT_DIR=${WM_PROJECT_DIR:-/usr/share/openfoam}
+bash scripts/setup.sh
+.venv/bin/python -m flake8 npam_ros test benchmarks scripts
+.venv/bin/python -m pytest -q "$@"
