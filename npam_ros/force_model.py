@@ -285,12 +285,13 @@ def option2(kin: Kinematics, coeffs: Coefficients, e_model: str = 'constant',
     x = np.array([check_finite('initial_guess[0] (mean Fx_hat)', initial_guess[0]),
                   check_finite('initial_guess[1] (mean Fz_hat)', initial_guess[1])])
     grid = PeriodGrid(kin)
+    state: Optional[WingState] = None
     history = []
     prev_x = prev_f = None
     step = relaxation
     for it in range(1, int(max_iter) + 1):
         try:
-            speed = 0.0 if it == 1 else state.induced.speed
+            speed = 0.0 if state is None else state.induced.speed
             state = WingState(induced_velocity(x[0], x[1], kin.h0, speed), law, 1.0, kin.beta)
         except MomentumDomainError as exc:
             raise ConvergenceError(f'Option 2 left the momentum-theory domain at iteration '
