@@ -141,9 +141,15 @@ def read_force_history(path: str) -> Tuple[Dict[str, str], Dict[str, np.ndarray]
 
 
 def period_means(t: np.ndarray, y: np.ndarray, period: float) -> np.ndarray:
-    """Mean of ``y`` over each complete period ``[n T, (n + 1) T)`` (sample mean)."""
-    idx = np.floor(np.asarray(t) / period * (1 + 1e-12)).astype(int)
-    n_full = int(math.floor(t[-1] / period + 1e-9)) if len(t) else 0
+    """Sample mean of ``y`` over each complete period ``(n T, (n + 1) T]``.
+
+    The half-open interval matches the solver output, which starts at
+    ``t = Δt`` and has a sample at ``t = T``; with uniform steps it is the
+    exact period mean of a periodic signal.
+    """
+    t = np.asarray(t, dtype=float)
+    idx = np.ceil(t / period - 1e-9).astype(int) - 1
+    n_full = int(math.floor(t[-1] / period + 1e-9)) if t.size else 0
     return np.array([np.mean(y[idx == n]) for n in range(n_full) if np.any(idx == n)])
 
 

@@ -70,7 +70,7 @@ def _complete(tdir: str) -> bool:
         if not os.path.isfile(path) or os.path.getsize(path) < 64:
             return False
         with open(path, 'rb') as fh:
-            fh.seek(-200, os.SEEK_END)
+            fh.seek(max(0, os.path.getsize(path) - 200))
             if _FOOTER not in fh.read():
                 return False
     return True

@@ -1,0 +1,269 @@
+"""OpenFOAM case writer, motion table, conventions, post-processing and queue helpers."""
+
+import json
+import math
+import os
+import re
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from npam_ros.cfd import case as C
+from npam_ros.cfd import postprocess as pp
+from npam_ros.cfd import queue as Q
+
+T_PERIOD = 2 * math.pi / 1.41
+
+
+def _theta_deg(case, t):
+    """Independent pitch law θ = θm + 30 sin(1.41 t + φ) in degrees."""
+    tm = {'0': 0.0, '1': 10.0, '2': 20.0}[case[0]]
+    phi = 30.0 + 20.0 * int(case[3])
+    return tm + 30.0 * np.sin(1.41 * t + math.radians(phi))
+
+
+def test_case_table():
+    assert len(C.CASES) == 18
+    assert C.CASES['1003'] == (10.0, 90.0)
+    assert C.CASES['2000'] == (20.0, 30.0)
+    assert C.CASES['0005'] == (0.0, 130.0)
+    kin = C.case_kinematics('2004')
+    assert kin.theta_m == pytest.approx(math.radians(20))
+    assert kin.phi == pytest.approx(math.radians(110))
+    assert kin.period == pytest.approx(T_PERIOD)
+    with pytest.raises(ValueError):
+        C.case_kinematics('3003')
+
+
+@pytest.mark.parametrize('case', ['1003', '2000', '0001'])
+def test_motion_table_equals_kinematics(tmp_path, case):
+    cfg = C.CaseConfig(case, 'S', periods=2)
+    C.write_case(cfg, str(tmp_path))
+    with open(tmp_path / 'constant' / '6DoF.dat') as fh:
+        t, d, r = C.parse_motion_table(fh.read())
+    assert t[0] == 0.0 and t[-1] >= 2 * T_PERIOD
+    assert np.all(np.diff(t) > 0)
+    assert np.allclose(d[:, 0], 0.0, atol=1e-15) and np.allclose(d[:, 2], 0.0, atol=1e-15)
+    assert np.max(np.abs(d[:, 1] - np.sin(1.41 * t))) < 1e-9
+    assert np.allclose(r[:, :2], 0.0, atol=1e-15)
+    expected_rz = -(_theta_deg(case, t) - _theta_deg(case, 0.0))
+    assert np.max(np.abs(r[:, 2] - expected_rz)) < 1e-9
+
+
+def _read_points(path):
+    """Vectors of an ascii OpenFOAM vectorField file (header and // comments skipped)."""
+    with open(path) as fh:
+        body = fh.read().split('}', 1)[1]
+    body = '\n'.join(ln for ln in body.splitlines() if not ln.lstrip().startswith('//'))
+    body = body.split('(', 1)[1]
+    return np.array(body.replace('(', ' ').replace(')', ' ').split(), float).reshape(-1, 3)
+
+
+def _mesh_points(case_dir):
+    return _read_points(os.path.join(case_dir, 'constant', 'polyMesh', 'points'))
+
+
+def test_initial_pose_and_nose_up_sign(tmp_path):
+    """Trailing edge is at pivot + 0.75 (cos θ, -sin θ) + (0, h) at every table time."""
+    cfg = C.CaseConfig('1003', 'S', periods=1)
+    C.write_case(cfg, str(tmp_path))
+    pts = _mesh_points(str(tmp_path))
+    te0 = pts[0, :2]
+    th0 = math.radians(40.0)  # θ(0) = 10 + 30 sin 90°
+    assert te0 == pytest.approx([0.25 + 0.75 * math.cos(th0), -0.75 * math.sin(th0)], abs=1e-10)
+    t, d, r = C.motion_table(cfg.kinematics, T_PERIOD, 64)
+    for ti, di, ri in zip(t, d, r):
+        te = C.transform_points(te0[None, :], 0.25, di, ri)[0]
+        th = math.radians(_theta_deg('1003', ti))
+        assert te == pytest.approx([0.25 + 0.75 * math.cos(th),
+                                    math.sin(1.41 * ti) - 0.75 * math.sin(th)], abs=1e-9)
+    # θ(0) is the maximum of case 1003: every later rotation is nose-down and
+    # raises the trailing edge; in case 0000 θ first grows (nose-up) and lowers it.
+    assert np.all(C.transform_points(te0[None, :], 0.25, 0 * d[1], r[1])[0, 1] > te0[1])
+    kin0 = C.case_kinematics('0000')
+    t0, d0, r0 = C.motion_table(kin0, T_PERIOD, 64)
+    assert kin0.pitch(t0[1]) > kin0.pitch(0.0) and r0[1, 2] < 0
+    te_00 = np.array([0.25 + 0.75 * math.cos(kin0.pitch(0.0)), -0.75 * math.sin(kin0.pitch(0.0))])
+    assert C.transform_points(te_00[None, :], 0.25, 0 * d0[1], r0[1])[0, 1] < te_00[1]
+
+
+def test_dictionaries(tmp_path):
+    cfg = C.CaseConfig('2000', 'S', periods=6, pivot=1 / 3)
+    C.write_case(cfg, str(tmp_path))
+    with open(tmp_path / 'system' / 'controlDict') as fh:
+        cd = fh.read()
+    dt = float(re.search(r'^deltaT\s+(\S+);', cd, re.M).group(1))
+    end = float(re.search(r'^endTime\s+(\S+);', cd, re.M).group(1))
+    assert dt == pytest.approx(T_PERIOD / 1500, rel=1e-12)
+    assert end == pytest.approx(6 * T_PERIOD, rel=1e-12)
+    assert re.search(r'startFrom\s+latestTime;', cd)
+    assert re.search(r'type\s+forces;', cd) and re.search(r'patches\s+\(airfoil\);', cd)
+    assert re.search(r'rho\s+rhoInf;', cd) and re.search(r'rhoInf\s+1;', cd)
+    assert re.search(r'CofR\s+\(0.333333333333333 0 0\);', cd)
+    m = re.search(r'forces\s*\{(.*?)\}', cd, re.S).group(1)
+    assert re.search(r'writeControl\s+timeStep;', m) and re.search(r'writeInterval\s+1;', m)
+    with open(tmp_path / 'constant' / 'transportProperties') as fh:
+        assert re.search(r'nu\s+0.001;', fh.read())
+    with open(tmp_path / 'constant' / 'dynamicMeshDict') as fh:
+        dm = fh.read()
+    assert 'dynamicMotionSolverFvMesh' in dm and 'tabulated6DoFMotion' in dm
+    assert re.search(r'CofG\s+\(0.333333333333333 0 0\);', dm)
+    with open(tmp_path / 'system' / 'fvSolution') as fh:
+        assert re.search(r'nNonOrthogonalCorrectors\s+1;', fh.read())
+    with open(tmp_path / '0' / 'U') as fh:
+        u = fh.read()
+    assert 'movingWallVelocity' in u and 'freestreamVelocity' in u
+    assert cfg.run_name == '2000_pivot0.3333'
+
+
+def _synthetic_force_dat(t, f_total, f_visc):
+    lines = ['# Force', '# CofR : (2.5e-01 0 0)', '#',
+             '# Time (total_x total_y total_z) (pressure_x pressure_y pressure_z) '
+             '(viscous_x viscous_y viscous_z)']
+    for ti, ft, fv in zip(t, f_total, f_visc):
+        fp = ft - fv
+        lines.append(f'{ti:.15g}\t({ft[0]:.12e} {ft[1]:.12e} 0)\t({fp[0]:.12e} {fp[1]:.12e} 0)'
+                     f'\t({fv[0]:.12e} {fv[1]:.12e} 0)')
+    return '\n'.join(lines) + '\n'
+
+
+def test_parse_and_merge_restarts(tmp_path):
+    dt = 0.01
+    t1 = dt * np.arange(1, 101)       # first segment to t = 1.0 (killed at 1.0)
+    t2 = dt * np.arange(81, 151)      # restart from 0.8 overrides 0.81..1.0
+    f1 = np.column_stack([np.full(100, 1.0), np.full(100, 2.0), np.zeros(100)])
+    f2 = np.column_stack([np.full(70, 3.0), np.full(70, 4.0), np.zeros(70)])
+    for start, t, f in (('0', t1, f1), ('0.8', t2, f2)):
+        d = tmp_path / 'postProcessing' / 'forces' / start
+        d.mkdir(parents=True)
+        text = _synthetic_force_dat(t, f, 0.25 * f)
+        if start == '0.8':
+            text += '1.51\t(1 2'   # truncated last line of a killed run
+        (d / 'force.dat').write_text(text)
+    t, f = pp.read_run_forces(str(tmp_path))
+    assert np.allclose(t, dt * np.arange(1, 151))
+    assert np.allclose(f[:80, 0], 1.0) and np.allclose(f[80:, 0], 3.0)
+    assert np.allclose(f[:80, 1], 2.0) and np.allclose(f[80:, 1], 4.0)
+
+
+def test_postprocess_round_trip(tmp_path, monkeypatch):
+    monkeypatch.setenv('NPAM_RUNS', str(tmp_path / 'runs'))
+    monkeypatch.setattr(Q, 'reference_dir', lambda: str(tmp_path / 'ref'))
+    cfg = C.CaseConfig('1003', 'L1', periods=3, span=0.1)
+    cdir = Q.run_dir(cfg)
+    assert cdir == str(tmp_path / 'runs' / 'L1' / '1003')
+    n = 3 * cfg.n_steps_period
+    t = cfg.dt * np.arange(1, n + 1)
+    fx = -0.2 + 0.5 * np.sin(1.41 * t)        # F̂x per unit span
+    fz = 0.8 + 1.5 * np.cos(1.41 * t + 0.3)   # F̂z
+    f = np.column_stack([fx, fz, np.zeros(n)]) * cfg.span
+    d = os.path.join(cdir, 'postProcessing', 'forces', '0')
+    os.makedirs(d)
+    with open(os.path.join(d, 'force.dat'), 'w') as fh:
+        fh.write(_synthetic_force_dat(t, f, 0.1 * f))
+    os.makedirs(os.path.join(cdir, f'{t[-1]:.12g}'))
+    csv = Q.postprocess_case(cfg, samples=240)
+    assert csv == str(tmp_path / 'ref' / '1003.csv')
+    with open(csv) as fh:
+        lines = fh.read().splitlines()
+    assert lines[0] == '# npam-force-history v1'
+    assert '# case: 1003' in lines and '# k: 1.41' in lines and '# phi_deg: 90' in lines
+    assert '# theta_m_deg: 10' in lines and '# theta0_deg: 30' in lines
+    header = [ln for ln in lines if not ln.startswith('#')][0]
+    assert header == 't_hat,fx_hat,fz_hat,h_hat,theta'
+    meta, cols = pp.read_force_history(csv)
+    ts = cols['t_hat']
+    assert ts.size == 3 * 240 and np.all(np.diff(ts) > 0)
+    assert np.allclose(np.diff(ts), T_PERIOD / 240, rtol=1e-4)
+    assert np.allclose(cols['fx_hat'], -0.2 + 0.5 * np.sin(1.41 * ts), atol=2e-6)
+    assert np.allclose(cols['fz_hat'], 0.8 + 1.5 * np.cos(1.41 * ts + 0.3), atol=5e-6)
+    assert np.allclose(cols['h_hat'], np.sin(1.41 * ts), atol=1e-6)
+    assert np.allclose(cols['theta'], np.radians(_theta_deg('1003', ts)), atol=1e-6)
+    with open(str(tmp_path / 'ref' / '1003.json')) as fh:
+        info = json.load(fh)
+    assert info['periods'] == 3 and info['mesh_cells'] == 21504
+    assert info['pivot_x_over_c'] == 0.25
+    assert info['dt'] == pytest.approx(T_PERIOD / 6000)
+    assert np.allclose(info['mean_fx_per_period'], -0.2, atol=1e-9)
+    assert np.allclose(info['mean_fz_per_period'], 0.8, atol=1e-9)
+    assert max(info['rel_change_mean_fz']) < 1e-9
+    assert os.path.getsize(csv) < 150_000
+
+
+def test_thesis_constants_of_synthetic_polar():
+    """Forces built from Cl = 2π α, Cd = K1 + K2 α² recover K1, K2 exactly."""
+    kin = C.case_kinematics('1003')
+    t = kin.period_samples(4000)
+    hd = kin.plunge_rate(t)
+    eps = np.arctan(hd)
+    alpha = kin.pitch(t) - eps
+    u2 = 1 + hd ** 2
+    cl, cd = 1.1 * np.sign(alpha), 0.07 + 3.1 * alpha ** 2
+    # Invert eqs. 3.3-3.4: F̂x = U² (Cd cos ε + Cl sin ε) / 2, F̂z = U² (Cl cos ε − Cd sin ε) / 2.
+    fx = u2 * (cd * np.cos(eps) + cl * np.sin(eps)) / 2
+    fz = u2 * (cl * np.cos(eps) - cd * np.sin(eps)) / 2
+    c = pp.thesis_constants(t, fx, fz, kin)
+    assert c['k1'] == pytest.approx(0.07, abs=1e-10)
+    assert c['k2'] == pytest.approx(3.1, abs=1e-10)
+    assert c['cl_pos'] == pytest.approx(1.1) and c['cl_neg'] == pytest.approx(-1.1)
+
+
+def test_queue_helpers(tmp_path, monkeypatch):
+    monkeypatch.delenv('NPAM_RUNS', raising=False)
+    assert Q.runs_root() == '/var/tmp/npam_runs'
+    repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    assert not os.path.abspath(Q.runs_root()).startswith(repo)
+    assert Q.stride_for(6000, 240) == 25
+    assert Q.stride_for(9000, 240) == 36
+    assert Q.stride_for(4000, 240) == 16
+    cfg = C.CaseConfig('1003', 'L1', periods=6, pivot=0.5)
+    assert Q.output_stem(cfg).endswith(os.path.join('reference', 'studies', 'L1', '1003_pivot0.5'))
+    assert Q.output_stem(C.CaseConfig('1003')).endswith(os.path.join('reference', '1003'))
+    assert Q.output_stem(C.CaseConfig('1003', 'L2')).endswith(os.path.join('studies', 'L2', '1003'))
+    # Incomplete (killed) time directories are removed; complete ones kept.
+    footer = '\n// ' + '*' * 73 + ' //\n'
+    for name, ok in (('0.5', True), ('0.75', False)):
+        d = tmp_path / name / 'polyMesh'
+        d.mkdir(parents=True)
+        for f in ('U', 'p', 'phi', 'polyMesh/points'):
+            body = 'x' * 100 + (footer if ok else '')
+            (tmp_path / name / f).write_text(body)
+    assert Q.latest_time(str(tmp_path)) == 0.75
+    assert Q.clean_incomplete(str(tmp_path)) == ['0.75']
+    assert Q.latest_time(str(tmp_path)) == 0.5
+
+
+@pytest.mark.skipif(shutil.which('pimpleFoam') is None, reason='pimpleFoam not on PATH')
+def test_pimplefoam_smoke(tmp_path):
+    """A few real pimpleFoam steps: finite forces, and the moved mesh follows the kinematics."""
+    cfg = C.CaseConfig('1003', 'S', periods=1)
+    cdir = str(tmp_path / 'case')
+    C.write_case(cfg, cdir)
+    nsteps = 12
+    path = os.path.join(cdir, 'system', 'controlDict')
+    with open(path) as fh:
+        cd = fh.read()
+    cd = re.sub(r'^endTime\s+\S+;', f'endTime {nsteps * cfg.dt:.15g};', cd, flags=re.M)
+    cd = re.sub(r'^writeInterval\s+\S+;', f'writeInterval {nsteps};', cd, flags=re.M)
+    cd = re.sub(r'^writeFormat\s+\S+;', 'writeFormat ascii;', cd, flags=re.M)
+    with open(path, 'w') as fh:
+        fh.write(cd)
+    env = dict(os.environ, WM_PROJECT_DIR=os.environ.get('WM_PROJECT_DIR',
+                                                         '/usr/share/openfoam'))
+    res = subprocess.run(['pimpleFoam', '-case', cdir], env=env, capture_output=True,
+                         text=True, timeout=120)
+    assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+    t, f = pp.read_run_forces(cdir)
+    assert t.size == nsteps and np.allclose(t, cfg.dt * np.arange(1, nsteps + 1))
+    assert np.all(np.isfinite(f))
+    tend = Q.time_dirs(cdir)[-1]
+    assert tend == pytest.approx(nsteps * cfg.dt)
+    tname = [n for n in os.listdir(cdir) if n not in ('0',) and n[0].isdigit()][0]
+    moved = _read_points(os.path.join(cdir, tname, 'polyMesh', 'points'))
+    th = math.radians(_theta_deg('1003', tend))
+    h = math.sin(1.41 * tend)
+    # Trailing edge (point 0) where the kinematics put it: nose-up lowers it.
+    assert moved[0, :2] == pytest.approx([0.25 + 0.75 * math.cos(th),
+                                          h - 0.75 * math.sin(th)], abs=1e-6)
