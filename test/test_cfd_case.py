@@ -221,7 +221,8 @@ def test_queue_helpers(tmp_path, monkeypatch):
     cfg = C.CaseConfig('1003', 'L1', periods=6, pivot=0.5)
     assert Q.output_stem(cfg).endswith(os.path.join('reference', 'studies', 'L1', '1003_pivot0.5'))
     assert Q.output_stem(C.CaseConfig('1003')).endswith(os.path.join('reference', '1003'))
-    assert Q.output_stem(C.CaseConfig('1003', 'L2')).endswith(os.path.join('studies', 'L2', '1003'))
+    stem_l2 = Q.output_stem(C.CaseConfig('1003', 'L2'))
+    assert stem_l2.endswith(os.path.join('studies', 'L2', '1003'))
     # Incomplete (killed) time directories are removed; complete ones kept.
     footer = '\n// ' + '*' * 73 + ' //\n'
     for name, ok in (('0.5', True), ('0.75', False)):

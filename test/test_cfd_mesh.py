@@ -71,8 +71,8 @@ def test_patches_cover_boundary(level_mesh):
     assert starts[0] == pm.n_internal_faces
     assert all(s + z == s2 for s, z, s2 in zip(starts, sizes, starts[1:]))
     assert starts[-1] + sizes[-1] == pm.faces.shape[0]
-    assert [p[:2] for p in pm.patches] == [('airfoil', 'wall'), ('farfield', 'patch'),
-                                            ('frontAndBack', 'empty')]
+    expected = [('airfoil', 'wall'), ('farfield', 'patch'), ('frontAndBack', 'empty')]
+    assert [p[:2] for p in pm.patches] == expected
     fcen, farea = M.face_centres_areas(pm.points, pm.faces)
     name = {p[0]: slice(p[2], p[2] + p[3]) for p in pm.patches}
     # Airfoil faces: normals point into the airfoil (out of the fluid domain).
