@@ -50,7 +50,6 @@ setup(
     maintainer_email='npam-ros@example.org',
     description='NPAM flapping-wing aerodynamic force estimator for ROS 2 Jazzy.',
     license='Apache-2.0',
-    tests_require=['pytest'],
     entry_points={
         'console_scripts': [
             'npam = npam_ros.cli:main',
