@@ -1,0 +1,677 @@
+"""The estimator's logic without ROS: configuration, updates, per-sample forces.
+
+``npam_ros.nodes.estimator`` is a thin adapter around :class:`EstimatorCore`:
+it turns messages into calls and the returned events into messages.  All of
+the behaviour the node promises is here and testable without DDS:
+
+* :data:`PARAMETERS` — every declared parameter with its default (the values
+  of ``config/estimator.yaml``), unit, range or choices; :func:`check_parameter`
+  and :meth:`EstimatorConfig.validate` give the reason a value is rejected,
+  always as ``"<name> = <value> is invalid: allowed <range>"``.
+* :func:`compute_update` — one NPAM update (thesis figs. 3.1 / 3.2): SI
+  kinematics → nondimensional (eq. 2.30) → coefficients (named case, explicit
+  constants, or the thesis table nearest the identified θm, φ) →
+  :func:`npam_ros.force_model.predict` (induced velocity eq. 2.76, then
+  ``C_L0`` eq. 2.43 for Option 1 or the Option 2 fixed point).
+* :class:`EstimatorCore` — pairs the streams, evaluates the force of every
+  paired sample with the current update, detects strokes, accumulates the
+  stroke mean, identifies the kinematics of the last full period at each
+  stroke end and schedules the next update.
+
+Frames.  The model works in the thesis frame (x downstream, z up, θ nose up).
+The published frame ``wing`` follows REP-103 (x forward, y left, z up): it is
+the model frame turned 180° about z, so ``F_x,wing = −F_x,model`` (thrust
+positive), ``F_y,wing = 0``, ``F_z,wing = F_z,model`` (lift positive), see
+:func:`to_wing_frame`.  Option 1's input means are given in that frame too.
+
+Update timing (deterministic).  An update requested at the stroke end with
+stamp ``t_e`` is applied to the first paired sample with stamp ``≥ t_e +
+update_delay`` (and never to the stroke-end sample itself); if it is not
+computed by then, the core waits for it.  So the force of every sample is a
+function of the sample stream and the configuration only, whether updates run
+inline or in a worker thread, and an offline run reproduces it exactly.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from concurrent.futures import Future
+from dataclasses import dataclass, fields, replace
+import math
+import time
+from typing import Any, Callable, Deque, Dict, List, Optional, Tuple, Union
+
+import numpy as np
+
+from .cases import CASE_NAMES, in_validity_envelope, nearest_case, thesis_case
+from .coefficients import Coefficients, E_MODELS
+from .dimensional import KinematicsSI, Scale
+from .force_model import predict, WingState
+from .identification import identify_period, Identification, Pairer, PairedSample, \
+    StrokeDetector
+from .validation import interval
+
+COEFFICIENT_SOURCES = ('case', 'explicit', 'table')
+U_INF_SOURCES = ('parameter', 'topic')
+RELIABILITIES = ('best_effort', 'reliable')
+MAX_STROKE_SAMPLES = 200_000
+"""A stroke longer than this (200 s at 1 kHz) is abandoned (no reversal)."""
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One declared parameter: default, meaning, unit and allowed values."""
+
+    name: str
+    default: Any
+    description: str
+    low: Optional[float] = None
+    high: Optional[float] = None
+    choices: Optional[Tuple[str, ...]] = None
+    read_only: bool = False
+    unit: str = ''
+
+
+_C1003 = thesis_case('1003').coefficients
+
+PARAMETERS: Tuple[ParamSpec, ...] = (
+    ParamSpec('chord', 0.03, 'airfoil chord c', 1e-6, 100.0, unit='m'),
+    ParamSpec('span', 0.1, 'span b the force is reported for', 1e-6, 1000.0, unit='m'),
+    ParamSpec('pivot', 0.25, 'pivot (fraction of chord from the leading edge); '
+              'NPAM forces do not depend on it, torque is reported as zero', 0.0, 1.0),
+    ParamSpec('rho', 1.2, 'fluid density', 1e-6, 2000.0, unit='kg/m^3'),
+    ParamSpec('u_inf', 0.5, 'free-stream speed used when u_inf_source is parameter, and as '
+              'fallback when the u_inf topic is silent', 1e-6, 1000.0, unit='m/s'),
+    ParamSpec('u_inf_source', 'parameter', 'where U_inf comes from: parameter | topic '
+              '(std_msgs/Float64 on u_inf)', choices=U_INF_SOURCES),
+    ParamSpec('u_inf_timeout', 1.0, 'a u_inf topic value older than this is stale; the '
+              'parameter is used instead', 1e-3, 3600.0, unit='s'),
+    ParamSpec('option', 2, 'NPAM option: 1 (mean forces in) or 2 (Cl+- known, iterate)',
+              1, 2),
+    ParamSpec('e_model', 'constant', 'efficiency model: constant | parabolic',
+              choices=E_MODELS),
+    ParamSpec('coefficient_source', 'case', 'constants from: case (named thesis case) | '
+              'explicit (cl_pos..cd_neg) | table (thesis case nearest the identified '
+              'theta_m, phi)', choices=COEFFICIENT_SOURCES),
+    ParamSpec('case', '1003', 'thesis case name for coefficient_source = case',
+              choices=CASE_NAMES),
+    ParamSpec('cl_pos', _C1003.cl_pos, 'explicit Cl for alpha_eff > 0', -100.0, 100.0),
+    ParamSpec('cl_neg', _C1003.cl_neg, 'explicit Cl for alpha_eff < 0', -100.0, 100.0),
+    ParamSpec('k1', _C1003.k1, 'explicit parabolic drag K1', -100.0, 100.0),
+    ParamSpec('k2', _C1003.k2, 'explicit parabolic drag K2 (alpha in rad)', -1000.0, 1000.0),
+    ParamSpec('cd_pos', _C1003.cd_pos, 'explicit mean Cd for alpha_eff > 0', -100.0, 100.0),
+    ParamSpec('cd_neg', _C1003.cd_neg, 'explicit mean Cd for alpha_eff < 0', -100.0, 100.0),
+    ParamSpec('tolerance', 1e-8, 'Option 2 fixed-point tolerance on the mean forces '
+              '(nondimensional)', 1e-14, 1e-2),
+    ParamSpec('max_iterations', 200, 'Option 2 iteration limit', 1, 10000),
+    ParamSpec('mean_force_x', 0.00017911564,
+              'Option 1 input mean force along wing x (forward, thrust > 0); default: the '
+              'Option 2 self-consistent mean of the nominal case 1003 at the default scale',
+              -1e6, 1e6, unit='N'),
+    ParamSpec('mean_force_z', 0.00048661142,
+              'Option 1 input mean force along wing z (up); default as mean_force_x',
+              -1e6, 1e6, unit='N'),
+    ParamSpec('nominal_h0', 0.03, 'nominal plunge amplitude, used before the first complete '
+              'period', 1e-9, 100.0, unit='m'),
+    ParamSpec('nominal_frequency', 3.740, 'nominal flapping frequency', 1e-6, 1e4, unit='Hz'),
+    ParamSpec('nominal_theta_m', math.radians(10.0), 'nominal mean pitch',
+              -1.5707, 1.5707, unit='rad'),
+    ParamSpec('nominal_theta0', math.radians(30.0), 'nominal pitch amplitude', 0.0, 1.5707,
+              unit='rad'),
+    ParamSpec('nominal_phi', math.radians(90.0), 'nominal pitch phase ahead of plunge',
+              -2 * math.pi, 2 * math.pi, unit='rad'),
+    ParamSpec('beta', 0.0, 'stroke-plane tilt from vertical toward downstream',
+              -1.5707, 1.5707, unit='rad'),
+    ParamSpec('pairing_tolerance', 0.002, 'largest stamp distance of a pitch sample used to '
+              'interpolate the pitch at a plunge stamp', 1e-9, 10.0, unit='s'),
+    ParamSpec('reversal_hysteresis', 0.01, 'plunge-velocity band a reversal must cross '
+              '(noise rejection)', 0.0, 100.0, unit='m/s'),
+    ParamSpec('update_delay', 0.01, 'stamp delay after a stroke end at which the new update '
+              'is applied (the update runs meanwhile; deterministic)', 0.0, 10.0, unit='s'),
+    ParamSpec('max_rel_rms', 0.1, 'largest normalised residual RMS of a valid '
+              'identification', 1e-9, 10.0),
+    ParamSpec('frame_id', 'wing', 'frame_id of the published wrenches (REP-103: x forward, '
+              'y left, z up)'),
+    ParamSpec('plunge_joint', 'plunge', 'joint name of the plunge (prismatic, up +) in '
+              'JointState', read_only=True),
+    ParamSpec('pitch_joint', 'pitch', 'joint name of the pitch (nose up +) in JointState',
+              read_only=True),
+    ParamSpec('use_joint_states', False, 'take both joints from one joint_states topic '
+              'instead of plunge_state and pitch_state', read_only=True),
+    ParamSpec('qos_depth', 1000, 'depth of the state subscriptions (1 s at 1 kHz)', 1, 100000,
+              read_only=True),
+    ParamSpec('qos_reliability', 'best_effort', 'state subscriptions: best_effort (sensor '
+              'data; matches any publisher) | reliable', choices=RELIABILITIES,
+              read_only=True),
+    ParamSpec('update_in_thread', True, 'compute stroke updates in a worker thread so the '
+              'sample path is not blocked', read_only=True),
+    ParamSpec('diagnostics_period', 1.0, 'period of the heartbeat diagnostics', 0.01, 3600.0,
+              read_only=True, unit='s'),
+)
+SPECS: Dict[str, ParamSpec] = {p.name: p for p in PARAMETERS}
+
+
+def _fmt(value) -> str:
+    return repr(value) if isinstance(value, str) else f'{value:.6g}' if isinstance(
+        value, float) else str(value)
+
+
+def normalize_value(name: str, value):
+    """Accept ``case`` given as an integer (``-p case:=1003`` parses as one)."""
+    if name == 'case' and isinstance(value, int) and not isinstance(value, bool):
+        return f'{value:04d}'
+    return value
+
+
+def check_parameter(name: str, value) -> Optional[str]:
+    """Return ``None`` if ``value`` is allowed for parameter ``name``, else the reason."""
+    spec = SPECS.get(name)
+    if spec is None:
+        return f'{name} is invalid: not a parameter of the estimator'
+    value = normalize_value(name, value)
+    d = spec.default
+    if isinstance(d, bool):
+        ok_type = isinstance(value, bool)
+    elif isinstance(d, int):
+        ok_type = isinstance(value, int) and not isinstance(value, bool)
+    elif isinstance(d, float):
+        ok_type = isinstance(value, (int, float)) and not isinstance(value, bool)
+    else:
+        ok_type = isinstance(value, str)
+    if not ok_type:
+        return (f'{name} = {value!r} is invalid: allowed a value of type '
+                f'{type(d).__name__}')
+    unit = f' {spec.unit}' if spec.unit else ''
+    if spec.choices is not None and value not in spec.choices:
+        return f'{name} = {value!r} is invalid: allowed one of {", ".join(spec.choices)}'
+    if spec.low is not None or spec.high is not None:
+        if not math.isfinite(float(value)) or not spec.low <= value <= spec.high:
+            return (f'{name} = {_fmt(value)}{unit} is invalid: allowed '
+                    f'{interval(spec.low, spec.high)}{unit}')
+    if name == 'frame_id' and not value.strip():
+        return "frame_id = '' is invalid: allowed a non-empty frame name"
+    return None
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """All parameters of the estimator (SI units, angles in rad); see :data:`PARAMETERS`."""
+
+    chord: float = SPECS['chord'].default
+    span: float = SPECS['span'].default
+    pivot: float = SPECS['pivot'].default
+    rho: float = SPECS['rho'].default
+    u_inf: float = SPECS['u_inf'].default
+    u_inf_source: str = SPECS['u_inf_source'].default
+    u_inf_timeout: float = SPECS['u_inf_timeout'].default
+    option: int = SPECS['option'].default
+    e_model: str = SPECS['e_model'].default
+    coefficient_source: str = SPECS['coefficient_source'].default
+    case: str = SPECS['case'].default
+    cl_pos: float = SPECS['cl_pos'].default
+    cl_neg: float = SPECS['cl_neg'].default
+    k1: float = SPECS['k1'].default
+    k2: float = SPECS['k2'].default
+    cd_pos: float = SPECS['cd_pos'].default
+    cd_neg: float = SPECS['cd_neg'].default
+    tolerance: float = SPECS['tolerance'].default
+    max_iterations: int = SPECS['max_iterations'].default
+    mean_force_x: float = SPECS['mean_force_x'].default
+    mean_force_z: float = SPECS['mean_force_z'].default
+    nominal_h0: float = SPECS['nominal_h0'].default
+    nominal_frequency: float = SPECS['nominal_frequency'].default
+    nominal_theta_m: float = SPECS['nominal_theta_m'].default
+    nominal_theta0: float = SPECS['nominal_theta0'].default
+    nominal_phi: float = SPECS['nominal_phi'].default
+    beta: float = SPECS['beta'].default
+    pairing_tolerance: float = SPECS['pairing_tolerance'].default
+    reversal_hysteresis: float = SPECS['reversal_hysteresis'].default
+    update_delay: float = SPECS['update_delay'].default
+    max_rel_rms: float = SPECS['max_rel_rms'].default
+    frame_id: str = SPECS['frame_id'].default
+    plunge_joint: str = SPECS['plunge_joint'].default
+    pitch_joint: str = SPECS['pitch_joint'].default
+    use_joint_states: bool = SPECS['use_joint_states'].default
+    qos_depth: int = SPECS['qos_depth'].default
+    qos_reliability: str = SPECS['qos_reliability'].default
+    update_in_thread: bool = SPECS['update_in_thread'].default
+    diagnostics_period: float = SPECS['diagnostics_period'].default
+
+    def validate(self) -> 'EstimatorConfig':
+        """Raise ValueError with the reason of the first invalid field; return self."""
+        for f in fields(self):
+            reason = check_parameter(f.name, getattr(self, f.name))
+            if reason:
+                raise ValueError(reason)
+        if self.coefficient_source == 'explicit':
+            try:
+                self.explicit_coefficients()
+            except ValueError as exc:
+                raise ValueError(f'explicit coefficients are invalid: {exc}') from None
+        return self
+
+    def with_values(self, values: Dict[str, Any]) -> 'EstimatorConfig':
+        """A validated copy with ``values`` changed (ValueError with the reason)."""
+        ints = {'option', 'max_iterations', 'qos_depth'}
+        values = {k: normalize_value(k, v) for k, v in values.items()}
+        clean = {k: (float(v) if isinstance(SPECS[k].default, float) and k not in ints
+                     and isinstance(v, int) and not isinstance(v, bool) else v)
+                 for k, v in values.items() if k in SPECS}
+        for k in values:
+            if k not in SPECS:
+                raise ValueError(f'{k} is invalid: not a parameter of the estimator')
+        return replace(self, **clean).validate()
+
+    @property
+    def scale(self) -> Scale:
+        """Physical scale with the parameter U∞."""
+        return Scale(self.chord, self.span, self.rho, self.u_inf, self.pivot)
+
+    @property
+    def nominal_kinematics(self) -> KinematicsSI:
+        """Kinematics used before the first complete period."""
+        return KinematicsSI(self.nominal_h0, self.nominal_frequency, self.nominal_theta_m,
+                            self.nominal_theta0, self.nominal_phi, self.beta)
+
+    def explicit_coefficients(self) -> Coefficients:
+        """The explicit constants as :class:`Coefficients`."""
+        return Coefficients(self.cl_pos, self.cl_neg, self.k1, self.k2, self.cd_pos,
+                            self.cd_neg)
+
+
+def to_wing_frame(fx_model: float, fz_model: float) -> Tuple[float, float, float]:
+    """Model-frame force (x downstream, z up) → REP-103 wing frame (x fwd, y left, z up)."""
+    return -fx_model, 0.0, fz_model
+
+
+# --------------------------------------------------------------------------- updates
+
+
+@dataclass(frozen=True)
+class ModelUpdate:
+    """One NPAM update and what produced it (diagnostics are built from it).
+
+    ``state`` evaluates the nondimensional force of a sample; ``scale`` turns
+    the sample into model units and the force into N.  ``state is None``
+    when the update failed (``error`` says why); the previous one stays in use.
+    """
+
+    source: str
+    kinematics: KinematicsSI
+    scale: Scale
+    state: Optional[WingState]
+    case: str
+    option: int
+    e_model: str
+    converged: bool
+    iterations: int
+    mean_force_x: float
+    mean_force_z: float
+    in_envelope: bool
+    processing_time: float
+    identification: Optional[Identification] = None
+    stamp_ns: int = 0
+    error: str = ''
+    cl0: Optional[float] = None
+
+    @property
+    def k(self) -> float:
+        """Reduced frequency ``k = 2π f c / U∞`` (eq. 2.30)."""
+        return 2.0 * math.pi * self.kinematics.frequency * self.scale.time_unit
+
+    def status(self) -> List[Tuple[str, str]]:
+        """Key/value pairs for the diagnostics message."""
+        kin = self.kinematics
+        kv = [('kinematics_source', self.source), ('converged', str(self.converged).lower()),
+              ('iterations', str(self.iterations)), ('option', str(self.option)),
+              ('e_model', self.e_model), ('coefficients', self.case),
+              ('k', repr(self.k)), ('h0_over_c', repr(kin.h0 / self.scale.chord)),
+              ('h0_m', repr(kin.h0)), ('frequency_hz', repr(kin.frequency)),
+              ('theta_m_rad', repr(kin.theta_m)), ('theta0_rad', repr(kin.theta0)),
+              ('phi_rad', repr(kin.phi)), ('u_inf_mps', repr(self.scale.u_inf)),
+              ('in_envelope', str(self.in_envelope).lower()),
+              ('mean_force_x_n', repr(self.mean_force_x)),
+              ('mean_force_z_n', repr(self.mean_force_z)),
+              ('processing_time_ms', f'{self.processing_time * 1e3:.3f}'),
+              ('stamp_ns', str(self.stamp_ns))]
+        if self.cl0 is not None:
+            kv.append(('cl0', repr(self.cl0)))
+        if self.identification is not None:
+            ident = self.identification
+            kv += [('identification_valid', str(ident.valid).lower()),
+                   ('identification_rms', repr(ident.residual_rms)),
+                   ('identification_samples', str(ident.n_samples))]
+        if self.error:
+            kv.append(('error', self.error))
+        return kv
+
+
+def select_coefficients(config: EstimatorConfig,
+                        kin: KinematicsSI) -> Tuple[Coefficients, str]:
+    """Coefficients per ``coefficient_source`` and a label naming them."""
+    if config.coefficient_source == 'explicit':
+        return config.explicit_coefficients(), 'explicit'
+    if config.coefficient_source == 'table':
+        case = nearest_case(kin.theta_m, kin.phi)
+        return case.coefficients, f'table:{case.name}'
+    return thesis_case(config.case).coefficients, f'case:{config.case}'
+
+
+def compute_update(config: EstimatorConfig, kin: KinematicsSI, source: str = 'nominal',
+                   u_inf: Optional[float] = None,
+                   identification: Optional[Identification] = None,
+                   stamp_ns: int = 0) -> ModelUpdate:
+    """Run one NPAM update; never raises for model failures (``error`` is set instead).
+
+    ``u_inf`` overrides the parameter U∞ (e.g. from the topic).  Option 1's
+    input means are the ``mean_force_*`` parameters [N, wing frame], made
+    nondimensional with ``ρ U∞² c b`` and turned to the model frame.
+    """
+    t_start = time.perf_counter()
+    scale = config.scale if u_inf is None else replace(config.scale, u_inf=u_inf)
+    coeffs, label = config.explicit_coefficients(), 'explicit'
+    common = dict(source=source, kinematics=kin, scale=scale, option=config.option,
+                  e_model=config.e_model, in_envelope=in_validity_envelope(kin.theta_m,
+                                                                           kin.phi),
+                  identification=identification, stamp_ns=stamp_ns)
+    try:
+        coeffs, label = select_coefficients(config, kin)
+        kin_hat = kin.to_hat(scale)
+        means = None
+        if config.option == 1:
+            means = (-config.mean_force_x / scale.force_unit,
+                     config.mean_force_z / scale.force_unit)
+        res = predict(kin_hat, coeffs, option=config.option, e_model=config.e_model,
+                      mean_forces=means, n=64, tol=config.tolerance,
+                      max_iter=config.max_iterations)
+    except ValueError as exc:
+        return ModelUpdate(state=None, case=label, converged=False, iterations=0,
+                           mean_force_x=math.nan, mean_force_z=math.nan,
+                           processing_time=time.perf_counter() - t_start,
+                           error=f'{type(exc).__name__}: {exc}', **common)
+    fx, _, fz = to_wing_frame(res.mean_fx * scale.force_unit, res.mean_fz * scale.force_unit)
+    return ModelUpdate(state=res.state, case=label, converged=res.converged,
+                       iterations=res.iterations, mean_force_x=fx, mean_force_z=fz,
+                       processing_time=time.perf_counter() - t_start, cl0=res.cl0, **common)
+
+
+def identify_and_update(config: EstimatorConfig, window: np.ndarray, stamp_ns: int,
+                        u_inf: Optional[float], fallback: KinematicsSI) -> ModelUpdate:
+    """Identify the kinematics of ``window`` (rows t_ns, h, ḣ, θ, θ̇) and update.
+
+    An invalid identification keeps ``fallback`` kinematics (source
+    ``'previous'``) and records the reason as the update's error.
+    """
+    t_start = time.perf_counter()
+    t = (window[:, 0] - window[0, 0]) * 1e-9
+    reason = ''
+    try:
+        ident = identify_period(t, window[:, 1], window[:, 2], window[:, 3], window[:, 4],
+                                beta=config.beta, max_rel_rms=config.max_rel_rms)
+    except ValueError as exc:
+        ident, reason = None, str(exc)
+    if ident is not None and ident.valid:
+        upd = compute_update(config, ident.kinematics, 'identified', u_inf, ident, stamp_ns)
+    else:
+        reason = reason or ident.reason
+        upd = compute_update(config, fallback, 'previous', u_inf, ident, stamp_ns)
+        upd = replace(upd, error=('identification: ' + reason + (
+            '; ' + upd.error if upd.error else '')))
+    return replace(upd, processing_time=time.perf_counter() - t_start)
+
+
+# --------------------------------------------------------------------------- core
+
+
+@dataclass(frozen=True)
+class SampleForce:
+    """The wrench of one paired sample, wing frame, N."""
+
+    stamp_ns: int
+    force: Tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class StrokeMean:
+    """Mean wing-frame force [N] over one complete stroke ending at ``stamp_ns``."""
+
+    stamp_ns: int
+    force: Tuple[float, float, float]
+    samples: int
+    index: int
+
+
+@dataclass(frozen=True)
+class UpdateApplied:
+    """A model update took effect at the sample with stamp ``stamp_ns``."""
+
+    stamp_ns: int
+    update: ModelUpdate
+
+
+@dataclass(frozen=True)
+class Fault:
+    """A rejected input or a failed step; ``message`` names field, value and range."""
+
+    key: str
+    message: str
+    level: str = 'WARN'
+
+
+Event = Union[SampleForce, StrokeMean, UpdateApplied, Fault]
+
+
+def _done(value) -> Future:
+    fut: Future = Future()
+    fut.set_result(value)
+    return fut
+
+
+def _call_inline(fn: Callable, *args) -> Future:
+    return _done(fn(*args))
+
+
+class EstimatorCore:
+    """Stream-to-estimate pipeline of the estimator node (no ROS).
+
+    Feed samples with :meth:`add_plunge`, :meth:`add_pitch` (or
+    :meth:`add_joints`); each returns the list of events to publish, in order.
+    ``submit(fn, *args) -> Future`` runs stroke updates (default inline; the
+    node passes a thread pool's ``submit``).  ``history`` keeps the last
+    updates with the stamp they took effect at.
+    """
+
+    def __init__(self, config: EstimatorConfig = EstimatorConfig(),
+                 submit: Callable[..., Future] = _call_inline,
+                 clock: Callable[[], float] = time.monotonic):
+        """Validate ``config`` and compute the nominal update."""
+        self.config = config.validate()
+        self._submit = submit
+        self._clock = clock
+        self.pairer = Pairer(int(round(config.pairing_tolerance * 1e9)))
+        self.detector = StrokeDetector(config.reversal_hysteresis)
+        self._strokes: Deque[List[Tuple[int, float, float, float, float]]] = deque(maxlen=2)
+        self._current: List[Tuple[int, float, float, float, float]] = []
+        self._sum = [0.0, 0.0]
+        self.strokes = 0
+        self.u_inf_topic: Optional[Tuple[float, float]] = None  # (value, receipt time)
+        self._pending: Optional[Tuple[int, Future]] = None
+        self.update = compute_update(self.config, self.config.nominal_kinematics, 'nominal')
+        self._active = self.update if self.update.state is not None else None
+        self.history: Deque[Tuple[int, ModelUpdate]] = deque([(0, self.update)], maxlen=1000)
+        self.startup_events: List[Event] = [UpdateApplied(0, self.update)]
+        if self._active is None:
+            self.startup_events.append(Fault('model', f'nominal update failed: '
+                                         f'{self.update.error}', 'ERROR'))
+
+    # ------------------------------------------------------------------ configuration
+    @property
+    def active(self) -> Optional[ModelUpdate]:
+        """The update in use for per-sample forces (``None`` before any succeeded)."""
+        return self._active
+
+    def set_config(self, config: EstimatorConfig) -> List[Event]:
+        """Adopt a validated configuration; recompute the update at once."""
+        config = config.validate()
+        old = self.config
+        self.config = config
+        if config.pairing_tolerance != old.pairing_tolerance:
+            self.pairer.tolerance_ns = int(round(config.pairing_tolerance * 1e9))
+        self.detector.hysteresis = config.reversal_hysteresis
+        if self._active is not None and self._active.source != 'nominal':
+            kin, source = self._active.kinematics, 'reconfigured'
+        else:
+            kin, source = config.nominal_kinematics, 'nominal'
+        upd = compute_update(config, kin, source, self.current_u_inf()[0])
+        return self._install(upd, self.history[-1][0] if self.history else 0)
+
+    def set_u_inf(self, value: float) -> List[Event]:
+        """A U∞ reading from the topic [m/s]; rejected (Fault) unless finite and > 0."""
+        spec = SPECS['u_inf']
+        if not (isinstance(value, float) and math.isfinite(value) and value >= spec.low):
+            return [Fault('u_inf', f'u_inf (topic) = {value!r} m/s is invalid: allowed '
+                          f'{interval(spec.low, None)} m/s; keeping the previous value')]
+        self.u_inf_topic = (value, self._clock())
+        return []
+
+    def current_u_inf(self) -> Tuple[float, str]:
+        """U∞ [m/s] to use for the next update and where it came from."""
+        cfg = self.config
+        if cfg.u_inf_source == 'topic':
+            if self.u_inf_topic is not None and \
+                    self._clock() - self.u_inf_topic[1] <= cfg.u_inf_timeout:
+                return self.u_inf_topic[0], 'topic'
+            return cfg.u_inf, 'parameter (u_inf topic silent)'
+        return cfg.u_inf, 'parameter'
+
+    # ------------------------------------------------------------------ inputs
+    def _check(self, joint: str, position, velocity) -> Optional[Fault]:
+        for fname, v in (('position', position), ('velocity', velocity)):
+            if not math.isfinite(v):
+                return Fault(f'{joint}.{fname}', f'{joint}.{fname} = {v!r} is invalid: '
+                             'allowed a finite number; sample dropped')
+        return None
+
+    def add_plunge(self, stamp_ns: int, h: float, hdot: float) -> List[Event]:
+        """A plunge sample: stamp [ns], h [m] (up +), ḣ [m/s]."""
+        bad = self._check(self.config.plunge_joint, h, hdot)
+        if bad:
+            return [bad]
+        return self._paired(self.pairer.add_plunge(stamp_ns, h, hdot), 'plunge')
+
+    def add_pitch(self, stamp_ns: int, theta: float, thetadot: float) -> List[Event]:
+        """A pitch sample: stamp [ns], θ [rad] (nose up +), θ̇ [rad/s]."""
+        bad = self._check(self.config.pitch_joint, theta, thetadot)
+        if bad:
+            return [bad]
+        return self._paired(self.pairer.add_pitch(stamp_ns, theta, thetadot), 'pitch')
+
+    def add_joints(self, stamp_ns: int, h: float, hdot: float, theta: float,
+                   thetadot: float) -> List[Event]:
+        """Both joints at one stamp (a ``joint_states`` message)."""
+        bad = (self._check(self.config.plunge_joint, h, hdot)
+               or self._check(self.config.pitch_joint, theta, thetadot))
+        if bad:
+            return [bad]
+        out = self._paired(self.pairer.add_pitch(stamp_ns, theta, thetadot), 'pitch')
+        return out + self._paired(self.pairer.add_plunge(stamp_ns, h, hdot), 'plunge')
+
+    def _paired(self, samples: List[PairedSample], stream: str) -> List[Event]:
+        out: List[Event] = []
+        if self.pairer.last_reject:
+            out.append(Fault(f'{stream}.stamp', self.pairer.last_reject + '; sample dropped'))
+            self.pairer.last_reject = ''
+        for s in samples:
+            out.extend(self._sample(s))
+        return out
+
+    # ------------------------------------------------------------------ per sample
+    def _install(self, upd: ModelUpdate, stamp_ns: int) -> List[Event]:
+        self.update = upd
+        self.history.append((stamp_ns, upd))
+        events: List[Event] = [UpdateApplied(stamp_ns, upd)]
+        if upd.state is not None:
+            self._active = upd
+        if upd.error:
+            level = 'ERROR' if upd.state is None else 'WARN'
+            events.append(Fault('model' if upd.state is None else 'identification',
+                                upd.error + ('' if upd.state is not None else
+                                             '; keeping the previous update'), level))
+        return events
+
+    def _sample(self, s: PairedSample) -> List[Event]:
+        events: List[Event] = []
+        if self._pending is not None and s.stamp_ns >= self._pending[0]:
+            fut = self._pending[1]
+            self._pending = None
+            events.extend(self._install(fut.result(), s.stamp_ns))
+        act = self._active
+        if act is None:
+            return events
+        sc = act.scale
+        fx_hat, fz_hat = act.state.force_scalar(s.hdot / sc.u_inf, s.theta)
+        unit = sc.force_unit
+        force = to_wing_frame(fx_hat * unit, fz_hat * unit)
+        events.append(SampleForce(s.stamp_ns, force))
+        self._current.append((s.stamp_ns, s.h, s.hdot, s.theta, s.thetadot))
+        self._sum[0] += force[0]
+        self._sum[1] += force[2]
+        if self.detector.update(s.hdot):
+            events.extend(self._stroke_end(s.stamp_ns))
+        elif len(self._current) > MAX_STROKE_SAMPLES:
+            events.append(Fault('stroke', f'stroke length = {len(self._current)} samples is '
+                                f'invalid: allowed [1, {MAX_STROKE_SAMPLES}] (no plunge '
+                                'reversal); stroke discarded'))
+            self._reset_strokes()
+        return events
+
+    def _reset_strokes(self) -> None:
+        self._strokes.clear()
+        self._current = []
+        self._sum = [0.0, 0.0]
+        self.detector.reset()
+        self.strokes = 0
+
+    def _stroke_end(self, stamp_ns: int) -> List[Event]:
+        events: List[Event] = []
+        stroke, n = self._current, len(self._current)
+        self.strokes += 1
+        if self.strokes > 1:  # the first "stroke" starts mid-way: not a complete one
+            events.append(StrokeMean(stamp_ns, (self._sum[0] / n, 0.0, self._sum[1] / n), n,
+                                     self.strokes - 1))
+            self._strokes.append(stroke)
+        self._current = []
+        self._sum = [0.0, 0.0]
+        if len(self._strokes) == 2:
+            if self._pending is not None:  # an older update not yet applied: apply it now
+                events.extend(self._install(self._pending[1].result(), stamp_ns))
+                self._pending = None
+            window = np.array(self._strokes[0] + self._strokes[1], dtype=float)
+            window[:, 0] = np.array([r[0] for r in self._strokes[0] + self._strokes[1]],
+                                    dtype=np.int64) - self._strokes[0][0][0]
+            fallback = (self._active.kinematics if self._active is not None
+                        else self.config.nominal_kinematics)
+            fut = self._submit(identify_and_update, self.config, window, stamp_ns,
+                               self.current_u_inf()[0] if self.config.u_inf_source == 'topic'
+                               else None, fallback)
+            delay = max(int(round(self.config.update_delay * 1e9)), 1)
+            self._pending = (stamp_ns + delay, fut)
+        return events
+
+
+def joint_values(names, positions, velocities, joint: str, topic: str) -> Tuple[float, float]:
+    """``(position, velocity)`` of ``joint`` in a JointState's arrays.
+
+    Raises ValueError naming the topic, field, value and what is allowed when
+    the joint is missing or the arrays are too short.
+    """
+    try:
+        i = list(names).index(joint)
+    except ValueError:
+        raise ValueError(f'{topic}.name = {list(names)!r} is invalid: allowed a list '
+                         f'containing {joint!r} (the configured joint name)') from None
+    for fname, arr in (('position', positions), ('velocity', velocities)):
+        if len(arr) <= i:
+            raise ValueError(f'{topic}.{fname} length = {len(arr)} is invalid: allowed '
+                             f'len(name) = {len(names)} entries (joint {joint!r} at {i})')
+    return float(positions[i]), float(velocities[i])

@@ -1,0 +1,366 @@
+"""NPAM force estimator node: joint states in, aerodynamic wrench out.
+
+A thin adapter over :class:`npam_ros.estimator_core.EstimatorCore`
+(parameters → library call → message); see ``docs/ros_interface.md``.
+
+Subscriptions (sensor-data QoS: best effort, keep last ``qos_depth`` = 1000,
+volatile — best effort matches both best-effort and reliable publishers, and
+1000 deep holds a full second at 1 kHz so a burst is not lost to the queue):
+
+* ``plunge_state``, ``pitch_state`` (``sensor_msgs/JointState``; joints
+  ``plunge_joint`` [m, m/s, up +] and ``pitch_joint`` [rad, rad/s, nose up +]),
+  or both on ``joint_states`` when ``use_joint_states`` is true;
+* ``u_inf`` (``std_msgs/Float64`` [m/s]), used when ``u_inf_source = topic``.
+
+Publications (reliable, so every subscriber kind can match):
+
+* ``wrench`` (``geometry_msgs/WrenchStamped``): one per paired sample, stamp =
+  the sample's stamp, force [N] for the configured span in frame
+  ``frame_id`` = ``wing`` (REP-103: x forward = −x of the thesis, so thrust
+  is +x; y left; z up).  Torque is zero: NPAM has no pitching moment.
+* ``stroke_wrench`` (same type): mean force over each complete stroke,
+  stamped with the stroke-end sample.
+* ``diagnostics`` (``diagnostic_msgs/DiagnosticArray``): each model update
+  (converged, iterations, identified kinematics, in-envelope flag, processing
+  time, coefficient source), each rejected input or parameter (field, value,
+  allowed range), and a heartbeat every ``diagnostics_period``.
+
+Run: ``ros2 run npam_ros estimator`` or ``npam-estimator``; without
+``--params-file`` the installed ``share/npam_ros/config/estimator.yaml`` (or the
+source tree's ``config/estimator.yaml``) is loaded.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
+import os
+import sys
+import time
+from typing import List, Optional, Sequence
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import WrenchStamped
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, \
+    SetParametersResult
+import rclpy
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException, \
+    ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from ..estimator_core import EstimatorConfig, EstimatorCore, Fault, joint_values, \
+    PARAMETERS, ParamSpec, SampleForce, SPECS, StrokeMean, UpdateApplied, check_parameter
+
+NODE_NAME = 'estimator'
+LEVELS = {'OK': DiagnosticStatus.OK, 'WARN': DiagnosticStatus.WARN,
+          'ERROR': DiagnosticStatus.ERROR}
+FAULT_REPEAT = 1.0
+"""Seconds between two diagnostics of the same fault key (all are counted)."""
+
+
+def descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    """ParameterDescriptor with range and description for a :class:`ParamSpec`."""
+    unit = f' [{spec.unit}]' if spec.unit else ''
+    text = spec.description + unit
+    if spec.choices:
+        text += ' (one of: ' + ', '.join(spec.choices) + ')'
+    d = ParameterDescriptor(description=text, read_only=spec.read_only,
+                            dynamic_typing=spec.name == 'case')
+    if spec.low is not None and isinstance(spec.default, float):
+        d.floating_point_range = [FloatingPointRange(from_value=float(spec.low),
+                                                     to_value=float(spec.high), step=0.0)]
+    elif spec.low is not None and isinstance(spec.default, int) and \
+            not isinstance(spec.default, bool):
+        d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high),
+                                        step=1)]
+    return d
+
+
+def default_params_file() -> Optional[str]:
+    """The installed ``share/npam_ros/config/estimator.yaml``, else the source tree's."""
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        path = os.path.join(get_package_share_directory('npam_ros'), 'config',
+                            'estimator.yaml')
+        if os.path.isfile(path):
+            return path
+    except Exception:  # noqa: B902 - no ament index: fall back to the package path
+        pass
+    here = os.path.dirname(os.path.abspath(__file__))
+    path = os.path.normpath(os.path.join(here, '..', '..', 'config', 'estimator.yaml'))
+    return path if os.path.isfile(path) else None
+
+
+def with_default_params(argv: Sequence[str]) -> List[str]:
+    """``argv`` with ``--params-file <default>`` added when none is given.
+
+    It is inserted right after the first ``--ros-args`` so that any ``-p``
+    given by the user still overrides it.
+    """
+    argv = list(argv)
+    if '--params-file' in argv:
+        return argv
+    path = default_params_file()
+    if path is None:
+        return argv
+    if '--ros-args' in argv:
+        i = argv.index('--ros-args') + 1
+        return argv[:i] + ['--params-file', path] + argv[i:]
+    return argv + ['--ros-args', '--params-file', path]
+
+
+def stamp_ns(stamp) -> int:
+    """``builtin_interfaces/Time`` → integer nanoseconds."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+class EstimatorNode(Node):
+    """ROS adapter of :class:`EstimatorCore`."""
+
+    def __init__(self):
+        """Declare parameters, build the core, create the endpoints."""
+        super().__init__(NODE_NAME)
+        self.startup_rejected: List[str] = []
+        values = {spec.name: self._declare(spec) for spec in PARAMETERS}
+        config = EstimatorConfig()
+        for name, value in values.items():  # cross-field checks, one field at a time
+            try:
+                config = config.with_values({name: value})
+            except ValueError as exc:
+                self._reject_startup(name, str(exc))
+                self.set_parameters([Parameter(name, value=SPECS[name].default)])
+        self.config = config
+        self._pool = ThreadPoolExecutor(1, thread_name_prefix='npam_update') \
+            if config.update_in_thread else None
+        self.core = EstimatorCore(config, self._pool.submit) if self._pool else \
+            EstimatorCore(config)
+        self._fault_counts = {}
+        self._fault_last = {}
+        self._pending_config: Optional[EstimatorConfig] = None
+
+        reliability = (ReliabilityPolicy.BEST_EFFORT if config.qos_reliability == 'best_effort'
+                       else ReliabilityPolicy.RELIABLE)
+        state_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=config.qos_depth,
+                               reliability=reliability, durability=DurabilityPolicy.VOLATILE)
+        out_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                             reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.VOLATILE)
+        self.pub_wrench = self.create_publisher(WrenchStamped, 'wrench', out_qos)
+        self.pub_stroke = self.create_publisher(WrenchStamped, 'stroke_wrench', out_qos)
+        self.pub_diag = self.create_publisher(DiagnosticArray, 'diagnostics', 100)
+        if config.use_joint_states:
+            self.create_subscription(JointState, 'joint_states', self._on_joint_states,
+                                     state_qos)
+        else:
+            self.create_subscription(JointState, 'plunge_state', self._on_plunge, state_qos)
+            self.create_subscription(JointState, 'pitch_state', self._on_pitch, state_qos)
+        u_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+        self.create_subscription(Float64, 'u_inf', self._on_u_inf, u_qos)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._after_set_parameters)
+        self.create_timer(config.diagnostics_period, self._heartbeat)
+        self._handle(self.core.startup_events)
+        for reason in self.startup_rejected:
+            self._publish_fault(Fault('parameter.' + reason.split(' ', 1)[0],
+                                      'rejected at start-up: ' + reason, 'ERROR'))
+        self.get_logger().info(
+            f'estimator ready: option {config.option}, e_model {config.e_model}, '
+            f'coefficients {self.core.update.case}, U_inf {config.u_inf} m/s, '
+            f'frame {config.frame_id!r}, inputs '
+            f'{"joint_states" if config.use_joint_states else "plunge_state + pitch_state"}')
+
+    # ------------------------------------------------------------------ parameters
+    def _declare(self, spec: ParamSpec):
+        desc = descriptor(spec)
+        try:
+            return self.declare_parameter(spec.name, spec.default, desc).value
+        except (InvalidParameterValueException, InvalidParameterTypeException,
+                ParameterException) as exc:
+            given = self._parameter_overrides.get(spec.name)
+            value = given.value if given is not None else None
+            reason = check_parameter(spec.name, value) or str(exc)
+            self._reject_startup(spec.name, reason)
+            return self.declare_parameter(spec.name, spec.default, desc,
+                                          ignore_override=True).value
+
+    def _reject_startup(self, name: str, reason: str) -> None:
+        self.startup_rejected.append(f'{reason}; using the default {SPECS[name].default!r}')
+
+    def _on_set_parameters(self, params: List[Parameter]) -> SetParametersResult:
+        """Validate a runtime change as a whole; reject it with the reason."""
+        try:
+            values = {p.name: p.value for p in params}
+            for name, value in values.items():
+                reason = check_parameter(name, value)
+                if reason:
+                    raise ValueError(reason)
+                if SPECS[name].read_only and value != getattr(self.config, name):
+                    raise ValueError(f'{name} is read-only: allowed only at start-up')
+            self._pending_config = self.config.with_values(values)
+        except ValueError as exc:
+            self._pending_config = None
+            self._publish_fault(Fault('parameter.' + str(exc).split(' ', 1)[0],
+                                      f'{exc}; change rejected'))
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _after_set_parameters(self, params: List[Parameter]) -> None:
+        cfg, self._pending_config = self._pending_config, None
+        if cfg is None or not hasattr(self, 'core'):
+            return
+        try:
+            self.config = cfg
+            self._handle(self.core.set_config(cfg))
+        except Exception as exc:  # noqa: B902 - never let a callback raise
+            self._publish_fault(Fault('parameter', f'applying parameters failed: {exc}',
+                                      'ERROR'))
+
+    # ------------------------------------------------------------------ inputs
+    def _on_plunge(self, msg: JointState) -> None:
+        self._on_joint(msg, 'plunge_state', self.config.plunge_joint, self.core.add_plunge)
+
+    def _on_pitch(self, msg: JointState) -> None:
+        self._on_joint(msg, 'pitch_state', self.config.pitch_joint, self.core.add_pitch)
+
+    def _on_joint(self, msg, topic, joint, add) -> None:
+        try:
+            pos, vel = joint_values(msg.name, msg.position, msg.velocity, joint, topic)
+            self._handle(add(stamp_ns(msg.header.stamp), pos, vel))
+        except ValueError as exc:
+            self._publish_fault(Fault(f'{topic}.input', f'{exc}; message dropped'))
+        except Exception as exc:  # noqa: B902 - never let a callback raise
+            self._publish_fault(Fault(f'{topic}.internal', f'{type(exc).__name__}: {exc}',
+                                      'ERROR'))
+
+    def _on_joint_states(self, msg: JointState) -> None:
+        try:
+            cfg = self.config
+            h, hd = joint_values(msg.name, msg.position, msg.velocity, cfg.plunge_joint,
+                                 'joint_states')
+            th, thd = joint_values(msg.name, msg.position, msg.velocity, cfg.pitch_joint,
+                                   'joint_states')
+            self._handle(self.core.add_joints(stamp_ns(msg.header.stamp), h, hd, th, thd))
+        except ValueError as exc:
+            self._publish_fault(Fault('joint_states.input', f'{exc}; message dropped'))
+        except Exception as exc:  # noqa: B902 - never let a callback raise
+            self._publish_fault(Fault('joint_states.internal',
+                                      f'{type(exc).__name__}: {exc}', 'ERROR'))
+
+    def _on_u_inf(self, msg: Float64) -> None:
+        try:
+            self._handle(self.core.set_u_inf(msg.data))
+        except Exception as exc:  # noqa: B902 - never let a callback raise
+            self._publish_fault(Fault('u_inf.internal', f'{type(exc).__name__}: {exc}',
+                                      'ERROR'))
+
+    # ------------------------------------------------------------------ outputs
+    def _handle(self, events) -> None:
+        frame = self.config.frame_id
+        for ev in events:
+            if isinstance(ev, SampleForce):
+                self.pub_wrench.publish(self._wrench(ev.stamp_ns, ev.force, frame))
+            elif isinstance(ev, StrokeMean):
+                self.pub_stroke.publish(self._wrench(ev.stamp_ns, ev.force, frame))
+            elif isinstance(ev, UpdateApplied):
+                self._publish_update(ev)
+            elif isinstance(ev, Fault):
+                self._publish_fault(ev)
+
+    @staticmethod
+    def _wrench(ns: int, force, frame: str) -> WrenchStamped:
+        msg = WrenchStamped()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+        msg.header.frame_id = frame
+        f = msg.wrench.force
+        f.x, f.y, f.z = force
+        return msg
+
+    def _status(self, name: str, level: str, message: str, kv) -> DiagnosticStatus:
+        return DiagnosticStatus(level=LEVELS[level], name=f'{NODE_NAME}: {name}',
+                                message=message, hardware_id=self.config.frame_id,
+                                values=[KeyValue(key=k, value=str(v)) for k, v in kv])
+
+    def _publish(self, statuses) -> None:
+        msg = DiagnosticArray(status=statuses)
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.pub_diag.publish(msg)
+
+    def _counters(self):
+        p = self.core.pairer
+        u, u_src = self.core.current_u_inf()
+        return [('paired', p.paired), ('unpaired', p.unpaired), ('rejected_stamps', p.rejected),
+                ('pending_plunge', p.pending), ('strokes', self.core.strokes),
+                ('u_inf_now_mps', repr(u)), ('u_inf_source', u_src),
+                ('faults', sum(self._fault_counts.values()))]
+
+    def _update_message(self, upd) -> tuple:
+        if upd.state is None:
+            return 'ERROR', f'update failed: {upd.error}'
+        if upd.source == 'nominal':
+            return 'OK', 'no complete period yet: using the nominal kinematics'
+        if upd.error:
+            return 'WARN', upd.error
+        return 'OK', f'updated from {upd.source} kinematics'
+
+    def _publish_update(self, ev: UpdateApplied) -> None:
+        level, text = self._update_message(ev.update)
+        self._publish([self._status('update', level, text,
+                                    ev.update.status() + [('applied_at_ns', ev.stamp_ns)]
+                                    + self._counters())])
+
+    def _publish_fault(self, fault: Fault) -> None:
+        self._fault_counts[fault.key] = self._fault_counts.get(fault.key, 0) + 1
+        now = time.monotonic()
+        if now - self._fault_last.get(fault.key, -1e9) < FAULT_REPEAT:
+            return
+        self._fault_last[fault.key] = now
+        self.get_logger().warning(fault.message) if fault.level == 'WARN' else \
+            self.get_logger().error(fault.message)
+        self._publish([self._status('fault', fault.level, fault.message,
+                                    [('key', fault.key),
+                                     ('count', self._fault_counts[fault.key])])])
+
+    def _heartbeat(self) -> None:
+        try:
+            upd = self.core.active or self.core.update
+            level, text = self._update_message(upd)
+            kv = upd.status() + self._counters()
+            if self.startup_rejected:
+                level = 'ERROR' if level == 'ERROR' else 'WARN'
+                text += '; rejected at start-up: ' + ' | '.join(self.startup_rejected)
+            self._publish([self._status('heartbeat', level, text, kv)])
+        except Exception as exc:  # noqa: B902 - never let a callback raise
+            self.get_logger().error(f'heartbeat failed: {type(exc).__name__}: {exc}')
+
+    def destroy_node(self):
+        """Stop the update worker, then the node."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+        return super().destroy_node()
+
+
+def main(args: Optional[Sequence[str]] = None) -> int:
+    """Entry point of ``ros2 run npam_ros estimator`` / ``npam-estimator``."""
+    argv = with_default_params(sys.argv if args is None else args)
+    node = None
+    try:
+        rclpy.init(args=argv)
+        node = EstimatorNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
