@@ -268,3 +268,30 @@ def test_pimplefoam_smoke(tmp_path):
     # Trailing edge (point 0) where the kinematics put it: nose-up lowers it.
     assert moved[0, :2] == pytest.approx([0.25 + 0.75 * math.cos(th),
                                           h - 0.75 * math.sin(th)], abs=1e-6)
+
+
+def test_report_section(tmp_path, monkeypatch):
+    from npam_ros.cfd import report as R
+    ref = tmp_path / 'pkg' / 'data' / 'reference'
+    ref.mkdir(parents=True)
+    (tmp_path / 'pkg' / 'data' / 'thesis_constants.csv').write_text(
+        '# comment\ncase,periodic,k1,k2,cl_pos,cl_neg\n1003,1,0.0788,3.064,1.5176,-0.4222\n')
+    info = {'case': '1003', 'mesh_cells': 21504, 'dt': 7.4269e-4, 'periods': 6,
+            'wall_time_per_period_s': 570.0, 'rel_change_mean_fx': [0.1, 0.004],
+            'rel_change_mean_fz': [0.2, 0.01],
+            'thesis_constants_check': {'last_period': {'cl_pos': 1.61, 'cl_neg': -0.35,
+                                                       'k1': 0.0788, 'k2': 3.17}}}
+    (ref / '1003.json').write_text(json.dumps(info))
+    monkeypatch.setattr(R, 'reference_dir', lambda: str(ref))
+    monkeypatch.setenv('NPAM_RUNS', str(tmp_path / 'none'))
+    text = R.status_markdown()
+    row = [ln for ln in text.splitlines() if ln.startswith('| `')][0]
+    assert '| 21504 |' in row and '| 570 |' in row and '0.40 %' in row and '1.00 %' in row
+    assert '1.610 (1.518, +6 %)' in row and '0.079 (0.079, +0 %)' in row
+    doc = tmp_path / 'doc.md'
+    doc.write_text('# title\n\nintro\n')
+    R.update_doc(str(doc), 'first\n')
+    R.update_doc(str(doc), 'second\n')
+    out = doc.read_text()
+    assert out.startswith('# title\n\nintro\n') and 'second' in out and 'first' not in out
+    assert out.count(R.BEGIN) == 1 and out.count(R.END) == 1

@@ -153,8 +153,14 @@ def run_case(cfg: CaseConfig, progress: bool = True) -> float:
     if t0 >= cfg.end_time - 0.5 * cfg.dt:
         return 0.0
     state = _load_state(cdir)
-    nseg = len(state['segments'])
-    log_path = os.path.join(cdir, f'log.pimpleFoam.{nseg:02d}')
+    nlog = len([n for n in os.listdir(cdir) if n.startswith('log.pimpleFoam.')])
+    log_path = os.path.join(cdir, f'log.pimpleFoam.{nlog:02d}')
+    # The segment is recorded at once and its wall time refreshed every minute,
+    # so a killed session (SIGKILL) loses at most a minute of the cost record.
+    seg = {'start': t0, 'end': t0, 'wall_s': 0.0, 'returncode': None,
+           'log': os.path.basename(log_path)}
+    state['segments'].append(seg)
+    _save_state(cdir, state)
     env = dict(os.environ, WM_PROJECT_DIR=os.environ.get('WM_PROJECT_DIR',
                                                          '/usr/share/openfoam'))
     bar = None
@@ -167,22 +173,29 @@ def run_case(cfg: CaseConfig, progress: bool = True) -> float:
     with open(log_path, 'w', encoding='ascii') as log:
         proc = subprocess.Popen(['pimpleFoam', '-case', cdir], stdout=log,
                                 stderr=subprocess.STDOUT, env=env)
+        last_save = time.time()
         try:
             while proc.poll() is None:
                 time.sleep(5)
+                t_log = _log_time(log_path)
                 if bar is not None:
-                    step = round(_log_time(log_path) / cfg.dt)
-                    bar.update(max(0, step - bar.n))
+                    bar.update(max(0, round(t_log / cfg.dt) - bar.n))
+                if time.time() - last_save > 60:
+                    seg.update(end=t_log, wall_s=time.time() - wall0)
+                    _save_state(cdir, state)
+                    last_save = time.time()
         except BaseException:
             proc.terminate()
             proc.wait(timeout=60)
+            seg.update(end=latest_time(cdir), wall_s=time.time() - wall0,
+                       returncode=proc.returncode)
+            _save_state(cdir, state)
             raise
         finally:
             if bar is not None:
                 bar.close()
     wall = time.time() - wall0
-    state['segments'].append({'start': t0, 'end': latest_time(cdir), 'wall_s': wall,
-                              'returncode': proc.returncode, 'log': os.path.basename(log_path)})
+    seg.update(end=latest_time(cdir), wall_s=wall, returncode=proc.returncode)
     _save_state(cdir, state)
     if proc.returncode != 0:
         raise RuntimeError(f'pimpleFoam failed (rc {proc.returncode}), see {log_path}')
