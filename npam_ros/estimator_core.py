@@ -501,8 +501,8 @@ class EstimatorCore:
         self.history: Deque[Tuple[int, ModelUpdate]] = deque([(0, self.update)], maxlen=1000)
         self.startup_events: List[Event] = [UpdateApplied(0, self.update)]
         if self._active is None:
-            self.startup_events.append(Fault('model', f'nominal update failed: '
-                                         f'{self.update.error}', 'ERROR'))
+            self.startup_events.append(
+                Fault('model', f'nominal update failed: {self.update.error}', 'ERROR'))
 
     # ------------------------------------------------------------------ configuration
     @property

@@ -325,6 +325,9 @@ def identify_period(t: Sequence[float], h: Sequence[float], hdot: Sequence[float
         Kinematics(1.0, 1.0, tm, theta0, phi, beta)  # validates the angles
     except ValueError as exc:
         kin, reason = None, f'identified {exc}'
+    if not reason and abs(tm) + theta0 >= math.pi / 2:
+        reason = (f'max |theta| = |theta_m| + theta0 = {abs(tm) + theta0:.4g} rad is invalid: '
+                  f'allowed [0, {math.pi / 2:.6g}) rad (pitch beyond 90 deg)')
     if not reason and rel_rms > max_rel_rms:
         reason = (f'residual_rms (normalised fit residual) = {rel_rms:.4g} is invalid: '
                   f'allowed [0, {max_rel_rms:g}] (the motion is not harmonic)')
