@@ -377,6 +377,23 @@ def _fold_one_period(t, ct, cz, kin):
     return one.t_hat, -2 * one.fx_hat, 2 * one.fz_hat
 
 
+def cmd_report(args) -> int:
+    """``npam report``: the thesis's tables and figures on our reference data."""
+    from .dns_report import default_reference_dir, write_report
+    ref_dir = args.reference_dir or default_reference_dir()
+    analyses = write_report(ref_dir, args.out, args.img_dir)
+    if args.json:
+        def models(a):
+            return {f'option{o}_{e}': ({'ct': m['ct'].as_dict(), 'cz': m['cz'].as_dict()}
+                                       if 'ct' in m else m) for (o, e), m in a.models.items()}
+        print(json.dumps({a.name: {'fit': a.fit.as_dict(), 'models': models(a)}
+                          for a in analyses}, indent=2, default=float))
+    else:
+        print(f'report on {len(analyses)} case(s) written to {args.out} '
+              f'(figures in {args.img_dir})')
+    return 0
+
+
 # ---------------------------------------------------------------------------
 
 def build_parser() -> argparse.ArgumentParser:
@@ -404,6 +421,13 @@ def build_parser() -> argparse.ArgumentParser:
     _add_model_args(p)
     _add_output_args(p)
     p.set_defaults(func=cmd_compare)
+    p = sub.add_parser('report', help="the thesis's tables on our Navier-Stokes data")
+    p.add_argument('--reference-dir', help='directory of <case>.csv reference histories '
+                                           '(default: the bundled ones)')
+    p.add_argument('--out', default='docs/dns_report.md', help='Markdown report path')
+    p.add_argument('--img-dir', default='docs/img/dns', help='directory for the figures')
+    p.add_argument('--json', action='store_true', help='also print the numbers as JSON')
+    p.set_defaults(func=cmd_report)
     return parser
 
 

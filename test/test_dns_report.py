@@ -1,0 +1,64 @@
+"""The DNS report: constants and statistics against the thesis, end to end."""
+
+import numpy as np
+import pytest
+
+from npam_ros.cases import thesis_case
+from npam_ros.cli import main
+from npam_ros.dns_report import analyse_case, thesis_statistics, write_report
+from npam_ros.fitting import forces_from_lift_drag
+from npam_ros.force_history import ForceHistory, write_force_history
+
+
+def synthetic_reference(name, periods=6, per_period=400):
+    """Forces of the chapter-3 model itself (eqs. 3.3-3.6 inverted) with the thesis's constants."""
+    case = thesis_case(name)
+    kin, c = case.kinematics, case.coefficients
+    t = np.arange(periods * per_period) * (kin.period / per_period)
+    hd = kin.plunge_rate(t)
+    eps = np.arctan(hd)
+    alpha = kin.pitch(t) - eps
+    cl = np.where(alpha >= 0, c.cl_pos, c.cl_neg)
+    fx, fz = forces_from_lift_drag(cl, c.k1 + c.k2 * alpha ** 2, eps, np.sqrt(1 + hd ** 2))
+    return ForceHistory(t, fx, fz, kin.plunge(t), kin.pitch(t), metadata={'case': name},
+                        kinematics=kin)
+
+
+@pytest.mark.parametrize('name', ['0002', '1003', '2000'])
+def test_fit_on_model_generated_reference_recovers_thesis_constants(name):
+    a = analyse_case(name, synthetic_reference(name))
+    c = thesis_case(name)
+    assert a.fit.cl_pos == pytest.approx(c.coefficients.cl_pos, rel=1e-6)
+    assert a.fit.cl_neg == pytest.approx(c.coefficients.cl_neg, rel=1e-6)
+    assert a.fit.k1_alpha2 == pytest.approx(c.coefficients.k1, rel=1e-6, abs=1e-9)
+    assert a.fit.k2_alpha2 == pytest.approx(c.coefficients.k2, rel=1e-6)
+    # table 3.11 is the mean of that drag over each sign of alpha: same kinematics
+    assert a.fit.cd_cut_pos == pytest.approx(c.extras['cd_pos'], abs=1e-2)
+    assert a.periods_averaged == 5 and len(a.period_means) == 6
+    assert a.periodicity[0] < 1e-9  # exactly periodic input
+    for key, m in a.models.items():
+        assert 'ct' in m, (key, m)
+        assert np.isfinite(m['ct'].eps_avg) and m['ct'].eps_avg >= 0
+
+
+def test_thesis_statistics_table():
+    th = thesis_statistics()
+    assert th[('4.5', '0002')].eps_avg == pytest.approx(0.1626)
+    assert th[('4.8', '2005')].sigma == pytest.approx(1.0323)
+    assert len(th) == 14 * 18
+
+
+def test_report_written_with_figures(tmp_path, capsys):
+    ref = tmp_path / 'ref'
+    ref.mkdir()
+    write_force_history(ref / '1003.csv', synthetic_reference('1003'))
+    out = tmp_path / 'report.md'
+    assert main(['report', '--reference-dir', str(ref), '--out', str(out), '--img-dir',
+                 str(tmp_path / 'img')]) == 0
+    text = out.read_text()
+    assert '1 of 18 cases' in text and '| 1003 |' in text
+    assert '+1.5176' in text  # thesis Cl+ beside ours
+    pngs = sorted(p.name for p in (tmp_path / 'img').iterdir())
+    assert pngs == ['ct_cz_1003_constant.png', 'ct_cz_1003_parabolic.png', 'forces_1003.png']
+    analyses = write_report(tmp_path / 'empty', tmp_path / 'r2.md', tmp_path / 'img2')
+    assert analyses == [] and 'No reference data yet' in (tmp_path / 'r2.md').read_text()
