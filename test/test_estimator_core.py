@@ -1,0 +1,191 @@
+"""The estimator's ROS-free core: updates, per-sample forces, strokes, config."""
+
+from concurrent.futures import ThreadPoolExecutor
+import math
+
+import numpy as np
+import pytest
+
+from npam_ros.cases import nearest_case, thesis_case
+from npam_ros.dimensional import KinematicsSI, Scale
+from npam_ros.estimator_core import check_parameter, compute_update, EstimatorConfig, \
+    EstimatorCore, Fault, joint_values, PARAMETERS, SampleForce, StrokeMean, to_wing_frame, \
+    UpdateApplied
+from npam_ros.force_model import predict
+
+W = 2 * math.pi * 3.74
+T0_NS = 1_765_000_000_000_000_000  # an epoch-like origin
+
+
+def feed(core, n, freq=3.74, h0=0.03, theta_m=math.radians(10), theta0=math.radians(30),
+         phi=math.radians(90), psi=0.4, start=0):
+    """Feed ``n`` samples at 1 kHz of the thesis motion; return the events."""
+    w = 2 * math.pi * freq
+    events = []
+    for i in range(start, start + n):
+        tau = i * 1e-3
+        ns = T0_NS + i * 1_000_000
+        events += core.add_plunge(ns, h0 * math.sin(w * tau + psi),
+                                  w * h0 * math.cos(w * tau + psi))
+        events += core.add_pitch(ns, theta_m + theta0 * math.sin(w * tau + psi + phi),
+                                 w * theta0 * math.cos(w * tau + psi + phi))
+    return events
+
+
+def samples(n, start=0, psi=0.4):
+    i = np.arange(start, start + n)
+    tau = i * 1e-3
+    return (T0_NS + i * 1_000_000, W * 0.03 * np.cos(W * tau + psi),
+            math.radians(10) + math.radians(30) * np.sin(W * tau + psi + math.pi / 2))
+
+
+def test_nominal_update_is_the_library_prediction():
+    cfg = EstimatorConfig()
+    core = EstimatorCore(cfg)
+    scale = Scale(0.03, 0.1, 1.2, 0.5, 0.25)
+    kin = KinematicsSI(0.03, 3.74, math.radians(10), math.radians(30),
+                       math.radians(90)).to_hat(scale)
+    res = predict(kin, thesis_case('1003').coefficients, option=2)
+    upd = core.update
+    assert upd.source == 'nominal' and upd.converged and upd.case == 'case:1003'
+    assert upd.k == pytest.approx(1.41, abs=1e-3)
+    # Option 2 means, N, in the wing frame (thrust = -Fx_model)
+    unit = 1.2 * 0.5 ** 2 * 0.03 * 0.1
+    assert upd.mean_force_x == pytest.approx(-res.mean_fx * unit, rel=1e-12)
+    assert upd.mean_force_z == pytest.approx(res.mean_fz * unit, rel=1e-12)
+    # the Option 1 defaults are those means
+    assert cfg.mean_force_x == pytest.approx(upd.mean_force_x, rel=1e-9)
+    assert cfg.mean_force_z == pytest.approx(upd.mean_force_z, rel=1e-9)
+    ns, hd, th = samples(100)
+    events = feed(core, 100)
+    forces = [e for e in events if isinstance(e, SampleForce)]
+    assert [f.stamp_ns for f in forces] == list(ns)
+    fx, fz, _ = res.state.force(hd / 0.5, th)
+    got = np.array([f.force for f in forces])
+    np.testing.assert_allclose(got[:, 0], -fx * unit, rtol=1e-12)
+    np.testing.assert_allclose(got[:, 2], fz * unit, rtol=1e-12)
+    assert np.all(got[:, 1] == 0.0)
+
+
+def test_stroke_means_updates_and_identified_kinematics():
+    core = EstimatorCore(EstimatorConfig())
+    events = feed(core, 1200)
+    forces = {e.stamp_ns: e.force for e in events if isinstance(e, SampleForce)}
+    strokes = [e for e in events if isinstance(e, StrokeMean)]
+    updates = [e for e in events if isinstance(e, UpdateApplied)]
+    assert len(forces) == 1200
+    # 1.2 s at 3.74 Hz: 8.98 strokes from psi = 0.4 -> 9 reversals, 8 complete strokes
+    assert len(strokes) == 8 and [s.index for s in strokes] == list(range(1, 9))
+    ordered = sorted(forces)
+    for prev, s in zip(strokes, strokes[1:]):
+        inside = [forces[t] for t in ordered if prev.stamp_ns < t <= s.stamp_ns]
+        assert s.samples == len(inside)
+        assert s.force[0] == pytest.approx(np.mean([f[0] for f in inside]), rel=1e-12)
+        assert s.force[2] == pytest.approx(np.mean([f[2] for f in inside]), rel=1e-12)
+    # an update per stroke end once a full period exists, applied update_delay later
+    assert len(updates) == 7
+    for s, u in zip(strokes[1:], updates):
+        assert u.stamp_ns == s.stamp_ns + 10_000_000
+        assert u.update.source == 'identified' and u.update.converged
+        kin = u.update.kinematics
+        assert kin.frequency == pytest.approx(3.74, rel=1e-6)
+        assert kin.h0 == pytest.approx(0.03, rel=1e-6)
+        assert kin.theta_m == pytest.approx(math.radians(10), abs=1e-6)
+        assert kin.theta0 == pytest.approx(math.radians(30), rel=1e-6)
+        assert kin.phi == pytest.approx(math.radians(90), abs=1e-6)
+        assert u.update.in_envelope
+    # every sample's force is the library's force with the update in effect at its stamp
+    hist = list(core.history)
+    ns, hd, th = samples(1200)
+    for t, h, a in zip(ns, hd, th):
+        upd = [u for s, u in hist if s <= t][-1]
+        sc = upd.scale
+        fx, fz, _ = upd.state.force(np.array([h / sc.u_inf]), np.array([a]))
+        assert forces[t][0] == pytest.approx(-fx[0] * sc.force_unit, rel=1e-12)
+        assert forces[t][2] == pytest.approx(fz[0] * sc.force_unit, rel=1e-12)
+
+
+def test_worker_thread_gives_the_same_outputs_as_inline():
+    inline = feed(EstimatorCore(EstimatorConfig()), 800)
+    with ThreadPoolExecutor(1) as pool:
+        threaded = feed(EstimatorCore(EstimatorConfig(), pool.submit), 800)
+    a = [(e.stamp_ns, e.force) for e in inline if isinstance(e, (SampleForce, StrokeMean))]
+    b = [(e.stamp_ns, e.force) for e in threaded if isinstance(e, (SampleForce, StrokeMean))]
+    assert a == b and len(a) > 800
+
+
+def test_option1_reproduces_the_input_mean_thrust():
+    cfg = EstimatorConfig(option=1, mean_force_x=2.0e-4, mean_force_z=3.0e-4)
+    upd = EstimatorCore(cfg).update
+    assert upd.converged and upd.cl0 is not None
+    # eq. 2.43: C_L0 is chosen so the output mean x-force equals the input one
+    assert upd.mean_force_x == pytest.approx(2.0e-4, rel=1e-9)
+
+
+def test_table_source_takes_the_nearest_case():
+    cfg = EstimatorConfig(coefficient_source='table', nominal_theta_m=math.radians(19),
+                          nominal_phi=math.radians(52))
+    upd = EstimatorCore(cfg).update
+    assert upd.case == 'table:2001' == 'table:' + nearest_case(cfg.nominal_theta_m,
+                                                               cfg.nominal_phi).name
+    assert not upd.in_envelope
+
+
+def test_model_failure_is_reported_not_raised():
+    kin = KinematicsSI(0.03, 3.74, 0.1, 0.5, 1.5)
+    upd = compute_update(EstimatorConfig(max_iterations=1), kin)
+    assert upd.state is None and not upd.converged
+    assert upd.error.startswith('ConvergenceError: Option 2 did not converge')
+
+
+@pytest.mark.parametrize('name, value, reason', [
+    ('chord', -0.03, 'chord = -0.03 m is invalid: allowed [1e-06, 100] m'),
+    ('rho', 0.0, 'rho = 0 kg/m^3 is invalid: allowed [1e-06, 2000] kg/m^3'),
+    ('case', '9999', "case = '9999' is invalid: allowed one of 0000, 0001"),
+    ('e_model', 'linear', "e_model = 'linear' is invalid: allowed one of constant, parabolic"),
+    ('tolerance', 0.0, 'tolerance = 0 is invalid: allowed [1e-14, 0.01]'),
+    ('option', 3, 'option = 3 is invalid: allowed [1, 2]'),
+    ('u_inf', math.nan, 'u_inf = nan m/s is invalid'),
+    ('chord', 'wide', "chord = 'wide' is invalid: allowed a value of type float"),
+])
+def test_invalid_parameters_have_reasons(name, value, reason):
+    assert reason in check_parameter(name, value)
+    with pytest.raises(ValueError) as exc:
+        EstimatorConfig().with_values({name: value})
+    assert reason in str(exc.value)
+
+
+def test_defaults_are_valid_and_cross_checked():
+    cfg = EstimatorConfig().validate()
+    assert all(check_parameter(p.name, getattr(cfg, p.name)) is None for p in PARAMETERS)
+    assert EstimatorConfig().with_values({'case': 2005}).case == '2005'
+    assert EstimatorConfig().with_values({'chord': 1}).chord == 1.0
+    with pytest.raises(ValueError, match='explicit coefficients are invalid: cl_pos'):
+        EstimatorConfig().with_values({'coefficient_source': 'explicit', 'cl_pos': 0.0})
+
+
+def test_rejected_samples_and_u_inf():
+    now = [0.0]
+    core = EstimatorCore(EstimatorConfig(u_inf_source='topic'), clock=lambda: now[0])
+    ev = core.add_plunge(T0_NS, math.nan, 0.0)
+    assert ev == [Fault('plunge.position', 'plunge.position = nan is invalid: allowed a '
+                        'finite number; sample dropped')]
+    assert core.set_u_inf(-1.0)[0].message.startswith('u_inf (topic) = -1.0 m/s is invalid')
+    assert core.current_u_inf() == (0.5, 'parameter (u_inf topic silent)')
+    assert core.set_u_inf(0.7) == [] and core.current_u_inf() == (0.7, 'topic')
+    now[0] = 1.5  # older than u_inf_timeout = 1 s
+    assert core.current_u_inf() == (0.5, 'parameter (u_inf topic silent)')
+
+
+def test_joint_values_names_the_field():
+    assert joint_values(['a', 'pitch'], [1.0, 2.0], [3.0, 4.0], 'pitch', 't') == (2.0, 4.0)
+    with pytest.raises(ValueError, match=r"t.name = \['a'\] is invalid: allowed a list "
+                       r"containing 'pitch'"):
+        joint_values(['a'], [1.0], [1.0], 'pitch', 't')
+    with pytest.raises(ValueError, match='t.velocity length = 1 is invalid'):
+        joint_values(['a', 'pitch'], [1.0, 2.0], [1.0], 'pitch', 't')
+
+
+def test_wing_frame_is_rep103():
+    # model x is downstream; the wing frame's x is forward: thrust (Fx_model < 0) is +x
+    assert to_wing_frame(-1.0, 2.0) == (1.0, 0.0, 2.0)
