@@ -1,0 +1,216 @@
+"""The estimator node as a real process over real DDS (loopback, domain 32)."""
+
+import math
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
+import numpy as np
+import pytest
+from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
+from rcl_interfaces.srv import GetParameters, SetParameters
+from sensor_msgs.msg import JointState
+
+from npam_ros.cases import thesis_case
+from npam_ros.dimensional import KinematicsSI, Scale
+from npam_ros.estimator_core import EstimatorConfig, EstimatorCore, SampleForce, StrokeMean, \
+    UpdateApplied
+from npam_ros.force_model import predict
+
+from _estimator_support import config_params, diag_values, Driver, motion, start_estimator, \
+    stop, wait_until
+
+DOMAIN = 32
+N_SAMPLES = 1200  # 1.2 s at 1 kHz: 4.5 periods, 8 complete strokes
+
+
+@pytest.fixture(scope='module')
+def driver():
+    d = Driver(DOMAIN)
+    yield d
+    d.close()
+
+
+@pytest.fixture(scope='module')
+def estimator(tmp_path_factory):
+    log = tmp_path_factory.mktemp('estimator') / 'estimator.log'
+    proc = start_estimator(DOMAIN, str(log))
+    yield proc
+    rc = stop(proc)
+    text = log.read_text()
+    assert rc == 0, text
+    assert 'Traceback' not in text, text
+
+
+def joint(name, stamp_ns, pos, vel):
+    msg = JointState()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+    msg.name = [name]
+    msg.position = [pos]
+    msg.velocity = [vel]
+    return msg
+
+
+def stamp(msg):
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def double(name, value):
+    return ParameterMsg(name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
+                                                        double_value=value))
+
+
+def string(name, value):
+    return ParameterMsg(name=name, value=ParameterValue(type=ParameterType.PARAMETER_STRING,
+                                                        string_value=value))
+
+
+def get_params(driver, node, names):
+    res = driver.call(GetParameters, f'/{node}/get_parameters', GetParameters.Request(
+        names=names))
+    return [v.double_value if v.type == ParameterType.PARAMETER_DOUBLE else v.string_value
+            for v in res.values]
+
+
+def test_stream_gives_library_forces_strokes_and_diagnostics(driver, estimator):
+    wrenches = driver.collect(WrenchStamped, 'wrench')
+    strokes = driver.collect(WrenchStamped, 'stroke_wrench')
+    diags = driver.collect(DiagnosticArray, 'diagnostics')
+    pub_h = driver.publisher(JointState, 'plunge_state')
+    pub_t = driver.publisher(JointState, 'pitch_state')
+    assert wait_until(lambda: pub_h.get_subscription_count() >= 1
+                      and pub_t.get_subscription_count() >= 1, 20), 'estimator not subscribed'
+    assert wait_until(lambda: len(diags) >= 1, 10), 'no heartbeat diagnostics'
+    hb = diags[0].status[0]
+    assert hb.name == 'estimator: heartbeat'
+    assert hb.message.startswith('no complete period yet: using the nominal kinematics')
+
+    sent = [motion(i) for i in range(N_SAMPLES)]
+    start = time.perf_counter()
+    for i, (ns, h, hd, th, thd) in enumerate(sent):  # paced at 1 kHz
+        while time.perf_counter() < start + i * 1e-3:
+            time.sleep(0.0002)
+        pub_h.publish(joint('plunge', ns, h, hd))
+        pub_t.publish(joint('pitch', ns, th, thd))
+    assert wait_until(lambda: len(wrenches) >= N_SAMPLES, 15)
+    time.sleep(0.3)
+    with driver.lock:
+        got, got_strokes = list(wrenches), list(strokes)
+        got_diags = [s for m in diags for s in m.status]
+
+    # offline: the same samples through the library with the configured parameters
+    cfg = EstimatorConfig().with_values(config_params())
+    core = EstimatorCore(cfg)
+    events = []
+    for ns, h, hd, th, thd in sent:
+        events += core.add_plunge(ns, h, hd) + core.add_pitch(ns, th, thd)
+    expected = [e for e in events if isinstance(e, SampleForce)]
+    assert len(got) == len(expected) == N_SAMPLES  # every paired sample, none dropped
+    hist = list(core.history)
+    for msg, (ns, h, hd, th, thd) in zip(got, sent):
+        assert stamp(msg) == ns and msg.header.frame_id == 'wing'
+        upd = [u for s, u in hist if s <= ns][-1]  # the update in effect at this stamp
+        sc = upd.scale
+        fx, fz, _ = upd.state.force(np.array([hd / sc.u_inf]), np.array([th]))
+        f, t = msg.wrench.force, msg.wrench.torque
+        assert f.x == pytest.approx(-fx[0] * sc.force_unit, rel=1e-9)  # thrust positive
+        assert f.z == pytest.approx(fz[0] * sc.force_unit, rel=1e-9)
+        assert f.y == 0.0 and (t.x, t.y, t.z) == (0.0, 0.0, 0.0)
+
+    # before the first update: the nominal case straight from the library
+    scale = Scale(0.03, 0.1, 1.2, 0.5, 0.25)
+    nominal = predict(KinematicsSI(0.03, 3.74, math.radians(10), math.radians(30),
+                                   math.radians(90)).to_hat(scale),
+                      thesis_case('1003').coefficients, option=2)
+    first = next(e.stamp_ns for e in events if isinstance(e, UpdateApplied) and e.stamp_ns)
+    early = [(m, s) for m, s in zip(got, sent) if s[0] < first]
+    assert len(early) > 300
+    fx, fz, _ = nominal.state.force(np.array([s[2] / 0.5 for _, s in early]),
+                                    np.array([s[3] for _, s in early]))
+    np.testing.assert_allclose([m.wrench.force.x for m, _ in early], -fx * scale.force_unit,
+                               rtol=1e-9)
+    np.testing.assert_allclose([m.wrench.force.z for m, _ in early], fz * scale.force_unit,
+                               rtol=1e-9)
+
+    # stroke means
+    exp_strokes = [e for e in events if isinstance(e, StrokeMean)]
+    assert len(got_strokes) == len(exp_strokes) == 8
+    for m, e in zip(got_strokes, exp_strokes):
+        assert stamp(m) == e.stamp_ns
+        assert m.wrench.force.x == pytest.approx(e.force[0], rel=1e-9)
+        assert m.wrench.force.z == pytest.approx(e.force[2], rel=1e-9)
+
+    # one diagnostics per update, with the identified kinematics
+    updates = [diag_values(s) for s in got_diags if s.name == 'estimator: update'
+               and diag_values(s).get('kinematics_source') == 'identified']
+    assert len(updates) == 7
+    for kv in updates:
+        assert kv['converged'] == 'true' and kv['in_envelope'] == 'true'
+        assert int(kv['iterations']) >= 2
+        assert float(kv['frequency_hz']) == pytest.approx(3.74, rel=1e-3)
+        assert float(kv['k']) == pytest.approx(1.41, rel=1e-3)
+        assert float(kv['h0_m']) == pytest.approx(0.03, rel=1e-3)
+        assert float(kv['theta_m_rad']) == pytest.approx(math.radians(10), abs=1e-3)
+        assert float(kv['theta0_rad']) == pytest.approx(math.radians(30), abs=1e-3)
+        assert float(kv['phi_rad']) == pytest.approx(math.radians(90), abs=1e-3)
+        assert float(kv['processing_time_ms']) > 0.0
+        assert kv['coefficients'] == 'case:1003'
+    assert estimator.poll() is None
+
+
+def test_runtime_parameters_validated_with_reasons(driver, estimator):
+    diags = driver.collect(DiagnosticArray, 'diagnostics')
+    bad = [(double('chord', -1.0), 'chord'), (double('tolerance', 0.0), 'tolerance'),
+           (string('e_model', 'linear'),
+            "e_model = 'linear' is invalid: allowed one of constant, parabolic"),
+           (string('case', '9999'), "case = '9999' is invalid: allowed one of 0000"),
+           (string('plunge_joint', 'z'), 'read-only')]
+    for param, reason in bad:
+        res = driver.call(SetParameters, '/estimator/set_parameters',
+                          SetParameters.Request(parameters=[param]))
+        assert not res.results[0].successful
+        assert reason in res.results[0].reason
+    res = driver.call(SetParameters, '/estimator/set_parameters', SetParameters.Request(
+        parameters=[double('chord', -1.0)])).results[0].reason
+    assert '-1' in res and 'range' in res  # rclpy's range check names the value and range
+    ok = driver.call(SetParameters, '/estimator/set_parameters',
+                     SetParameters.Request(parameters=[double('rho', 1.0)]))
+    assert ok.results[0].successful
+    assert get_params(driver, 'estimator', ['rho', 'chord', 'e_model', 'case']) == \
+        [1.0, 0.03, 'constant', '1003']
+    # the rejection of a value the descriptor accepts is also published as a fault
+    assert wait_until(lambda: any(
+        "e_model = 'linear'" in s.message for m in list(diags) for s in m.status), 5)
+    # the accepted change re-ran the update: mean forces scale with rho (1.0 / 1.2)
+    assert wait_until(lambda: any(
+        s.name == 'estimator: update' and diag_values(s).get('kinematics_source')
+        for m in list(diags) for s in m.status), 5)
+    assert estimator.poll() is None
+
+
+def test_invalid_startup_parameters_rejected_node_runs(driver, tmp_path):
+    diags = driver.collect(DiagnosticArray, 'bad/diagnostics')
+    proc = start_estimator(DOMAIN, str(tmp_path / 'bad.log'), [
+        '-r', '__node:=bad_estimator', '-r', 'diagnostics:=bad/diagnostics',
+        '-r', 'wrench:=bad/wrench', '-r', 'stroke_wrench:=bad/stroke_wrench',
+        '-r', 'plunge_state:=bad/plunge_state', '-r', 'pitch_state:=bad/pitch_state',
+        '-p', 'chord:=-1.0', '-p', 'case:=9999', '-p', 'e_model:=linear',
+        '-p', 'tolerance:=0.0', '-p', 'rho:=-2.0'])
+    try:
+        assert wait_until(lambda: any(s.name == 'estimator: heartbeat'
+                                      for m in list(diags) for s in m.status), 20)
+        hb = [s for m in list(diags) for s in m.status if s.name == 'estimator: heartbeat'][0]
+        for reason in ('chord = -1 m is invalid: allowed [1e-06, 100] m',
+                       "case = '9999' is invalid: allowed one of",
+                       "e_model = 'linear' is invalid: allowed one of constant, parabolic",
+                       'tolerance = 0 is invalid: allowed [1e-14, 0.01]',
+                       'rho = -2 kg/m^3 is invalid: allowed [1e-06, 2000] kg/m^3'):
+            assert reason in hb.message
+        assert hb.level == b'\x01'  # WARN: running on defaults for the rejected ones
+        assert get_params(driver, 'bad_estimator', ['chord', 'case', 'e_model', 'tolerance',
+                                                    'rho']) == \
+            [0.03, '1003', 'constant', 1e-8, 1.2]
+        assert proc.poll() is None
+    finally:
+        assert stop(proc) == 0
+    assert 'Traceback' not in (tmp_path / 'bad.log').read_text()
