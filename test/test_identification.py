@@ -66,8 +66,8 @@ def test_recovers_thesis_case_exactly():
        freq=st.floats(0.5, 20.0), h0=st.floats(0.005, 0.1),
        theta_m=st.floats(-0.6, 0.6), theta0=st.floats(0.05, 0.9),
        phi=st.floats(-math.pi, math.pi), periods=st.floats(0.95, 2.2))
-def test_recovers_random_kinematics_phase_and_origin(psi, t_origin, freq, h0, theta_m,
-                                                      theta0, phi, periods):
+def test_recovers_random_kinematics_phase_and_origin(
+        psi, t_origin, freq, h0, theta_m, theta0, phi, periods):
     t = stream(h0, freq, theta_m, theta0, phi, psi, t_origin, periods)
     ident = identify_period(*t)
     # float times near 2e9 s are quantised to 2.4e-7 s, hence 1e-5 (not 1e-9)

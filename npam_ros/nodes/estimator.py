@@ -121,8 +121,11 @@ def stamp_ns(stamp) -> int:
 class EstimatorNode(Node):
     """ROS adapter of :class:`EstimatorCore`."""
 
-    def __init__(self):
-        """Declare parameters, build the core, create the endpoints."""
+    def __init__(self, params_source: str = ''):
+        """Declare parameters, build the core, create the endpoints.
+
+        ``params_source`` only goes to the start-up log line.
+        """
         super().__init__(NODE_NAME)
         self.startup_rejected: List[str] = []
         values = {spec.name: self._declare(spec) for spec in PARAMETERS}
@@ -171,7 +174,9 @@ class EstimatorNode(Node):
             f'estimator ready: option {config.option}, e_model {config.e_model}, '
             f'coefficients {self.core.update.case}, U_inf {config.u_inf} m/s, '
             f'frame {config.frame_id!r}, inputs '
-            f'{"joint_states" if config.use_joint_states else "plunge_state + pitch_state"}')
+            f'{"joint_states" if config.use_joint_states else "plunge_state + pitch_state"}'
+            f'; npam_ros from {os.path.dirname(os.path.dirname(os.path.abspath(__file__)))}'
+            + (f'; {params_source}' if params_source else ''))
 
     # ------------------------------------------------------------------ parameters
     def _declare(self, spec: ParamSpec):
@@ -345,11 +350,15 @@ class EstimatorNode(Node):
 
 def main(args: Optional[Sequence[str]] = None) -> int:
     """Entry point of ``ros2 run npam_ros estimator`` / ``npam-estimator``."""
-    argv = with_default_params(sys.argv if args is None else args)
+    given = list(sys.argv if args is None else args)
+    argv = with_default_params(given)
+    source = ''
+    if argv != given:
+        source = f'default parameters file {argv[argv.index("--params-file") + 1]}'
     node = None
     try:
         rclpy.init(args=argv)
-        node = EstimatorNode()
+        node = EstimatorNode(source)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         executor.spin()

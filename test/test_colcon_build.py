@@ -1,0 +1,82 @@
+"""``colcon build`` of the package and its installed estimator (loopback, domain 34)."""
+
+import os
+import subprocess
+import sys
+
+from diagnostic_msgs.msg import DiagnosticArray
+import pytest
+
+from _estimator_support import diag_values, Driver, REPO, ros_env, stop, wait_until
+
+DOMAIN = 34
+PY = f'python{sys.version_info.major}.{sys.version_info.minor}'
+
+
+@pytest.fixture(scope='module')
+def install(tmp_path_factory):
+    ws = tmp_path_factory.mktemp('colcon_ws')
+    colcon = os.path.join(os.path.dirname(sys.executable), 'colcon')
+    res = subprocess.run([colcon, '--log-base', str(ws / 'log'), 'build', '--base-paths', REPO,
+                          '--packages-select', 'npam_ros', '--build-base', str(ws / 'build'),
+                          '--install-base', str(ws / 'install')],
+                         cwd=ws, env=ros_env(DOMAIN), capture_output=True, text=True,
+                         timeout=300)
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert 'Summary: 1 package finished' in res.stdout
+    return ws / 'install' / 'npam_ros'
+
+
+def installed_env(prefix):
+    """What sourcing ``install/setup.bash`` would set, for the venv's python."""
+    env = ros_env(DOMAIN)
+    env['PYTHONPATH'] = str(prefix / 'lib' / PY / 'site-packages')
+    env['AMENT_PREFIX_PATH'] = f'{prefix}{os.pathsep}{env["AMENT_PREFIX_PATH"]}'
+    return env
+
+
+def test_install_layout(install):
+    lib = install / 'lib' / 'npam_ros'
+    for exe in ('estimator', 'recorder', 'npam-estimator', 'npam-recorder'):
+        assert os.access(lib / exe, os.X_OK), exe
+    share = install / 'share' / 'npam_ros'
+    assert (share / 'package.xml').read_text() == (
+        open(os.path.join(REPO, 'package.xml')).read())
+    assert (share / 'config' / 'estimator.yaml').read_text() == (
+        open(os.path.join(REPO, 'config', 'estimator.yaml')).read())
+    assert (install / 'share' / 'ament_index' / 'resource_index' / 'packages'
+            / 'npam_ros').is_file()
+    assert (install / 'lib' / PY / 'site-packages' / 'npam_ros' / 'nodes'
+            / 'estimator.py').is_file()
+
+
+@pytest.mark.parametrize('with_params_file', [True, False])
+def test_installed_estimator_starts_and_answers(install, tmp_path, with_params_file):
+    share_cfg = install / 'share' / 'npam_ros' / 'config' / 'estimator.yaml'
+    cmd = [str(install / 'lib' / 'npam_ros' / 'estimator')]
+    if with_params_file:
+        cmd += ['--ros-args', '--params-file', str(share_cfg)]
+    driver = Driver(DOMAIN, 'colcon_probe')
+    diags = driver.collect(DiagnosticArray, 'diagnostics')
+    log = tmp_path / 'installed.log'
+    proc = subprocess.Popen(cmd, env=installed_env(install), stdout=open(log, 'w'),
+                            stderr=subprocess.STDOUT, cwd=tmp_path)
+    try:
+        assert wait_until(lambda: len(diags) >= 1, 20), log.read_text()
+        status = diags[0].status[0]
+        assert status.name == 'estimator: heartbeat' and status.level == b'\x00'
+        kv = diag_values(status)
+        assert kv['kinematics_source'] == 'nominal' and kv['coefficients'] == 'case:1003'
+        assert float(kv['frequency_hz']) == 3.74 and float(kv['h0_m']) == 0.03
+        assert proc.poll() is None
+    finally:
+        rc = stop(proc)
+        driver.close()
+    text = log.read_text()
+    assert rc == 0 and 'Traceback' not in text, text
+    # the installed package ran, not the source tree
+    assert f'npam_ros from {install / "lib" / PY / "site-packages" / "npam_ros"}' in text
+    if not with_params_file:  # found through the ament index
+        assert f'default parameters file {share_cfg}' in text
+
+
