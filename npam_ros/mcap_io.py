@@ -435,6 +435,10 @@ class BagWriter:
     overwrite: remove an existing bag of the same name first.
     retry_period: seconds between attempts to write to a failing destination.
 
+    A ``path`` ending in ``.mcap`` writes that single file instead of a
+    directory (no split, no ``metadata.yaml``; the ``rosbag2`` record inside
+    the file still describes it), as ``ros2 bag play FILE.mcap`` accepts.
+
     Writing never raises for an unwritable destination or a full disk: the
     data stay in memory (see :attr:`pending_bytes` and :attr:`error`) and
     every later call, or :meth:`flush`, tries again.
@@ -461,7 +465,11 @@ class BagWriter:
             raise ValueError(f'max_bagfile_duration = {max_bagfile_duration} is invalid: '
                              'allowed 0 (no split) or (0, inf) s')
         self.path = Path(path)
-        self.name = self.path.name
+        self.single_file = self.path.suffix == '.mcap'
+        if self.single_file and (int(max_bagfile_size) or float(max_bagfile_duration)):
+            raise ValueError(f'bag path {self.path} is a single .mcap file: it cannot be split '
+                             '(give a directory path to split)')
+        self.name = self.path.stem if self.single_file else self.path.name
         if not self.name:
             raise ValueError(f'bag path = {str(path)!r} is invalid: allowed a directory name')
         if self.path.exists() and not overwrite:
@@ -487,10 +495,13 @@ class BagWriter:
         self._start_ns: Optional[int] = None
         self._end_ns: Optional[int] = None
         self._closed = False
+        self._extra_metadata: Dict[str, Dict[str, str]] = {}
         self._open_next()
 
     # ---- files
     def _file_path(self, index: int) -> Path:
+        if self.single_file:
+            return self.path
         return self.path / f'{self.name}_{index}.mcap'
 
     def _open_next(self) -> None:
@@ -507,6 +518,8 @@ class BagWriter:
         self._file = _OpenFile(path, writer, spool)
         for info in self.topics.values():
             self._register(info)
+        for name, data in self._extra_metadata.items():
+            writer.add_metadata(name, data)
 
     def _register(self, info: TopicInfo) -> int:
         f = self._file
@@ -540,6 +553,14 @@ class BagWriter:
         f.finished = True
         if not f.spool.close():
             self._retired.append(f)
+
+    def add_metadata(self, name: str, data: Dict[str, str]) -> None:
+        """Add a key-value metadata record (other than ``rosbag2``) to every file."""
+        self._check_open()
+        if name == 'rosbag2':
+            raise ValueError("metadata name 'rosbag2' is reserved for the bag's own metadata")
+        self._extra_metadata[name] = {str(k): str(v) for k, v in data.items()}
+        self._file.writer.add_metadata(name, self._extra_metadata[name])
 
     def split(self) -> None:
         """Close the current file and continue in the next ``NAME_<i+1>.mcap``."""
@@ -626,7 +647,8 @@ class BagWriter:
     @property
     def files(self) -> List[Path]:
         """Paths of the files written so far, including the open one."""
-        paths = [self.path / e['path'] for e in self._closed_files]
+        base = self.path.parent if self.single_file else self.path
+        paths = [base / e['path'] for e in self._closed_files]
         if self._file is not None:
             paths.append(self._file.path)
         return paths
@@ -702,6 +724,8 @@ class BagWriter:
         }}
 
     def _write_metadata_file(self) -> bool:
+        if self.single_file:
+            return True
         target = self.path / 'metadata.yaml'
         tmp = self.path / 'metadata.yaml.tmp'
         try:
@@ -843,6 +867,17 @@ class BagReader:
                              serialization_format=ch.message_encoding)
             self.topics[ch.topic] = info
         info.message_count += count
+
+    def metadata_records(self, index: int = 0) -> Dict[str, Dict[str, str]]:
+        """The MCAP metadata records of file ``index`` by name (``rosbag2`` among them)."""
+        from mcap.reader import make_reader
+        path = self.files[index]
+        try:
+            with open(path, 'rb') as stream:
+                return {m.name: dict(m.metadata) for m in make_reader(stream).iter_metadata()}
+        except _mcap_errors() as exc:
+            raise ValueError(f'{path}: corrupt or truncated MCAP file ({type(exc).__name__}: '
+                             f'{exc})') from None
 
     @property
     def message_count(self) -> int:
