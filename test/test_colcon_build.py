@@ -78,5 +78,3 @@ def test_installed_estimator_starts_and_answers(install, tmp_path, with_params_f
     assert f'npam_ros from {install / "lib" / PY / "site-packages" / "npam_ros"}' in text
     if not with_params_file:  # found through the ament index
         assert f'default parameters file {share_cfg}' in text
-
-

@@ -33,8 +33,10 @@ source tree's ``config/estimator.yaml``) is loaded.
 from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import ExitStack
 import os
 import sys
+import threading
 import time
 from typing import List, Optional, Sequence
 
@@ -45,7 +47,10 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 import rclpy
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException, \
     ParameterException
+from rclpy.callback_groups import CallbackGroup
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.guard_condition import GuardCondition
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -58,6 +63,10 @@ from ..estimator_core import EstimatorConfig, EstimatorCore, Fault, joint_values
 NODE_NAME = 'estimator'
 LEVELS = {'OK': DiagnosticStatus.OK, 'WARN': DiagnosticStatus.WARN,
           'ERROR': DiagnosticStatus.ERROR}
+DRAIN_BUDGET = 2000
+"""Most state messages handled per wake of :class:`SubscriptionPump`."""
+SWITCH_INTERVAL = 2e-4
+"""GIL switch interval [s] while an update runs in the worker thread (default 5 ms)."""
 FAULT_REPEAT = 1.0
 """Seconds between two diagnostics of the same fault key (all are counted)."""
 
@@ -118,6 +127,97 @@ def stamp_ns(stamp) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
+class StateCallbackGroup(CallbackGroup):
+    """A callback group no executor runs: its entities are served by the state thread."""
+
+    def can_execute(self, entity) -> bool:
+        """Never: the executor leaves these subscriptions out of its wait set."""
+        return False
+
+    def beginning_execution(self, entity) -> bool:
+        """Never."""
+        return False
+
+    def ending_execution(self, entity) -> None:
+        """Nothing to release."""
+
+
+class SubscriptionPump:
+    """Serve subscriptions from a dedicated thread with one reused wait set.
+
+    rclpy's executor rebuilds its wait set on every wake, which costs more
+    than the estimator spends on a sample; at 1 kHz on a loaded core it would
+    fall behind one message at a time.  The state subscriptions are therefore
+    created in a :class:`StateCallbackGroup` (so the executor leaves them out)
+    and served here: one wait set, reused; each wake takes every queued
+    message (at most ``budget``), alternating between the subscriptions so that
+    two streams stay close in time.  Handlers run under ``lock``.
+    Everything else (parameters, U∞, timers) stays on the executor.
+    """
+
+    def __init__(self, node: Node, subs, lock: Optional[threading.Lock] = None,
+                 budget: int = DRAIN_BUDGET):
+        """``subs``: ``(subscription, handler(msg))`` pairs of ``node``."""
+        self._node = node
+        self._subs = list(subs)
+        self._lock = lock or threading.Lock()
+        self._budget = budget
+        self._stop = False
+        self._wake = GuardCondition(None, None, node.context)
+        self._thread = threading.Thread(target=self._loop, name='npam_pump', daemon=True)
+
+    def start(self) -> None:
+        """Start serving."""
+        self._thread.start()
+
+    def stop(self) -> None:
+        """Stop and join the thread (idempotent)."""
+        if not self._stop:
+            self._stop = True
+            self._wake.trigger()
+            if self._thread.is_alive():
+                self._thread.join(5.0)
+            self._wake.destroy()
+
+    def _loop(self) -> None:
+        ctx = self._node.context
+        try:
+            wait_set = _rclpy.WaitSet(len(self._subs), 1, 0, 0, 0, 0, ctx.handle)
+            while not self._stop and ctx.ok():
+                with ExitStack() as stack:
+                    stack.enter_context(ctx.handle)
+                    for sub, _ in self._subs:
+                        stack.enter_context(sub.handle)
+                    stack.enter_context(self._wake.handle)
+                    wait_set.clear_entities()
+                    for sub, _ in self._subs:
+                        wait_set.add_subscription(sub.handle)
+                    wait_set.add_guard_condition(self._wake.handle)
+                    wait_set.wait(100_000_000)
+                if self._stop:
+                    break
+                self.drain()
+        except Exception as exc:  # noqa: B902 - handles invalidated at shutdown
+            if not self._stop and ctx.ok():
+                self._node.get_logger().error(
+                    f'subscription pump stopped: {type(exc).__name__}: {exc}')
+
+    def drain(self) -> int:
+        """Take and handle every queued message (at most ``budget``); the count."""
+        taken, progress = 0, True
+        while progress and taken < self._budget:
+            progress = False
+            for sub, handler in self._subs:
+                with sub.handle:
+                    got = sub.handle.take_message(sub.msg_type, sub.raw)
+                if got is not None:
+                    with self._lock:
+                        handler(got[0])
+                    taken += 1
+                    progress = True
+        return taken
+
+
 class EstimatorNode(Node):
     """ROS adapter of :class:`EstimatorCore`."""
 
@@ -155,18 +255,25 @@ class EstimatorNode(Node):
         self.pub_wrench = self.create_publisher(WrenchStamped, 'wrench', out_qos)
         self.pub_stroke = self.create_publisher(WrenchStamped, 'stroke_wrench', out_qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, 'diagnostics', 100)
+        hidden = StateCallbackGroup()
         if config.use_joint_states:
-            self.create_subscription(JointState, 'joint_states', self._on_joint_states,
-                                     state_qos)
+            subs = [(self.create_subscription(JointState, 'joint_states', self._joint_states,
+                                              state_qos, callback_group=hidden),
+                     self._joint_states)]
         else:
-            self.create_subscription(JointState, 'plunge_state', self._on_plunge, state_qos)
-            self.create_subscription(JointState, 'pitch_state', self._on_pitch, state_qos)
+            subs = [(self.create_subscription(JointState, 'plunge_state', self._plunge,
+                                              state_qos, callback_group=hidden), self._plunge),
+                    (self.create_subscription(JointState, 'pitch_state', self._pitch,
+                                              state_qos, callback_group=hidden), self._pitch)]
+        self._lock = threading.Lock()
+        self._pump = SubscriptionPump(self, subs, self._lock)
         u_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
         self.create_subscription(Float64, 'u_inf', self._on_u_inf, u_qos)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._after_set_parameters)
         self.create_timer(config.diagnostics_period, self._heartbeat)
         self._handle(self.core.startup_events)
+        self._pump.start()
         for reason in self.startup_rejected:
             self._publish_fault(Fault('parameter.' + reason.split(' ', 1)[0],
                                       'rejected at start-up: ' + reason, 'ERROR'))
@@ -218,17 +325,18 @@ class EstimatorNode(Node):
         if cfg is None or not hasattr(self, 'core'):
             return
         try:
-            self.config = cfg
-            self._handle(self.core.set_config(cfg))
+            with self._lock:
+                self.config = cfg
+                self._handle(self.core.set_config(cfg))
         except Exception as exc:  # noqa: B902 - never let a callback raise
             self._publish_fault(Fault('parameter', f'applying parameters failed: {exc}',
                                       'ERROR'))
 
     # ------------------------------------------------------------------ inputs
-    def _on_plunge(self, msg: JointState) -> None:
+    def _plunge(self, msg: JointState) -> None:
         self._on_joint(msg, 'plunge_state', self.config.plunge_joint, self.core.add_plunge)
 
-    def _on_pitch(self, msg: JointState) -> None:
+    def _pitch(self, msg: JointState) -> None:
         self._on_joint(msg, 'pitch_state', self.config.pitch_joint, self.core.add_pitch)
 
     def _on_joint(self, msg, topic, joint, add) -> None:
@@ -241,7 +349,7 @@ class EstimatorNode(Node):
             self._publish_fault(Fault(f'{topic}.internal', f'{type(exc).__name__}: {exc}',
                                       'ERROR'))
 
-    def _on_joint_states(self, msg: JointState) -> None:
+    def _joint_states(self, msg: JointState) -> None:
         try:
             cfg = self.config
             h, hd = joint_values(msg.name, msg.position, msg.velocity, cfg.plunge_joint,
@@ -257,7 +365,8 @@ class EstimatorNode(Node):
 
     def _on_u_inf(self, msg: Float64) -> None:
         try:
-            self._handle(self.core.set_u_inf(msg.data))
+            with self._lock:
+                self._handle(self.core.set_u_inf(msg.data))
         except Exception as exc:  # noqa: B902 - never let a callback raise
             self._publish_fault(Fault('u_inf.internal', f'{type(exc).__name__}: {exc}',
                                       'ERROR'))
@@ -331,9 +440,10 @@ class EstimatorNode(Node):
 
     def _heartbeat(self) -> None:
         try:
-            upd = self.core.active or self.core.update
-            level, text = self._update_message(upd)
-            kv = upd.status() + self._counters()
+            with self._lock:
+                upd = self.core.active or self.core.update
+                level, text = self._update_message(upd)
+                kv = upd.status() + self._counters()
             if self.startup_rejected:
                 level = 'ERROR' if level == 'ERROR' else 'WARN'
                 text += '; rejected at start-up: ' + ' | '.join(self.startup_rejected)
@@ -342,7 +452,8 @@ class EstimatorNode(Node):
             self.get_logger().error(f'heartbeat failed: {type(exc).__name__}: {exc}')
 
     def destroy_node(self):
-        """Stop the update worker, then the node."""
+        """Stop the state thread and the update worker, then the node."""
+        self._pump.stop()
         if self._pool is not None:
             self._pool.shutdown(wait=True)
         return super().destroy_node()
@@ -359,6 +470,8 @@ def main(args: Optional[Sequence[str]] = None) -> int:
     try:
         rclpy.init(args=argv)
         node = EstimatorNode(source)
+        if node.config.update_in_thread:  # the state thread gets the GIL within 0.2 ms
+            sys.setswitchinterval(SWITCH_INTERVAL)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         executor.spin()

@@ -1,0 +1,204 @@
+#!/usr/bin/env python3
+"""Added latency of the estimator (state in → wrench out) at 1 kHz, over an echo floor.
+
+Three processes on loopback DDS (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``):
+
+* the estimator (``python -m npam_ros.nodes.estimator``, default configuration);
+* a bare echo node (this script with ``--echo``): subscribes ``pitch_state``
+  with the estimator's QoS and republishes each message unchanged on ``echo``
+  — the floor of one hop through rclpy and DDS.  It takes queued messages in
+  one executor wake as the estimator does (``EstimatorNode._drain``), so the
+  difference is the estimator's own work, not executor scheduling;
+* this driver: publishes ``plunge_state`` then ``pitch_state`` (same stamp) at
+  the rate, and receives ``wrench`` and ``echo``.
+
+The latency of a sample is the time from publishing its pitch message (the
+one that completes the pair) to receiving the message carrying its stamp, on
+the driver's monotonic clock.  Reported: p50/p99/max for both paths, the
+added latency (estimator − echo) at p50 and p99, and the drops (messages sent
+but never received).  Usage::
+
+    .venv/bin/python benchmarks/bench_estimator_latency.py [--duration 60] [--rate 1000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from geometry_msgs.msg import WrenchStamped
+from sensor_msgs.msg import JointState
+
+from npam_ros.nodes.estimator import StateCallbackGroup, SubscriptionPump
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+STATE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
+OUT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def echo_main() -> int:
+    """The echo node: pitch_state → echo, unchanged."""
+    rclpy.init()
+    node = Node('echo')
+    pub = node.create_publisher(JointState, 'echo', OUT_QOS)
+    subs = []
+
+    def echo(msg):
+        pub.publish(msg)
+        progress = True
+        while progress:  # the estimator's drain, so the floor has the same executor cost
+            progress = False
+            with subs[0].handle:
+                got = subs[0].handle.take_message(subs[0].msg_type, subs[0].raw)
+            if got is not None:
+                pub.publish(got[0])
+                progress = True
+    subs.append(node.create_subscription(JointState, 'pitch_state', echo, STATE_QOS))
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def stamp_ns(msg) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process [s] (Linux /proc)."""
+    try:
+        with open(f'/proc/{pid}/stat') as f:
+            fields = f.read().rsplit(')', 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+    except (OSError, IndexError, ValueError):
+        return float('nan')
+
+
+def percentiles(x: np.ndarray):
+    return np.percentile(x, 50), np.percentile(x, 99), np.max(x)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    ap.add_argument('--duration', type=float, default=60.0, help='seconds of streaming')
+    ap.add_argument('--rate', type=float, default=1000.0, help='state rate [Hz]')
+    ap.add_argument('--domain', type=int, default=35, help='ROS_DOMAIN_ID')
+    ap.add_argument('--echo', action='store_true', help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    os.environ.update(ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID=str(args.domain))
+    if args.echo:
+        return echo_main()
+    env = dict(os.environ, PYTHONUNBUFFERED='1')
+    procs = [subprocess.Popen([sys.executable, '-m', 'npam_ros.nodes.estimator'], env=env,
+                              cwd=REPO, stdout=subprocess.DEVNULL),
+             subprocess.Popen([sys.executable, os.path.abspath(__file__), '--echo',
+                               '--domain', str(args.domain)], env=env, cwd=REPO)]
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=args.domain)
+    node = Node('latency_driver', context=ctx)
+    sent = {}
+    got_w, got_e = {}, {}
+
+    def on_msg(store):
+        def cb(msg):
+            store[stamp_ns(msg)] = time.monotonic()
+        return cb
+    # received by the estimator's own pump, so the driver is not the bottleneck it measures
+    hidden = StateCallbackGroup()
+    pump = SubscriptionPump(node, [(node.create_subscription(
+        WrenchStamped, 'wrench', on_msg(got_w), QoSProfile(depth=10000),
+        callback_group=hidden), on_msg(got_w)), (node.create_subscription(
+            JointState, 'echo', on_msg(got_e), QoSProfile(depth=10000),
+            callback_group=hidden), on_msg(got_e))])
+    pump.start()
+    sys.setswitchinterval(2e-4)
+    pub_h = node.create_publisher(JointState, 'plunge_state', OUT_QOS)
+    pub_t = node.create_publisher(JointState, 'pitch_state', OUT_QOS)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    spin = threading.Thread(target=ex.spin, daemon=True)
+    spin.start()
+    try:
+        end = time.monotonic() + 30
+        while time.monotonic() < end and not (pub_h.get_subscription_count() >= 1
+                                              and pub_t.get_subscription_count() >= 2):
+            time.sleep(0.05)
+        time.sleep(1.0)  # let the reverse direction (wrench, echo) match too
+        w = 2 * np.pi * 3.74
+        n = int(args.duration * args.rate)
+        dt = 1.0 / args.rate
+        h_msg, t_msg = JointState(name=['plunge']), JointState(name=['pitch'])
+        t0_ns = time.time_ns()
+        pids = {'estimator': procs[0].pid, 'echo': procs[1].pid, 'driver': os.getpid()}
+        cpu0 = {k: cpu_seconds(p) for k, p in pids.items()}
+        start = time.monotonic()
+        for i in range(n):
+            target = start + i * dt
+            while True:
+                now = time.monotonic()
+                if now >= target:
+                    break
+                time.sleep(min(target - now, 0.0005))
+            tau = i * dt
+            ns = t0_ns + int(round(tau * 1e9))
+            stamp = divmod(ns, 1_000_000_000)
+            h_msg.header.stamp.sec, h_msg.header.stamp.nanosec = stamp
+            t_msg.header.stamp.sec, t_msg.header.stamp.nanosec = stamp
+            h_msg.position = [0.03 * np.sin(w * tau + 0.4)]
+            h_msg.velocity = [0.03 * w * np.cos(w * tau + 0.4)]
+            t_msg.position = [0.1745 + 0.5236 * np.sin(w * tau + 0.4 + np.pi / 2)]
+            t_msg.velocity = [0.5236 * w * np.cos(w * tau + 0.4 + np.pi / 2)]
+            pub_h.publish(h_msg)
+            pub_t.publish(t_msg)
+            sent[ns] = time.monotonic()
+        late = time.monotonic() - start - n * dt
+        cpu = {k: (cpu_seconds(p) - cpu0[k]) / (n * dt) for k, p in pids.items()}
+        end = time.monotonic() + 10
+        while time.monotonic() < end and (len(got_w) < n or len(got_e) < n):
+            time.sleep(0.05)
+    finally:
+        for p in procs:
+            p.send_signal(2)
+        for p in procs:
+            try:
+                p.wait(10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+        pump.stop()
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+        spin.join(10)
+    lat_w = np.array([got_w[s] - t for s, t in sent.items() if s in got_w]) * 1e3
+    lat_e = np.array([got_e[s] - t for s, t in sent.items() if s in got_e]) * 1e3
+    print(f'{n} samples at {args.rate:g} Hz for {args.duration:g} s (driver lag at end '
+          f'{late * 1e3:.1f} ms)')
+    print(f'drops: estimator {n - len(lat_w)}, echo {n - len(lat_e)}')
+    print('CPU while streaming (fraction of one core): ' + ', '.join(
+        f'{k} {v:.2f}' for k, v in cpu.items()) + f'; load average {os.getloadavg()[0]:.2f}')
+    if len(lat_w) and len(lat_e):
+        ew, ee = percentiles(lat_w), percentiles(lat_e)
+        print(f'echo floor   p50 {ee[0]:.3f} ms  p99 {ee[1]:.3f} ms  max {ee[2]:.3f} ms')
+        print(f'estimator    p50 {ew[0]:.3f} ms  p99 {ew[1]:.3f} ms  max {ew[2]:.3f} ms')
+        print(f'added        p50 {ew[0] - ee[0]:.3f} ms  p99 {ew[1] - ee[1]:.3f} ms '
+              f'(target p99 <= 1 ms)')
+    return 0 if len(lat_w) == n and len(lat_e) == n else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())
