@@ -840,7 +840,8 @@ class BagReader:
         schemas: Dict[int, Any] = {}
         counts: Dict[int, int] = {}
         with open(path, 'rb') as stream:
-            it = NonSeekingReader(stream, validate_crcs=True).iter_messages()
+            it = NonSeekingReader(stream, validate_crcs=True).iter_messages(
+                log_time_order=False)
             try:
                 for schema, channel, _ in it:
                     schemas.setdefault(channel.id, (channel, schema))
@@ -922,7 +923,8 @@ class BagReader:
         with open(path, 'rb') as stream:
             if summary is None:
                 reader = NonSeekingReader(stream, validate_crcs=True)
-                it = reader.iter_messages(topics=list(wanted) if wanted else None)
+                it = reader.iter_messages(topics=list(wanted) if wanted else None,
+                                          log_time_order=False)
             else:
                 reader = make_reader(stream)
                 it = reader.iter_messages(topics=list(wanted) if wanted else None,

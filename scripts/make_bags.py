@@ -98,6 +98,13 @@ class _Serializer:
         return bytes(self.ts.serialize_cdr(msg, 'geometry_msgs/msg/WrenchStamped'))
 
 
+def _display_path(path: Path) -> str:
+    try:
+        return str(Path(path).resolve().relative_to(REPO))
+    except ValueError:
+        return str(path)
+
+
 def make_bag(case: str, out_dir: Path, periods: int = 6,
              reference: Optional[Path] = None) -> Dict[str, object]:
     """Write ``out_dir/case_<case>.mcap``; return a summary for the README table."""
@@ -150,7 +157,7 @@ def make_bag(case: str, out_dir: Path, periods: int = 6,
             'theta0_deg': f'{math.degrees(kin.theta0):.6g}',
             'phi_deg': f'{math.degrees(kin.phi):.6g}', 'frequency_hz': f'{1.0 / period_s:.9g}',
             'rate_hz': str(RATE_HZ), 'periods': str(periods), 'wrench_frame': FRAME_ID,
-            'reference': (str(reference.relative_to(REPO)) if reference is not None
+            'reference': (_display_path(reference) if reference is not None
                           else 'none (kinematics only)'),
             'reference_source': (history.metadata.get('source', '') if history is not None
                                  else ''),
