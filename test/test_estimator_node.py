@@ -214,3 +214,53 @@ def test_invalid_startup_parameters_rejected_node_runs(driver, tmp_path):
     finally:
         assert stop(proc) == 0
     assert 'Traceback' not in (tmp_path / 'bad.log').read_text()
+
+
+def test_joint_states_mode_and_bad_samples(driver, tmp_path):
+    ns_ = 'js'
+    wrenches = driver.collect(WrenchStamped, f'{ns_}/wrench')
+    diags = driver.collect(DiagnosticArray, f'{ns_}/diagnostics')
+    pub = driver.publisher(JointState, f'{ns_}/joint_states')
+    proc = start_estimator(DOMAIN, str(tmp_path / 'js.log'), [
+        '-r', '__node:=js_estimator', '-r', f'__ns:=/{ns_}', '-p', 'use_joint_states:=true'])
+    try:
+        assert wait_until(lambda: pub.get_subscription_count() >= 1, 20)
+        assert wait_until(lambda: len(diags) >= 1, 10)
+        sent = [motion(i) for i in range(400)]
+        start = time.perf_counter()
+        for i, (ns, h, hd, th, thd) in enumerate(sent):
+            while time.perf_counter() < start + i * 1e-3:
+                time.sleep(0.0002)
+            msg = joint('pitch', ns, th, thd)
+            msg.name = ['pitch', 'plunge']
+            msg.position, msg.velocity = [th, h], [thd, hd]
+            if i == 200:  # a glitch: NaN plunge velocity, then a message without the joint
+                msg.velocity = [thd, math.nan]
+            if i == 201:
+                msg.name = ['pitch', 'heave']
+            pub.publish(msg)
+        assert wait_until(lambda: len(wrenches) >= 398, 10)
+        time.sleep(0.3)
+        core = EstimatorCore(EstimatorConfig().with_values(
+            dict(config_params(), use_joint_states=True)))
+        events = []
+        for i, (ns, h, hd, th, thd) in enumerate(sent):
+            if i not in (200, 201):
+                events += core.add_joints(ns, h, hd, th, thd)
+        expected = [e for e in events if isinstance(e, SampleForce)]
+        got = list(wrenches)
+        assert len(got) == len(expected) == 398
+        for m, e in zip(got, expected):
+            assert stamp(m) == e.stamp_ns
+            assert m.wrench.force.x == pytest.approx(e.force[0], rel=1e-9)
+            assert m.wrench.force.z == pytest.approx(e.force[2], rel=1e-9)
+        faults = [s for m in list(diags) for s in m.status if s.name == 'estimator: fault']
+        messages = ' | '.join(s.message for s in faults)
+        assert 'plunge.velocity = nan is invalid: allowed a finite number' in messages
+        assert "joint_states.name = ['pitch', 'heave'] is invalid: allowed a list containing " \
+            "'plunge'" in messages
+        assert all(s.level == b'\x01' for s in faults)
+        assert proc.poll() is None
+    finally:
+        assert stop(proc) == 0
+    assert 'Traceback' not in (tmp_path / 'js.log').read_text()

@@ -253,6 +253,7 @@ class EstimatorNode(Node):
                              reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.VOLATILE)
         self.pub_wrench = self.create_publisher(WrenchStamped, 'wrench', out_qos)
+        self._sample_msg = WrenchStamped()
         self.pub_stroke = self.create_publisher(WrenchStamped, 'stroke_wrench', out_qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, 'diagnostics', 100)
         hidden = StateCallbackGroup()
@@ -375,8 +376,14 @@ class EstimatorNode(Node):
     def _handle(self, events) -> None:
         frame = self.config.frame_id
         for ev in events:
-            if isinstance(ev, SampleForce):
-                self.pub_wrench.publish(self._wrench(ev.stamp_ns, ev.force, frame))
+            if isinstance(ev, SampleForce):  # the hot path: one reused message
+                msg = self._sample_msg
+                msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ev.stamp_ns,
+                                                                        1_000_000_000)
+                msg.header.frame_id = frame
+                f = msg.wrench.force
+                f.x, f.y, f.z = ev.force
+                self.pub_wrench.publish(msg)
             elif isinstance(ev, StrokeMean):
                 self.pub_stroke.publish(self._wrench(ev.stamp_ns, ev.force, frame))
             elif isinstance(ev, UpdateApplied):
