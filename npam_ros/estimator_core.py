@@ -578,6 +578,13 @@ class EstimatorCore:
 
     def _paired(self, samples: List[PairedSample], stream: str) -> List[Event]:
         out: List[Event] = []
+        if self.pairer.last_reset:
+            out.append(Fault('stamp.reset', self.pairer.last_reset))
+            self.pairer.last_reset = ''
+            if self._pending is not None:  # its apply stamp may never come again
+                fut, self._pending = self._pending[1], None
+                out.extend(self._install(fut.result(), samples[0].stamp_ns if samples else 0))
+            self._reset_strokes()
         if self.pairer.last_reject:
             out.append(Fault(f'{stream}.stamp', self.pairer.last_reject + '; sample dropped'))
             self.pairer.last_reject = ''

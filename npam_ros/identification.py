@@ -386,8 +386,14 @@ class Pairer:
     what pending plunge samples may still need.
     """
 
-    def __init__(self, tolerance_ns: int, max_wait_ns: int = 500_000_000):
-        """``tolerance_ns`` > 0: largest stamp distance of an interpolating neighbour."""
+    def __init__(self, tolerance_ns: int, max_wait_ns: int = 500_000_000,
+                 reset_ns: int = 1_000_000_000):
+        """``tolerance_ns`` > 0: largest stamp distance of an interpolating neighbour.
+
+        A stamp more than ``reset_ns`` older than its stream's previous one is
+        a restart (bag loop, clock reset): both streams are reset and the
+        sample is accepted (``resets`` counts them, ``last_reset`` says so).
+        """
         self.tolerance_ns = int(check_range('pairing_tolerance [ns]', tolerance_ns, 0.0, None,
                                             low_open=True))
         self.max_wait_ns = int(max_wait_ns)
@@ -398,6 +404,26 @@ class Pairer:
         self.unpaired = 0
         self.rejected = 0
         self.last_reject = ''
+        self.reset_ns = int(reset_ns)
+        self.resets = 0
+        self.last_reset = ''
+
+    def reset(self) -> None:
+        """Forget both streams (pending plunge samples are dropped as unpaired)."""
+        self.unpaired += len(self._plunge)
+        self._plunge.clear()
+        self._pitch.clear()
+        self._last_plunge = None
+
+    def _restart(self, stream: str, stamp_ns: int, last: int) -> bool:
+        if stamp_ns >= last - self.reset_ns:
+            return False
+        self.reset()
+        self.resets += 1
+        self.last_reset = (f'{stream} stamp = {stamp_ns} ns jumped back by '
+                           f'{(last - stamp_ns) * 1e-9:.6g} s: allowed > {last} ns; taken as a '
+                           'restart of the streams (bag loop or clock reset)')
+        return True
 
     def _reject(self, stream: str, stamp_ns: int, last: int) -> List[PairedSample]:
         self.rejected += 1
@@ -407,7 +433,8 @@ class Pairer:
 
     def add_plunge(self, stamp_ns: int, h: float, hdot: float) -> List[PairedSample]:
         """Add a plunge sample; return the samples that became paired, in order."""
-        if self._last_plunge is not None and stamp_ns <= self._last_plunge:
+        if self._last_plunge is not None and stamp_ns <= self._last_plunge and \
+                not self._restart('plunge', stamp_ns, self._last_plunge):
             return self._reject('plunge', stamp_ns, self._last_plunge)
         self._last_plunge = stamp_ns
         self._plunge.append((stamp_ns, h, hdot))
@@ -415,7 +442,8 @@ class Pairer:
 
     def add_pitch(self, stamp_ns: int, theta: float, thetadot: float) -> List[PairedSample]:
         """Add a pitch sample; return the samples that became paired, in order."""
-        if self._pitch and stamp_ns <= self._pitch[-1][0]:
+        if self._pitch and stamp_ns <= self._pitch[-1][0] and \
+                not self._restart('pitch', stamp_ns, self._pitch[-1][0]):
             return self._reject('pitch', stamp_ns, self._pitch[-1][0])
         self._pitch.append((stamp_ns, theta, thetadot))
         return self._resolve()

@@ -189,3 +189,19 @@ def test_joint_values_names_the_field():
 def test_wing_frame_is_rep103():
     # model x is downstream; the wing frame's x is forward: thrust (Fx_model < 0) is +x
     assert to_wing_frame(-1.0, 2.0) == (1.0, 0.0, 2.0)
+
+
+def test_bag_loop_restarts_strokes_and_keeps_estimating():
+    core = EstimatorCore(EstimatorConfig())
+    first = feed(core, 1200)
+    again = feed(core, 1200)  # the same stamps again: a bag loop
+    faults = [e for e in again if isinstance(e, Fault)]
+    assert faults[0].key == 'stamp.reset' and 'jumped back by 1.199 s' in faults[0].message
+    f1 = [e for e in first if isinstance(e, SampleForce)]
+    f2 = [e for e in again if isinstance(e, SampleForce)]
+    assert len(f2) == 1200 and [e.stamp_ns for e in f2] == [e.stamp_ns for e in f1]
+    # after the restart the strokes are counted afresh and updates resume
+    s2 = [e for e in again if isinstance(e, StrokeMean)]
+    assert [s.index for s in s2] == list(range(1, 9))
+    u2 = [e for e in again if isinstance(e, UpdateApplied) and e.update.source == 'identified']
+    assert len(u2) >= 7

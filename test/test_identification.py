@@ -254,3 +254,17 @@ def test_pairer_rejects_out_of_order_stamps():
         pairer.last_reject
     assert len(pairer.add_plunge(10, 0.0, 0.0)) == 1
     assert pairer.add_plunge(5, 0.0, 0.0) == [] and pairer.rejected == 2
+
+
+def test_pairer_backward_jump_restarts_the_streams():
+    pairer = Pairer(tolerance_ns=1, reset_ns=1_000_000_000)
+    out = []
+    for rep in range(2):  # a bag played twice: stamps jump back 2 s
+        for i in range(2000):
+            t = 10_000_000_000 + i * 1_000_000
+            out += pairer.add_plunge(t, float(rep), 0.0) + pairer.add_pitch(t, 0.0, 0.0)
+    assert len(out) == 4000 and pairer.resets == 1 and pairer.rejected == 0
+    assert 'jumped back by 1.999 s' in pairer.last_reset
+    assert [s.h for s in out[1999:2001]] == [0.0, 1.0]
+    # a small step back is a reject, not a restart
+    assert pairer.add_plunge(11_000_000_000, 0.0, 0.0) == [] and pairer.rejected == 1
