@@ -72,6 +72,7 @@ class Recorder(Node):
         self._unavailable: Dict[str, str] = {}
         self._disk_error: Optional[str] = None
         self._diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 100)
+        self._diag_timer = self.create_timer(1.0, self.publish_status)
         self._discover_timer = self.create_timer(float(p('discovery_period').value),
                                                  self.discover)
         self._retry_timer = self.create_timer(float(p('retry_period').value), self.check_disk)
@@ -216,14 +217,33 @@ class Recorder(Node):
         msg.status = [status]
         self._diag_pub.publish(msg)
 
+    def publish_status(self) -> None:
+        """1 Hz status: ERROR while the disk fails, WARN for uninstalled types, else OK."""
+        values = {'received': self.received, 'written_to_bag': self.writer.message_count,
+                  'pending_bytes': self.writer.pending_bytes,
+                  'recording': ' '.join(self._subs),
+                  'waiting_for': ' '.join(t for t in self.topics if t not in self._subs)}
+        for topic, type_name in self._unavailable.items():
+            values[f'not_installed {topic}'] = type_name
+        if self._disk_error is not None:
+            self._publish_diagnostic(DiagnosticStatus.ERROR, self._disk_error, **values)
+        elif self._unavailable:
+            self._publish_diagnostic(
+                DiagnosticStatus.WARN, 'type not installed: ' + ', '.join(
+                    f'{t} [{ty}]' for t, ty in self._unavailable.items()), **values)
+        else:
+            self._publish_diagnostic(DiagnosticStatus.OK, 'recording', **values)
+
     def check_disk(self) -> None:
         """Retry a failing destination; log ERROR while it fails, INFO when it recovers."""
         ok = self.writer.flush(force=False)
         err = self.writer.error
         if not ok and err is not None:
             text = (f'cannot write bag {self.writer.path}: {err.strerror or err} '
-                    f'({self.writer.pending_bytes} bytes held in memory, retrying)')
-            self.get_logger().error(text)
+                    f'({err.filename}); {self.writer.message_count} messages recorded, '
+                    f'{self.writer.pending_bytes} bytes held in memory for the disk, retrying '
+                    f'every {self._retry_timer.timer_period_ns * 1e-9:g} s')
+            self.get_logger().error(text, throttle_duration_sec=10.0)
             if self._disk_error is None:
                 self._publish_diagnostic(DiagnosticStatus.ERROR, text, path=str(err.filename),
                                          error=str(err),
