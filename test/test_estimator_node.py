@@ -10,6 +10,7 @@ import pytest
 from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
 
 from npam_ros.cases import thesis_case
 from npam_ros.dimensional import KinematicsSI, Scale
@@ -185,6 +186,40 @@ def test_runtime_parameters_validated_with_reasons(driver, estimator):
     assert wait_until(lambda: any(
         s.name == 'estimator: update' and diag_values(s).get('kinematics_source')
         for m in list(diags) for s in m.status), 5)
+    assert estimator.poll() is None
+
+
+def test_u_inf_from_topic(driver, estimator):
+    diags = driver.collect(DiagnosticArray, 'diagnostics')
+    pub = driver.publisher(Float64, 'u_inf', 10)
+    assert wait_until(lambda: pub.get_subscription_count() >= 1, 10)
+
+    def statuses():
+        return [s for m in list(diags) for s in m.status]
+    for _ in range(5):
+        pub.publish(Float64(data=0.6))
+        time.sleep(0.05)
+    res = driver.call(SetParameters, '/estimator/set_parameters',
+                      SetParameters.Request(parameters=[string('u_inf_source', 'topic')]))
+    assert res.results[0].successful
+    # the accepted change re-runs the update with the topic's U_inf: k = 2 pi f c / U
+    assert wait_until(lambda: any(s.name == 'estimator: update'
+                                  and diag_values(s).get('u_inf_mps') == '0.6'
+                                  for s in statuses()), 5)
+    upd = [diag_values(s) for s in statuses() if s.name == 'estimator: update'
+           and diag_values(s).get('u_inf_mps') == '0.6'][0]
+    assert upd['u_inf_source'] == 'topic'
+    assert float(upd['k']) == pytest.approx(2 * math.pi * 3.74 * 0.03 / 0.6, rel=1e-12)
+    pub.publish(Float64(data=-1.0))
+    assert wait_until(lambda: any('u_inf (topic) = -1.0 m/s is invalid: allowed [1e-06, inf)'
+                                  in s.message and s.level == b'\x01' for s in statuses()), 5)
+    # silent for longer than u_inf_timeout (1 s): the heartbeat falls back to the parameter
+    time.sleep(1.2)
+    n = len(statuses())
+    assert wait_until(lambda: any(s.name == 'estimator: heartbeat' and diag_values(s).get(
+        'u_inf_source') == 'parameter (u_inf topic silent)' for s in statuses()[n:]), 3)
+    driver.call(SetParameters, '/estimator/set_parameters',
+                SetParameters.Request(parameters=[string('u_inf_source', 'parameter')]))
     assert estimator.poll() is None
 
 
