@@ -1,0 +1,140 @@
+"""Replay node in a real process into a subscriber in another process, over loopback DDS."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+import subprocess
+import sys
+
+from geometry_msgs.msg import WrenchStamped
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from npam_ros import mcap_io
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from _io_support import _fields, finish, REPO, ros_env, start, wait_for_line  # noqa: E402
+
+DOMAIN = 26
+SUPPORT = os.path.join(os.path.dirname(os.path.abspath(__file__)), '_io_support.py')
+T0 = 1_765_000_000_000_000_000
+REPLAY = [sys.executable, '-m', 'npam_ros.nodes.replay']
+
+
+def make_bag(path: Path, n: int) -> Path:
+    """n samples at 1 kHz on plunge_state and wrench (reliable offer)."""
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    with mcap_io.BagWriter(path) as bag:
+        bag.add_topic('/plunge_state', 'sensor_msgs/msg/JointState', [qos])
+        bag.add_topic('/wrench', 'geometry_msgs/msg/WrenchStamped', [qos])
+        for i in range(n):
+            t = T0 + i * 1_000_000
+            js = JointState(name=['plunge'], position=[0.03 * i / n], velocity=[-0.5 + i / n],
+                            effort=[])
+            js.header.stamp.sec, js.header.stamp.nanosec = divmod(t, 10**9)
+            w = WrenchStamped()
+            w.header.stamp = js.header.stamp
+            w.header.frame_id = 'wing'
+            w.wrench.force.x, w.wrench.force.z = 1e-4 * i, 2e-4 * (n - i)
+            bag.write_message('/plunge_state', js, t)
+            bag.write_message('/wrench', w, t)
+    return path
+
+
+def subscriber(tmp_path: Path, topics, expect: int, clock: bool = False):
+    out = tmp_path / 'received.json'
+    cmd = [sys.executable, SUPPORT, 'subscribe', '--out', str(out), '--expect', str(expect),
+           '--timeout', '40'] + (['--clock'] if clock else []) + list(topics)
+    proc = start(cmd, DOMAIN, str(tmp_path / 'sub.log'))
+    wait_for_line(str(tmp_path / 'sub.log'), 'ready', 20, proc)
+    return proc, out
+
+
+def expected_fields(path: Path, topics=None) -> dict:
+    return {m_topic: [_fields(m.msg) for m in items]
+            for m_topic, items in mcap_io.BagReader(path).read_all(topics).items()}
+
+
+def test_replay_delivers_every_message_with_timing_and_clock(tmp_path):
+    bag = make_bag(tmp_path / 'bag', 600)
+    sub, out = subscriber(tmp_path, ['/plunge_state:sensor_msgs/msg/JointState',
+                                     '/wrench:geometry_msgs/msg/WrenchStamped'], 1200, clock=True)
+    rep = start(REPLAY + [str(bag), '--rate', '0.5', '--clock', '200',
+                          '--wait-for-subscribers', '1'], DOMAIN, str(tmp_path / 'rep.log'))
+    try:
+        assert rep.wait(60) == 0, (tmp_path / 'rep.log').read_text()
+        assert sub.wait(60) == 0
+    finally:
+        finish(rep)
+        finish(sub)
+    got = json.loads(out.read_text())
+    want = expected_fields(bag)
+    for topic in ('/plunge_state', '/wrench'):
+        assert [f for _, f in got[topic]] == want[topic]
+    # Original timing at half speed: 599 ms of bag time take ~1.2 s.
+    times = [t for t, _ in got['/plunge_state']]
+    assert 1.0 < times[-1] - times[0] < 2.5
+    clock = [tuple(f) for _, f in got['/clock']]
+    assert clock == sorted(clock) and len(clock) >= 60  # 200 Hz of bag time over 0.6 s
+    assert divmod(T0, 10**9) <= clock[0] and clock[-1] <= divmod(T0 + 599_000_000, 10**9)
+    assert 'published 1200 messages' in (tmp_path / 'rep.log').read_text()
+
+
+def test_replay_bundled_bag_topic_subset_at_rate(tmp_path):
+    bag = Path(REPO) / 'bags' / 'case_1003.mcap'
+    want = expected_fields(bag, ['/pitch_state'])['/pitch_state']
+    sub, out = subscriber(tmp_path, ['/pitch_state:sensor_msgs/msg/JointState',
+                                     '/plunge_state:sensor_msgs/msg/JointState'], len(want))
+    rep = start(REPLAY + [str(bag), '--rate', '4', '--topics', 'pitch_state',
+                          '--wait-for-subscribers', '1'], DOMAIN, str(tmp_path / 'rep.log'))
+    try:
+        assert rep.wait(60) == 0, (tmp_path / 'rep.log').read_text()
+        assert sub.wait(60) == 0
+    finally:
+        finish(rep)
+        finish(sub)
+    got = json.loads(out.read_text())
+    assert '/plunge_state' not in got
+    assert [f for _, f in got['/pitch_state']] == want
+    times = [t for t, _ in got['/pitch_state']]
+    assert 0.3 < times[-1] - times[0] < 1.5  # 1.604 s of bag time at 4x
+
+
+def test_loop_until_interrupted(tmp_path):
+    bag = make_bag(tmp_path / 'short', 50)
+    sub, out = subscriber(tmp_path, ['/wrench:geometry_msgs/msg/WrenchStamped'], 160)
+    rep = start(REPLAY + [str(bag), '--loop', '--topics', '/wrench', '--wait-for-subscribers',
+                          '1'], DOMAIN, str(tmp_path / 'rep.log'))
+    try:
+        assert sub.wait(60) == 0
+        assert finish(rep) == 0
+    finally:
+        finish(rep)
+        finish(sub)
+    got = [f for _, f in json.loads(out.read_text())['/wrench']]
+    want = expected_fields(bag)['/wrench']
+    assert len(got) >= 160
+    assert got[:150] == want * 3
+
+
+def test_bad_input_gives_one_clear_line_and_nonzero_exit(tmp_path):
+    bag = make_bag(tmp_path / 'bag', 10)
+    truncated = tmp_path / 'truncated.mcap'
+    data = (bag / 'bag_0.mcap').read_bytes()
+    truncated.write_bytes(data[:len(data) // 2])
+    cases = [
+        ([str(tmp_path / 'absent')], 2, 'no such bag'),
+        ([str(truncated)], 2, 'truncated.mcap: corrupt or truncated'),
+        ([str(bag), '--topics', 'nope'], 2, "topic 'nope' not in bag"),
+        ([str(bag), '--rate', '0'], 2, 'rate'),
+        ([str(bag), '--wait-for-subscribers', '1', '--wait-timeout', '0.5'], 1,
+         'timed out after 0.5 s waiting for 1 subscriber'),
+    ]
+    for args, rc, text in cases:
+        proc = subprocess.run(REPLAY + args, env=ros_env(DOMAIN), capture_output=True,
+                              text=True, timeout=60, cwd=REPO)
+        assert proc.returncode == rc, (args, proc.stdout, proc.stderr)
+        assert text in proc.stderr, (args, proc.stderr)
+        assert 'Traceback' not in proc.stderr
