@@ -6,9 +6,10 @@ Three processes on loopback DDS (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``):
 * the estimator (``python -m npam_ros.nodes.estimator``, default configuration);
 * a bare echo node (this script with ``--echo``): subscribes ``pitch_state``
   with the estimator's QoS and republishes each message unchanged on ``echo``
-  — the floor of one hop through rclpy and DDS.  It takes queued messages in
-  one executor wake as the estimator does (``EstimatorNode._drain``), so the
-  difference is the estimator's own work, not executor scheduling;
+  — the floor of one hop through rclpy and DDS.  Like the estimator it takes
+  the serialised message (``raw=True``) and every queued message per executor
+  wake, so the difference is the estimator's own work (decode, pair, force,
+  encode), not executor scheduling;
 * this driver: publishes ``plunge_state`` then ``pitch_state`` (same stamp) at
   the rate, and receives ``wrench`` and ``echo``.
 
@@ -37,6 +38,7 @@ from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 
@@ -64,7 +66,7 @@ def echo_main() -> int:
             if got is not None:
                 pub.publish(got[0])
                 progress = True
-    subs.append(node.create_subscription(JointState, 'pitch_state', echo, STATE_QOS))
+    subs.append(node.create_subscription(JointState, 'pitch_state', echo, STATE_QOS, raw=True))
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -142,8 +144,21 @@ def main() -> int:
         w = 2 * np.pi * 3.74
         n = int(args.duration * args.rate)
         dt = 1.0 / args.rate
+        t0_ns = time.time_ns() + 2_000_000_000
+        stamps, frames = [], []
         h_msg, t_msg = JointState(name=['plunge']), JointState(name=['pitch'])
-        t0_ns = time.time_ns()
+        for i in range(n):  # serialised beforehand: the driver's own cost stays small
+            tau = i * dt
+            ns = t0_ns + int(round(tau * 1e9))
+            stamp = divmod(ns, 1_000_000_000)
+            h_msg.header.stamp.sec, h_msg.header.stamp.nanosec = stamp
+            t_msg.header.stamp.sec, t_msg.header.stamp.nanosec = stamp
+            h_msg.position = [0.03 * np.sin(w * tau + 0.4)]
+            h_msg.velocity = [0.03 * w * np.cos(w * tau + 0.4)]
+            t_msg.position = [0.1745 + 0.5236 * np.sin(w * tau + 0.4 + np.pi / 2)]
+            t_msg.velocity = [0.5236 * w * np.cos(w * tau + 0.4 + np.pi / 2)]
+            stamps.append(ns)
+            frames.append((serialize_message(h_msg), serialize_message(t_msg)))
         pids = {'estimator': procs[0].pid, 'echo': procs[1].pid, 'driver': os.getpid()}
         cpu0 = {k: cpu_seconds(p) for k, p in pids.items()}
         start = time.monotonic()
@@ -154,18 +169,9 @@ def main() -> int:
                 if now >= target:
                     break
                 time.sleep(min(target - now, 0.0005))
-            tau = i * dt
-            ns = t0_ns + int(round(tau * 1e9))
-            stamp = divmod(ns, 1_000_000_000)
-            h_msg.header.stamp.sec, h_msg.header.stamp.nanosec = stamp
-            t_msg.header.stamp.sec, t_msg.header.stamp.nanosec = stamp
-            h_msg.position = [0.03 * np.sin(w * tau + 0.4)]
-            h_msg.velocity = [0.03 * w * np.cos(w * tau + 0.4)]
-            t_msg.position = [0.1745 + 0.5236 * np.sin(w * tau + 0.4 + np.pi / 2)]
-            t_msg.velocity = [0.5236 * w * np.cos(w * tau + 0.4 + np.pi / 2)]
-            pub_h.publish(h_msg)
-            pub_t.publish(t_msg)
-            sent[ns] = time.monotonic()
+            pub_h.publish(frames[i][0])
+            pub_t.publish(frames[i][1])
+            sent[stamps[i]] = time.monotonic()
         late = time.monotonic() - start - n * dt
         cpu = {k: (cpu_seconds(p) - cpu0[k]) / (n * dt) for k, p in pids.items()}
         end = time.monotonic() + 10

@@ -54,11 +54,13 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from ..estimator_core import EstimatorConfig, EstimatorCore, Fault, joint_values, \
     PARAMETERS, ParamSpec, SampleForce, SPECS, StrokeMean, UpdateApplied, check_parameter
+from ..wire import parse_joint_state, wrench_stamped
 
 NODE_NAME = 'estimator'
 LEVELS = {'OK': DiagnosticStatus.OK, 'WARN': DiagnosticStatus.WARN,
@@ -253,19 +255,20 @@ class EstimatorNode(Node):
                              reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.VOLATILE)
         self.pub_wrench = self.create_publisher(WrenchStamped, 'wrench', out_qos)
-        self._sample_msg = WrenchStamped()
         self.pub_stroke = self.create_publisher(WrenchStamped, 'stroke_wrench', out_qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, 'diagnostics', 100)
         hidden = StateCallbackGroup()
         if config.use_joint_states:
             subs = [(self.create_subscription(JointState, 'joint_states', self._joint_states,
-                                              state_qos, callback_group=hidden),
+                                              state_qos, callback_group=hidden, raw=True),
                      self._joint_states)]
         else:
             subs = [(self.create_subscription(JointState, 'plunge_state', self._plunge,
-                                              state_qos, callback_group=hidden), self._plunge),
+                                              state_qos, callback_group=hidden, raw=True),
+                     self._plunge),
                     (self.create_subscription(JointState, 'pitch_state', self._pitch,
-                                              state_qos, callback_group=hidden), self._pitch)]
+                                              state_qos, callback_group=hidden, raw=True),
+                     self._pitch)]
         self._lock = threading.Lock()
         self._pump = SubscriptionPump(self, subs, self._lock)
         u_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -334,30 +337,46 @@ class EstimatorNode(Node):
                                       'ERROR'))
 
     # ------------------------------------------------------------------ inputs
-    def _plunge(self, msg: JointState) -> None:
-        self._on_joint(msg, 'plunge_state', self.config.plunge_joint, self.core.add_plunge)
+    @staticmethod
+    def _decode(buf: bytes):
+        """``(stamp_ns, name, position, velocity)`` of a serialised JointState.
 
-    def _pitch(self, msg: JointState) -> None:
-        self._on_joint(msg, 'pitch_state', self.config.pitch_joint, self.core.add_pitch)
-
-    def _on_joint(self, msg, topic, joint, add) -> None:
+        The fast path is :func:`npam_ros.wire.parse_joint_state`; anything it
+        does not handle (another encapsulation) goes through rclpy.
+        """
         try:
-            pos, vel = joint_values(msg.name, msg.position, msg.velocity, joint, topic)
-            self._handle(add(stamp_ns(msg.header.stamp), pos, vel))
+            return parse_joint_state(buf)
+        except ValueError as exc:
+            try:
+                msg = deserialize_message(buf, JointState)
+            except Exception:  # noqa: B902 - rclpy raises its own error types
+                raise exc from None
+            return stamp_ns(msg.header.stamp), msg.name, msg.position, msg.velocity
+
+    def _plunge(self, buf: bytes) -> None:
+        self._on_joint(buf, 'plunge_state', self.config.plunge_joint, self.core.add_plunge)
+
+    def _pitch(self, buf: bytes) -> None:
+        self._on_joint(buf, 'pitch_state', self.config.pitch_joint, self.core.add_pitch)
+
+    def _on_joint(self, buf, topic, joint, add) -> None:
+        try:
+            stamp, names, position, velocity = self._decode(buf)
+            pos, vel = joint_values(names, position, velocity, joint, topic)
+            self._handle(add(stamp, pos, vel))
         except ValueError as exc:
             self._publish_fault(Fault(f'{topic}.input', f'{exc}; message dropped'))
         except Exception as exc:  # noqa: B902 - never let a callback raise
             self._publish_fault(Fault(f'{topic}.internal', f'{type(exc).__name__}: {exc}',
                                       'ERROR'))
 
-    def _joint_states(self, msg: JointState) -> None:
+    def _joint_states(self, buf: bytes) -> None:
         try:
             cfg = self.config
-            h, hd = joint_values(msg.name, msg.position, msg.velocity, cfg.plunge_joint,
-                                 'joint_states')
-            th, thd = joint_values(msg.name, msg.position, msg.velocity, cfg.pitch_joint,
-                                   'joint_states')
-            self._handle(self.core.add_joints(stamp_ns(msg.header.stamp), h, hd, th, thd))
+            stamp, names, position, velocity = self._decode(buf)
+            h, hd = joint_values(names, position, velocity, cfg.plunge_joint, 'joint_states')
+            th, thd = joint_values(names, position, velocity, cfg.pitch_joint, 'joint_states')
+            self._handle(self.core.add_joints(stamp, h, hd, th, thd))
         except ValueError as exc:
             self._publish_fault(Fault('joint_states.input', f'{exc}; message dropped'))
         except Exception as exc:  # noqa: B902 - never let a callback raise
@@ -376,14 +395,8 @@ class EstimatorNode(Node):
     def _handle(self, events) -> None:
         frame = self.config.frame_id
         for ev in events:
-            if isinstance(ev, SampleForce):  # the hot path: one reused message
-                msg = self._sample_msg
-                msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ev.stamp_ns,
-                                                                        1_000_000_000)
-                msg.header.frame_id = frame
-                f = msg.wrench.force
-                f.x, f.y, f.z = ev.force
-                self.pub_wrench.publish(msg)
+            if isinstance(ev, SampleForce):  # the hot path: serialised by npam_ros.wire
+                self.pub_wrench.publish(wrench_stamped(ev.stamp_ns, frame, ev.force))
             elif isinstance(ev, StrokeMean):
                 self.pub_stroke.publish(self._wrench(ev.stamp_ns, ev.force, frame))
             elif isinstance(ev, UpdateApplied):
