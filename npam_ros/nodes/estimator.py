@@ -25,6 +25,10 @@ Publications (reliable, so every subscriber kind can match):
   time, coefficient source), each rejected input or parameter (field, value,
   allowed range), and a heartbeat every ``diagnostics_period``.
 
+Hot path: the state subscriptions are served by :class:`SubscriptionPump`
+(own thread and wait set, not the executor) and their messages are decoded,
+and each ``wrench`` encoded, by :mod:`npam_ros.wire`.
+
 Run: ``ros2 run npam_ros estimator`` or ``npam-estimator``; without
 ``--params-file`` the installed ``share/npam_ros/config/estimator.yaml`` (or the
 source tree's ``config/estimator.yaml``) is loaded.
@@ -213,8 +217,13 @@ class SubscriptionPump:
                 with sub.handle:
                     got = sub.handle.take_message(sub.msg_type, sub.raw)
                 if got is not None:
-                    with self._lock:
-                        handler(got[0])
+                    try:
+                        with self._lock:
+                            handler(got[0])
+                    except Exception as exc:  # noqa: B902 - never let a handler stop the pump
+                        self._node.get_logger().error(
+                            f'state handler failed: {type(exc).__name__}: {exc}',
+                            throttle_duration_sec=1.0)
                     taken += 1
                     progress = True
         return taken
@@ -317,7 +326,7 @@ class EstimatorNode(Node):
                 if SPECS[name].read_only and value != getattr(self.config, name):
                     raise ValueError(f'{name} is read-only: allowed only at start-up')
             self._pending_config = self.config.with_values(values)
-        except ValueError as exc:
+        except Exception as exc:  # noqa: B902 - ValueError, or TypeError from odd values
             self._pending_config = None
             self._publish_fault(Fault('parameter.' + str(exc).split(' ', 1)[0],
                                       f'{exc}; change rejected'))
