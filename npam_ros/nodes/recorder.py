@@ -192,19 +192,28 @@ class Recorder(Node):
         self.writer.write(topic, data, log_time, publish_time or log_time)
 
     def drain(self, limit: int = 100000) -> int:
-        """Take every queued message of every subscription (bounded); return how many."""
+        """Take every queued message of every subscription (at most ``limit``); return how many.
+
+        This is the recorder's hot path: one ``take`` per message straight
+        from the subscription handle, no executor round, no decoding.
+        """
         taken = 0
+        write = self.writer.write
         for topic, sub in self._subs.items():
+            n = 0
             handle = sub.handle
-            while taken < limit:
-                with handle:
-                    item = handle.take_message(sub.msg_type, True)
-                if item is None:
-                    break
-                data, info = item
-                now = time.time_ns()
-                self._store(topic, data, now, int(info.get('source_timestamp', 0) or 0))
-                taken += 1
+            with handle:
+                take, msg_type = handle.take_message, sub.msg_type
+                while taken + n < limit:
+                    item = take(msg_type, True)
+                    if item is None:
+                        break
+                    n += 1
+                    write(topic, item[0], time.time_ns(),
+                          item[1].get('source_timestamp') or None)
+            self.received += n
+            self.received_by_topic[topic] += n
+            taken += n
         return taken
 
     # ------------------------------------------------------------------ faults
@@ -275,10 +284,34 @@ class Recorder(Node):
         return ok
 
 
-def spin(node: Recorder, executor: SingleThreadedExecutor, stop: Callable[[], bool]) -> None:
-    """Run timers and callbacks; after every wake-up take all queued messages at once."""
+def spin(node: Recorder, executor: SingleThreadedExecutor, stop: Callable[[], bool],
+         period: float = 0.1) -> None:
+    """Record until ``stop()``.
+
+    The subscriptions are waited on with a wait set of their own (as
+    :func:`rclpy.wait_for_message` does) and drained in one go after every
+    wake-up, which costs a few microseconds per message instead of one
+    executor round per message; timers, discovery and services still run
+    through ``executor``, polled every ``period`` seconds.
+    """
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+    wait_set = None
+    subs: list = []
+    next_poll = 0.0
     while not stop() and rclpy.ok(context=node.context):
-        executor.spin_once(timeout_sec=0.1)
+        now = time.monotonic()
+        if now >= next_poll or not subs:
+            executor.spin_once(timeout_sec=0.0 if subs else period)
+            next_poll = now + period
+        if len(subs) != len(node._subs):
+            subs = list(node._subs.values())
+            wait_set = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, 0, node.context.handle)
+        if not subs:
+            continue
+        wait_set.clear_entities()
+        for sub in subs:
+            wait_set.add_subscription(sub.handle)
+        wait_set.wait(int(period * 1e9))
         while node.drain(limit=5000) >= 5000 and not stop():
             pass
 

@@ -1,0 +1,241 @@
+#!/usr/bin/env python3
+"""Recorder throughput in msg/s: the MCAP writer alone, and the recorder node through DDS.
+
+1. **Writer alone**: :class:`npam_ros.mcap_io.BagWriter` writing pre-serialised
+   ``sensor_msgs/JointState`` (76 B CDR) for each chunk compression.
+2. **Through DDS, take + write**: a recorder node in this process; a
+   publisher process fills its reader queue (batches of 4000, acknowledged),
+   then the node's take-and-write loop (:meth:`Recorder.drain`) is timed.
+   This is the recorder's own cost per message, without the DDS transport.
+3. **Through DDS, streaming**: the real recorder process and a publisher of
+   raw JointState bytes in another (loopback, reliable), both pinned to one
+   CPU, as fast as possible and paced.  Reported: the end-to-end rate
+   (messages recorded over the span of their log times), the drops
+   (published − recorded) and the recorder process's CPU time per message
+   (take + write + the DDS receive threads), whose inverse is the rate it
+   sustains with a core of its own (here it shares one with the publisher).
+
+Usage::
+
+    .venv/bin/python benchmarks/bench_recorder.py [--count 200000] [--cpu N]
+
+Uses ROS_DOMAIN_ID 27 and loopback discovery only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+os.environ.update(ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID='27',
+                  AMENT_PREFIX_PATH=str(REPO / '.venv'), PYTHONUNBUFFERED='1')
+
+PUBLISHER = r'''
+import sys, time
+import rclpy
+from rclpy.duration import Duration
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import JointState
+count, rate, topic, batch = int(sys.argv[1]), float(sys.argv[2]), sys.argv[3], int(sys.argv[4])
+rclpy.init()
+node = rclpy.create_node('bench_publisher')
+pub = node.create_publisher(JointState, topic, QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=min(count, 5000),
+    reliability=ReliabilityPolicy.RELIABLE))
+while pub.get_subscription_count() < 1:
+    time.sleep(0.01)
+time.sleep(0.5)
+data = serialize_message(JointState(name=['plunge'], position=[0.01], velocity=[0.7]))
+print('start', flush=True)
+if batch:
+    # Batches on request: publish, wait until the reader acknowledged them, report.
+    for _ in range(count // batch):
+        sys.stdin.readline()
+        for i in range(batch):
+            pub.publish(data)
+        pub.wait_for_all_acked(Duration(seconds=30))
+        print('acked', flush=True)
+else:
+    t0 = time.perf_counter()
+    period = 1.0 / rate if rate > 0 else 0.0
+    for i in range(count):
+        pub.publish(data)
+        if period:
+            delay = t0 + (i + 1) * period - time.perf_counter()
+            if delay > 0:
+                time.sleep(delay)
+    dt = time.perf_counter() - t0
+    pub.wait_for_all_acked(Duration(seconds=30))
+    print(f'published {count} in {dt:.3f} s', flush=True)
+node.destroy_node()
+rclpy.try_shutdown()
+'''
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of process ``pid``."""
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def bench_writer(count: int, tmp: Path) -> None:
+    """Print BagWriter msg/s for each compression."""
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import JointState
+    from npam_ros.mcap_io import BagWriter
+    data = serialize_message(JointState(name=['plunge'], position=[0.01], velocity=[0.7]))
+    for compression in ('zstd', 'lz4', 'none'):
+        path = tmp / f'writer_{compression}'
+        t0 = time.perf_counter()
+        with BagWriter(path, compression=compression) as bag:
+            bag.add_topic('/bench_state', 'sensor_msgs/msg/JointState')
+            write = bag.write
+            for i in range(count):
+                write('/bench_state', data, 1_000_000_000 + i * 1000)
+        dt = time.perf_counter() - t0
+        size = sum(f.stat().st_size for f in path.glob('*.mcap'))
+        print(f'writer alone  {compression:>4}: {count / dt:9.0f} msg/s '
+              f'({count} msgs in {dt:.2f} s, {size / 1e6:.1f} MB file)')
+
+
+def bench_dds(count: int, rate: float, cpu: int, tmp: Path) -> None:
+    """Recorder node ← publisher over loopback DDS, both pinned to ``cpu``."""
+    from npam_ros.mcap_io import BagReader
+    bag = tmp / f'dds_{int(rate)}'
+    log = tmp / f'recorder_{int(rate)}.log'
+
+    def pin():
+        os.sched_setaffinity(0, {cpu})
+
+    with open(log, 'w') as out:
+        rec = subprocess.Popen(
+            [sys.executable, '-m', 'npam_ros.nodes.recorder', '--ros-args',
+             '-p', 'topics:=[bench_state]', '-p', f'output:={bag}',
+             '-p', f'qos_depth:={count + 1000}', '-p', 'discovery_period:=0.1'],
+            cwd=REPO, stdout=out, stderr=subprocess.STDOUT, preexec_fn=pin)
+    pub = subprocess.Popen([sys.executable, '-c', PUBLISHER, str(count), str(rate), 'bench_state',
+                            '0'],
+                           cwd=REPO, stdout=subprocess.PIPE, text=True, preexec_fn=pin)
+    try:
+        assert pub.stdout.readline().strip() == 'start'
+        cpu0 = cpu_seconds(rec.pid)
+        line = pub.stdout.readline().strip()
+        pub.wait(120)
+        time.sleep(0.5)
+        cpu1 = cpu_seconds(rec.pid)
+        rec.send_signal(signal.SIGINT)
+        rec.wait(120)
+    finally:
+        for p in (pub, rec):
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+    text = log.read_text()
+    m = re.search(r'received (\d+) messages, written (\d+)', text)
+    if not m:
+        print(text)
+        raise SystemExit('recorder did not report its counts')
+    received, written = map(int, m.groups())
+    times = [t for _, _, t, _ in BagReader(bag).messages(decode=False)]
+    span = (times[-1] - times[0]) * 1e-9
+    per_msg = (cpu1 - cpu0) / max(received, 1)
+    label = 'as fast as possible' if rate <= 0 else f'paced at {rate:.0f} msg/s'
+    print(f'through DDS, {label}: {received / span:9.0f} msg/s recorded end to end '
+          f'({received} of {count} received, {written} written, {count - received} dropped; '
+          f'publisher: {line})')
+    print(f'  recorder CPU {per_msg * 1e6:.1f} us/msg -> {1.0 / per_msg:.0f} msg/s on a '
+          f'core of its own (publisher and recorder shared CPU {cpu})')
+
+
+def bench_drain(count: int, cpu: int, tmp: Path) -> None:
+    """The recorder's take-and-write loop alone, on messages already delivered by DDS.
+
+    A publisher process sends ``count`` messages into the (deep, reliable)
+    reader queue of a recorder node in this process while it is not taking;
+    once all are acknowledged, the node's :meth:`Recorder.drain` is timed.
+    """
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+    from npam_ros.nodes.recorder import Recorder
+    bag = tmp / 'drain'
+    rclpy.init(args=['bench', '--ros-args', '-p', 'topics:=[bench_burst]', '-p',
+                     f'output:={bag}', '-p', f'qos_depth:={count + 1000}',
+                     '-p', 'discovery_period:=0.05'],
+               signal_handler_options=SignalHandlerOptions.NO)
+    node = Recorder()
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    batch = 4000  # Fast DDS keeps at most 5000 samples per reader queue
+    pub = subprocess.Popen([sys.executable, '-c', PUBLISHER, str(count), '0', 'bench_burst',
+                            str(batch)], cwd=REPO, stdin=subprocess.PIPE,
+                           stdout=subprocess.PIPE, text=True,
+                           preexec_fn=lambda: os.sched_setaffinity(0, {cpu}))
+    wall = cpu_time = 0.0
+    try:
+        deadline = time.monotonic() + 30
+        while not node._subs and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        assert pub.stdout.readline().strip() == 'start'
+        for k in range(count // batch):
+            pub.stdin.write('go\n')
+            pub.stdin.flush()
+            assert pub.stdout.readline().strip() == 'acked'  # all in the reader queue now
+            cpu0, t0 = time.process_time(), time.perf_counter()
+            target = (k + 1) * batch
+            while node.received < target and time.perf_counter() - t0 < 30:
+                if not node.drain(limit=10**9):
+                    time.sleep(0.0005)
+            wall += time.perf_counter() - t0
+            cpu_time += time.process_time() - cpu0
+        t1 = time.perf_counter()
+        ok = node.finish()
+        t2 = time.perf_counter()
+        pub.wait(30)
+    finally:
+        if pub.poll() is None:
+            pub.kill()
+            pub.wait()
+        executor.remove_node(node)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    print(f'through DDS, recorder take+write loop: {node.received / wall:9.0f} msg/s '
+          f'({node.received} of {count} taken in {wall:.2f} s wall, {cpu_time:.2f} s CPU, '
+          f'in batches of {batch} already delivered; bag closed in {t2 - t1:.2f} s, '
+          f'complete: {ok})')
+
+
+def main() -> int:
+    """Run both benchmarks and print the results."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument('--count', type=int, default=200000)
+    parser.add_argument('--dds-count', type=int, default=48000)
+    parser.add_argument('--rates', type=float, nargs='+', default=[0.0, 10000.0, 20000.0],
+                        help='publisher rates for the DDS runs (0: as fast as possible)')
+    parser.add_argument('--cpu', type=int, default=sorted(os.sched_getaffinity(0))[-1])
+    opts = parser.parse_args()
+    os.sched_setaffinity(0, {opts.cpu})
+    tmp = Path(tempfile.mkdtemp(prefix='npam_bench_recorder_'))
+    try:
+        bench_writer(opts.count, tmp)
+        bench_drain(opts.dds_count, opts.cpu, tmp)
+        for rate in opts.rates:
+            bench_dds(opts.dds_count, rate, opts.cpu, tmp)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
