@@ -138,3 +138,29 @@ def test_bad_input_gives_one_clear_line_and_nonzero_exit(tmp_path):
         assert proc.returncode == rc, (args, proc.stdout, proc.stderr)
         assert text in proc.stderr, (args, proc.stderr)
         assert 'Traceback' not in proc.stderr
+
+
+def test_replay_into_recorder_round_trip(tmp_path):
+    """Bundled bag → npam-replay → npam-recorder: the new bag holds the same messages."""
+    source = Path(REPO) / 'bags' / 'case_0002.mcap'
+    out = tmp_path / 'rerecorded'
+    rec = start([sys.executable, '-m', 'npam_ros.nodes.recorder', '--ros-args', '-p',
+                 'topics:=[plunge_state,pitch_state]', '-p', f'output:={out}', '-p',
+                 'discovery_period:=0.1'], DOMAIN, str(tmp_path / 'rec.log'))
+    rep = start(REPLAY + [str(source), '--rate', '4', '--wait-for-subscribers', '1'],
+                DOMAIN, str(tmp_path / 'rep.log'))
+    try:
+        assert rep.wait(60) == 0, (tmp_path / 'rep.log').read_text()
+        assert finish(rec) == 0, (tmp_path / 'rec.log').read_text()
+    finally:
+        finish(rep)
+        finish(rec)
+    want = mcap_io.BagReader(source).read_all()
+    reader = mcap_io.BagReader(out)
+    got = reader.read_all()
+    for topic in ('/plunge_state', '/pitch_state'):
+        assert [m.msg for m in got[topic]] == [m.msg for m in want[topic]]
+        qos = reader.topics[topic].offered_qos_profiles
+        assert len(qos) == 1 and qos[0]['reliability'] == 'reliable'
+        assert qos[0]['durability'] == 'volatile'
+    assert reader.topics['/pitch_state'].type_description_hash.startswith('RIHS01_')
