@@ -62,9 +62,12 @@ def test_installed_estimator_starts_and_answers(install, tmp_path, with_params_f
     proc = subprocess.Popen(cmd, env=installed_env(install), stdout=open(log, 'w'),
                             stderr=subprocess.STDOUT, cwd=tmp_path)
     try:
-        assert wait_until(lambda: len(diags) >= 1, 20), log.read_text()
-        status = diags[0].status[0]
-        assert status.name == 'estimator: heartbeat' and status.level == b'\x00'
+        def heartbeats():
+            return [s for m in list(diags) for s in m.status
+                    if s.name == 'estimator: heartbeat']
+        assert wait_until(lambda: heartbeats(), 20), log.read_text()
+        status = heartbeats()[0]
+        assert status.level == b'\x00'
         kv = diag_values(status)
         assert kv['kinematics_source'] == 'nominal' and kv['coefficients'] == 'case:1003'
         assert float(kv['frequency_hz']) == 3.74 and float(kv['h0_m']) == 0.03

@@ -81,9 +81,11 @@ def test_stream_gives_library_forces_strokes_and_diagnostics(driver, estimator):
     pub_t = driver.publisher(JointState, 'pitch_state')
     assert wait_until(lambda: pub_h.get_subscription_count() >= 1
                       and pub_t.get_subscription_count() >= 1, 20), 'estimator not subscribed'
-    assert wait_until(lambda: len(diags) >= 1, 10), 'no heartbeat diagnostics'
-    hb = diags[0].status[0]
-    assert hb.name == 'estimator: heartbeat'
+
+    def heartbeats():
+        return [s for m in list(diags) for s in m.status if s.name == 'estimator: heartbeat']
+    assert wait_until(lambda: heartbeats(), 10), 'no heartbeat diagnostics'
+    hb = heartbeats()[0]  # (the start-up update may come first if we matched early)
     assert hb.message.startswith('no complete period yet: using the nominal kinematics')
 
     sent = [motion(i) for i in range(N_SAMPLES)]
