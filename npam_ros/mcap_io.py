@@ -25,7 +25,6 @@ from other writers) back as decoded rclpy messages.  Only
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-import errno
 import importlib
 import os
 from pathlib import Path
@@ -965,10 +964,3 @@ class BagReader:
 def _split_index(path: Path) -> tuple:
     m = re.search(r'_(\d+)\.mcap$', path.name)
     return (int(m.group(1)) if m else -1, path.name)
-
-
-def is_disk_error(exc: BaseException) -> bool:
-    """True for the errors that mean 'destination not writable or full'."""
-    return isinstance(exc, OSError) and exc.errno in (
-        errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EACCES, errno.EPERM, errno.EROFS,
-        errno.ENOTDIR, errno.ENOENT, errno.EIO)

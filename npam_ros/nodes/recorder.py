@@ -66,6 +66,12 @@ class Recorder(Node):
             max_bagfile_size=int(p('max_bag_size').value),
             max_bagfile_duration=float(p('max_bag_duration').value),
             retry_period=float(p('retry_period').value))
+        # Log time: wall clock, or the ROS clock (e.g. /clock from npam-replay) with use_sim_time.
+        if self.get_parameter('use_sim_time').value:
+            clock = self.get_clock()
+            self._now_ns: Callable[[], int] = lambda: clock.now().nanoseconds
+        else:
+            self._now_ns = time.time_ns
         self.received = 0
         self.received_by_topic: Dict[str, int] = {t: 0 for t in self.topics}
         self._subs: Dict[str, object] = {}
@@ -182,7 +188,7 @@ class Recorder(Node):
 
     def _make_callback(self, topic: str) -> Callable[[bytes], None]:
         def callback(data: bytes) -> None:
-            self._store(topic, data, time.time_ns(), 0)
+            self._store(topic, data, self._now_ns(), 0)
         return callback
 
     # ------------------------------------------------------------------ messages
@@ -198,7 +204,7 @@ class Recorder(Node):
         from the subscription handle, no executor round, no decoding.
         """
         taken = 0
-        write = self.writer.write
+        write, now_ns = self.writer.write, self._now_ns
         for topic, sub in self._subs.items():
             n = 0
             handle = sub.handle
@@ -209,7 +215,7 @@ class Recorder(Node):
                     if item is None:
                         break
                     n += 1
-                    write(topic, item[0], time.time_ns(),
+                    write(topic, item[0], now_ns(),
                           item[1].get('source_timestamp') or None)
             self.received += n
             self.received_by_topic[topic] += n
