@@ -682,3 +682,45 @@ def joint_values(names, positions, velocities, joint: str, topic: str) -> Tuple[
             raise ValueError(f'{topic}.{fname} length = {len(arr)} is invalid: allowed '
                              f'len(name) = {len(names)} entries (joint {joint!r} at {i})')
     return float(positions[i]), float(velocities[i])
+
+
+@dataclass(frozen=True)
+class OfflineRun:
+    """What the estimator node would publish for a sample stream (see :func:`run_offline`).
+
+    ``stamps_ns`` / ``forces`` [N, wing frame, one row per ``wrench``],
+    ``strokes`` (``stroke_wrench``), ``updates`` (each applied update), and
+    ``faults`` — in publication order.
+    """
+
+    stamps_ns: np.ndarray
+    forces: np.ndarray
+    strokes: List[StrokeMean]
+    updates: List[UpdateApplied]
+    faults: List[Fault]
+
+
+def run_offline(config: EstimatorConfig, samples) -> OfflineRun:
+    """Feed ``samples`` through an :class:`EstimatorCore` as the node would.
+
+    ``samples`` yields ``(joint, stamp_ns, position, velocity)`` in arrival
+    order, ``joint`` being ``'plunge'`` or ``'pitch'`` — e.g. the state
+    messages of a bag in log order.  With the node's parameters this is the
+    exact offline reference of its ``wrench`` output (updates are applied at
+    stamps, not wall-clock times), e.g. for bag-replay tests.
+    """
+    core = EstimatorCore(config)
+    events: List[Event] = list(core.startup_events)
+    add = {'plunge': core.add_plunge, 'pitch': core.add_pitch}
+    for joint, stamp, pos, vel in samples:
+        try:
+            events += add[joint](int(stamp), float(pos), float(vel))
+        except KeyError:
+            raise ValueError(f"joint = {joint!r} is invalid: allowed 'plunge' or "
+                             "'pitch'") from None
+    forces = [e for e in events if isinstance(e, SampleForce)]
+    return OfflineRun(np.array([e.stamp_ns for e in forces], dtype=np.int64),
+                      np.array([e.force for e in forces], dtype=float).reshape(-1, 3),
+                      [e for e in events if isinstance(e, StrokeMean)],
+                      [e for e in events if isinstance(e, UpdateApplied)],
+                      [e for e in events if isinstance(e, Fault)])

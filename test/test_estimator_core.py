@@ -9,8 +9,8 @@ import pytest
 from npam_ros.cases import nearest_case, thesis_case
 from npam_ros.dimensional import KinematicsSI, Scale
 from npam_ros.estimator_core import check_parameter, compute_update, EstimatorConfig, \
-    EstimatorCore, Fault, joint_values, PARAMETERS, SampleForce, StrokeMean, to_wing_frame, \
-    UpdateApplied
+    EstimatorCore, Fault, joint_values, PARAMETERS, run_offline, SampleForce, StrokeMean, \
+    to_wing_frame, UpdateApplied
 from npam_ros.force_model import predict
 
 W = 2 * math.pi * 3.74
@@ -205,3 +205,26 @@ def test_bag_loop_restarts_strokes_and_keeps_estimating():
     assert [s.index for s in s2] == list(range(1, 9))
     u2 = [e for e in again if isinstance(e, UpdateApplied) and e.update.source == 'identified']
     assert len(u2) >= 7
+
+
+def test_run_offline_matches_the_streaming_core():
+    core = EstimatorCore(EstimatorConfig())
+    events = feed(core, 900)
+    stream = []
+    for i in range(900):
+        ns = T0_NS + i * 1_000_000
+        tau = i * 1e-3
+        stream.append(('pitch', ns, math.radians(10) + math.radians(30) * math.sin(
+            W * tau + 0.4 + math.radians(90)), W * math.radians(30) * math.cos(
+            W * tau + 0.4 + math.radians(90))))  # pitch first this time: order-independent
+        stream.append(('plunge', ns, 0.03 * math.sin(W * tau + 0.4),
+                       W * 0.03 * math.cos(W * tau + 0.4)))
+    run = run_offline(EstimatorConfig(), stream)
+    forces = [e for e in events if isinstance(e, SampleForce)]
+    assert run.stamps_ns.tolist() == [e.stamp_ns for e in forces]
+    np.testing.assert_array_equal(run.forces, np.array([e.force for e in forces]))
+    assert [s.force for s in run.strokes] == [e.force for e in events
+                                              if isinstance(e, StrokeMean)]
+    assert run.updates[0].update.source == 'nominal' and len(run.updates) >= 4
+    with pytest.raises(ValueError, match="joint = 'yaw' is invalid"):
+        run_offline(EstimatorConfig(), [('yaw', 0, 0.0, 0.0)])
