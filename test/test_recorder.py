@@ -162,3 +162,33 @@ def test_split_by_size_under_load_loses_nothing(tmp_path):
     assert [f.name for f in reader.files] == [f'bag_{i}.mcap' for i in range(len(reader.files))]
     msgs = check_bag(bag, 6000)
     assert assert_in_order_without_gaps(msgs) == 3000
+
+
+def test_full_disk_logs_error_and_loses_nothing_once_space_returns(tmp_path):
+    import resource
+    bag = tmp_path / 'bag'
+    # A 60 kB file-size limit (RLIMIT_FSIZE) in the recorder: write(2) fails with EFBIG
+    # like a full disk.  Raising the limit from here is "freeing space".
+    prelude = ("import resource, signal; signal.signal(signal.SIGXFSZ, signal.SIG_IGN); "
+               "resource.setrlimit(resource.RLIMIT_FSIZE, (60000, resource.RLIM_INFINITY))")
+    rec = start(recorder_cmd(bag, extra=['-p', 'chunk_size:=8192', '-p', 'compression:=none'],
+                             prelude=prelude), DOMAIN, str(tmp_path / 'rec.log'))
+    pub = start(publisher_cmd(2000), DOMAIN, str(tmp_path / 'pub.log'))
+    try:
+        wait_for_line(str(tmp_path / 'pub.log'), r'done 2000', 30, pub)
+        wait_for_line(str(tmp_path / 'rec.log'), r'ERROR.*cannot write bag .*File too large',
+                      5, rec)
+        assert (bag / 'bag_0.mcap').stat().st_size <= 60000
+        resource.prlimit(rec.pid, resource.RLIMIT_FSIZE,
+                         (resource.RLIM_INFINITY, resource.RLIM_INFINITY))
+        wait_for_line(str(tmp_path / 'rec.log'), r'writable again', 10, rec)
+        rc = finish(rec)
+    finally:
+        finish(pub)
+        finish(rec, timeout=5)
+    log = (tmp_path / 'rec.log').read_text()
+    assert rc == 0, log
+    received, written = map(int, COUNTS.search(log).groups())
+    assert received == written == 4000
+    msgs = check_bag(bag, 4000)
+    assert assert_in_order_without_gaps(msgs) == 2000

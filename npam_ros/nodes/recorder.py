@@ -19,7 +19,7 @@ split by size or duration.
   memory and are written as soon as the destination accepts them again.
 
 Parameters (all read at start-up): ``topics``, ``output``,
-``max_bag_size`` [bytes], ``max_bag_duration`` [s], ``compression``,
+``max_bag_size`` [bytes], ``max_bag_duration`` [s], ``compression``, ``chunk_size`` [bytes],
 ``qos_depth``, ``qos_reliability``, ``discovery_period`` [s],
 ``retry_period`` [s], ``shutdown_timeout`` [s].
 """
@@ -62,7 +62,7 @@ class Recorder(Node):
         self.qos_reliability = str(p('qos_reliability').value)
         self.shutdown_timeout = float(p('shutdown_timeout').value)
         self.writer = mcap_io.BagWriter(
-            output, compression=p('compression').value,
+            output, compression=p('compression').value, chunk_size=int(p('chunk_size').value),
             max_bagfile_size=int(p('max_bag_size').value),
             max_bagfile_duration=float(p('max_bag_duration').value),
             retry_period=float(p('retry_period').value))
@@ -109,6 +109,10 @@ class Recorder(Node):
         self.declare_parameter('compression', 'zstd', desc(
             'MCAP chunk compression: zstd, lz4 or none.', ParameterType.PARAMETER_STRING,
             additional_constraints='one of zstd, lz4, none'))
+        self.declare_parameter('chunk_size', 1024 * 1024, desc(
+            'Uncompressed MCAP chunk size in bytes (data reach the file a chunk at a time).',
+            ParameterType.PARAMETER_INTEGER,
+            integer_range=[IntegerRange(from_value=1024, to_value=2**31, step=1)]))
         self.declare_parameter('qos_depth', 1000, desc(
             'Subscription history depth (keep last); deep enough to absorb bursts.',
             ParameterType.PARAMETER_INTEGER,
