@@ -11,6 +11,7 @@ import textwrap
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
+from hypothesis import given, settings, strategies as st
 from mcap.reader import make_reader
 import numpy as np
 import pytest
@@ -382,3 +383,28 @@ def test_make_bags_with_reference_history(tmp_path):
                                unit * np.interp(t_hat, t, fz), rtol=0, atol=1e-15)
     assert {m.msg.header.frame_id for m in w} == {'wing'}
     assert reader.metadata_records()['npam_provenance']['reference_source'] == 'synthetic test'
+
+
+_names = st.text(alphabet=st.characters(codec='utf-8', exclude_characters='\x00'),
+                 max_size=12)
+_floats = st.floats(allow_nan=False, width=64)
+
+
+@settings(max_examples=25, deadline=None)
+@given(samples=st.lists(st.tuples(st.lists(_names, max_size=3), st.lists(_floats, max_size=3),
+                                  st.lists(_floats, max_size=3), st.integers(0, 2**62)),
+                        min_size=1, max_size=40),
+       compression=st.sampled_from(['zstd', 'lz4', 'none']))
+def test_property_any_joint_states_round_trip(tmp_path_factory, samples, compression):
+    path = tmp_path_factory.mktemp('prop') / 'bag'
+    sent = []
+    with mcap_io.BagWriter(path, compression=compression, chunk_size=1024) as bag:
+        bag.add_topic('/js', 'sensor_msgs/msg/JointState')
+        for i, (names, pos, vel, t) in enumerate(samples):
+            msg = JointState(name=names, position=pos, velocity=vel)
+            t = t * 64 + i  # distinct, in any order
+            bag.write_message('/js', msg, t)
+            sent.append((msg, t))
+    got = list(mcap_io.BagReader(path))
+    want = sorted(sent, key=lambda item: item[1])  # read back in log-time order
+    assert [(m.msg, m.log_time_ns) for m in got] == want
