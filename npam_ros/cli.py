@@ -377,6 +377,81 @@ def _fold_one_period(t, ct, cz, kin):
     return one.t_hat, -2 * one.fx_hat, 2 * one.fz_hat
 
 
+def bundled_bag(name: str = 'case_1003.mcap') -> Path:
+    """A bag of ``bags/``: from the source tree, else the installed share directory."""
+    here = Path(__file__).resolve().parent.parent / 'bags' / name
+    if here.is_file():
+        return here
+    share = Path(sys.prefix) / 'share' / 'npam_ros' / 'bags' / name
+    if share.is_file():
+        return share
+    raise CliError(f'bundled bag {name} not found in {here.parent} or {share.parent}')
+
+
+def _pipeline(args, bag: Path):
+    from .pipeline import compare_run, run_pipeline
+    out = Path(args.out)
+    extra = [a for p in (args.param or []) for a in ('-p', p)]
+    run = run_pipeline(bag, out, args.params_file, args.rate, args.domain_id, extra)
+    return compare_run(run, getattr(args, 'reference', None), str(out / 'ct_cz.png'))
+
+
+def _pipeline_report(run, args) -> dict:
+    d = {'bag': str(run.bag), 'recorded': str(run.recorded), 'state_samples':
+         run.state_count, 'wrench_messages': run.wrench_count,
+         'dropped': run.state_count - run.wrench_count,
+         'reference': run.reference_source, 'plot': run.plot, 'notes': run.notes,
+         'logs': {k: str(v) for k, v in run.logs.items()}}
+    if run.comparison is not None:
+        d['comparison'] = run.comparison.as_dict()
+    if args.json:
+        print(json.dumps(d, indent=2))
+        return d
+    rows = [('bag replayed', str(run.bag)),
+            ('state samples / wrenches', f'{run.state_count} / {run.wrench_count} '
+                                         f'({d["dropped"]} dropped)'),
+            ('recording', str(run.recorded)), ('reference', run.reference_source)]
+    if run.comparison is not None:
+        rows += _stats_rows(run.comparison)
+        if getattr(args, 'strokes', False):
+            rows += _stroke_rows(run.comparison)
+    rows += [('note', n) for n in run.notes]
+    if run.plot:
+        rows.append(('plot written to', run.plot))
+    rows.append(('logs in', str(Path(args.out))))
+    print(_table(rows))
+    return d
+
+
+def cmd_demo(args) -> int:
+    """``npam demo``: the whole pipeline on a bundled bag, no arguments needed."""
+    bag = Path(args.bag) if args.bag else bundled_bag()
+    run = _pipeline(args, bag)
+    _pipeline_report(run, args)
+    return 0
+
+
+def cmd_replay_test(args) -> int:
+    """``npam replay-test BAG``: exit 1 on drops or past the error thresholds."""
+    run = _pipeline(args, Path(args.bag))
+    _pipeline_report(run, args)
+    failed = []
+    if run.wrench_count != run.state_count:
+        failed.append(f'{run.state_count - run.wrench_count} state samples without a wrench')
+    if (args.max_eps_ct is not None or args.max_eps_cz is not None) and run.comparison is None:
+        failed.append('thresholds given but no reference to compare with')
+    comp = run.comparison
+    if comp is not None and args.max_eps_ct is not None and comp.ct.eps_avg > args.max_eps_ct:
+        failed.append(f'Ct eps_avg {comp.ct.eps_avg:.4f} > {args.max_eps_ct}')
+    if comp is not None and args.max_eps_cz is not None and comp.cz.eps_avg > args.max_eps_cz:
+        failed.append(f'Cz eps_avg {comp.cz.eps_avg:.4f} > {args.max_eps_cz}')
+    if failed:
+        print('npam: FAIL: ' + '; '.join(failed), file=sys.stderr)
+        return 1
+    print('npam: PASS')
+    return 0
+
+
 def cmd_report(args) -> int:
     """``npam report``: the thesis's tables and figures on our reference data."""
     from .dns_report import default_reference_dir, write_report
@@ -421,6 +496,29 @@ def build_parser() -> argparse.ArgumentParser:
     _add_model_args(p)
     _add_output_args(p)
     p.set_defaults(func=cmd_compare)
+    for name, helptext in (('demo', 'replay a bundled bag through estimator and recorder, '
+                                    'compare and plot (the main job)'),
+                           ('replay-test', 'replay BAG through a fresh estimator; exit 1 on '
+                                           'drops or past the thresholds')):
+        p = sub.add_parser(name, help=helptext)
+        if name == 'demo':
+            p.add_argument('--bag', help='bag to replay (default bags/case_1003.mcap)')
+        else:
+            p.add_argument('bag', help='MCAP bag with plunge_state and pitch_state')
+            p.add_argument('--reference', help='reference force history or bag (default: the '
+                                               "bag's dns/wrench or its case's bundled data)")
+            p.add_argument('--max-eps-ct', type=float, help='Ct eps_avg threshold')
+            p.add_argument('--max-eps-cz', type=float, help='Cz eps_avg threshold')
+        p.add_argument('--params-file', help='estimator parameters (default '
+                                             'config/estimator.yaml)')
+        p.add_argument('--param', action='append', metavar='NAME:=VALUE',
+                       help="estimator parameter override, e.g. --param \"case:='0002'\"")
+        p.add_argument('--rate', type=float, default=1.0, help='replay rate factor')
+        p.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID for the run')
+        p.add_argument('--out', default=f'out/{name}', help='output directory')
+        p.add_argument('--strokes', action='store_true', help='per-stroke statistics too')
+        p.add_argument('--json', action='store_true', help='print JSON instead of a table')
+        p.set_defaults(func=cmd_demo if name == 'demo' else cmd_replay_test)
     p = sub.add_parser('report', help="the thesis's tables on our Navier-Stokes data")
     p.add_argument('--reference-dir', help='directory of <case>.csv reference histories '
                                            '(default: the bundled ones)')
@@ -437,7 +535,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except (ValueError, OSError, CliError) as exc:
+    except (ValueError, OSError, CliError, RuntimeError) as exc:
         print(f'npam: error: {exc}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -1,0 +1,248 @@
+"""Replay → estimator → recorder → comparison, as separate processes on loopback DDS.
+
+This is the main job (``npam demo``) and the replay test an MAV team puts in
+its CI (``npam replay-test BAG``):
+
+1. start the recorder (all of the bag's topics plus the estimator's outputs)
+   and a fresh estimator (``--params-file``, default ``config/estimator.yaml``);
+2. wait until the recorder subscribes to the estimator's ``wrench``;
+3. replay the bag (it waits until both the estimator and the recorder
+   subscribe to the state topics, so nothing is lost);
+4. stop the recorder (SIGINT: everything received is on disk) and the
+   estimator;
+5. compare the recorded ``wrench`` with the reference — the source bag's
+   ``dns/wrench``, a ``--reference`` force history or bag, else the bundled
+   reference of the bag's case — aligned by plunge phase, and plot.
+
+Every process gets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import os
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+from typing import Dict, List, Optional
+
+import numpy as np
+
+from .bag_reference import (bag_provenance, kinematics_from_provenance, model_from_bag,
+                            reference_from_bag, REFERENCE_TOPIC)
+from .cases import reference_path, thesis_case
+from .force_history import ForceHistory, read_force_history
+
+OUTPUT_TOPICS = ('/wrench', '/stroke_wrench', '/diagnostics')
+STATE_TOPICS = ('/plunge_state', '/pitch_state')
+
+
+@dataclass
+class PipelineRun:
+    """What one pipeline run produced."""
+
+    bag: Path
+    recorded: Path
+    logs: Dict[str, Path]
+    wrench_count: int = 0
+    state_count: int = 0
+    reference: Optional[ForceHistory] = None
+    reference_source: str = ''
+    model: Optional[ForceHistory] = None
+    comparison: object = None
+    plot: Optional[str] = None
+    notes: List[str] = field(default_factory=list)
+
+
+def ros_env(domain_id: Optional[int] = None) -> Dict[str, str]:
+    """The environment for every child process: loopback-only DDS."""
+    env = dict(os.environ)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    if domain_id is not None:
+        env['ROS_DOMAIN_ID'] = str(int(domain_id))
+    env.setdefault('ROS_DOMAIN_ID', '0')
+    env.setdefault('PYTHONUNBUFFERED', '1')
+    prefix = str(Path(sys.prefix))
+    if prefix not in env.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
+        env['AMENT_PREFIX_PATH'] = os.pathsep.join(
+            p for p in (prefix, env.get('AMENT_PREFIX_PATH', '')) if p)
+    return env
+
+
+def _start(name: str, argv: List[str], env, log_dir: Path) -> subprocess.Popen:
+    log = open(log_dir / f'{name}.log', 'wb')
+    return subprocess.Popen(argv, env=env, stdout=log, stderr=subprocess.STDOUT)
+
+
+def _stop(proc: subprocess.Popen, timeout: float = 15.0) -> int:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            return proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+    return proc.wait()
+
+
+def _wait_for_subscriber(topic: str, count: int, env, timeout: float,
+                         procs: List[subprocess.Popen]) -> None:
+    """Block until ``topic`` has ``count`` subscriptions (graph query from a helper node)."""
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    os.environ['ROS_DOMAIN_ID'] = env['ROS_DOMAIN_ID']
+    import rclpy
+    from rclpy.context import Context
+    ctx = Context()
+    rclpy.init(context=ctx)
+    try:
+        node = rclpy.create_node('npam_pipeline_probe', context=ctx)
+        deadline = time.monotonic() + timeout
+        while node.count_subscribers(topic) < count:
+            for p in procs:
+                if p.poll() is not None:
+                    raise RuntimeError(f'{p.args[2]} exited with status {p.returncode} '
+                                       'before the pipeline started (see its log)')
+            if time.monotonic() > deadline:
+                raise RuntimeError(f'timed out after {timeout:g} s waiting for {count} '
+                                   f'subscriber(s) on {topic}')
+            time.sleep(0.05)
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+
+
+def run_pipeline(bag, out_dir, params_file: Optional[str] = None, rate: float = 1.0,
+                 domain_id: Optional[int] = None, estimator_args: Optional[List[str]] = None,
+                 timeout: float = 60.0) -> PipelineRun:
+    """Replay ``bag`` through a fresh estimator into a recording under ``out_dir``."""
+    bag, out_dir = Path(bag), Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    recorded = out_dir / 'recorded.mcap'
+    if recorded.exists():
+        recorded.unlink()
+    env = ros_env(domain_id)
+    py = sys.executable
+    topics = list(STATE_TOPICS) + [REFERENCE_TOPIC] + list(OUTPUT_TOPICS)
+    logs = {n: out_dir / f'{n}.log' for n in ('recorder', 'estimator', 'replay')}
+    run = PipelineRun(bag, recorded, logs)
+    est_argv = [py, '-m', 'npam_ros.nodes.estimator', '--ros-args']
+    if params_file:
+        est_argv += ['--params-file', str(params_file)]
+    est_argv += list(estimator_args or [])
+    rec_argv = [py, '-m', 'npam_ros.nodes.recorder', '--ros-args', '-p',
+                f'output:={recorded}', '-p', 'topics:=[' + ','.join(topics) + ']']
+    recorder = _start('recorder', rec_argv, env, out_dir)
+    estimator = _start('estimator', est_argv, env, out_dir)
+    procs = [recorder, estimator]
+    try:
+        _wait_for_subscriber('/wrench', 1, env, timeout, procs)
+        replay = subprocess.run(
+            [py, '-m', 'npam_ros.nodes.replay', str(bag), '--rate', str(rate),
+             '--topics', *STATE_TOPICS, *([REFERENCE_TOPIC] if _has_topic(bag, REFERENCE_TOPIC)
+                                          else []),
+             '--wait-for-subscribers', '2', '--wait-topics', *STATE_TOPICS,
+             '--wait-timeout', str(timeout)],
+            env=env, stdout=open(logs['replay'], 'wb'), stderr=subprocess.STDOUT,
+            timeout=timeout + 600)
+        if replay.returncode != 0:
+            raise RuntimeError(f'replay exited with status {replay.returncode} '
+                               f'(see {logs["replay"]})')
+        time.sleep(1.0)  # let the last samples through the estimator
+    finally:
+        rec_rc = _stop(recorder)
+        _stop(estimator)
+    if rec_rc != 0:
+        run.notes.append(f'recorder exited with status {rec_rc} (see {logs["recorder"]})')
+    from .mcap_io import BagReader
+    reader = BagReader(recorded)
+    counts = {t.name: t.message_count for t in reader.topics.values()}
+    run.wrench_count = counts.get('/wrench', 0)
+    run.state_count = counts.get('/plunge_state', 0)
+    return run
+
+
+def _has_topic(bag: Path, topic: str) -> bool:
+    from .mcap_io import BagReader
+    return topic in BagReader(bag).topics
+
+
+def resolve_reference(bag: Path, reference: Optional[str]):
+    """The reference to compare with, and a phrase saying where it came from."""
+    if reference:
+        p = Path(reference)
+        if p.suffix == '.mcap' or p.is_dir():
+            return reference_from_bag(p), f'{p} ({REFERENCE_TOPIC})'
+        return read_force_history(p), str(p)
+    if _has_topic(bag, REFERENCE_TOPIC):
+        return reference_from_bag(bag), f'{bag} ({REFERENCE_TOPIC})'
+    case = bag_provenance(bag).get('case')
+    path = reference_path(case) if case else None
+    if path is not None:
+        return read_force_history(path), f'bundled reference of case {case}'
+    return None, 'none: the bag has no dns/wrench and no reference data exist for its case'
+
+
+def compare_run(run: PipelineRun, reference: Optional[str] = None,
+                plot: Optional[str] = None) -> PipelineRun:
+    """Compare the recorded wrench with the reference; optionally plot one period."""
+    from .cli import _fold_one_period, _reference_period
+    from .statistics import compare_coefficients
+    ref, run.reference_source = resolve_reference(run.bag, reference)
+    prov = bag_provenance(run.bag)
+    kin = ref.kinematics if ref is not None and ref.kinematics is not None else None
+    kin = kin or kinematics_from_provenance(prov)
+    if kin is None and prov.get('case'):
+        kin = thesis_case(prov['case']).kinematics
+    model = model_from_bag(run.recorded, kin)
+    run.model = model
+    if kin is None:
+        run.notes.append('no kinematics known for the bag: comparison skipped')
+        return run
+    if ref is None and prov.get('case'):
+        ref = _offline_prediction(prov['case'], kin)
+        run.reference_source = (f'offline NPAM Option 2 (E constant) of case {prov["case"]}: '
+                                'no DNS reference for this bag yet')
+    series = {'estimator (recorded wrench)': _fold_one_period(
+        model.t_hat, -2 * model.fx_hat, 2 * model.fz_hat, kin)}
+    if ref is not None:
+        run.reference = ref
+        if _overlap(model, ref):  # same clock: sample by sample, no folding
+            ct = np.interp(ref.t_hat, model.t_hat, -2 * model.fx_hat)
+            cz = np.interp(ref.t_hat, model.t_hat, 2 * model.fz_hat)
+            run.comparison = compare_coefficients(ref.t_hat, ct, cz, ref.t_hat,
+                                                  -2 * ref.fx_hat, 2 * ref.fz_hat, kin=kin)
+        else:  # different recordings: compare one phase-averaged period of each
+            t1, ct1, cz1 = _fold_one_period(model.t_hat, -2 * model.fx_hat,
+                                            2 * model.fz_hat, kin)
+            run.comparison = compare_coefficients(t1, ct1, cz1, *_ref_one(ref, kin),
+                                                  kin=kin, period=kin.period)
+        r1 = _reference_period(ref, kin)
+        ref_label = ('offline NPAM (stand-in reference)' if 'offline' in run.reference_source
+                     else 'reference')
+        series[ref_label] = (r1.t_hat, -2 * r1.fx_hat, 2 * r1.fz_hat)
+    if plot:
+        from .plotting import plot_ct_cz
+        t = kin.period_samples(1000)
+        run.plot = plot_ct_cz(t, kin.period, series, h_hat=kin.plunge(t), path=plot,
+                              title=f'{run.bag.name}: estimator vs reference',
+                              reference_label=ref_label if ref is not None else None)
+    return run
+
+
+def _offline_prediction(case: str, kin) -> ForceHistory:
+    """The library's NPAM prediction over one period, as a stand-in reference."""
+    from .force_model import predict
+    r = predict(kin, thesis_case(case).coefficients, 2, 'constant')
+    return ForceHistory(r.t, r.fx, r.fz, metadata={'case': case}, kinematics=kin)
+
+
+def _ref_one(ref: ForceHistory, kin):
+    from .cli import _reference_period
+    r1 = _reference_period(ref, kin)
+    return r1.t_hat, -2 * r1.fx_hat, 2 * r1.fz_hat
+
+
+def _overlap(model: ForceHistory, ref: ForceHistory) -> bool:
+    """Whether the reference times lie within the recording (same clock)."""
+    return ref.t_hat[0] >= model.t_hat[0] - 1e-9 and ref.t_hat[-1] <= model.t_hat[-1] + 1e-9
