@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+import signal
 import subprocess
 import sys
 import threading
@@ -46,10 +47,10 @@ def start_estimator(domain: int, log_path: str, extra: Optional[List[str]] = Non
                          domain, log_path)
 
 
-def stop(proc: subprocess.Popen, timeout: float = 10.0) -> int:
-    """SIGINT, then wait; the return code (kills only if it does not exit)."""
+def stop(proc: subprocess.Popen, timeout: float = 10.0, sig: int = signal.SIGINT) -> int:
+    """Send ``sig``, then wait; the return code (kills only if it does not exit)."""
     if proc.poll() is None:
-        proc.send_signal(2)
+        proc.send_signal(sig)
         try:
             return proc.wait(timeout)
         except subprocess.TimeoutExpired:

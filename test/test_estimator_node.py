@@ -1,6 +1,7 @@
 """The estimator node as a real process over real DDS (loopback, domain 32)."""
 
 import math
+import signal
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -249,7 +250,7 @@ def test_invalid_startup_parameters_rejected_node_runs(driver, tmp_path):
             [0.03, '1003', 'constant', 1e-8, 1.2]
         assert proc.poll() is None
     finally:
-        assert stop(proc) == 0
+        assert stop(proc, sig=signal.SIGTERM) == 0  # SIGTERM ends it as cleanly as SIGINT
     assert 'Traceback' not in (tmp_path / 'bad.log').read_text()
 
 

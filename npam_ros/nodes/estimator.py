@@ -39,6 +39,7 @@ from __future__ import annotations
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import ExitStack
 import os
+import signal
 import sys
 import threading
 import time
@@ -59,6 +60,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
@@ -496,14 +498,20 @@ def main(args: Optional[Sequence[str]] = None) -> int:
     if argv != given:
         source = f'default parameters file {argv[argv.index("--params-file") + 1]}'
     node = None
+    stop: List[int] = []
     try:
-        rclpy.init(args=argv)
+        # SIGINT and SIGTERM (systemd, docker, launch) both end the node cleanly, rc 0:
+        # rclpy's own SIGTERM handler would chain to the default action and kill it
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda signum, frame: stop.append(signum))
         node = EstimatorNode(source)
         if node.config.update_in_thread:  # the state thread gets the GIL within 0.2 ms
             sys.setswitchinterval(SWITCH_INTERVAL)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        executor.spin()
+        while not stop and rclpy.ok():  # wakes at least every 0.1 s to see a signal
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
