@@ -611,6 +611,10 @@ class BagWriter:
             self._check_open()
             raise ValueError(f'topic {topic!r} was not added to bag {self.path}')
         log_time_ns = int(log_time_ns)
+        publish_time_ns = log_time_ns if publish_time_ns is None else int(publish_time_ns)
+        if not (0 <= log_time_ns < 2**64 and 0 <= publish_time_ns < 2**64):
+            raise ValueError(f'{topic}: log_time_ns = {log_time_ns} / publish_time_ns = '
+                             f'{publish_time_ns} is invalid: allowed [0, 2^64) ns')
         if f.message_count and (
                 (self.max_bagfile_size and f.spool.tell() >= self.max_bagfile_size)
                 or (self.max_bagfile_duration_ns
@@ -618,9 +622,7 @@ class BagWriter:
             self.split()
             f = self._file
             cid = f.channel_ids[topic]
-        f.writer.add_message(cid, log_time_ns, data,
-                             log_time_ns if publish_time_ns is None else int(publish_time_ns),
-                             sequence)
+        f.writer.add_message(cid, log_time_ns, data, publish_time_ns, sequence)
         if f.start_ns is None:
             f.start_ns = log_time_ns
         if self._start_ns is None:

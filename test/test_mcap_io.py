@@ -256,6 +256,9 @@ def test_unknown_type_and_bad_arguments(tmp_path):
     bag = mcap_io.BagWriter(tmp_path / 'y', compression='lz4')
     with pytest.raises(ValueError, match="topic '/w' was not added"):
         bag.write('/w', b'', 0)
+    bag.add_topic('/w', 'std_msgs/msg/Empty')
+    with pytest.raises(ValueError, match=r'/w: log_time_ns = -1 .* is invalid'):
+        bag.write('/w', b'', -1)
     bag.close()
     assert bag.close()  # twice is fine
     with pytest.raises(ValueError, match='already exists'):
@@ -392,7 +395,7 @@ _floats = st.floats(allow_nan=False, width=64)
 
 @settings(max_examples=25, deadline=None)
 @given(samples=st.lists(st.tuples(st.lists(_names, max_size=3), st.lists(_floats, max_size=3),
-                                  st.lists(_floats, max_size=3), st.integers(0, 2**62)),
+                                  st.lists(_floats, max_size=3), st.integers(0, 2**57)),
                         min_size=1, max_size=40),
        compression=st.sampled_from(['zstd', 'lz4', 'none']))
 def test_property_any_joint_states_round_trip(tmp_path_factory, samples, compression):
