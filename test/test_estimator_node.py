@@ -162,6 +162,23 @@ def test_stream_gives_library_forces_strokes_and_diagnostics(driver, estimator):
     assert estimator.poll() is None
 
 
+def test_burst_of_1000_samples_loses_nothing(driver, estimator):
+    wrenches = driver.collect(WrenchStamped, 'wrench')
+    pub_h = driver.publisher(JointState, 'plunge_state')
+    pub_t = driver.publisher(JointState, 'pitch_state')
+    assert wait_until(lambda: pub_h.get_subscription_count() >= 1
+                      and pub_t.get_subscription_count() >= 1, 20)
+    time.sleep(0.5)
+    later = 100_000_000_000  # 100 s after the first stream: newer stamps, same motion
+    for i in range(1000):  # unpaced: the whole burst in well under a second
+        ns, h, hd, th, thd = motion(i)
+        pub_h.publish(joint('plunge', ns + later, h, hd))
+        pub_t.publish(joint('pitch', ns + later, th, thd))
+    assert wait_until(lambda: len(wrenches) >= 1000, 15)
+    time.sleep(0.2)
+    assert [stamp(m) for m in list(wrenches)] == [motion(i)[0] + later for i in range(1000)]
+
+
 def test_runtime_parameters_validated_with_reasons(driver, estimator):
     diags = driver.collect(DiagnosticArray, 'diagnostics')
     bad = [(double('chord', -1.0), 'chord'), (double('tolerance', 0.0), 'tolerance'),
