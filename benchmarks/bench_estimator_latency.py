@@ -16,8 +16,11 @@ Three processes on loopback DDS (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``):
 The latency of a sample is the time from publishing its pitch message (the
 one that completes the pair) to receiving the message carrying its stamp, on
 the driver's monotonic clock.  Reported: p50/p99/max for both paths, the
-added latency (estimator − echo) at p50 and p99, and the drops (messages sent
-but never received).  Usage::
+added latency (estimator − echo) at p50 and p99, the per-sample difference
+(which cancels delays common to both paths, e.g. the driver's own
+scheduling), the CPU each process used, and the drops (messages sent but
+never received).  On a machine where other work competes for the cores the
+tails measure that competition (look at the echo floor's p99).  Usage::
 
     .venv/bin/python benchmarks/bench_estimator_latency.py [--duration 60] [--rate 1000]
 """
@@ -100,14 +103,19 @@ def main() -> int:
     ap.add_argument('--duration', type=float, default=60.0, help='seconds of streaming')
     ap.add_argument('--rate', type=float, default=1000.0, help='state rate [Hz]')
     ap.add_argument('--domain', type=int, default=35, help='ROS_DOMAIN_ID')
+    ap.add_argument('--estimator-arg', action='append', default=[], metavar='ARG',
+                    help='extra --ros-args argument for the estimator, e.g. '
+                    '--estimator-arg=-p --estimator-arg=update_in_thread:=false')
     ap.add_argument('--echo', action='store_true', help=argparse.SUPPRESS)
     args = ap.parse_args()
     os.environ.update(ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID=str(args.domain))
     if args.echo:
         return echo_main()
     env = dict(os.environ, PYTHONUNBUFFERED='1')
-    procs = [subprocess.Popen([sys.executable, '-m', 'npam_ros.nodes.estimator'], env=env,
-                              cwd=REPO, stdout=subprocess.DEVNULL),
+    est = [sys.executable, '-m', 'npam_ros.nodes.estimator']
+    if args.estimator_arg:
+        est += ['--ros-args'] + args.estimator_arg
+    procs = [subprocess.Popen(est, env=env, cwd=REPO, stdout=subprocess.DEVNULL),
              subprocess.Popen([sys.executable, os.path.abspath(__file__), '--echo',
                                '--domain', str(args.domain)], env=env, cwd=REPO)]
     ctx = Context()
@@ -203,6 +211,10 @@ def main() -> int:
         print(f'estimator    p50 {ew[0]:.3f} ms  p99 {ew[1]:.3f} ms  max {ew[2]:.3f} ms')
         print(f'added        p50 {ew[0] - ee[0]:.3f} ms  p99 {ew[1] - ee[1]:.3f} ms '
               f'(target p99 <= 1 ms)')
+        both = [s for s in sent if s in got_w and s in got_e]
+        diff = np.array([got_w[s] - got_e[s] for s in both]) * 1e3
+        print(f'per sample   estimator - echo: p50 {np.percentile(diff, 50):.3f} ms  '
+              f'p99 {np.percentile(diff, 99):.3f} ms (common-mode driver delays cancel)')
     return 0 if len(lat_w) == n and len(lat_e) == n else 1
 
 
