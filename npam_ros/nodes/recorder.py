@@ -20,7 +20,7 @@ split by size or duration.
 
 Parameters (all read at start-up): ``topics``, ``output``,
 ``max_bag_size`` [bytes], ``max_bag_duration`` [s], ``compression``, ``chunk_size`` [bytes],
-``qos_depth``, ``qos_reliability``, ``discovery_period`` [s],
+``batch_delay`` [s], ``qos_depth``, ``qos_reliability``, ``discovery_period`` [s],
 ``retry_period`` [s], ``shutdown_timeout`` [s].
 """
 
@@ -61,6 +61,7 @@ class Recorder(Node):
         self.qos_depth = int(p('qos_depth').value)
         self.qos_reliability = str(p('qos_reliability').value)
         self.shutdown_timeout = float(p('shutdown_timeout').value)
+        self.batch_delay = float(p('batch_delay').value)
         self.writer = mcap_io.BagWriter(
             output, compression=p('compression').value, chunk_size=int(p('chunk_size').value),
             max_bagfile_size=int(p('max_bag_size').value),
@@ -113,6 +114,11 @@ class Recorder(Node):
             'Uncompressed MCAP chunk size in bytes (data reach the file a chunk at a time).',
             ParameterType.PARAMETER_INTEGER,
             integer_range=[IntegerRange(from_value=1024, to_value=2**31, step=1)]))
+        self.declare_parameter('batch_delay', 0.001, desc(
+            'Seconds to let messages accumulate after a wake-up before taking them: fewer '
+            'wake-ups per message at high rates (0: take at once).',
+            ParameterType.PARAMETER_DOUBLE,
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=0.1)]))
         self.declare_parameter('qos_depth', 1000, desc(
             'Subscription history depth (keep last); deep enough to absorb bursts.',
             ParameterType.PARAMETER_INTEGER,
@@ -322,6 +328,8 @@ def spin(node: Recorder, executor: SingleThreadedExecutor, stop: Callable[[], bo
         for sub in subs:
             wait_set.add_subscription(sub.handle)
         wait_set.wait(int(period * 1e9))
+        if node.batch_delay and wait_set.get_ready_entities('subscription'):
+            time.sleep(node.batch_delay)
         while node.drain(limit=5000) >= 5000 and not stop():
             pass
 
