@@ -43,7 +43,8 @@ from typing import Any, Callable, Deque, Dict, List, Optional, Tuple, Union
 
 import numpy as np
 
-from .cases import CASE_NAMES, in_validity_envelope, nearest_case, thesis_case
+from .cases import CASE_NAMES, in_validity_envelope, nearest_case, THESIS_H0, THESIS_K, \
+    THESIS_THETA0_DEG, thesis_case
 from .coefficients import Coefficients, E_MODELS
 from .dimensional import KinematicsSI, Scale
 from .force_model import predict, WingState
@@ -319,6 +320,18 @@ class ModelUpdate:
         """Reduced frequency ``k = 2π f c / U∞`` (eq. 2.30)."""
         return 2.0 * math.pi * self.kinematics.frequency * self.scale.time_unit
 
+    @property
+    def near_thesis_kinematics(self) -> bool:
+        """k, h0/c and θ0 within 10 % of the thesis's database (1.41, 1, 30°).
+
+        :attr:`in_envelope` checks θm and φ (section 5.1); the thesis's
+        conclusions hold for its k, h0/c and θ0 only, hence this second flag.
+        """
+        kin = self.kinematics
+        return (abs(self.k / THESIS_K - 1.0) <= 0.1
+                and abs(kin.h0 / self.scale.chord / THESIS_H0 - 1.0) <= 0.1
+                and abs(kin.theta0 / math.radians(THESIS_THETA0_DEG) - 1.0) <= 0.1)
+
     def status(self) -> List[Tuple[str, str]]:
         """Key/value pairs for the diagnostics message."""
         kin = self.kinematics
@@ -330,6 +343,7 @@ class ModelUpdate:
               ('theta_m_rad', repr(kin.theta_m)), ('theta0_rad', repr(kin.theta0)),
               ('phi_rad', repr(kin.phi)), ('u_inf_mps', repr(self.scale.u_inf)),
               ('in_envelope', str(self.in_envelope).lower()),
+              ('near_thesis_kinematics', str(self.near_thesis_kinematics).lower()),
               ('mean_force_x_n', repr(self.mean_force_x)),
               ('mean_force_z_n', repr(self.mean_force_z)),
               ('processing_time_ms', f'{self.processing_time * 1e3:.3f}'),

@@ -93,7 +93,7 @@ def test_stroke_means_updates_and_identified_kinematics():
         assert kin.theta_m == pytest.approx(math.radians(10), abs=1e-6)
         assert kin.theta0 == pytest.approx(math.radians(30), rel=1e-6)
         assert kin.phi == pytest.approx(math.radians(90), abs=1e-6)
-        assert u.update.in_envelope
+        assert u.update.in_envelope and u.update.near_thesis_kinematics
     # every sample's force is the library's force with the update in effect at its stamp
     hist = list(core.history)
     ns, hd, th = samples(1200)
@@ -128,7 +128,11 @@ def test_table_source_takes_the_nearest_case():
     upd = EstimatorCore(cfg).update
     assert upd.case == 'table:2001' == 'table:' + nearest_case(cfg.nominal_theta_m,
                                                                cfg.nominal_phi).name
-    assert not upd.in_envelope
+    assert not upd.in_envelope and upd.near_thesis_kinematics
+    # twice the frequency: k = 2.82, far from the thesis's 1.41
+    fast = EstimatorCore(EstimatorConfig(nominal_frequency=7.48)).update
+    assert fast.in_envelope and not fast.near_thesis_kinematics
+    assert dict(fast.status())['near_thesis_kinematics'] == 'false'
 
 
 def test_model_failure_is_reported_not_raised():
