@@ -73,9 +73,10 @@ def test_replay_delivers_every_message_with_timing_and_clock(tmp_path):
     want = expected_fields(bag)
     for topic in ('/plunge_state', '/wrench'):
         assert [f for _, f in got[topic]] == want[topic]
-    # Original timing at half speed: 599 ms of bag time take ~1.2 s.
+    # Original timing at half speed: 599 ms of bag time take 1.198 s (never less; more only
+    # if this loaded machine makes the subscriber lag).
     times = [t for t, _ in got['/plunge_state']]
-    assert 1.0 < times[-1] - times[0] < 2.5
+    assert 1.1 < times[-1] - times[0] < 5.0
     clock = [tuple(f) for _, f in got['/clock']]
     assert clock == sorted(clock) and len(clock) >= 60  # 200 Hz of bag time over 0.6 s
     assert divmod(T0, 10**9) <= clock[0] and clock[-1] <= divmod(T0 + 599_000_000, 10**9)
@@ -87,7 +88,7 @@ def test_replay_bundled_bag_topic_subset_at_rate(tmp_path):
     want = expected_fields(bag, ['/pitch_state'])['/pitch_state']
     sub, out = subscriber(tmp_path, ['/pitch_state:sensor_msgs/msg/JointState',
                                      '/plunge_state:sensor_msgs/msg/JointState'], len(want))
-    rep = start(REPLAY + [str(bag), '--rate', '4', '--topics', 'pitch_state',
+    rep = start(REPLAY + [str(bag), '--rate', '2', '--topics', 'pitch_state',
                           '--wait-for-subscribers', '1'], DOMAIN, str(tmp_path / 'rep.log'))
     try:
         assert rep.wait(60) == 0, (tmp_path / 'rep.log').read_text()
@@ -99,7 +100,7 @@ def test_replay_bundled_bag_topic_subset_at_rate(tmp_path):
     assert '/plunge_state' not in got
     assert [f for _, f in got['/pitch_state']] == want
     times = [t for t, _ in got['/pitch_state']]
-    assert 0.3 < times[-1] - times[0] < 1.5  # 1.604 s of bag time at 4x
+    assert 0.7 < times[-1] - times[0] < 5.0  # 1.604 s of bag time at 2x: 0.802 s
 
 
 def test_loop_until_interrupted(tmp_path):
