@@ -319,3 +319,26 @@ def test_joint_states_mode_and_bad_samples(driver, tmp_path):
     finally:
         assert stop(proc) == 0
     assert 'Traceback' not in (tmp_path / 'js.log').read_text()
+
+
+def test_default_params_file_and_descriptors():
+    # pure helpers of the node module (no DDS)
+    from npam_ros.estimator_core import SPECS
+    from npam_ros.nodes.estimator import default_params_file, descriptor, with_default_params
+    path = default_params_file()
+    assert path is not None and path.endswith('config/estimator.yaml')
+    assert with_default_params(['estimator']) == ['estimator', '--ros-args', '--params-file',
+                                                  path]
+    assert with_default_params(['e', '--ros-args', '-p', 'rho:=1.0']) == \
+        ['e', '--ros-args', '--params-file', path, '-p', 'rho:=1.0']  # -p still wins
+    given = ['e', '--ros-args', '--params-file', '/x.yaml']
+    assert with_default_params(given) == given
+    d = descriptor(SPECS['chord'])
+    assert (d.floating_point_range[0].from_value, d.floating_point_range[0].to_value) == \
+        (1e-6, 100.0)
+    assert '[m]' in d.description and not d.read_only
+    d = descriptor(SPECS['option'])
+    assert (d.integer_range[0].from_value, d.integer_range[0].to_value) == (1, 2)
+    d = descriptor(SPECS['qos_reliability'])
+    assert d.read_only and 'best_effort, reliable' in d.description
+    assert descriptor(SPECS['case']).dynamic_typing
