@@ -165,3 +165,22 @@ def test_replay_into_recorder_round_trip(tmp_path):
         assert len(qos) == 1 and qos[0]['reliability'] == 'reliable'
         assert qos[0]['durability'] == 'volatile'
     assert reader.topics['/pitch_state'].type_description_hash.startswith('RIHS01_')
+
+
+def test_start_offset_skips_the_beginning(tmp_path):
+    bag = Path(REPO) / 'bags' / 'case_2000.mcap'
+    items = mcap_io.BagReader(bag).read_all(['/plunge_state'])['/plunge_state']
+    first = items[0].log_time_ns
+    want = [_fields(m.msg) for m in items if m.log_time_ns >= first + 1_000_000_000]
+    assert len(want) == 605
+    sub, out = subscriber(tmp_path, ['/plunge_state:sensor_msgs/msg/JointState'], len(want))
+    rep = start(REPLAY + [str(bag), '--rate', '2', '--start-offset', '1.0', '--topics',
+                          'plunge_state', '--wait-for-subscribers', '1'],
+                DOMAIN, str(tmp_path / 'rep.log'))
+    try:
+        assert rep.wait(60) == 0, (tmp_path / 'rep.log').read_text()
+        assert sub.wait(60) == 0
+    finally:
+        finish(rep)
+        finish(sub)
+    assert [f for _, f in json.loads(out.read_text())['/plunge_state']] == want
