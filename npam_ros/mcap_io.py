@@ -320,6 +320,7 @@ class _SpoolFile:
         self._offset = 0
         self._backlog = bytearray()
         self._next_retry = 0.0
+        self._closed = False
         self._open()
 
     def _open(self) -> bool:
@@ -370,7 +371,7 @@ class _SpoolFile:
 
     def retry(self, force: bool = False) -> bool:
         """Try to write the backlog; return True when nothing is pending."""
-        if not self._backlog and self._fd is not None:
+        if self._closed or (not self._backlog and self._fd is not None):
             return True
         if not force and time.monotonic() < self._next_retry:
             return False
@@ -386,6 +387,8 @@ class _SpoolFile:
 
     def close(self) -> bool:
         """Write what is pending and close; return False (keeping the backlog) on failure."""
+        if self._closed:
+            return True
         if not self.retry(force=True):
             return False
         try:
@@ -394,6 +397,7 @@ class _SpoolFile:
             pass
         os.close(self._fd)
         self._fd = None
+        self._closed = True
         return True
 
 
@@ -505,7 +509,7 @@ class BagWriter:
 
     def _open_next(self) -> None:
         from mcap.writer import Writer
-        index = len(self._closed_files) + len(self._retired) + (1 if self._file else 0)
+        index = len(self._closed_files)  # every finished file, written out or still retrying
         path = self._file_path(index)
         spool = _SpoolFile(path, self._retry_period)
         chunk_size = self._chunk_size

@@ -295,6 +295,22 @@ def test_unwritable_destination_keeps_messages_until_it_can_write(tmp_path):
     assert got == [wrench(i) for i in range(500)]
 
 
+def test_splits_while_the_destination_fails_are_all_written_later(tmp_path):
+    blocker = tmp_path / 'blocker'
+    blocker.write_text('x')
+    bag = mcap_io.BagWriter(blocker / 'bag', max_bagfile_size=8000, retry_period=0.0)
+    bag.add_topic('/wrench', 'geometry_msgs/msg/WrenchStamped')
+    for i in range(2000):
+        bag.write_message('/wrench', wrench(i), T0 + i)
+    assert len(bag.files) >= 4 and bag.error is not None
+    assert not bag.close()  # still failing: kept in memory
+    blocker.unlink()
+    assert bag.flush() and bag.pending_bytes == 0
+    reader = mcap_io.BagReader(blocker / 'bag')
+    assert [f.name for f in reader.files] == [f'bag_{i}.mcap' for i in range(len(bag.files))]
+    assert [m.msg for m in reader] == [wrench(i) for i in range(2000)]
+
+
 def test_full_disk_keeps_messages_and_writes_them_when_space_returns(tmp_path):
     # RLIMIT_FSIZE makes write(2) fail with EFBIG past 200 kB, like a full disk.
     script = textwrap.dedent(f'''
