@@ -759,9 +759,11 @@ class BagWriter:
         return self._closed
 
     def __enter__(self) -> 'BagWriter':
+        """Use as a context manager; the bag is closed on exit."""
         return self
 
     def __exit__(self, *exc) -> None:
+        """Close the bag."""
         self.close()
 
 
@@ -957,6 +959,7 @@ class BagReader:
                 yield BagMessage(channel.topic, msg, message.log_time, message.publish_time)
 
     def __iter__(self) -> Iterator[BagMessage]:
+        """Iterate over all messages, decoded (see :meth:`messages`)."""
         return self.messages()
 
     def read_all(self, topics: Optional[Iterable[str]] = None) -> Dict[str, List[BagMessage]]:
