@@ -127,7 +127,7 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
               'interpolate the pitch at a plunge stamp', 1e-9, 10.0, unit='s'),
     ParamSpec('reversal_hysteresis', 0.01, 'plunge-velocity band a reversal must cross '
               '(noise rejection)', 0.0, 100.0, unit='m/s'),
-    ParamSpec('update_delay', 0.01, 'stamp delay after a stroke end at which the new update '
+    ParamSpec('update_delay', 0.02, 'stamp delay after a stroke end at which the new update '
               'is applied (the update runs meanwhile; deterministic)', 0.0, 10.0, unit='s'),
     ParamSpec('max_rel_rms', 0.1, 'largest normalised residual RMS of a valid '
               'identification', 1e-9, 10.0),
@@ -508,6 +508,7 @@ class EstimatorCore:
         self._current: List[Tuple[int, float, float, float, float]] = []
         self._sum = [0.0, 0.0]
         self.strokes = 0
+        self.late_updates = 0
         self.u_inf_topic: Optional[Tuple[float, float]] = None  # (value, receipt time)
         self._pending: Optional[Tuple[int, Future]] = None
         self.update = compute_update(self.config, self.config.nominal_kinematics, 'nominal')
@@ -625,6 +626,8 @@ class EstimatorCore:
         if self._pending is not None and s.stamp_ns >= self._pending[0]:
             fut = self._pending[1]
             self._pending = None
+            if not fut.done():  # the sample path waits for it: worth knowing
+                self.late_updates += 1
             events.extend(self._install(fut.result(), s.stamp_ns))
         act = self._active
         if act is None:

@@ -439,6 +439,7 @@ class EstimatorNode(Node):
         u, u_src = self.core.current_u_inf()
         return [('paired', p.paired), ('unpaired', p.unpaired), ('rejected_stamps', p.rejected),
                 ('pending_plunge', p.pending), ('strokes', self.core.strokes),
+                ('late_updates', self.core.late_updates),
                 ('u_inf_now_mps', repr(u)), ('u_inf_source', u_src),
                 ('faults', sum(self._fault_counts.values()))]
 
