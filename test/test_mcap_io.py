@@ -427,3 +427,28 @@ def test_property_any_joint_states_round_trip(tmp_path_factory, samples, compres
     got = list(mcap_io.BagReader(path))
     want = sorted(sent, key=lambda item: item[1])  # read back in log-time order
     assert [(m.msg, m.log_time_ns) for m in got] == want
+
+
+def test_reads_a_bag_written_by_rosbags_rosbag2_writer(tmp_path):
+    """Interoperability the other way: rosbags' rosbag2 (v9, mcap storage) writer → BagReader."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import get_typestore, Stores
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    Wrench = ts.types['geometry_msgs/msg/WrenchStamped']
+    Header, Time = ts.types['std_msgs/msg/Header'], ts.types['builtin_interfaces/msg/Time']
+    Vector3, W = ts.types['geometry_msgs/msg/Vector3'], ts.types['geometry_msgs/msg/Wrench']
+    path = tmp_path / 'rosbags_bag'
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        conn = writer.add_connection('/dns/wrench', 'geometry_msgs/msg/WrenchStamped',
+                                     typestore=ts)
+        for i in range(50):
+            msg = Wrench(header=Header(stamp=Time(sec=1, nanosec=i), frame_id='wing'),
+                         wrench=W(force=Vector3(x=0.5 * i, y=0.0, z=-1.0 * i),
+                                  torque=Vector3(x=0.0, y=0.0, z=0.0)))
+            writer.write(conn, T0 + i, ts.serialize_cdr(msg, conn.msgtype))
+    reader = mcap_io.BagReader(path)
+    assert reader.topics['/dns/wrench'].type == 'geometry_msgs/msg/WrenchStamped'
+    got = list(reader.messages(['dns/wrench']))
+    assert [(m.msg.wrench.force.x, m.msg.wrench.force.z, m.msg.header.stamp.nanosec)
+            for m in got] == [(0.5 * i, -1.0 * i, i) for i in range(50)]
+    assert [m.log_time_ns for m in got] == [T0 + i for i in range(50)]
