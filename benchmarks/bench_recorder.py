@@ -18,6 +18,7 @@
 Usage::
 
     .venv/bin/python benchmarks/bench_recorder.py [--count 200000] [--cpu N]
+    .venv/bin/python benchmarks/bench_recorder.py --sustain 300 --rates 10000   # load run
 
 Uses ROS_DOMAIN_ID 27 and loopback discovery only.
 """
@@ -148,6 +149,9 @@ def bench_dds(count: int, rate: float, cpu: int, tmp: Path) -> None:
         raise SystemExit('recorder did not report its counts')
     received, written = map(int, m.groups())
     times = [t for _, _, t, _ in BagReader(bag).messages(decode=False)]
+    from rosbags.highlevel import AnyReader
+    with AnyReader([bag]) as any_reader:
+        n_rosbags = sum(1 for _ in any_reader.messages())
     span = (times[-1] - times[0]) * 1e-9
     per_msg = (cpu1 - cpu0) / max(received, 1)
     label = 'as fast as possible' if rate <= 0 else f'paced at {rate:.0f} msg/s'
@@ -155,7 +159,8 @@ def bench_dds(count: int, rate: float, cpu: int, tmp: Path) -> None:
           f'({received} of {count} received, {written} written, {count - received} dropped; '
           f'publisher: {line})')
     print(f'  recorder CPU {per_msg * 1e6:.1f} us/msg -> {1.0 / per_msg:.0f} msg/s on a '
-          f'core of its own (publisher and recorder shared CPU {cpu})')
+          f'core of its own (publisher and recorder shared CPU {cpu}); bag valid: '
+          f'{len(times)} messages read back, {n_rosbags} by rosbags')
 
 
 def bench_drain(count: int, cpu: int, tmp: Path) -> None:
@@ -224,10 +229,17 @@ def main() -> int:
     parser.add_argument('--rates', type=float, nargs='+', default=[0.0, 10000.0, 20000.0],
                         help='publisher rates for the DDS runs (0: as fast as possible)')
     parser.add_argument('--cpu', type=int, default=sorted(os.sched_getaffinity(0))[-1])
+    parser.add_argument('--sustain', type=float, default=0.0, metavar='SECONDS',
+                        help='load run only: record each paced rate for this long (e.g. 300) '
+                        'and check every message is in a valid bag')
     opts = parser.parse_args()
     os.sched_setaffinity(0, {opts.cpu})
     tmp = Path(tempfile.mkdtemp(prefix='npam_bench_recorder_'))
     try:
+        if opts.sustain > 0:
+            for rate in (r for r in opts.rates if r > 0):
+                bench_dds(int(rate * opts.sustain), rate, opts.cpu, tmp)
+            return 0
         bench_writer(opts.count, tmp)
         bench_drain(opts.dds_count, opts.cpu, tmp)
         for rate in opts.rates:
