@@ -80,7 +80,7 @@ def test_replay_delivers_every_message_with_timing_and_clock(tmp_path):
     clock = [tuple(f) for _, f in got['/clock']]
     assert clock == sorted(clock) and len(clock) >= 60  # 200 Hz of bag time over 0.6 s
     assert divmod(T0, 10**9) <= clock[0] and clock[-1] <= divmod(T0 + 599_000_000, 10**9)
-    assert 'published 1200 messages' in (tmp_path / 'rep.log').read_text()
+    assert 'published 1200 messages in' in (tmp_path / 'rep.log').read_text()
 
 
 def test_replay_bundled_bag_topic_subset_at_rate(tmp_path):

@@ -71,6 +71,9 @@ def build_parser() -> argparse.ArgumentParser:
                         'not dropped (default 1000)')
     parser.add_argument('--start-offset', type=float, default=0.0, metavar='S',
                         help='skip the first S seconds of the bag')
+    parser.add_argument('--delivery-timeout', type=float, default=5.0, metavar='S',
+                        help='at the end, wait up to S seconds for reliable subscribers to '
+                        'acknowledge every message before exiting (default 5)')
     return parser
 
 
@@ -184,8 +187,10 @@ def main(args: Optional[List[str]] = None) -> int:
     argv = sys.argv if args is None else args
     parser = build_parser()
     opts = parser.parse_args(remove_ros_args(argv)[1:])
-    if opts.wait_for_subscribers < 0 or opts.qos_depth < 1 or opts.start_offset < 0:
-        parser.error('--wait-for-subscribers and --start-offset must be >= 0, --qos-depth >= 1')
+    if (opts.wait_for_subscribers < 0 or opts.qos_depth < 1 or opts.start_offset < 0
+            or opts.delivery_timeout < 0):
+        parser.error('--wait-for-subscribers, --start-offset and --delivery-timeout must be '
+                     '>= 0, --qos-depth >= 1')
     try:
         reader = mcap_io.BagReader(opts.bag)
         topics = ([reader.resolve_topic(t) for t in opts.topics] if opts.topics
@@ -223,9 +228,11 @@ def main(args: Optional[List[str]] = None) -> int:
             else:
                 t0 = time.monotonic()
                 node.play(opts.rate, opts.loop, opts.start_offset, stop)
-                node.wait_until_delivered()
+                t1 = time.monotonic()
+                node.wait_until_delivered(opts.delivery_timeout)
                 node.get_logger().info(
-                    f'published {node.published} messages in {time.monotonic() - t0:.2f} s')
+                    f'published {node.published} messages in {t1 - t0:.2f} s; acknowledged by '
+                    f'reliable subscribers {time.monotonic() - t1:.2f} s later')
         except ValueError as exc:
             node.get_logger().error(str(exc))
             rc = 2
