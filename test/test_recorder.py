@@ -192,3 +192,24 @@ def test_full_disk_logs_error_and_loses_nothing_once_space_returns(tmp_path):
     assert received == written == 4000
     msgs = check_bag(bag, 4000)
     assert assert_in_order_without_gaps(msgs) == 2000
+
+
+def test_invalid_parameters_exit_2_with_one_clear_line(tmp_path):
+    import subprocess
+    from _io_support import ros_env
+    (tmp_path / 'exists').mkdir()
+    cases = [(['-p', 'max_bag_size:=-5'], 'max_bag_size out of range'),
+             (['-p', 'compression:=gzip'], "compression = 'gzip' is invalid"),
+             (['-p', 'topics:=5'], "'topics'"),
+             (['-p', 'qos_reliability:=sometimes'], "qos_reliability = 'sometimes'"),
+             (['-p', f'output:={tmp_path / "exists"}'], 'already exists')]
+    for extra, text in cases:
+        args = ['-p', f'output:={tmp_path / "new"}'] + extra
+        proc = subprocess.run([sys.executable, '-m', 'npam_ros.nodes.recorder', '--ros-args']
+                              + args, env=ros_env(DOMAIN), capture_output=True, text=True,
+                              timeout=30, cwd=os.path.dirname(HERE))
+        assert proc.returncode == 2, (extra, proc.stderr)
+        lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+        assert len(lines) == 1 and lines[0].startswith('npam-recorder: ') and text in lines[0], (
+            extra, proc.stderr)
+    assert not (tmp_path / 'new').exists()

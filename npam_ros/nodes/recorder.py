@@ -36,6 +36,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 import rclpy
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType)
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
@@ -348,7 +349,7 @@ def main(args: Optional[List[str]] = None) -> int:
         signal.signal(signal.SIGTERM, request_stop)
         try:
             node = Recorder()
-        except ValueError as exc:
+        except (ValueError, ParameterException) as exc:
             print(f'npam-recorder: {exc}', file=sys.stderr)
             rclpy.try_shutdown()
             return 2
