@@ -220,7 +220,12 @@ def main(args: Optional[List[str]] = None) -> int:
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
         signal.signal(signal.SIGINT, request_stop)
         signal.signal(signal.SIGTERM, request_stop)
-        node = BagPlayer(reader, topics, opts.qos_depth, opts.clock)
+        try:
+            node = BagPlayer(reader, topics, opts.qos_depth, opts.clock)
+        except ValueError as exc:
+            print(f'npam-replay: {opts.bag}: {exc}', file=sys.stderr)
+            rclpy.try_shutdown()
+            return 2
         try:
             if opts.wait_for_subscribers and not node.wait_for_subscribers(
                     opts.wait_for_subscribers, wait_topics, opts.wait_timeout, stop):
