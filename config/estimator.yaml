@@ -46,7 +46,7 @@
     # stream handling
     pairing_tolerance: 0.002        # pitch neighbour within this of the plunge stamp [s]
     reversal_hysteresis: 0.01       # plunge-velocity band of a reversal [m/s]
-    update_delay: 0.02              # stroke-end update applies this much later (stamp) [s]
+    update_delay: 0.05              # stroke-end update applies this much later (stamp) [s]
     max_rel_rms: 0.1                # validity threshold of the identification fit
     frame_id: wing                  # REP-103: x forward, y left, z up
     # start-up only (read-only)

@@ -127,7 +127,7 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
               'interpolate the pitch at a plunge stamp', 1e-9, 10.0, unit='s'),
     ParamSpec('reversal_hysteresis', 0.01, 'plunge-velocity band a reversal must cross '
               '(noise rejection)', 0.0, 100.0, unit='m/s'),
-    ParamSpec('update_delay', 0.02, 'stamp delay after a stroke end at which the new update '
+    ParamSpec('update_delay', 0.05, 'stamp delay after a stroke end at which the new update '
               'is applied (the update runs meanwhile; deterministic)', 0.0, 10.0, unit='s'),
     ParamSpec('max_rel_rms', 0.1, 'largest normalised residual RMS of a valid '
               'identification', 1e-9, 10.0),

@@ -85,7 +85,7 @@ def test_stroke_means_updates_and_identified_kinematics():
     # an update per stroke end once a full period exists, applied update_delay later
     assert len(updates) == 7
     for s, u in zip(strokes[1:], updates):
-        assert u.stamp_ns == s.stamp_ns + 20_000_000  # update_delay
+        assert u.stamp_ns == s.stamp_ns + 50_000_000  # update_delay
         assert u.update.source == 'identified' and u.update.converged
         kin = u.update.kinematics
         assert kin.frequency == pytest.approx(3.74, rel=1e-6)

@@ -162,21 +162,31 @@ def test_stream_gives_library_forces_strokes_and_diagnostics(driver, estimator):
     assert estimator.poll() is None
 
 
-def test_burst_of_1000_samples_loses_nothing(driver, estimator):
-    wrenches = driver.collect(WrenchStamped, 'wrench')
-    pub_h = driver.publisher(JointState, 'plunge_state')
-    pub_t = driver.publisher(JointState, 'pitch_state')
-    assert wait_until(lambda: pub_h.get_subscription_count() >= 1
-                      and pub_t.get_subscription_count() >= 1, 20)
-    time.sleep(0.5)
-    later = 100_000_000_000  # 100 s after the first stream: newer stamps, same motion
-    for i in range(1000):  # unpaced: the whole burst in well under a second
-        ns, h, hd, th, thd = motion(i)
-        pub_h.publish(joint('plunge', ns + later, h, hd))
-        pub_t.publish(joint('pitch', ns + later, th, thd))
-    assert wait_until(lambda: len(wrenches) >= 1000, 15)
-    time.sleep(0.2)
-    assert [stamp(m) for m in list(wrenches)] == [motion(i)[0] + later for i in range(1000)]
+def test_burst_of_1000_samples_loses_nothing(driver, tmp_path):
+    # A reliable reader: with best effort (the default, for sensor drivers) DDS gives
+    # no delivery guarantee, and a burst can overflow the transport's buffers while
+    # the node is descheduled on a loaded machine; reliable retransmits.
+    ns_ = 'burst'
+    wrenches = driver.collect(WrenchStamped, f'{ns_}/wrench')
+    pub_h = driver.publisher(JointState, f'{ns_}/plunge_state')
+    pub_t = driver.publisher(JointState, f'{ns_}/pitch_state')
+    proc = start_estimator(DOMAIN, str(tmp_path / 'burst.log'), [
+        '-r', '__node:=burst_estimator', '-r', f'__ns:=/{ns_}',
+        '-p', 'qos_reliability:=reliable'])
+    try:
+        assert wait_until(lambda: pub_h.get_subscription_count() >= 1
+                          and pub_t.get_subscription_count() >= 1, 20)
+        time.sleep(0.5)
+        for i in range(1000):  # unpaced: the whole burst in well under a second
+            ns, h, hd, th, thd = motion(i)
+            pub_h.publish(joint('plunge', ns, h, hd))
+            pub_t.publish(joint('pitch', ns, th, thd))
+        assert wait_until(lambda: len(wrenches) >= 1000, 15), f'{len(wrenches)} of 1000'
+        time.sleep(0.2)
+        assert [stamp(m) for m in list(wrenches)] == [motion(i)[0] for i in range(1000)]
+        assert proc.poll() is None
+    finally:
+        assert stop(proc) == 0
 
 
 def test_runtime_parameters_validated_with_reasons(driver, estimator):
