@@ -213,3 +213,19 @@ def test_invalid_parameters_exit_2_with_one_clear_line(tmp_path):
         assert len(lines) == 1 and lines[0].startswith('npam-recorder: ') and text in lines[0], (
             extra, proc.stderr)
     assert not (tmp_path / 'new').exists()
+
+
+def test_burst_of_1000_messages_at_once_is_recorded_whole(tmp_path):
+    bag = tmp_path / 'bag'
+    rec = start(recorder_cmd(bag), DOMAIN, str(tmp_path / 'rec.log'))
+    pub = start(publisher_cmd(1000, rate=1e9), DOMAIN, str(tmp_path / 'pub.log'))  # no pacing
+    try:
+        wait_for_line(str(tmp_path / 'pub.log'), r'done 1000', 30, pub)
+        rc = finish(rec)
+    finally:
+        finish(pub)
+        finish(rec, timeout=5)
+    log = (tmp_path / 'rec.log').read_text()
+    assert rc == 0, log
+    assert tuple(map(int, COUNTS.search(log).groups())) == (2000, 2000)
+    assert assert_in_order_without_gaps(check_bag(bag, 2000)) == 1000

@@ -120,8 +120,9 @@ class Recorder(Node):
             'wake-ups per message at high rates (0: take at once).',
             ParameterType.PARAMETER_DOUBLE,
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=0.1)]))
-        self.declare_parameter('qos_depth', 1000, desc(
-            'Subscription history depth (keep last); deep enough to absorb bursts.',
+        self.declare_parameter('qos_depth', 5000, desc(
+            'Subscription history depth (keep last), deep enough to absorb bursts; 5000 is '
+            'also the most samples a Fast DDS reader queue holds here.',
             ParameterType.PARAMETER_INTEGER,
             integer_range=[IntegerRange(from_value=1, to_value=1000000, step=1)]))
         self.declare_parameter('qos_reliability', 'auto', desc(
