@@ -18,10 +18,41 @@ split by size or duration.
 * An unwritable destination or a full disk gives an ERROR; messages stay in
   memory and are written as soon as the destination accepts them again.
 
-Parameters (all read at start-up): ``topics``, ``output``,
-``max_bag_size`` [bytes], ``max_bag_duration`` [s], ``compression``, ``chunk_size`` [bytes],
-``batch_delay`` [s], ``qos_depth``, ``qos_reliability``, ``discovery_period`` [s],
-``retry_period`` [s], ``shutdown_timeout`` [s].
+Usage::
+
+    ros2 run npam_ros recorder                       # colcon install
+    npam-recorder --ros-args -p output:=run1         # bag directory run1/run1_0.mcap ...
+    npam-recorder --ros-args -p output:=run1.mcap    # one .mcap file (no split)
+    npam-recorder --ros-args -p topics:='[wrench, diagnostics]' -p max_bag_size:=100000000
+
+Parameters (read-only, read at start-up; invalid values exit 2 with one line):
+
+=================  =========================  ==========================================
+name               default                    meaning
+=================  =========================  ==========================================
+topics             plunge_state, pitch_state, topics to record (relative names resolve in
+                   wrench, stroke_wrench,     the node namespace)
+                   diagnostics, dns/wrench
+output             npam_bag_<date-time>       bag directory, or a ``.mcap`` file path
+max_bag_size       0                          split at this many bytes per file (0: never)
+max_bag_duration   0.0                        split at this many seconds per file (0: never)
+compression        zstd                       chunk compression: zstd, lz4, none
+chunk_size         1048576                    uncompressed chunk size [bytes]
+batch_delay        0.001                      s to let messages accumulate after a wake-up
+qos_depth          5000                       subscription queue depth (keep last)
+qos_reliability    auto                       auto (as rosbag2: reliable if every publisher
+                                              offers it), reliable, best_effort
+discovery_period   0.5                        s between looks for topics not seen yet
+retry_period       1.0                        s between retries of a failing destination
+shutdown_timeout   5.0                        s to keep retrying at exit before giving up
+=================  =========================  ==========================================
+
+The log time of a message is its reception time (wall clock, or the ROS
+clock with ``use_sim_time``); its publish time is the DDS source timestamp.
+At exit the node logs ``received N messages, written N to BAG`` and exits 0,
+or 1 when bytes could not reach the destination within ``shutdown_timeout``.
+It publishes its status at 1 Hz on ``diagnostics`` (name ``npam_recorder``:
+OK, WARN for uninstalled types, ERROR while the destination fails).
 """
 
 from __future__ import annotations
