@@ -42,6 +42,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import serialize_message
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 
@@ -105,7 +106,7 @@ def main() -> int:
     ap.add_argument('--domain', type=int, default=35, help='ROS_DOMAIN_ID')
     ap.add_argument('--estimator-arg', action='append', default=[], metavar='ARG',
                     help='extra --ros-args argument for the estimator, e.g. '
-                    '--estimator-arg=-p --estimator-arg=update_in_thread:=false')
+                    '--estimator-arg=-p --estimator-arg=update_worker:=thread')
     ap.add_argument('--echo', action='store_true', help=argparse.SUPPRESS)
     args = ap.parse_args()
     os.environ.update(ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID=str(args.domain))
@@ -137,6 +138,8 @@ def main() -> int:
             callback_group=hidden), on_msg(got_e))])
     pump.start()
     sys.setswitchinterval(2e-4)
+    diags = []
+    node.create_subscription(DiagnosticArray, 'diagnostics', diags.append, 100)
     pub_h = node.create_publisher(JointState, 'plunge_state', OUT_QOS)
     pub_t = node.create_publisher(JointState, 'pitch_state', OUT_QOS)
     ex = SingleThreadedExecutor(context=ctx)
@@ -215,6 +218,13 @@ def main() -> int:
         diff = np.array([got_w[s] - got_e[s] for s in both]) * 1e3
         print(f'per sample   estimator - echo: p50 {np.percentile(diff, 50):.3f} ms  '
               f'p99 {np.percentile(diff, 99):.3f} ms (common-mode driver delays cancel)')
+    statuses = [{kv.key: kv.value for kv in st.values} for m in list(diags) for st in m.status]
+    times = [float(kv['processing_time_ms']) for kv in statuses
+             if kv.get('kinematics_source') == 'identified']
+    if times:
+        print(f'stroke updates: {len(times)}, processing time p50 {np.median(times):.2f} ms, '
+              f'max {max(times):.2f} ms; late (sample path waited) '
+              f'{statuses[-1].get("late_updates", "?")}')
     return 0 if len(lat_w) == n and len(lat_e) == n else 1
 
 

@@ -55,5 +55,5 @@
     use_joint_states: false         # true: both joints on joint_states
     qos_depth: 1000                 # state subscriptions: 1 s at 1 kHz
     qos_reliability: best_effort    # best_effort (matches any publisher) | reliable
-    update_in_thread: true          # stroke updates in a worker thread
+    update_worker: process          # stroke updates in: process | thread | inline
     diagnostics_period: 1.0         # heartbeat period [s]

@@ -29,7 +29,7 @@ stamp ``t_e`` is applied to the first paired sample with stamp ``≥ t_e +
 update_delay`` (and never to the stroke-end sample itself); if it is not
 computed by then, the core waits for it.  So the force of every sample is a
 function of the sample stream and the configuration only, whether updates run
-inline or in a worker thread, and an offline run reproduces it exactly.
+inline or in a worker thread or process, and an offline run reproduces it exactly.
 """
 
 from __future__ import annotations
@@ -55,6 +55,7 @@ from .validation import interval
 COEFFICIENT_SOURCES = ('case', 'explicit', 'table')
 U_INF_SOURCES = ('parameter', 'topic')
 RELIABILITIES = ('best_effort', 'reliable')
+UPDATE_WORKERS = ('process', 'thread', 'inline')
 MAX_STROKE_SAMPLES = 200_000
 """A stroke longer than this (200 s at 1 kHz) is abandoned (no reversal)."""
 
@@ -144,8 +145,9 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     ParamSpec('qos_reliability', 'best_effort', 'state subscriptions: best_effort (sensor '
               'data; matches any publisher) | reliable', choices=RELIABILITIES,
               read_only=True),
-    ParamSpec('update_in_thread', True, 'compute stroke updates in a worker thread so the '
-              'sample path is not blocked', read_only=True),
+    ParamSpec('update_worker', 'process', 'where stroke updates run: process (a worker '
+              'process: no GIL shared with the sample path) | thread | inline',
+              choices=UPDATE_WORKERS, read_only=True),
     ParamSpec('diagnostics_period', 1.0, 'period of the heartbeat diagnostics', 0.01, 3600.0,
               read_only=True, unit='s'),
 )
@@ -235,7 +237,7 @@ class EstimatorConfig:
     use_joint_states: bool = SPECS['use_joint_states'].default
     qos_depth: int = SPECS['qos_depth'].default
     qos_reliability: str = SPECS['qos_reliability'].default
-    update_in_thread: bool = SPECS['update_in_thread'].default
+    update_worker: str = SPECS['update_worker'].default
     diagnostics_period: float = SPECS['diagnostics_period'].default
 
     def validate(self) -> 'EstimatorConfig':

@@ -36,8 +36,9 @@ source tree's ``config/estimator.yaml``) is loaded.
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from contextlib import ExitStack
+import multiprocessing
 import os
 import signal
 import sys
@@ -128,6 +129,29 @@ def with_default_params(argv: Sequence[str]) -> List[str]:
         i = argv.index('--ros-args') + 1
         return argv[:i] + ['--params-file', path] + argv[i:]
     return argv + ['--ros-args', '--params-file', path]
+
+
+def _worker_init() -> None:
+    """Update worker process: Ctrl-C goes to the node, which stops the worker."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def make_pool(kind: str):
+    """The executor of stroke updates for ``update_worker`` (``None`` = inline).
+
+    ``process``: one spawned worker process, so an update never holds the GIL
+    the sample path needs (the results are the same floats: same code, same
+    inputs); ``thread``: a worker thread; ``inline``: in the sample path.
+    """
+    if kind == 'process':
+        pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context('spawn'),
+                                   initializer=_worker_init)
+        pool.submit(int).result()  # start it now, not at the first stroke end
+        return pool
+    if kind == 'thread':
+        return ThreadPoolExecutor(1, thread_name_prefix='npam_update')
+    return None
 
 
 def stamp_ns(stamp) -> int:
@@ -250,8 +274,7 @@ class EstimatorNode(Node):
                 self._reject_startup(name, str(exc))
                 self.set_parameters([Parameter(name, value=SPECS[name].default)])
         self.config = config
-        self._pool = ThreadPoolExecutor(1, thread_name_prefix='npam_update') \
-            if config.update_in_thread else None
+        self._pool = make_pool(config.update_worker)
         self.core = EstimatorCore(config, self._pool.submit) if self._pool else \
             EstimatorCore(config)
         self._fault_counts = {}
@@ -507,7 +530,7 @@ def main(args: Optional[Sequence[str]] = None) -> int:
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, lambda signum, frame: stop.append(signum))
         node = EstimatorNode(source)
-        if node.config.update_in_thread:  # the state thread gets the GIL within 0.2 ms
+        if node.config.update_worker == 'thread':  # the pump gets the GIL within 0.2 ms
             sys.setswitchinterval(SWITCH_INTERVAL)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
