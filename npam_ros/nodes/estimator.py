@@ -145,10 +145,13 @@ def make_pool(kind: str):
     inputs); ``thread``: a worker thread; ``inline``: in the sample path.
     """
     if kind == 'process':
-        pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context('spawn'),
-                                   initializer=_worker_init)
-        pool.submit(int).result()  # start it now, not at the first stroke end
-        return pool
+        try:
+            pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context('spawn'),
+                                       initializer=_worker_init)
+            pool.submit(int).result(timeout=60)  # start it now, not at the first stroke end
+            return pool
+        except Exception:  # noqa: B902 - e.g. no /dev/shm for semaphores: use a thread
+            kind = 'thread'
     if kind == 'thread':
         return ThreadPoolExecutor(1, thread_name_prefix='npam_update')
     return None
@@ -275,6 +278,9 @@ class EstimatorNode(Node):
                 self.set_parameters([Parameter(name, value=SPECS[name].default)])
         self.config = config
         self._pool = make_pool(config.update_worker)
+        if config.update_worker == 'process' and isinstance(self._pool, ThreadPoolExecutor):
+            self.get_logger().warning('update_worker = process unavailable here (no worker '
+                                      'process could start): using a thread')
         self.core = EstimatorCore(config, self._pool.submit) if self._pool else \
             EstimatorCore(config)
         self._fault_counts = {}
