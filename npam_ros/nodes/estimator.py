@@ -536,7 +536,7 @@ def main(args: Optional[Sequence[str]] = None) -> int:
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, lambda signum, frame: stop.append(signum))
         node = EstimatorNode(source)
-        if node.config.update_worker == 'thread':  # the pump gets the GIL within 0.2 ms
+        if isinstance(node._pool, ThreadPoolExecutor):  # the pump gets the GIL in 0.2 ms
             sys.setswitchinterval(SWITCH_INTERVAL)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
