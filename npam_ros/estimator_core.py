@@ -600,7 +600,7 @@ class EstimatorCore:
             self.pairer.last_reset = ''
             if self._pending is not None:  # its apply stamp may never come again
                 fut, self._pending = self._pending[1], None
-                out.extend(self._install(fut.result(), samples[0].stamp_ns if samples else 0))
+                out.extend(self._collect(fut, samples[0].stamp_ns if samples else 0))
             self._reset_strokes()
         if self.pairer.last_reject:
             out.append(Fault(f'{stream}.stamp', self.pairer.last_reject + '; sample dropped'))
@@ -623,6 +623,15 @@ class EstimatorCore:
                                              '; keeping the previous update'), level))
         return events
 
+    def _collect(self, fut: Future, stamp_ns: int) -> List[Event]:
+        """Install the result of a submitted update; a crash of it is a Fault."""
+        try:
+            upd = fut.result()
+        except Exception as exc:  # noqa: B902 - e.g. a broken worker process
+            return [Fault('model', f'update failed: {type(exc).__name__}: {exc}; keeping the '
+                          'previous update', 'ERROR')]
+        return self._install(upd, stamp_ns)
+
     def _sample(self, s: PairedSample) -> List[Event]:
         events: List[Event] = []
         if self._pending is not None and s.stamp_ns >= self._pending[0]:
@@ -630,7 +639,7 @@ class EstimatorCore:
             self._pending = None
             if not fut.done():  # the sample path waits for it: worth knowing
                 self.late_updates += 1
-            events.extend(self._install(fut.result(), s.stamp_ns))
+            events.extend(self._collect(fut, s.stamp_ns))
         act = self._active
         if act is None:
             return events
@@ -670,7 +679,7 @@ class EstimatorCore:
         self._sum = [0.0, 0.0]
         if len(self._strokes) == 2:
             if self._pending is not None:  # an older update not yet applied: apply it now
-                events.extend(self._install(self._pending[1].result(), stamp_ns))
+                events.extend(self._collect(self._pending[1], stamp_ns))
                 self._pending = None
             window = np.array(self._strokes[0] + self._strokes[1], dtype=float)
             window[:, 0] = np.array([r[0] for r in self._strokes[0] + self._strokes[1]],

@@ -1,6 +1,6 @@
 """The estimator's ROS-free core: updates, per-sample forces, strokes, config."""
 
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 import math
 
 import numpy as np
@@ -232,3 +232,17 @@ def test_run_offline_matches_the_streaming_core():
     assert run.updates[0].update.source == 'nominal' and len(run.updates) >= 4
     with pytest.raises(ValueError, match="joint = 'yaw' is invalid"):
         run_offline(EstimatorConfig(), [('yaw', 0, 0.0, 0.0)])
+
+
+def test_a_crashing_update_is_a_fault_and_estimation_goes_on():
+    def broken(fn, *args):
+        fut = Future()
+        fut.set_exception(RuntimeError('worker died'))
+        return fut
+    core = EstimatorCore(EstimatorConfig(), broken)
+    events = feed(core, 900)
+    faults = [e for e in events if isinstance(e, Fault)]
+    assert faults and all(f.message == 'update failed: RuntimeError: worker died; keeping the '
+                          'previous update' and f.level == 'ERROR' for f in faults)
+    assert len([e for e in events if isinstance(e, SampleForce)]) == 900
+    assert core.active.source == 'nominal'
