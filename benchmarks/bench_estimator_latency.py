@@ -95,6 +95,18 @@ def cpu_seconds(pid: int) -> float:
         return float('nan')
 
 
+def rss_mib(pid: int) -> float:
+    """Resident memory of a process [MiB] (Linux /proc)."""
+    try:
+        with open(f'/proc/{pid}/status') as f:
+            for line in f:
+                if line.startswith('VmRSS:'):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return float('nan')
+
+
 def percentiles(x: np.ndarray):
     return np.percentile(x, 50), np.percentile(x, 99), np.max(x)
 
@@ -172,6 +184,7 @@ def main() -> int:
             frames.append((serialize_message(h_msg), serialize_message(t_msg)))
         pids = {'estimator': procs[0].pid, 'echo': procs[1].pid, 'driver': os.getpid()}
         cpu0 = {k: cpu_seconds(p) for k, p in pids.items()}
+        rss0 = rss_mib(procs[0].pid)
         start = time.monotonic()
         for i in range(n):
             target = start + i * dt
@@ -185,6 +198,7 @@ def main() -> int:
             sent[stamps[i]] = time.monotonic()
         late = time.monotonic() - start - n * dt
         cpu = {k: (cpu_seconds(p) - cpu0[k]) / (n * dt) for k, p in pids.items()}
+        rss1 = rss_mib(procs[0].pid)
         end = time.monotonic() + 10
         while time.monotonic() < end and (len(got_w) < n or len(got_e) < n):
             time.sleep(0.05)
@@ -208,6 +222,7 @@ def main() -> int:
     print(f'drops: estimator {n - len(lat_w)}, echo {n - len(lat_e)}')
     print('CPU while streaming (fraction of one core): ' + ', '.join(
         f'{k} {v:.2f}' for k, v in cpu.items()) + f'; load average {os.getloadavg()[0]:.2f}')
+    print(f'estimator resident memory: {rss0:.1f} MiB at start, {rss1:.1f} MiB at end')
     if len(lat_w) and len(lat_e):
         ew, ee = percentiles(lat_w), percentiles(lat_e)
         print(f'echo floor   p50 {ee[0]:.3f} ms  p99 {ee[1]:.3f} ms  max {ee[2]:.3f} ms')
