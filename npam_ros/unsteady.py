@@ -1,0 +1,693 @@
+"""Unsteady terms beyond NPAM and the extended model that combines them.
+
+Everything is nondimensional in the convention of ``docs/conventions.md``:
+x downstream, z up, nose-up pitch θ [rad], plunge ĥ = h/c up along
+``e_p = (sin β, cos β)``, time ``t̂ = t U∞/c``, forces
+``F̂ = F/(ρ U∞² c)`` per unit span, ``Ct = −2 F̂x``, ``Cz = 2 F̂z``.  Dots
+are derivatives in t̂ (so ``ḣ`` is in U∞, ``θ̇`` in U∞/c, ``ḧ`` in U∞²/c).
+The pitch axis (pivot) is at ``x_p`` chords from the leading edge (0.25 in
+our OpenFOAM runs, docs/cfd.md).
+
+Airfoil axes (flat plate of chord c):
+
+* ``e_c = (−cos θ, sin θ)`` along the chord towards the leading edge,
+* ``e_n = (sin θ, cos θ)`` normal to the chord, up at θ = 0.
+
+A point ξ chords from the leading edge moves with
+``ṙ(ξ) = ḣ e_p − (ξ − x_p) θ̇ e_n`` (the trailing edge moves down when the
+nose pitches up).
+
+Terms (each one a function of this module; sources in the docstrings):
+
+* :func:`added_mass_force` — non-circulatory force ``−dP/dt`` of the
+  flat-plate fluid impulse ``P = m22 v_n e_n`` (large angles);
+* :func:`rotational_circulation` — Kramer / rotational circulation
+  ``Γ_rot = π c² θ̇ (3/4 − x_p)`` (Sane & Dickinson 2002);
+* :func:`theodorsen` / :func:`jones_transfer` / :func:`wagner_jones` /
+  :class:`WagnerFilter` / :func:`periodic_filter` — the Wagner lag of the
+  circulation (Wagner 1925, Jones 1938/1940, Theodorsen 1935);
+* :func:`theodorsen_garrick` — the linear small-amplitude baseline
+  (Theodorsen 1935 lift, Garrick 1936 propulsive force with leading-edge
+  suction);
+* :class:`ExtendedModel` — NPAM's momentum-theory core with the
+  quasi-steady circulatory force (NPAM wind axes, or chord-normal as in
+  Moriche, Flores & García-Villalba 2017) plus the terms above, each
+  switchable by :class:`Terms`, with few global constants
+  (:class:`ExtendedConstants`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields, replace
+import math
+from typing import Dict, Optional, Sequence, Tuple
+
+import numpy as np
+from scipy import signal, special
+
+from .kinematics import Kinematics
+from .momentum import induced_velocity, InducedVelocity, MomentumDomainError
+from .validation import check_finite, check_positive, check_range
+
+ADDED_MASS = math.pi / 4.0
+"""Nondimensional added mass of a flat plate normal to itself, ``m22/(ρ c²) = π/4``."""
+
+JONES_A = (0.165, 0.335)
+"""Amplitudes of Jones' two-exponential approximation of Wagner's function."""
+JONES_B = (0.0455, 0.3)
+"""Rates of Jones' approximation per semichord travelled, ``s = 2 t̂``."""
+
+WAGNER_MODES = ('none', 'jones', 'theodorsen')
+FORMULATIONS = ('wind', 'chord')
+
+Pair = Tuple[np.ndarray, np.ndarray]
+
+
+# ---------------------------------------------------------------------------
+# Kinematic state
+
+@dataclass(frozen=True)
+class Motion:
+    """Instantaneous kinematic state (nondimensional arrays of one shape).
+
+    Attributes
+    ----------
+    hdot, hddot: plunge rate dĥ/dt̂ [U∞] and acceleration d²ĥ/dt̂² [U∞²/c].
+    theta, thetadot, thetaddot: pitch [rad], dθ/dt̂ and d²θ/dt̂².
+    """
+
+    hdot: np.ndarray
+    hddot: np.ndarray
+    theta: np.ndarray
+    thetadot: np.ndarray
+    thetaddot: np.ndarray
+
+    @classmethod
+    def from_kinematics(cls, kin: Kinematics, t) -> 'Motion':
+        """Evaluate the harmonic kinematics (eqs. 2.32–2.33, 3.1) at times ``t`` [c/U∞]."""
+        return cls(kin.plunge_rate(t), kin.plunge_accel(t), kin.pitch(t),
+                   kin.pitch_rate(t), kin.pitch_accel(t))
+
+
+# ---------------------------------------------------------------------------
+# Non-circulatory (added-mass) force
+
+def normal_velocity(hdot, theta, thetadot, pivot: float = 0.25, beta: float = 0.0):
+    """Chord-normal velocity of the mid-chord relative to the far fluid, ``v̂_n`` [U∞].
+
+    ``v_n = (ṙ(½) − U∞ e_x)·e_n = ḣ cos(θ − β) − sin θ − (½ − x_p) θ̇``
+    (the wing moves with ``ṙ``, the far fluid with ``U∞ e_x``).
+    """
+    theta = np.asarray(theta, dtype=float)
+    return (np.asarray(hdot, dtype=float) * np.cos(theta - beta) - np.sin(theta)
+            - (0.5 - pivot) * np.asarray(thetadot, dtype=float))
+
+
+def added_mass_force(motion: Motion, pivot: float = 0.25, beta: float = 0.0) -> Pair:
+    """Non-circulatory force ``(F̂x, F̂z)`` of a flat plate in large-amplitude motion.
+
+    Kirchhoff/Lamb (Lamb 1932 §§118–124; Sedov 1965; Newman 1977 §4.13): the
+    potential-flow impulse of a plate moving with normal velocity ``v_n``
+    of its mid-chord is ``P = m22 v_n e_n``, ``m22 = π ρ c²/4`` (the
+    tangential added mass is zero and rotation about the mid-chord adds no
+    linear impulse).  In the inertial frame moving with the free stream the
+    force on the plate is ``F = −dP/dt``; with ``ė_n = −θ̇ e_c``::
+
+        F̂_am = −(π/4) v̇_n e_n + (π/4) θ̇ v_n e_c
+        v̇_n = ḧ cos(θ−β) − ḣ θ̇ sin(θ−β) − θ̇ cos θ − (½ − x_p) θ̈
+
+    Small-angle limit (β = 0): ``F̂z ≈ (π/4)(−ḧ + θ̇ + (½ − x_p) θ̈)``,
+    Theodorsen's (1935) non-circulatory lift ``π ρ b² (ḧ + U α̇ − b a α̈)``
+    written with h up, b = c/2 and ``a = 2 x_p − 1``.  Its period mean is
+    zero (an exact time derivative of a periodic impulse), so it does not
+    change the induced velocity of momentum theory.
+    """
+    th = np.asarray(motion.theta, dtype=float)
+    td = np.asarray(motion.thetadot, dtype=float)
+    hd = np.asarray(motion.hdot, dtype=float)
+    s, c = np.sin(th), np.cos(th)
+    sb, cb = np.sin(th - beta), np.cos(th - beta)
+    vn = hd * cb - s - (0.5 - pivot) * td
+    vn_dot = (np.asarray(motion.hddot, dtype=float) * cb - hd * td * sb - td * c
+              - (0.5 - pivot) * np.asarray(motion.thetaddot, dtype=float))
+    a, b = -ADDED_MASS * vn_dot, ADDED_MASS * vn * td
+    # a e_n + b e_c, e_n = (sin θ, cos θ), e_c = (−cos θ, sin θ)
+    return a * s - b * c, a * c + b * s
+
+
+def theodorsen_noncirculatory_lift(hddot, thetadot, thetaddot, pivot: float = 0.25):
+    """Theodorsen's (1935) non-circulatory lift ``F̂z = (π/4)(−ḧ + θ̇ + (½ − x_p) θ̈)`` (h up)."""
+    return ADDED_MASS * (-np.asarray(hddot, dtype=float) + np.asarray(thetadot, dtype=float)
+                         + (0.5 - pivot) * np.asarray(thetaddot, dtype=float))
+
+
+# ---------------------------------------------------------------------------
+# Rotational (Kramer) circulation
+
+def rotational_circulation(thetadot, pivot: float = 0.25):
+    """Rotational circulation ``Γ̂_rot = Γ/(U∞ c) = π θ̇ (3/4 − x_p)``.
+
+    Sane & Dickinson (2002, J. Exp. Biol. 205, eq. 3 and its theory value
+    ``C_rot = π (3/4 − x̂_0)``), the Kutta condition at the trailing edge for
+    a plate rotating about ``x_p`` (Fung 1969; the same ``(3/4 − x_p) θ̇``
+    term as in Theodorsen's three-quarter-chord downwash).  Nose-up rotation
+    (θ̇ > 0) about a pivot ahead of 3/4 chord adds positive (lift-up)
+    circulation.  Its force is ``F̂ = Γ̂ Û`` normal to the relative wind
+    (Kutta–Joukowski) or to the chord; see :class:`ExtendedModel`.
+    """
+    return math.pi * (0.75 - pivot) * np.asarray(thetadot, dtype=float)
+
+
+# ---------------------------------------------------------------------------
+# Wagner lag: Theodorsen's C(k), Jones' approximation, filters
+
+def theodorsen(k_t):
+    """Theodorsen's function ``C(k) = H1⁽²⁾(k) / (H1⁽²⁾(k) + i H0⁽²⁾(k))`` (Theodorsen 1935).
+
+    ``k_t`` is the reduced frequency on the semichord, ``ω b/U∞ = k/2`` for
+    our chord-based ``k``.  ``C(0) = 1`` and ``C → ½`` as ``k → ∞``.
+    """
+    k = np.asarray(k_t, dtype=float)
+    if np.any(k < 0.0):
+        raise ValueError('k_t (semichord reduced frequency) < 0 is invalid: allowed [0, inf)')
+    out = np.ones(k.shape, dtype=complex)
+    pos = k > 0.0
+    big = k > 1e6
+    kk = k[pos & ~big]
+    h1, h0 = special.hankel2(1, kk), special.hankel2(0, kk)
+    out[pos & ~big] = h1 / (h1 + 1j * h0)
+    out[big] = 0.5
+    return out if out.ndim else complex(out)
+
+
+def jones_transfer(k_t):
+    """Jones' approximation of C(k): ``1 − Σ A_i i k/(i k + b_i)`` (Laplace transform of φ)."""
+    ik = 1j * np.asarray(k_t, dtype=float)
+    out = 1.0 + 0.0 * ik
+    for a, b in zip(JONES_A, JONES_B):
+        out = out - a * ik / (ik + b)
+    return out
+
+
+def wagner_jones(s):
+    """Jones' (1938) Wagner function ``φ(s) = 1 − 0.165 e^{−0.0455 s} − 0.335 e^{−0.3 s}``.
+
+    ``s = 2 t̂`` is the distance travelled in semichords; φ(0) = ½, φ(∞) = 1.
+    """
+    s = np.asarray(s, dtype=float)
+    out = np.ones_like(s)
+    for a, b in zip(JONES_A, JONES_B):
+        out = out - a * np.exp(-b * s)
+    return out
+
+
+def periodic_filter(y, k: float, mode: str = 'theodorsen', axis: int = -1) -> np.ndarray:
+    """Periodic steady state of the Wagner lag applied to one sampled period of ``y``.
+
+    ``y`` is sampled on ``n`` uniform times ``j T̂/n`` of one period of the
+    chord-based reduced frequency ``k`` (T̂ = 2π/k).  Harmonic ``m`` is
+    multiplied by ``C(m k/2)`` — the exact Theodorsen function (``mode =
+    'theodorsen'``, the Fourier image of Wagner's indicial response) or
+    Jones' approximation (``'jones'``, the periodic steady state of
+    :class:`WagnerFilter`).  The mean passes unchanged (C(0) = 1).
+    """
+    if mode not in ('theodorsen', 'jones'):
+        raise ValueError(f"mode = {mode!r} is invalid: allowed 'theodorsen' or 'jones'")
+    k = check_positive('k (reduced frequency)', k)
+    y = np.asarray(y, dtype=float)
+    n = y.shape[axis]
+    spec = np.fft.rfft(y, axis=axis)
+    kt = 0.5 * k * np.arange(spec.shape[axis])
+    h = theodorsen(kt) if mode == 'theodorsen' else jones_transfer(kt)
+    shape = [1] * y.ndim
+    shape[axis] = h.size
+    return np.fft.irfft(spec * h.reshape(shape), n=n, axis=axis)
+
+
+class WagnerFilter:
+    """Causal Wagner lag (Jones' two-state model), exact for inputs held over a step.
+
+    State-space form of ``Γ_eff(s) = Γ(0) φ(s) + ∫ Γ'(σ) φ(s − σ) dσ`` with
+    Jones' φ (Jones 1940, NACA Rep. 681; Leishman 2006 §8.14)::
+
+        Γ_eff = (1 − A1 − A2) Γ + A1 x1 + A2 x2,    dx_i/ds = b_i (Γ − x_i),   s = 2 t̂
+
+    discretised exactly for a zero-order hold of Γ over the sample interval
+    ``dt`` [c/U∞]: ``x_i ← a_i x_i + (1 − a_i) Γ``, ``a_i = exp(−2 b_i dt)``.
+    A unit step of Γ then gives exactly ``φ(2 n dt)`` at sample n.
+    """
+
+    def __init__(self, dt: float, x0: Sequence[float] = (0.0, 0.0)):
+        """Filter for a fixed sample interval ``dt`` [c/U∞], initial states ``x0``."""
+        self.dt = check_positive('dt (sample interval) [c/U]', dt)
+        self.decay = tuple(math.exp(-2.0 * b * self.dt) for b in JONES_B)
+        self.direct = 1.0 - sum(JONES_A)
+        self.state = [float(x0[0]), float(x0[1])]
+
+    def reset(self, value: float = 0.0) -> None:
+        """Set both states to ``value`` (a settled input ``value``)."""
+        self.state = [float(value), float(value)]
+
+    def step(self, u: float) -> float:
+        """Filter one sample ``u``; return the lagged value (fast scalar path)."""
+        x1, x2 = self.state
+        y = self.direct * u + JONES_A[0] * x1 + JONES_A[1] * x2
+        a1, a2 = self.decay
+        self.state = [a1 * x1 + (1.0 - a1) * u, a2 * x2 + (1.0 - a2) * u]
+        return y
+
+    def filter(self, u) -> np.ndarray:
+        """Filter a sequence (vectorised with :func:`scipy.signal.lfilter`); updates the state."""
+        u = np.asarray(u, dtype=float)
+        if u.size == 0:
+            return u.copy()
+        y = self.direct * u
+        new = []
+        for a_i, amp, x0 in zip(self.decay, JONES_A, self.state):
+            # nxt[n] = x[n+1] = a x[n] + (1 − a) u[n], x[0] = x0
+            nxt, _ = signal.lfilter([1.0 - a_i], [1.0, -a_i], u, zi=[a_i * x0])
+            y = y + amp * np.concatenate(([x0], nxt[:-1]))
+            new.append(float(nxt[-1]))
+        self.state = new
+        return y
+
+
+# ---------------------------------------------------------------------------
+# Theodorsen / Garrick linear baseline
+
+@dataclass(frozen=True)
+class LinearTheoryResult:
+    """Theodorsen–Garrick forces at times ``t`` (nondimensional, see module docstring).
+
+    Attributes
+    ----------
+    t: times [c/U∞].
+    fx, fz: total force F̂x (= θ F̂z − Ŝ), F̂z.
+    lift_noncirculatory, lift_circulatory: the two parts of F̂z.
+    suction: leading-edge suction Ŝ = S/(ρ U∞² c) (acts towards the leading edge).
+    """
+
+    t: np.ndarray
+    fx: np.ndarray
+    fz: np.ndarray
+    lift_noncirculatory: np.ndarray
+    lift_circulatory: np.ndarray
+    suction: np.ndarray
+
+    @property
+    def ct(self) -> np.ndarray:
+        """``Ct = −2 F̂x``."""
+        return -2.0 * self.fx
+
+    @property
+    def cz(self) -> np.ndarray:
+        """``Cz = 2 F̂z``."""
+        return 2.0 * self.fz
+
+
+def theodorsen_garrick(kin: Kinematics, t, pivot: float = 0.25) -> LinearTheoryResult:
+    """Linear small-amplitude forces of the harmonic motion ``kin`` at times ``t``.
+
+    Theodorsen (1935, NACA Rep. 496) with h up, ``b = c/2``, ``a = 2 x_p − 1``,
+    ``k_T = k/2``, written per ``ρ U∞² c``::
+
+        F̂z = (π/4)(−ḧ + θ̇ + (½ − x_p) θ̈) + π C(k_T)·Q,
+        Q  = −ḣ + θ + (¾ − x_p) θ̇          (three-quarter-chord downwash angle)
+
+    ``C(k_T)·Q`` means: the mean of Q passes with C(0) = 1 and the first
+    harmonic is multiplied by C(k_T) (complex amplitudes, exact for the
+    harmonic kinematics).  Garrick (1936, NACA Rep. 567): the leading-edge
+    suction ``S = π ρ b (√2 σ U)²``, i.e. ``Ŝ = π σ²`` with the leading-edge
+    singularity ``σ = C(k_T)·Q − θ̇/4`` (Glauert's A0 including the wake), and
+    the horizontal force is the tilted normal force minus the suction,
+    ``F̂x = θ F̂z − Ŝ`` (thrust ``Ct = 2Ŝ − θ Cz``).  Pure heave then gives the
+    closed-form mean ``Ct = π k² (h0/c)² (F² + G²)``.  A tilted stroke enters
+    only through its chord-normal component ``ḣ cos β`` (linear theory).
+    """
+    pivot = check_range('pivot x_p (fraction of chord)', pivot, 0.0, 1.0)
+    t = np.asarray(t, dtype=float)
+    k, cb = kin.k, math.cos(kin.beta)
+    ephi = complex(math.cos(kin.phi), math.sin(kin.phi))
+    e = np.exp(1j * k * t)
+    # complex first-harmonic amplitudes: x(t) = Re(X e^{ikt})
+    hdot1 = kin.h0 * k * cb
+    theta1 = -1j * kin.theta0 * ephi
+    thetadot1 = k * kin.theta0 * ephi
+    q1 = -hdot1 + theta1 + (0.75 - pivot) * thetadot1
+    cq = kin.theta_m + np.real(complex(theodorsen(0.5 * k)) * q1 * e)
+    thetadot = np.real(thetadot1 * e)
+    nc = theodorsen_noncirculatory_lift(kin.plunge_accel(t) * cb, thetadot,
+                                        kin.pitch_accel(t), pivot)
+    lift_c = math.pi * cq
+    fz = nc + lift_c
+    sigma = cq - 0.25 * thetadot
+    suction = math.pi * sigma * sigma
+    fx = kin.pitch(t) * fz - suction
+    return LinearTheoryResult(t, fx, fz, nc, lift_c, suction)
+
+
+def garrick_heave_mean_thrust(k: float, h0: float) -> float:
+    """Garrick's closed-form mean thrust of pure heave, ``Ct = π k² (h0/c)² (F² + G²)``.
+
+    ``k`` chord-based (C evaluated at ``k/2``), ``h0`` = h0/c; Ct = −2 F̄x.
+    """
+    c = complex(theodorsen(0.5 * check_positive('k', k)))
+    return math.pi * k * k * h0 * h0 * abs(c) ** 2
+
+
+# ---------------------------------------------------------------------------
+# The extended model
+
+@dataclass(frozen=True)
+class Terms:
+    """Switches of the extended model (every term can be measured on its own).
+
+    Attributes
+    ----------
+    induced: NPAM's momentum-theory induced velocity from the mean forces
+        (eq. 2.76); off gives the plain quasi-steady relative wind.
+    formulation: ``'wind'`` — NPAM's circulatory force, lift ⟂ V and drag
+        ∥ V (eqs. 2.40–2.42); ``'chord'`` — the vortical force normal to the
+        chord and friction along it (Moriche et al. 2017, who find the
+        vorticity force of these motions nearly chord-normal).
+    sine_lift: add ``cl_sin sin 2α`` to the circulatory coefficient
+        (flat-plate normal-force shape, lift ∝ sin α cos α).
+    added_mass: the non-circulatory force, :func:`added_mass_force`.
+    rotational: the Kramer circulation, :func:`rotational_circulation`.
+    wagner: lag of the circulation — ``'none'``, ``'theodorsen'`` (exact
+        periodic C(k) per harmonic) or ``'jones'`` (Jones' two-state filter;
+        the causal onboard form).
+    """
+
+    induced: bool = True
+    formulation: str = 'wind'
+    sine_lift: bool = False
+    added_mass: bool = False
+    rotational: bool = False
+    wagner: str = 'none'
+
+    def __post_init__(self):
+        """Validate the choices."""
+        if self.formulation not in FORMULATIONS:
+            raise ValueError(f'formulation = {self.formulation!r} is invalid: allowed one of '
+                             f'{", ".join(FORMULATIONS)}')
+        if self.wagner not in WAGNER_MODES:
+            raise ValueError(f'wagner = {self.wagner!r} is invalid: allowed one of '
+                             f'{", ".join(WAGNER_MODES)}')
+
+    def constant_names(self) -> Tuple[str, ...]:
+        """Names of the constants these terms use (the ones a fit estimates)."""
+        names = ['cl_pos', 'cl_neg', 'cd0', 'cd2']
+        if self.sine_lift:
+            names.append('cl_sin')
+        if self.added_mass:
+            names.append('g_am')
+        if self.rotational:
+            names.append('g_rot')
+        return tuple(names)
+
+
+@dataclass(frozen=True)
+class ExtendedConstants:
+    """Global constants of the extended model (nondimensional).
+
+    Attributes
+    ----------
+    cl_pos, cl_neg: circulatory coefficient for α_eff ≥ 0 and < 0 (NPAM's
+        Cl± in wind axes, the normal-force C_N± in chord axes).
+    cl_sin: coefficient of ``sin 2α_eff`` added to it.
+    cd0, cd2: drag (wind) or chordwise friction (chord) ``cd0 + cd2 α_eff²``.
+    g_am: gain of the added-mass force (theory 1).
+    g_rot: gain of the rotational circulation (theory 1).
+    """
+
+    cl_pos: float = 1.2
+    cl_neg: float = -1.2
+    cl_sin: float = 0.0
+    cd0: float = 0.1
+    cd2: float = 2.5
+    g_am: float = 1.0
+    g_rot: float = 1.0
+
+    def __post_init__(self):
+        """Validate: all finite."""
+        for f in fields(self):
+            check_finite(f.name, getattr(self, f.name))
+
+    def values(self, names: Sequence[str]) -> np.ndarray:
+        """The constants ``names`` as an array."""
+        return np.array([getattr(self, n) for n in names], dtype=float)
+
+    def with_values(self, names: Sequence[str], values) -> 'ExtendedConstants':
+        """A copy with ``names`` set to ``values``."""
+        return replace(self, **{n: float(v) for n, v in zip(names, values)})
+
+
+CONTRIBUTION_OF = {'cl_pos': 'circulatory', 'cl_neg': 'circulatory', 'cl_sin': 'circulatory',
+                   'cd0': 'drag', 'cd2': 'drag', 'g_am': 'added_mass', 'g_rot': 'rotational'}
+"""Which physical contribution each constant's basis force belongs to."""
+
+
+def motion_basis(motion: Motion, terms: Terms, induced: InducedVelocity,
+                 pivot: float = 0.25, beta: float = 0.0,
+                 k: Optional[float] = None) -> Dict[str, Pair]:
+    """Force per unit value of each constant: ``F̂ = Σ_j c_j B_j`` (linear in the constants).
+
+    Relative wind ``V = e_x + v_i − ḣ e_p`` and ``α_eff = θ − atan2(−Vz, Vx)``
+    (docs/conventions.md).  Circulatory terms are circulations per constant,
+    ``Γ̂_j = ½ Û C_j(α)`` (Kutta–Joukowski ``L = ρ U Γ``) and
+    ``Γ̂_rot`` (:func:`rotational_circulation`); with ``terms.wagner`` they are
+    lagged (the Wagner lag acts on circulation) and then turned into the
+    force ``Γ̂ Û`` along ``l̂ = (−Vz, Vx)/Û`` (wind) or ``e_n`` (chord).  The
+    drag/friction basis is ``½ Û² (1, α²)`` along ``V/Û`` (wind) or along
+    ``−e_c`` (chord: the chordwise flow runs from the leading edge).  With
+    Wagner on, ``motion`` must be one period sampled uniformly from t̂ = 0
+    and ``k`` its reduced frequency.
+    """
+    hd = np.asarray(motion.hdot, dtype=float)
+    th = np.asarray(motion.theta, dtype=float)
+    vx = 1.0 + induced.u - hd * math.sin(beta)
+    vz = induced.w - hd * math.cos(beta)
+    speed = np.sqrt(vx * vx + vz * vz)
+    alpha = th - np.arctan2(-vz, vx)
+    pos = alpha >= 0.0
+    half_u = 0.5 * speed
+    circ = {'cl_pos': np.where(pos, half_u, 0.0), 'cl_neg': np.where(pos, 0.0, half_u)}
+    if terms.sine_lift:
+        circ['cl_sin'] = half_u * np.sin(2.0 * alpha)
+    if terms.rotational:
+        circ['g_rot'] = rotational_circulation(motion.thetadot, pivot) + 0.0 * hd
+    if terms.wagner != 'none':
+        if k is None:
+            raise ValueError('k = None is invalid with a Wagner lag: allowed the reduced '
+                             'frequency of the sampled period')
+        stack = periodic_filter(np.array(list(circ.values())), k, terms.wagner, axis=-1)
+        circ = dict(zip(circ.keys(), stack))
+    if terms.formulation == 'wind':
+        dx, dz = -vz, vx                      # Û l̂
+        tx, tz = half_u * vx, half_u * vz     # ½ Û² V/Û
+    else:
+        s, c = np.sin(th), np.cos(th)
+        dx, dz = speed * s, speed * c         # Û e_n
+        u2 = half_u * speed
+        tx, tz = u2 * c, -u2 * s              # ½ Û² (−e_c)
+    out: Dict[str, Pair] = {name: (g * dx, g * dz) for name, g in circ.items()}
+    a2 = alpha * alpha
+    out['cd0'] = (tx, tz)
+    out['cd2'] = (tx * a2, tz * a2)
+    if terms.added_mass:
+        out['g_am'] = added_mass_force(motion, pivot, beta)
+    return out
+
+
+@dataclass(frozen=True)
+class ExtendedResult:
+    """Extended-model forces over one period.
+
+    ``t, fx, fz`` on ``n`` uniform samples of one period; ``contributions``
+    maps ``circulatory, drag, rotational, added_mass`` to their (F̂x, F̂z);
+    ``induced`` is the induced velocity used; ``mean_fx, mean_fz`` the
+    sample means (= trapezoidal period means).
+    """
+
+    t: np.ndarray
+    fx: np.ndarray
+    fz: np.ndarray
+    contributions: Dict[str, Pair]
+    induced: InducedVelocity
+    mean_fx: float
+    mean_fz: float
+    iterations: int = 1
+    converged: bool = True
+    residual: float = 0.0
+
+    @property
+    def ct(self) -> np.ndarray:
+        """``Ct = −2 F̂x``."""
+        return -2.0 * self.fx
+
+    @property
+    def cz(self) -> np.ndarray:
+        """``Cz = 2 F̂z``."""
+        return 2.0 * self.fz
+
+
+@dataclass(frozen=True)
+class ExtendedModel:
+    """NPAM's momentum core + quasi-steady circulation + unsteady terms (see module docstring).
+
+    ``pivot`` is the pitch axis x_p in chords from the leading edge.
+    """
+
+    constants: ExtendedConstants = field(default_factory=ExtendedConstants)
+    terms: Terms = field(default_factory=Terms)
+    pivot: float = 0.25
+
+    def __post_init__(self):
+        """Validate the pivot."""
+        check_range('pivot x_p (fraction of chord)', self.pivot, 0.0, 1.0)
+
+    def basis(self, kin: Kinematics, induced: InducedVelocity, n: int = 2000
+              ) -> Tuple[np.ndarray, Dict[str, Pair]]:
+        """Times of one period and the basis forces of every used constant there."""
+        t = kin.period_samples(n)
+        return t, motion_basis(Motion.from_kinematics(kin, t), self.terms, induced,
+                               self.pivot, kin.beta, kin.k)
+
+    def forces(self, kin: Kinematics, induced: InducedVelocity, n: int = 2000):
+        """``(t, F̂x, F̂z, contributions)`` over one period for a given induced velocity."""
+        t, basis = self.basis(kin, induced, n)
+        fx, fz = np.zeros_like(t), np.zeros_like(t)
+        contrib: Dict[str, list] = {}
+        for name, (bx, bz) in basis.items():
+            c = getattr(self.constants, name)
+            fx += c * bx
+            fz += c * bz
+            acc = contrib.setdefault(CONTRIBUTION_OF[name], [np.zeros_like(t), np.zeros_like(t)])
+            acc[0] += c * bx
+            acc[1] += c * bz
+        return t, fx, fz, {k: (v[0], v[1]) for k, v in contrib.items()}
+
+    def predict(self, kin: Kinematics, n: int = 2000,
+                mean_forces: Optional[Sequence[float]] = None, tol: float = 1e-9,
+                max_iter: int = 200) -> ExtendedResult:
+        """Forces over one period.
+
+        Induced velocity (eq. 2.76): zero when ``terms.induced`` is off; from
+        ``mean_forces`` when given (like NPAM Option 1); otherwise the
+        self-consistent fixed point of mean forces → v_i → forces → means
+        (like NPAM Option 2; Anderson(1)-accelerated, stops when both means
+        change by less than ``tol``; the added-mass force has zero mean and
+        does not enter).  ``converged`` is False when ``max_iter`` is reached
+        (the sampled mean jumps by O(1/n) when a sample changes the sign of
+        α_eff, which can stall the iteration at that level; ``residual``
+        reports it).
+        """
+        if not self.terms.induced:
+            iv = InducedVelocity(0.0, 0.0)
+            return self._result(kin, iv, n, 1, True, 0.0)
+        if mean_forces is not None:
+            iv = induced_velocity(check_finite('mean_forces[0]', mean_forces[0]),
+                                  check_finite('mean_forces[1]', mean_forces[1]), kin.h0)
+            return self._result(kin, iv, n, 1, True, 0.0)
+        x = np.zeros(2)
+        prev_x = prev_r = None
+        res = math.inf
+        iv = InducedVelocity(0.0, 0.0)
+        for it in range(1, int(max_iter) + 1):
+            iv = induced_velocity(x[0], x[1], kin.h0, iv.speed)
+            _, fx, fz, _ = self.forces(kin, iv, n)
+            r = np.array([fx.mean(), fz.mean()]) - x
+            res = float(np.max(np.abs(r)))
+            if res < tol:
+                return self._result(kin, iv, n, it, True, res)
+            new = x + r
+            if prev_x is not None:
+                dr = r - prev_r
+                den = float(dr @ dr)
+                if den > 0.0:
+                    new = new - (float(r @ dr) / den) * ((x - prev_x) + dr)
+            prev_x, prev_r = x, r
+            x = new
+        return self._result(kin, iv, n, int(max_iter), False, res)
+
+    def _result(self, kin, iv, n, it, ok, res) -> ExtendedResult:
+        t, fx, fz, contrib = self.forces(kin, iv, n)
+        return ExtendedResult(t, fx, fz, contrib, iv, float(fx.mean()), float(fz.mean()),
+                              it, ok, res)
+
+    def state(self, induced: InducedVelocity, dt: float, beta: float = 0.0) -> 'ExtendedState':
+        """Per-sample evaluator for a sample interval ``dt`` [c/U∞] (onboard path)."""
+        return ExtendedState(self, induced, dt, beta)
+
+
+class ExtendedState:
+    """Per-sample extended-model force (plain floats; the estimator's hot path).
+
+    The Wagner lag, if on, is Jones' causal filter (:class:`WagnerFilter`,
+    one filter per circulation constant is not needed: the lag is linear,
+    so the total circulation is filtered once).  Inputs per sample: ḣ, ḧ,
+    θ, θ̇, θ̈ (t̂ derivatives).  Raises MomentumDomainError never: the
+    induced velocity is given.
+    """
+
+    def __init__(self, model: ExtendedModel, induced: InducedVelocity, dt: float,
+                 beta: float = 0.0):
+        """Prepare constants for the fast path."""
+        self.model = model
+        c, tm = model.constants, model.terms
+        self.u, self.w = induced.u, induced.w
+        self.sb, self.cb, self.beta = math.sin(beta), math.cos(beta), beta
+        self.cl_pos, self.cl_neg = c.cl_pos, c.cl_neg
+        self.cl_sin = c.cl_sin if tm.sine_lift else 0.0
+        self.cd0, self.cd2 = c.cd0, c.cd2
+        self.am = ADDED_MASS * c.g_am if tm.added_mass else 0.0
+        self.rot = math.pi * (0.75 - model.pivot) * c.g_rot if tm.rotational else 0.0
+        self.half_minus = 0.5 - model.pivot
+        self.wind = tm.formulation == 'wind'
+        self.lag = WagnerFilter(dt) if tm.wagner != 'none' else None
+
+    def force_scalar(self, hdot: float, hddot: float, theta: float, thetadot: float,
+                     thetaddot: float) -> Tuple[float, float]:
+        """``(F̂x, F̂z)`` of one sample (see :func:`motion_basis` for every term)."""
+        vx = 1.0 + self.u - hdot * self.sb
+        vz = self.w - hdot * self.cb
+        speed = math.sqrt(vx * vx + vz * vz)
+        alpha = theta - math.atan2(-vz, vx)
+        gam = 0.5 * speed * (self.cl_pos if alpha >= 0.0 else self.cl_neg)
+        if self.cl_sin:
+            gam += 0.5 * speed * self.cl_sin * math.sin(2.0 * alpha)
+        gam += self.rot * thetadot
+        if self.lag is not None:
+            gam = self.lag.step(gam)
+        drag = 0.5 * speed * (self.cd0 + self.cd2 * alpha * alpha)
+        if self.wind:
+            fx = -gam * vz + drag * vx
+            fz = gam * vx + drag * vz
+            if not self.am:
+                return fx, fz
+            s, c = math.sin(theta), math.cos(theta)
+        else:
+            s, c = math.sin(theta), math.cos(theta)
+            gu, du = gam * speed, drag * speed
+            fx = gu * s + du * c
+            fz = gu * c - du * s
+            if not self.am:
+                return fx, fz
+        if self.beta:
+            sb, cb = math.sin(theta - self.beta), math.cos(theta - self.beta)
+        else:
+            sb, cb = s, c
+        hm = self.half_minus
+        vn = hdot * cb - s - hm * thetadot
+        vn_dot = hddot * cb - hdot * thetadot * sb - thetadot * c - hm * thetaddot
+        a, b = -self.am * vn_dot, self.am * vn * thetadot
+        return fx + a * s - b * c, fz + a * c + b * s
+
+
+__all__ = ['ADDED_MASS', 'JONES_A', 'JONES_B', 'Motion', 'normal_velocity', 'added_mass_force',
+           'theodorsen_noncirculatory_lift', 'rotational_circulation', 'theodorsen',
+           'jones_transfer', 'wagner_jones', 'periodic_filter', 'WagnerFilter',
+           'LinearTheoryResult', 'theodorsen_garrick', 'garrick_heave_mean_thrust', 'Terms',
+           'ExtendedConstants', 'motion_basis', 'ExtendedResult', 'ExtendedModel',
+           'ExtendedState', 'MomentumDomainError']
