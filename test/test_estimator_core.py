@@ -246,3 +246,32 @@ def test_a_crashing_update_is_a_fault_and_estimation_goes_on():
                           'previous update' and f.level == 'ERROR' for f in faults)
     assert len([e for e in events if isinstance(e, SampleForce)]) == 900
     assert core.active.source == 'nominal'
+
+
+def test_pause_and_one_stream_stopping_then_estimates_resume():
+    core = EstimatorCore(EstimatorConfig())
+    feed(core, 900)
+    before = core.active
+    assert before.source == 'identified'
+    # the pitch stream stops for 0.4 s: plunge samples go unpaired, nothing piles up
+    w = 2 * math.pi * 3.74
+    for i in range(900, 1300):
+        tau = i * 1e-3
+        core.add_plunge(T0_NS + i * 1_000_000, 0.03 * math.sin(w * tau + 0.4),
+                        w * 0.03 * math.cos(w * tau + 0.4))
+    assert core.pairer.pending <= 501 and len(core.pairer._pitch) <= 1
+    # both streams come back 5 s later (a pause): the same motion, phase continuous
+    events = feed(core, 1200, start=6300)
+    forces = [e for e in events if isinstance(e, SampleForce)]
+    assert len(forces) == 1200
+    ups = [e.update for e in events if isinstance(e, UpdateApplied)]
+    assert ups and ups[-1].source == 'identified'
+    assert ups[-1].kinematics.frequency == pytest.approx(3.74, rel=1e-6)
+
+
+def test_no_plunge_motion_keeps_the_nominal_update():
+    core = EstimatorCore(EstimatorConfig())
+    events = feed(core, 1500, h0=1e-5)  # |hdot| <= 2.3e-4 m/s, inside the 0.01 m/s band
+    assert not [e for e in events if isinstance(e, (StrokeMean, UpdateApplied))]
+    assert core.active.source == 'nominal'
+    assert len([e for e in events if isinstance(e, SampleForce)]) == 1500
