@@ -56,6 +56,8 @@ COEFFICIENT_SOURCES = ('case', 'explicit', 'table')
 U_INF_SOURCES = ('parameter', 'topic')
 RELIABILITIES = ('best_effort', 'reliable')
 UPDATE_WORKERS = ('process', 'thread', 'inline')
+MAX_GAP_NS = 1_000_000_000
+"""A gap longer than this between paired samples restarts the strokes (1 s)."""
 MAX_STROKE_SAMPLES = 200_000
 """A stroke longer than this (200 s at 1 kHz) is abandoned (no reversal)."""
 
@@ -511,6 +513,7 @@ class EstimatorCore:
         self._sum = [0.0, 0.0]
         self.strokes = 0
         self.late_updates = 0
+        self._last_stamp: Optional[int] = None
         self.u_inf_topic: Optional[Tuple[float, float]] = None  # (value, receipt time)
         self._pending: Optional[Tuple[int, Future]] = None
         self.update = compute_update(self.config, self.config.nominal_kinematics, 'nominal')
@@ -640,6 +643,13 @@ class EstimatorCore:
             if not fut.done():  # the sample path waits for it: worth knowing
                 self.late_updates += 1
             events.extend(self._collect(fut, s.stamp_ns))
+        last, self._last_stamp = self._last_stamp, s.stamp_ns
+        if last is not None and s.stamp_ns - last > MAX_GAP_NS and self._current:
+            events.append(Fault('stamp.gap', f'paired stamp = {s.stamp_ns} ns jumped forward by '
+                                f'{(s.stamp_ns - last) * 1e-9:.6g} s: allowed <= '
+                                f'{MAX_GAP_NS * 1e-9:g} s between samples; strokes restarted '
+                                '(pause or dropout)'))
+            self._reset_strokes()
         act = self._active
         if act is None:
             return events

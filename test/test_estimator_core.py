@@ -260,10 +260,13 @@ def test_pause_and_one_stream_stopping_then_estimates_resume():
         core.add_plunge(T0_NS + i * 1_000_000, 0.03 * math.sin(w * tau + 0.4),
                         w * 0.03 * math.cos(w * tau + 0.4))
     assert core.pairer.pending <= 501 and len(core.pairer._pitch) <= 1
-    # both streams come back 5 s later (a pause): the same motion, phase continuous
-    events = feed(core, 1200, start=6300)
+    # both streams come back 5 s later (a pause) with another phase
+    events = feed(core, 1200, start=6300, psi=2.0)
     forces = [e for e in events if isinstance(e, SampleForce)]
     assert len(forces) == 1200
+    gap = [e for e in events if isinstance(e, Fault)]
+    assert len(gap) == 1 and gap[0].key == 'stamp.gap'
+    assert 'jumped forward by 5.401 s: allowed <= 1 s' in gap[0].message
     ups = [e.update for e in events if isinstance(e, UpdateApplied)]
     assert ups and ups[-1].source == 'identified'
     assert ups[-1].kinematics.frequency == pytest.approx(3.74, rel=1e-6)
