@@ -248,6 +248,9 @@ def test_u_inf_from_topic(driver, estimator):
     n = len(statuses())
     assert wait_until(lambda: any(s.name == 'estimator: heartbeat' and diag_values(s).get(
         'u_inf_source') == 'parameter (u_inf topic silent)' for s in statuses()[n:]), 3)
+    hb = [s for s in statuses()[n:] if s.name == 'estimator: heartbeat'][-1]
+    assert hb.level == b'\x01' and 'u_inf topic silent for more than u_inf_timeout = 1 s: ' \
+        'using the parameter u_inf = 0.5 m/s' in hb.message
     driver.call(SetParameters, '/estimator/set_parameters',
                 SetParameters.Request(parameters=[string('u_inf_source', 'parameter')]))
     assert estimator.poll() is None

@@ -505,6 +505,12 @@ class EstimatorNode(Node):
                 upd = self.core.active or self.core.update
                 level, text = self._update_message(upd)
                 kv = upd.status() + self._counters()
+                u_src = self.core.current_u_inf()[1]
+            if self.config.u_inf_source == 'topic' and u_src != 'topic':
+                level = 'ERROR' if level == 'ERROR' else 'WARN'
+                text += (f'; u_inf topic silent for more than u_inf_timeout = '
+                         f'{self.config.u_inf_timeout:g} s: using the parameter u_inf = '
+                         f'{self.config.u_inf:g} m/s')
             if self.startup_rejected:
                 level = 'ERROR' if level == 'ERROR' else 'WARN'
                 text += '; rejected at start-up: ' + ' | '.join(self.startup_rejected)
