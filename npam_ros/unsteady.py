@@ -448,9 +448,34 @@ CONTRIBUTION_OF = {'cl_pos': 'circulatory', 'cl_neg': 'circulatory', 'cl_sin': '
 """Which physical contribution each constant's basis force belongs to."""
 
 
+def positive_fraction(alpha) -> np.ndarray:
+    """Cell average of the step ``α ≥ 0`` on a uniformly sampled periodic ``α``.
+
+    Each sample stands for the cell ``[t_j − dt/2, t_j + dt/2]``; with α
+    linear between samples, the fraction of the cell where α ≥ 0 is used
+    instead of the sample's sign.  Away from a sign change this is the
+    sharp step of eq. 2.39; at a change the crossing time moves the value
+    continuously, so the period mean of the force is a continuous function
+    of the induced velocity (which lets the self-consistent iteration
+    converge; NPAM's :func:`npam_ros.force_model.period_mean` integrates
+    the pieces exactly for the same reason).
+    """
+    a = np.asarray(alpha, dtype=float)
+    mid_l = 0.5 * (a + np.roll(a, 1))
+    mid_r = 0.5 * (a + np.roll(a, -1))
+
+    def frac(x, y):
+        both = np.where((x >= 0.0) & (y >= 0.0), 1.0, 0.0)
+        mixed = (x >= 0.0) != (y >= 0.0)
+        with np.errstate(invalid='ignore', divide='ignore'):
+            part = np.maximum(x, y) / (np.abs(x) + np.abs(y))
+        return np.where(mixed, part, both)
+    return 0.5 * (frac(mid_l, a) + frac(a, mid_r))
+
+
 def motion_basis(motion: Motion, terms: Terms, induced: InducedVelocity,
                  pivot: float = 0.25, beta: float = 0.0,
-                 k: Optional[float] = None) -> Dict[str, Pair]:
+                 k: Optional[float] = None, cell_average: bool = False) -> Dict[str, Pair]:
     """Force per unit value of each constant: ``F̂ = Σ_j c_j B_j`` (linear in the constants).
 
     Relative wind ``V = e_x + v_i − ḣ e_p`` and ``α_eff = θ − atan2(−Vz, Vx)``
@@ -462,7 +487,9 @@ def motion_basis(motion: Motion, terms: Terms, induced: InducedVelocity,
     drag/friction basis is ``½ Û² (1, α²)`` along ``V/Û`` (wind) or along
     ``−e_c`` (chord: the chordwise flow runs from the leading edge).  With
     Wagner on, ``motion`` must be one period sampled uniformly from t̂ = 0
-    and ``k`` its reduced frequency.
+    and ``k`` its reduced frequency.  ``cell_average`` (one uniformly
+    sampled period only) replaces the sharp sign switch of the constants
+    Cl± by :func:`positive_fraction`.
     """
     hd = np.asarray(motion.hdot, dtype=float)
     th = np.asarray(motion.theta, dtype=float)
@@ -470,9 +497,9 @@ def motion_basis(motion: Motion, terms: Terms, induced: InducedVelocity,
     vz = induced.w - hd * math.cos(beta)
     speed = np.sqrt(vx * vx + vz * vz)
     alpha = th - np.arctan2(-vz, vx)
-    pos = alpha >= 0.0
+    pos = positive_fraction(alpha) if cell_average else (alpha >= 0.0).astype(float)
     half_u = 0.5 * speed
-    circ = {'cl_pos': np.where(pos, half_u, 0.0), 'cl_neg': np.where(pos, 0.0, half_u)}
+    circ = {'cl_pos': pos * half_u, 'cl_neg': (1.0 - pos) * half_u}
     if terms.sine_lift:
         circ['cl_sin'] = half_u * np.sin(2.0 * alpha)
     if terms.rotational:
@@ -547,16 +574,22 @@ class ExtendedModel:
         """Validate the pivot."""
         check_range('pivot x_p (fraction of chord)', self.pivot, 0.0, 1.0)
 
-    def basis(self, kin: Kinematics, induced: InducedVelocity, n: int = 2000
-              ) -> Tuple[np.ndarray, Dict[str, Pair]]:
-        """Times of one period and the basis forces of every used constant there."""
+    def basis(self, kin: Kinematics, induced: InducedVelocity, n: int = 2000,
+              cell_average: bool = True) -> Tuple[np.ndarray, Dict[str, Pair]]:
+        """Times of one period and the basis forces of every used constant there.
+
+        ``cell_average`` (default) smooths the sign switch over the one cell
+        where α_eff changes sign (:func:`positive_fraction`); False gives the
+        sharp per-sample switch of the scalar path.
+        """
         t = kin.period_samples(n)
         return t, motion_basis(Motion.from_kinematics(kin, t), self.terms, induced,
-                               self.pivot, kin.beta, kin.k)
+                               self.pivot, kin.beta, kin.k, cell_average)
 
-    def forces(self, kin: Kinematics, induced: InducedVelocity, n: int = 2000):
+    def forces(self, kin: Kinematics, induced: InducedVelocity, n: int = 2000,
+               cell_average: bool = True):
         """``(t, F̂x, F̂z, contributions)`` over one period for a given induced velocity."""
-        t, basis = self.basis(kin, induced, n)
+        t, basis = self.basis(kin, induced, n, cell_average)
         fx, fz = np.zeros_like(t), np.zeros_like(t)
         contrib: Dict[str, list] = {}
         for name, (bx, bz) in basis.items():

@@ -218,7 +218,7 @@ def test_scalar_path_equals_vectorised_forces(formulation):
                                   beta_deg=10)
     model = ExtendedModel(CONST, replace_terms(ALL, formulation=formulation), 0.25)
     iv = InducedVelocity(0.03, -0.07)
-    t, fx, fz, _ = model.forces(kin, iv, 500)
+    t, fx, fz, _ = model.forces(kin, iv, 500, cell_average=False)
     m = Motion.from_kinematics(kin, t)
     st = model.state(iv, kin.period / 500, kin.beta)
     out = np.array([st.force_scalar(float(m.hdot[i]), float(m.hddot[i]), float(m.theta[i]),
@@ -238,7 +238,7 @@ def test_causal_jones_scalar_path_settles_to_periodic_jones_model():
     model = ExtendedModel(CONST, replace_terms(ALL, wagner='jones'), 0.25)
     iv = InducedVelocity(0.02, 0.0)
     n = 400
-    t, fx, fz, _ = model.forces(kin, iv, n)
+    t, fx, fz, _ = model.forces(kin, iv, n, cell_average=False)
     m = Motion.from_kinematics(kin, t)
     st = model.state(iv, kin.period / n)
     rows = [(float(m.hdot[i]), float(m.hddot[i]), float(m.theta[i]), float(m.thetadot[i]),

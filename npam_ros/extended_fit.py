@@ -1,0 +1,509 @@
+"""Fitting the extended model's global constants on reference force histories.
+
+The extended model (:mod:`npam_ros.unsteady`) is linear in its constants
+once the induced velocity is fixed: ``F̂(t) = Σ_j c_j B_j(t)`` with the basis
+forces ``B_j`` of :func:`npam_ros.unsteady.motion_basis`.  The fit therefore:
+
+1. phase-averages each reference onto one period (as ``npam report`` does,
+   thesis §3.2.1) — :func:`reference_case`;
+2. takes the induced velocity of each case from its reference mean forces
+   (eq. 2.76, the NPAM Option 1 input) so the problem stays linear;
+3. solves one linear least-squares problem for the constants shared by all
+   cases, minimising ``Σ_cases (1/n) Σ_samples (ΔCt² + ΔCz²)`` (every case
+   weighs the same) — :func:`fit_constants`.  A constant can be made a
+   linear function of the mean pitch, ``c = c0 + c1 θm`` [θm in rad]
+   (``ModelSpec.theta_m_linear``) — still global, no per-case table.
+
+Predictions for the statistics use the self-consistent induced velocity
+(NPAM Option 2 style: the case's own reference means are *not* used), so a
+held-out case is predicted from its kinematics alone —
+:func:`leave_one_out`.  Statistics are those of the thesis
+(:func:`npam_ros.statistics.compare_coefficients`: ε_avg, ε_max, σ of
+``|model − reference|`` for Ct and Cz).
+
+Baselines in the same table: NPAM Option 1 and 2 with both E models, with
+constants fitted per case by the thesis's chapter-3 procedure
+(:func:`npam_ros.dns_report.analyse_case`, in-sample by construction), and
+the Theodorsen–Garrick linear theory (no constants).
+
+Command line (writes a Markdown table and figures)::
+
+    python -m npam_ros.extended_fit --reference-dir npam_ros/data/reference \\
+        --out docs/extended_results.md --img docs/img/extended
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass, field
+import json
+import math
+import os
+from pathlib import Path
+from typing import Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from .force_history import ForceHistory, phase_average, whole_periods
+from .kinematics import Kinematics
+from .momentum import induced_velocity, InducedVelocity, MomentumDomainError
+from .statistics import compare_coefficients, ErrorStats
+from .unsteady import (ExtendedConstants, ExtendedModel, ExtendedResult, Terms,
+                       theodorsen_garrick)
+
+DEFAULT_PIVOT = 0.25
+"""Pitch axis of our OpenFOAM runs, x_p/c (docs/cfd.md)."""
+
+
+# ---------------------------------------------------------------------------
+# Reference data
+
+@dataclass(frozen=True)
+class ReferenceCase:
+    """One period of a reference force history on the uniform grid ``kin.period_samples(n)``.
+
+    ``fx, fz`` are F̂ = F/(ρ U∞² c); ``mean_forces`` (F̄x, F̄z) is what the
+    fit computes the induced velocity from (default: the reference means);
+    ``pivot`` the pitch axis x_p/c of the simulation.
+    """
+
+    name: str
+    kin: Kinematics
+    fx: np.ndarray
+    fz: np.ndarray
+    mean_forces: Optional[Tuple[float, float]] = None
+    pivot: float = DEFAULT_PIVOT
+    history: Optional[ForceHistory] = field(default=None, repr=False, compare=False)
+
+    @property
+    def n(self) -> int:
+        """Samples in the period."""
+        return int(self.fx.size)
+
+    @property
+    def t(self) -> np.ndarray:
+        """Sample times [c/U∞], ``j T̂/n``."""
+        return self.kin.period_samples(self.n)
+
+    @property
+    def ct(self) -> np.ndarray:
+        """``Ct = −2 F̂x``."""
+        return -2.0 * self.fx
+
+    @property
+    def cz(self) -> np.ndarray:
+        """``Cz = 2 F̂z``."""
+        return 2.0 * self.fz
+
+    @property
+    def means(self) -> Tuple[float, float]:
+        """Mean forces used for the induced velocity."""
+        if self.mean_forces is not None:
+            return float(self.mean_forces[0]), float(self.mean_forces[1])
+        return float(self.fx.mean()), float(self.fz.mean())
+
+    def one_period_history(self) -> ForceHistory:
+        """The period as a :class:`ForceHistory` (for the NPAM baselines)."""
+        return ForceHistory(t_hat=self.t, fx_hat=self.fx, fz_hat=self.fz,
+                            metadata={'case': self.name}, kinematics=self.kin)
+
+
+def reference_case(name: str, history: ForceHistory, pivot: float = DEFAULT_PIVOT,
+                   n_periods: int = 5, kin: Optional[Kinematics] = None) -> ReferenceCase:
+    """Phase-average the last (up to) ``n_periods`` whole periods onto the native grid."""
+    kin = kin or history.kinematics
+    if kin is None:
+        raise ValueError(f'case {name}: kinematics = None is invalid: allowed a history with '
+                         'kinematics metadata or kin=')
+    dt = float(np.median(np.diff(history.t_hat)))
+    n_bins = max(64, int(round(kin.period / dt)))
+    m0, m1 = whole_periods(history, kin.period)
+    n = min(int(n_periods), m1 - m0)
+    if n < 1:
+        raise ValueError(f'case {name}: {m1 - m0} whole periods is invalid: allowed >= 1')
+    one = phase_average(history, kin.period, n_bins=n_bins, n_periods=n)
+    return ReferenceCase(name, kin, one.fx_hat, one.fz_hat, None, pivot, history)
+
+
+def load_reference_cases(directory, pivot: Optional[float] = None) -> List[ReferenceCase]:
+    """Every ``<case>.csv`` of the 18-case grid found in ``directory`` (pivot from its json)."""
+    from .dns_report import load_references
+    out = []
+    for name, (hist, prov) in load_references(directory).items():
+        p = pivot if pivot is not None else float(prov.get('pivot', DEFAULT_PIVOT))
+        out.append(reference_case(name, hist, p))
+    return out
+
+
+# ---------------------------------------------------------------------------
+# Specification and fit
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """An extended-model variant and which of its constants are fitted.
+
+    ``fit`` defaults to every constant the terms use; the others keep their
+    values in ``fixed`` (e.g. ``g_am = g_rot = 1``, the theory).  Names in
+    ``theta_m_linear`` become ``c0 + c1 θm`` (two fitted numbers, the
+    second called ``<name>_tm``).
+    """
+
+    label: str
+    terms: Terms
+    fit: Optional[Tuple[str, ...]] = None
+    fixed: ExtendedConstants = field(default_factory=ExtendedConstants)
+    theta_m_linear: Tuple[str, ...] = ()
+
+    def fitted(self) -> Tuple[str, ...]:
+        """Names of the fitted base constants."""
+        names = self.terms.constant_names()
+        return names if self.fit is None else tuple(n for n in self.fit if n in names)
+
+    def parameters(self) -> Tuple[str, ...]:
+        """Names of every fitted number (base constants, then θm slopes)."""
+        base = self.fitted()
+        return base + tuple(f'{n}_tm' for n in self.theta_m_linear if n in base)
+
+
+@dataclass(frozen=True)
+class FitOutcome:
+    """Fitted numbers of a spec: ``values[name]`` for every name of ``spec.parameters()``."""
+
+    spec: ModelSpec
+    values: Dict[str, float]
+    rms: float
+    cases: Tuple[str, ...]
+
+    def constants(self, kin: Kinematics) -> ExtendedConstants:
+        """The constants for kinematics ``kin`` (θm-linear ones evaluated at its θm)."""
+        out = {}
+        for name in self.spec.fitted():
+            v = self.values[name]
+            if name in self.spec.theta_m_linear:
+                v += self.values[f'{name}_tm'] * kin.theta_m
+            out[name] = v
+        return self.spec.fixed.with_values(list(out), list(out.values()))
+
+
+def case_induced(case: ReferenceCase, terms: Terms) -> InducedVelocity:
+    """Induced velocity of a case from its mean forces (zero when the term is off).
+
+    Drag-dominated means beyond the momentum-theory branch
+    (:class:`MomentumDomainError`) give zero, as no induced velocity exists.
+    """
+    if not terms.induced:
+        return InducedVelocity(0.0, 0.0)
+    try:
+        return induced_velocity(*case.means, case.kin.h0)
+    except MomentumDomainError:
+        return InducedVelocity(0.0, 0.0)
+
+
+def design(case: ReferenceCase, spec: ModelSpec) -> Tuple[np.ndarray, np.ndarray]:
+    """Least-squares rows of one case: ``(A, b)`` with ``A x ≈ b`` in ``(F̂x, F̂z)`` stacked.
+
+    Rows are scaled by ``1/√n`` so each case has the same weight; ``b`` is
+    the reference minus the contribution of the fixed constants.
+    """
+    model = ExtendedModel(spec.fixed, spec.terms, case.pivot)
+    _, basis = model.basis(case.kin, case_induced(case, spec.terms), case.n)
+    names = spec.fitted()
+    cols = [np.concatenate(basis[n]) for n in names]
+    cols += [np.concatenate(basis[n]) * case.kin.theta_m for n in spec.theta_m_linear
+             if n in names]
+    fixed = np.zeros(2 * case.n)
+    for name, (bx, bz) in basis.items():
+        if name not in names:
+            fixed += getattr(spec.fixed, name) * np.concatenate((bx, bz))
+    w = 1.0 / math.sqrt(case.n)
+    a = np.column_stack(cols) if cols else np.zeros((2 * case.n, 0))
+    return w * a, w * (np.concatenate((case.fx, case.fz)) - fixed)
+
+
+def fit_constants(cases: Sequence[ReferenceCase], spec: ModelSpec) -> FitOutcome:
+    """Fit the spec's global constants on ``cases`` by linear least squares (see module doc)."""
+    if not cases:
+        raise ValueError('cases = [] is invalid: allowed at least one reference case')
+    rows = [design(c, spec) for c in cases]
+    a = np.vstack([r[0] for r in rows])
+    b = np.concatenate([r[1] for r in rows])
+    names = spec.parameters()
+    x, *_ = np.linalg.lstsq(a, b, rcond=None)
+    rms = float(np.sqrt(np.mean((a @ x - b) ** 2) * len(cases)))
+    return FitOutcome(spec, dict(zip(names, map(float, x))), rms,
+                      tuple(c.name for c in cases))
+
+
+# ---------------------------------------------------------------------------
+# Prediction and statistics
+
+@dataclass(frozen=True)
+class CaseScore:
+    """Statistics of one model on one case (|model − reference| of Ct and Cz)."""
+
+    ct: ErrorStats
+    cz: ErrorStats
+    ct_model: np.ndarray = field(repr=False)
+    cz_model: np.ndarray = field(repr=False)
+    note: str = ''
+
+
+def score(case: ReferenceCase, t, ct, cz, note: str = '') -> CaseScore:
+    """Compare a model's Ct, Cz (at times ``t``) with the case (thesis statistics)."""
+    comp = compare_coefficients(t, ct, cz, case.t, case.ct, case.cz, period=case.kin.period)
+    return CaseScore(comp.ct, comp.cz, comp.ct_model, comp.cz_model, note)
+
+
+def predict_case(case: ReferenceCase, spec: ModelSpec, outcome: FitOutcome,
+                 self_consistent: bool = True) -> ExtendedResult:
+    """Extended-model forces for a case: self-consistent v_i, or from the case means."""
+    model = ExtendedModel(outcome.constants(case.kin), spec.terms, case.pivot)
+    means = None if self_consistent else case.means
+    try:
+        return model.predict(case.kin, case.n, means)
+    except MomentumDomainError:
+        return model.predict(case.kin, case.n, None) if means is not None else \
+            ExtendedModel(model.constants, _no_induced(spec.terms), case.pivot).predict(
+                case.kin, case.n)
+
+
+def _no_induced(terms: Terms) -> Terms:
+    from dataclasses import replace
+    return replace(terms, induced=False)
+
+
+def in_sample(cases: Sequence[ReferenceCase], spec: ModelSpec,
+              self_consistent: bool = True) -> Tuple[FitOutcome, Dict[str, CaseScore]]:
+    """Fit on all cases, score every case."""
+    out = fit_constants(cases, spec)
+    scores = {}
+    for c in cases:
+        r = predict_case(c, spec, out, self_consistent)
+        scores[c.name] = score(c, r.t, r.ct, r.cz, '' if r.converged else 'v_i not converged')
+    return out, scores
+
+
+def leave_one_out(cases: Sequence[ReferenceCase], spec: ModelSpec,
+                  self_consistent: bool = True
+                  ) -> Tuple[Dict[str, FitOutcome], Dict[str, CaseScore]]:
+    """Leave-one-case-out: fit on the other N−1 cases, predict the held-out one."""
+    if len(cases) < 2:
+        raise ValueError(f'{len(cases)} case(s) is invalid for leave-one-out: allowed >= 2')
+    fits, scores = {}, {}
+    for i, c in enumerate(cases):
+        others = [o for j, o in enumerate(cases) if j != i]
+        out = fit_constants(others, spec)
+        r = predict_case(c, spec, out, self_consistent)
+        fits[c.name] = out
+        scores[c.name] = score(c, r.t, r.ct, r.cz, '' if r.converged else 'v_i not converged')
+    return fits, scores
+
+
+def npam_scores(case: ReferenceCase) -> Dict[str, CaseScore]:
+    """NPAM Option 1/2 × E constant/parabolic, constants fitted on this case (chapter 3)."""
+    from .dns_report import analyse_case
+    hist = case.history if case.history is not None else case.one_period_history()
+    a = analyse_case(case.name, hist)
+    out = {}
+    for (option, e_model), m in a.models.items():
+        label = f'NPAM Opt {option}, E {e_model}'
+        if 'error' in m:
+            continue
+        r = m['result']
+        out[label] = score(case, r.t, r.ct, r.cz, 'per-case constants')
+    return out
+
+
+def theodorsen_score(case: ReferenceCase) -> CaseScore:
+    """Theodorsen–Garrick linear theory (no fitted constant)."""
+    r = theodorsen_garrick(case.kin, case.t, case.pivot)
+    return score(case, r.t, r.ct, r.cz, 'no constants')
+
+
+def default_specs() -> List[ModelSpec]:
+    """The variants of the issue's table: quasi-steady core, each term in turn, all terms."""
+    theory = ('cl_pos', 'cl_neg', 'cd0', 'cd2', 'cl_sin')
+    return [
+        ModelSpec('E: quasi-steady (wind)', Terms()),
+        ModelSpec('E: + added mass (theory)', Terms(added_mass=True), fit=theory),
+        ModelSpec('E: + added mass (fitted gain)', Terms(added_mass=True)),
+        ModelSpec('E: + rotational', Terms(rotational=True)),
+        ModelSpec('E: + Wagner (C(k))', Terms(wagner='theodorsen')),
+        ModelSpec('E: + chord-normal', Terms(formulation='chord')),
+        ModelSpec('E: + sin 2α lift', Terms(sine_lift=True)),
+        ModelSpec('E: all, wind', Terms(added_mass=True, rotational=True, wagner='theodorsen',
+                                        sine_lift=True)),
+        ModelSpec('E: all, chord', Terms(formulation='chord', added_mass=True,
+                                         rotational=True, wagner='theodorsen',
+                                         sine_lift=True)),
+        ModelSpec('E: all, chord, Cl±(θm)', Terms(formulation='chord', added_mass=True,
+                                                  rotational=True, wagner='theodorsen',
+                                                  sine_lift=True),
+                  theta_m_linear=('cl_pos', 'cl_neg')),
+    ]
+
+
+@dataclass
+class Comparison:
+    """Per-case scores of every model: ``scores[label][case]``, and the fitted numbers."""
+
+    cases: List[str]
+    scores: Dict[str, Dict[str, CaseScore]] = field(default_factory=dict)
+    fits: Dict[str, FitOutcome] = field(default_factory=dict)
+
+    def mean(self, label: str, attr: str = 'eps_avg') -> Tuple[float, float, int]:
+        """Mean over the scored cases of Ct and Cz statistic ``attr``, and the count."""
+        s = self.scores[label].values()
+        ct = [getattr(v.ct, attr) for v in s]
+        cz = [getattr(v.cz, attr) for v in s]
+        return (float(np.mean(ct)) if ct else math.nan, float(np.mean(cz)) if cz else math.nan,
+                len(ct))
+
+
+def compare(cases: Sequence[ReferenceCase], specs: Optional[Sequence[ModelSpec]] = None,
+            loco: Optional[bool] = None) -> Comparison:
+    """Score NPAM, Theodorsen–Garrick and every spec (in-sample and, with ≥ 2 cases, LOCO)."""
+    specs = list(default_specs() if specs is None else specs)
+    loco = len(cases) >= 2 if loco is None else loco
+    comp = Comparison([c.name for c in cases])
+    for c in cases:
+        for label, s in npam_scores(c).items():
+            comp.scores.setdefault(label, {})[c.name] = s
+        comp.scores.setdefault('Theodorsen–Garrick', {})[c.name] = theodorsen_score(c)
+    for spec in specs:
+        fit, sc = in_sample(cases, spec)
+        comp.scores[f'{spec.label} [in-sample]'] = sc
+        comp.fits[spec.label] = fit
+        if loco:
+            comp.scores[f'{spec.label} [LOCO]'] = leave_one_out(cases, spec)[1]
+    return comp
+
+
+# ---------------------------------------------------------------------------
+# Report: tables and figures
+
+def markdown_tables(comp: Comparison) -> List[str]:
+    """Mean table, then one table per case (ε_avg, ε_max, σ of Ct and Cz)."""
+    head = ('| model | Ct ε_avg | Ct ε_max | Ct σ | Cz ε_avg | Cz ε_max | Cz σ |',
+            '|---|---|---|---|---|---|---|')
+    lines = [f'### Mean over {len(comp.cases)} case(s): {", ".join(comp.cases)}', '', *head]
+    for label, per in comp.scores.items():
+        if not per:
+            continue
+        cells = []
+        for attr in ('eps_avg', 'eps_max', 'sigma'):
+            cells.append(comp.mean(label, attr))
+        lines.append(f'| {label} | {cells[0][0]:.3f} | {cells[1][0]:.3f} | {cells[2][0]:.3f} | '
+                     f'{cells[0][1]:.3f} | {cells[1][1]:.3f} | {cells[2][1]:.3f} |')
+    for case in comp.cases:
+        lines += ['', f'### Case {case}', '', *head]
+        for label, per in comp.scores.items():
+            s = per.get(case)
+            if s is None:
+                continue
+            lines.append(f'| {label} | {s.ct.eps_avg:.3f} | {s.ct.eps_max:.3f} | '
+                         f'{s.ct.sigma:.3f} | {s.cz.eps_avg:.3f} | {s.cz.eps_max:.3f} | '
+                         f'{s.cz.sigma:.3f} |')
+    lines += ['', '### Fitted constants (in-sample, all cases)', '',
+              '| model | constants | rms of ΔF̂ |', '|---|---|---|']
+    for label, fit in comp.fits.items():
+        vals = ', '.join(f'{k} = {v:+.4f}' for k, v in fit.values.items())
+        lines.append(f'| {label} | {vals} | {fit.rms:.4f} |')
+    return lines
+
+
+def plot_case(case: ReferenceCase, comp: Comparison, labels: Sequence[str], path) -> str:
+    """Ct and Cz over a period: reference (DNS) against the models ``labels``."""
+    from .plotting import plot_ct_cz
+    series = {'DNS (OpenFOAM)': (case.t, case.ct, case.cz)}
+    for label in labels:
+        s = comp.scores.get(label, {}).get(case.name)
+        if s is not None:
+            series[label] = (case.t, s.ct_model, s.cz_model)
+    t = case.t
+    return plot_ct_cz(t, case.kin.period, series, h_hat=case.kin.plunge(t), path=path,
+                      title=f'Case {case.name}: DNS vs NPAM vs extended',
+                      reference_label='DNS (OpenFOAM)')
+
+
+def plot_contributions(case: ReferenceCase, result: ExtendedResult, path,
+                       title: Optional[str] = None) -> str:
+    """Ct and Cz of each term of an extended-model result, their sum and the reference."""
+    import matplotlib
+    matplotlib.use('Agg', force=True)
+    import matplotlib.pyplot as plt
+    ph = result.t / case.kin.period
+    fig, axes = plt.subplots(2, 1, figsize=(8.0, 6.4), sharex=True)
+    for ax, sign, idx, ref, tot, name in ((axes[0], -2.0, 0, case.ct, result.ct, 'C_t'),
+                                          (axes[1], 2.0, 1, case.cz, result.cz, 'C_z')):
+        ax.plot(case.t / case.kin.period, ref, 'k', lw=2.0, label='DNS')
+        ax.plot(ph, tot, 'C3', lw=1.6, label='extended (sum)')
+        for j, (term, pair) in enumerate(result.contributions.items()):
+            ax.plot(ph, sign * pair[idx], lw=1.0, ls='--', color=f'C{j}', label=term)
+        ax.set_ylabel(f'${name}$')
+        ax.grid(True, alpha=0.3)
+        ax.axhline(0.0, color='0.6', lw=0.6)
+    axes[1].set_xlabel('$t/T$')
+    axes[1].set_xlim(0.0, 1.0)
+    axes[0].legend(fontsize='small', ncol=2)
+    fig.suptitle(title or f'Case {case.name}: contribution of each term')
+    fig.tight_layout()
+    out = os.fspath(path)
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out
+
+
+def write_report(cases: Sequence[ReferenceCase], out_md, img_dir,
+                 specs: Optional[Sequence[ModelSpec]] = None,
+                 best: str = 'E: all, chord') -> Comparison:
+    """Run :func:`compare`, write the Markdown tables and the figures."""
+    comp = compare(cases, specs)
+    out_md, img_dir = Path(out_md), Path(img_dir)
+    img_dir.mkdir(parents=True, exist_ok=True)
+    lines = ['# Extended model against the reference data', '',
+             'Generated by `python -m npam_ros.extended_fit`. NPAM rows: constants fitted '
+             'per case (in-sample by construction). E rows: global constants, '
+             'self-consistent induced velocity; [LOCO] = fitted without the case.', '']
+    lines += markdown_tables(comp)
+    lines += ['', '## Figures', '']
+    tag = '[LOCO]' if len(cases) >= 2 else '[in-sample]'
+    spec = {s.label: s for s in (specs or default_specs())}[best]
+    for c in cases:
+        p = plot_case(c, comp, ['NPAM Opt 2, E constant', 'Theodorsen–Garrick',
+                                f'{best} {tag}'], img_dir / f'extended_{c.name}.png')
+        lines.append(f'![{c.name}]({os.path.relpath(p, out_md.parent)})')
+        r = predict_case(c, spec, comp.fits[best])
+        p = plot_contributions(c, r, img_dir / f'contributions_{c.name}.png',
+                               f'Case {c.name}: terms of "{best}" (in-sample constants)')
+        lines.append(f'![{c.name} terms]({os.path.relpath(p, out_md.parent)})')
+    out_md.parent.mkdir(parents=True, exist_ok=True)
+    out_md.write_text('\n'.join(lines) + '\n', encoding='utf-8')
+    return comp
+
+
+def main(argv=None) -> int:
+    """Command-line entry: fit, compare, write the report."""
+    p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    p.add_argument('--reference-dir', default=str(Path(__file__).parent / 'data' / 'reference'))
+    p.add_argument('--out', default='docs/extended_results.md')
+    p.add_argument('--img', default='docs/img/extended')
+    p.add_argument('--json', default=None, help='also write the mean table as JSON')
+    a = p.parse_args(argv)
+    cases = load_reference_cases(a.reference_dir)
+    if not cases:
+        print(f'no reference cases in {a.reference_dir}')
+        return 1
+    comp = write_report(cases, a.out, a.img)
+    if a.json:
+        Path(a.json).write_text(json.dumps(
+            {label: dict(zip(('ct_eps_avg', 'cz_eps_avg', 'cases'), comp.mean(label)))
+             for label in comp.scores}, indent=1))
+    for label in comp.scores:
+        ct, cz, n = comp.mean(label)
+        print(f'{label:45s} Ct eps_avg {ct:.3f}  Cz eps_avg {cz:.3f}  ({n} cases)')
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
