@@ -39,6 +39,7 @@ Terms (each one a function of this module; sources in the docstrings):
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields, replace
+from functools import lru_cache
 import math
 from typing import Dict, Optional, Sequence, Tuple
 
@@ -217,11 +218,19 @@ def periodic_filter(y, k: float, mode: str = 'theodorsen', axis: int = -1) -> np
     y = np.asarray(y, dtype=float)
     n = y.shape[axis]
     spec = np.fft.rfft(y, axis=axis)
-    kt = 0.5 * k * np.arange(spec.shape[axis])
-    h = theodorsen(kt) if mode == 'theodorsen' else jones_transfer(kt)
+    h = _harmonic_transfer(mode, k, spec.shape[axis])
     shape = [1] * y.ndim
     shape[axis] = h.size
     return np.fft.irfft(spec * h.reshape(shape), n=n, axis=axis)
+
+
+@lru_cache(maxsize=64)
+def _harmonic_transfer(mode: str, k: float, m: int) -> np.ndarray:
+    """``C(j k/2)`` for harmonics j = 0…m−1 (cached: the Hankel functions are the cost)."""
+    kt = 0.5 * k * np.arange(m)
+    out = theodorsen(kt) if mode == 'theodorsen' else jones_transfer(kt)
+    out.setflags(write=False)
+    return out
 
 
 class WagnerFilter:
@@ -587,19 +596,25 @@ class ExtendedModel:
                                self.pivot, kin.beta, kin.k, cell_average)
 
     def forces(self, kin: Kinematics, induced: InducedVelocity, n: int = 2000,
-               cell_average: bool = True):
-        """``(t, F̂x, F̂z, contributions)`` over one period for a given induced velocity."""
+               cell_average: bool = True, contributions: bool = True):
+        """``(t, F̂x, F̂z, contributions)`` over one period for a given induced velocity.
+
+        ``contributions`` maps each physical term (:data:`CONTRIBUTION_OF`)
+        to its (F̂x, F̂z); ``contributions=False`` skips it (returns ``{}``).
+        """
         t, basis = self.basis(kin, induced, n, cell_average)
-        fx, fz = np.zeros_like(t), np.zeros_like(t)
-        contrib: Dict[str, list] = {}
-        for name, (bx, bz) in basis.items():
-            c = getattr(self.constants, name)
-            fx += c * bx
-            fz += c * bz
-            acc = contrib.setdefault(CONTRIBUTION_OF[name], [np.zeros_like(t), np.zeros_like(t)])
-            acc[0] += c * bx
-            acc[1] += c * bz
-        return t, fx, fz, {k: (v[0], v[1]) for k, v in contrib.items()}
+        names = list(basis)
+        coef = np.array([getattr(self.constants, name) for name in names])
+        bx = np.array([basis[name][0] for name in names])
+        bz = np.array([basis[name][1] for name in names])
+        fx, fz = coef @ bx, coef @ bz
+        contrib: Dict[str, Pair] = {}
+        if contributions:
+            for i, name in enumerate(names):
+                key = CONTRIBUTION_OF[name]
+                px, pz = contrib.get(key, (0.0, 0.0))
+                contrib[key] = (px + coef[i] * bx[i], pz + coef[i] * bz[i])
+        return t, fx, fz, contrib
 
     def predict(self, kin: Kinematics, n: int = 2000,
                 mean_forces: Optional[Sequence[float]] = None, tol: float = 1e-9,
@@ -629,7 +644,7 @@ class ExtendedModel:
         iv = InducedVelocity(0.0, 0.0)
         for it in range(1, int(max_iter) + 1):
             iv = induced_velocity(x[0], x[1], kin.h0, iv.speed)
-            _, fx, fz, _ = self.forces(kin, iv, n)
+            _, fx, fz, _ = self.forces(kin, iv, n, contributions=False)
             r = np.array([fx.mean(), fz.mean()]) - x
             res = float(np.max(np.abs(r)))
             if res < tol:
@@ -658,10 +673,11 @@ class ExtendedState:
     """Per-sample extended-model force (plain floats; the estimator's hot path).
 
     The Wagner lag, if on, is Jones' causal filter (:class:`WagnerFilter`,
-    one filter per circulation constant is not needed: the lag is linear,
-    so the total circulation is filtered once).  Inputs per sample: ḣ, ḧ,
-    θ, θ̇, θ̈ (t̂ derivatives).  Raises MomentumDomainError never: the
-    induced velocity is given.
+    inlined; the lag is linear, so the total circulation is filtered once).
+    Inputs per sample: ḣ, ḧ, θ, θ̇, θ̈ (t̂ derivatives), at the fixed
+    sample interval ``dt`` [c/U∞]; the induced velocity is given.  The sign
+    switch is the sharp one of eq. 2.39 (``cell_average=False`` of
+    :func:`motion_basis`).
     """
 
     def __init__(self, model: ExtendedModel, induced: InducedVelocity, dt: float,
@@ -669,52 +685,63 @@ class ExtendedState:
         """Prepare constants for the fast path."""
         self.model = model
         c, tm = model.constants, model.terms
-        self.u, self.w = induced.u, induced.w
-        self.sb, self.cb, self.beta = math.sin(beta), math.cos(beta), beta
-        self.cl_pos, self.cl_neg = c.cl_pos, c.cl_neg
-        self.cl_sin = c.cl_sin if tm.sine_lift else 0.0
-        self.cd0, self.cd2 = c.cd0, c.cd2
-        self.am = ADDED_MASS * c.g_am if tm.added_mass else 0.0
-        self.rot = math.pi * (0.75 - model.pivot) * c.g_rot if tm.rotational else 0.0
-        self.half_minus = 0.5 - model.pivot
-        self.wind = tm.formulation == 'wind'
-        self.lag = WagnerFilter(dt) if tm.wagner != 'none' else None
+        lag = WagnerFilter(dt) if tm.wagner != 'none' else None
+        self.lag = lag
+        self.x1 = self.x2 = 0.0
+        self._p = (1.0 + induced.u, induced.w, math.sin(beta), math.cos(beta), beta,
+                   0.5 * c.cl_pos, 0.5 * c.cl_neg, 0.5 * c.cl_sin if tm.sine_lift else 0.0,
+                   0.5 * c.cd0, 0.5 * c.cd2,
+                   ADDED_MASS * c.g_am if tm.added_mass else 0.0,
+                   math.pi * (0.75 - model.pivot) * c.g_rot if tm.rotational else 0.0,
+                   0.5 - model.pivot, tm.formulation == 'wind', lag is not None,
+                   lag.direct if lag else 1.0, JONES_A[0], JONES_A[1],
+                   lag.decay[0] if lag else 0.0, lag.decay[1] if lag else 0.0)
+
+    def reset(self, circulation: float = 0.0) -> None:
+        """Set the Wagner states to a settled circulation Γ̂ (default 0: impulsive start)."""
+        self.x1 = self.x2 = float(circulation)
 
     def force_scalar(self, hdot: float, hddot: float, theta: float, thetadot: float,
                      thetaddot: float) -> Tuple[float, float]:
         """``(F̂x, F̂z)`` of one sample (see :func:`motion_basis` for every term)."""
-        vx = 1.0 + self.u - hdot * self.sb
-        vz = self.w - hdot * self.cb
+        (ux, w, sb, cb, beta, clp, cln, cls, cd0, cd2, am, rot, hm, wind, lag, d0, a1, a2,
+         e1, e2) = self._p
+        vx = ux - hdot * sb
+        vz = w - hdot * cb
         speed = math.sqrt(vx * vx + vz * vz)
         alpha = theta - math.atan2(-vz, vx)
-        gam = 0.5 * speed * (self.cl_pos if alpha >= 0.0 else self.cl_neg)
-        if self.cl_sin:
-            gam += 0.5 * speed * self.cl_sin * math.sin(2.0 * alpha)
-        gam += self.rot * thetadot
-        if self.lag is not None:
-            gam = self.lag.step(gam)
-        drag = 0.5 * speed * (self.cd0 + self.cd2 * alpha * alpha)
-        if self.wind:
-            fx = -gam * vz + drag * vx
+        gam = speed * (clp if alpha >= 0.0 else cln)
+        if cls:
+            gam += speed * cls * math.sin(2.0 * alpha)
+        if rot:
+            gam += rot * thetadot
+        if lag:
+            x1, x2 = self.x1, self.x2
+            self.x1 = e1 * x1 + (1.0 - e1) * gam
+            self.x2 = e2 * x2 + (1.0 - e2) * gam
+            gam = d0 * gam + a1 * x1 + a2 * x2
+        drag = speed * (cd0 + cd2 * alpha * alpha)
+        if wind:
+            fx = drag * vx - gam * vz
             fz = gam * vx + drag * vz
-            if not self.am:
+            if not am:
                 return fx, fz
             s, c = math.sin(theta), math.cos(theta)
         else:
             s, c = math.sin(theta), math.cos(theta)
-            gu, du = gam * speed, drag * speed
-            fx = gu * s + du * c
-            fz = gu * c - du * s
-            if not self.am:
+            gam *= speed
+            drag *= speed
+            fx = gam * s + drag * c
+            fz = gam * c - drag * s
+            if not am:
                 return fx, fz
-        if self.beta:
-            sb, cb = math.sin(theta - self.beta), math.cos(theta - self.beta)
+        if beta:
+            sb, cb = math.sin(theta - beta), math.cos(theta - beta)
         else:
             sb, cb = s, c
-        hm = self.half_minus
         vn = hdot * cb - s - hm * thetadot
-        vn_dot = hddot * cb - hdot * thetadot * sb - thetadot * c - hm * thetaddot
-        a, b = -self.am * vn_dot, self.am * vn * thetadot
+        a = am * (hdot * thetadot * sb + thetadot * c + hm * thetaddot - hddot * cb)
+        b = am * vn * thetadot
         return fx + a * s - b * c, fz + a * c + b * s
 
 

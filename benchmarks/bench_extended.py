@@ -1,0 +1,91 @@
+#!/usr/bin/env python3
+"""Per-sample cost of the extended model beside NPAM's (prints figures; asserts nothing).
+
+For the thesis case(s) given, with the induced velocity of an NPAM Option 2
+update: µs per sample of
+
+* the scalar fast path — NPAM ``WingState.force_scalar(ḣ, θ)`` against
+  ``ExtendedState.force_scalar(ḣ, ḧ, θ, θ̇, θ̈)`` (every term on, causal
+  Jones-Wagner filter), the estimator's per-sample path;
+* the vectorised period evaluation over ``--samples`` samples — NPAM
+  ``WingState.force`` against ``ExtendedModel.forces`` (periodic
+  Theodorsen lag by FFT, cell-averaged sign switch), µs per sample.
+
+Target (issue 6): extended ≤ 2× NPAM per sample.
+
+    python benchmarks/bench_extended.py [--repeat 20] [--cases 0002 1003 2000]
+"""
+
+import argparse
+import statistics
+import time
+
+from npam_ros.cases import thesis_case
+from npam_ros.force_model import option2
+from npam_ros.unsteady import ExtendedConstants, ExtendedModel, Motion, Terms
+
+
+def best_us(fn, repeat: int, number: int = 1) -> float:
+    """Best-of-``repeat`` wall time of ``number`` calls, in µs per call."""
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for _ in range(number):
+            fn()
+        times.append((time.perf_counter() - t0) / number)
+    return min(times) * 1e6
+
+
+TERMS = {
+    'all, chord, Jones': Terms(formulation='chord', added_mass=True, rotational=True,
+                               wagner='jones', sine_lift=True),
+    'all, wind, Jones': Terms(added_mass=True, rotational=True, wagner='jones',
+                              sine_lift=True),
+    'added mass only': Terms(added_mass=True),
+}
+
+
+def main() -> None:
+    """Run the benchmark and print a table."""
+    p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    p.add_argument('--repeat', type=int, default=20)
+    p.add_argument('--samples', type=int, default=2000)
+    p.add_argument('--cases', nargs='*', default=['0002', '1003', '2000'])
+    a = p.parse_args()
+    n = a.samples
+    print(f'{"case":6} {"extended terms":20} {"NPAM 1 us":>9} {"ext 1 us":>9} {"ratio":>6} '
+          f'{"NPAM vec us/s":>13} {"ext vec us/s":>12} {"ratio":>6}')
+    ratios_s, ratios_v = [], []
+    for name in a.cases:
+        case = thesis_case(name)
+        kin = case.kinematics
+        r2 = option2(kin, case.coefficients, 'constant', n=n)
+        st = r2.state
+        t = kin.period_samples(n)
+        hd, th = kin.plunge_rate(t), kin.pitch(t)
+        m = Motion.from_kinematics(kin, t)
+        one = (float(m.hdot[7]), float(m.hddot[7]), float(m.theta[7]), float(m.thetadot[7]),
+               float(m.thetaddot[7]))
+        npam_s = best_us(lambda: st.force_scalar(one[0], one[2]), a.repeat, 5000)
+        npam_v = best_us(lambda: st.force(hd, th), a.repeat, 20) / n
+        for label, terms in TERMS.items():
+            model = ExtendedModel(ExtendedConstants(), terms, 0.25)
+            es = model.state(st.induced, kin.period / n)
+            ext_s = best_us(lambda: es.force_scalar(*one), a.repeat, 5000)
+            vec_terms = Terms(formulation=terms.formulation, added_mass=terms.added_mass,
+                              rotational=terms.rotational, sine_lift=terms.sine_lift,
+                              wagner='theodorsen' if terms.wagner != 'none' else 'none')
+            vm = ExtendedModel(ExtendedConstants(), vec_terms, 0.25)
+            ext_v = best_us(lambda: vm.forces(kin, st.induced, n), a.repeat, 5) / n
+            ratios_s.append(ext_s / npam_s)
+            ratios_v.append(ext_v / npam_v)
+            print(f'{name:6} {label:20} {npam_s:9.2f} {ext_s:9.2f} {ext_s / npam_s:6.2f} '
+                  f'{npam_v:13.3f} {ext_v:12.3f} {ext_v / npam_v:6.2f}')
+    print(f'\nmedian ratio extended/NPAM: scalar {statistics.median(ratios_s):.2f}, '
+          f'vectorised {statistics.median(ratios_v):.2f} (target <= 2)')
+    print('note: the vectorised extended time includes evaluating the kinematics '
+          '(ḣ, ḧ, θ, θ̇, θ̈) and the FFT lag; NPAM\'s is given ḣ and θ.')
+
+
+if __name__ == '__main__':
+    main()
