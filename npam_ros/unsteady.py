@@ -90,6 +90,49 @@ class Motion:
                    kin.pitch_rate(t), kin.pitch_accel(t))
 
 
+def harmonic_accelerations(k: float, h, theta, theta_m: float, h_off: float = 0.0):
+    """``(ḧ, θ̈)`` of identified harmonic motion: ``−k²(ĥ − ĥ_off)``, ``−k²(θ − θm)``.
+
+    For the thesis's motion (eqs. 2.32, 3.1) the accelerations follow from
+    the measured ĥ and θ with no delay once ``k`` (chord-based, t̂ units),
+    θm and the plunge offset are identified
+    (:func:`npam_ros.identification.identify_period`); exact for harmonic
+    motion, wrong in proportion to any other harmonic content.
+    """
+    k2 = check_positive('k (reduced frequency)', k) ** 2
+    return (-k2 * (np.asarray(h, dtype=float) - h_off),
+            -k2 * (np.asarray(theta, dtype=float) - theta_m))
+
+
+class CausalDerivative:
+    """Causal derivative of a sampled rate (for ḧ from ḣ, θ̈ from θ̇), any motion.
+
+    Backward difference smoothed by a first-order low pass of time constant
+    ``tau``: ``y_n = a y_{n−1} + (1 − a)(x_n − x_{n−1})/dt``,
+    ``a = exp(−dt/τ)`` (``tau = 0``: the plain difference).  Group delay
+    ``≈ dt/2 + τ`` at low frequency; amplitude ``≈ 1/√(1 + (ωτ)²)``.
+    Times in any consistent unit (t̂ for the model).
+    """
+
+    def __init__(self, dt: float, tau: float = 0.0):
+        """Fixed sample interval ``dt`` and smoothing time ``tau`` (≥ 0)."""
+        self.dt = check_positive('dt (sample interval)', dt)
+        tau = check_range('tau (smoothing time)', tau, 0.0, None)
+        self.a = math.exp(-self.dt / tau) if tau > 0.0 else 0.0
+        self.prev: Optional[float] = None
+        self.y = 0.0
+
+    def step(self, x: float) -> float:
+        """Feed one sample, return the derivative estimate (0 for the first sample)."""
+        if self.prev is None:
+            self.prev = x
+            return 0.0
+        d = (x - self.prev) / self.dt
+        self.prev = x
+        self.y = self.a * self.y + (1.0 - self.a) * d
+        return self.y
+
+
 # ---------------------------------------------------------------------------
 # Non-circulatory (added-mass) force
 
@@ -745,7 +788,8 @@ class ExtendedState:
         return fx + a * s - b * c, fz + a * c + b * s
 
 
-__all__ = ['ADDED_MASS', 'JONES_A', 'JONES_B', 'Motion', 'normal_velocity', 'added_mass_force',
+__all__ = ['ADDED_MASS', 'JONES_A', 'JONES_B', 'Motion', 'harmonic_accelerations',
+           'CausalDerivative', 'normal_velocity', 'added_mass_force',
            'theodorsen_noncirculatory_lift', 'rotational_circulation', 'theodorsen',
            'jones_transfer', 'wagner_jones', 'periodic_filter', 'WagnerFilter',
            'LinearTheoryResult', 'theodorsen_garrick', 'garrick_heave_mean_thrust', 'Terms',

@@ -8,7 +8,8 @@ from scipy import special
 
 from npam_ros.kinematics import Kinematics
 from npam_ros.momentum import induced_velocity, InducedVelocity, residual
-from npam_ros.unsteady import (ADDED_MASS, added_mass_force, ExtendedConstants, ExtendedModel,
+from npam_ros.unsteady import (ADDED_MASS, added_mass_force, CausalDerivative,
+                               harmonic_accelerations, ExtendedConstants, ExtendedModel,
                                garrick_heave_mean_thrust, jones_transfer, Motion,
                                motion_basis, normal_velocity, periodic_filter,
                                rotational_circulation, Terms, theodorsen, theodorsen_garrick,
@@ -301,3 +302,21 @@ def test_terms_validation():
         ExtendedConstants(cd0=float('nan'))
     assert Terms(added_mass=True, rotational=True).constant_names() == (
         'cl_pos', 'cl_neg', 'cd0', 'cd2', 'g_am', 'g_rot')
+
+
+def test_accelerations_for_the_estimator():
+    kin = Kinematics.from_degrees(0.8, 1.2, 10, 30, 70)
+    t = kin.period_samples(300)
+    hdd, tdd = harmonic_accelerations(kin.k, kin.plunge(t) + 0.1, kin.pitch(t), kin.theta_m,
+                                      h_off=0.1)
+    np.testing.assert_allclose(hdd, kin.plunge_accel(t), atol=1e-14)
+    np.testing.assert_allclose(tdd, kin.pitch_accel(t), atol=1e-14)
+    # causal differentiator: delay dt/2 + τ, amplitude 1/sqrt(1 + (ωτ)²) at low ωτ
+    dt, tau = kin.period / 2000, 0.02
+    d = CausalDerivative(dt, tau)
+    tt = np.arange(20000) * dt
+    out = np.array([d.step(v) for v in kin.plunge_rate(tt)])
+    lagged = kin.plunge_accel(tt - dt / 2 - tau) / math.sqrt(1 + (kin.k * tau) ** 2)
+    tail = slice(10000, None)
+    assert np.max(np.abs(out[tail] - lagged[tail])) < 2e-3 * np.max(np.abs(lagged))
+    assert CausalDerivative(0.1).step(3.0) == 0.0
