@@ -17,6 +17,7 @@ Target (issue 6): extended ≤ 2× NPAM per sample.
 """
 
 import argparse
+from dataclasses import replace
 import statistics
 import time
 
@@ -38,9 +39,9 @@ def best_us(fn, repeat: int, number: int = 1) -> float:
 
 TERMS = {
     'all, chord, Jones': Terms(formulation='chord', added_mass=True, rotational=True,
-                               wagner='jones', sine_lift=True),
+                               wagner='jones', sine_lift=True, lev=True),
     'all, wind, Jones': Terms(added_mass=True, rotational=True, wagner='jones',
-                              sine_lift=True),
+                              sine_lift=True, lev=True),
     'added mass only': Terms(added_mass=True),
 }
 
@@ -72,9 +73,7 @@ def main() -> None:
             model = ExtendedModel(ExtendedConstants(), terms, 0.25)
             es = model.state(st.induced, kin.period / n)
             ext_s = best_us(lambda: es.force_scalar(*one), a.repeat, 5000)
-            vec_terms = Terms(formulation=terms.formulation, added_mass=terms.added_mass,
-                              rotational=terms.rotational, sine_lift=terms.sine_lift,
-                              wagner='theodorsen' if terms.wagner != 'none' else 'none')
+            vec_terms = replace(terms, wagner='theodorsen' if terms.wagner != 'none' else 'none')
             vm = ExtendedModel(ExtendedConstants(), vec_terms, 0.25)
             ext_v = best_us(lambda: vm.forces(kin, st.induced, n), a.repeat, 5) / n
             ratios_s.append(ext_s / npam_s)

@@ -322,7 +322,9 @@ def theodorsen_score(case: ReferenceCase) -> CaseScore:
 
 def default_specs() -> List[ModelSpec]:
     """The variants of the issue's table: quasi-steady core, each term in turn, all terms."""
-    theory = ('cl_pos', 'cl_neg', 'cd0', 'cd2', 'cl_sin')
+    theory = ('cl_pos', 'cl_neg', 'cd0', 'cd2', 'cl_sin', 'cl_lev')
+    every = dict(added_mass=True, rotational=True, wagner='theodorsen', sine_lift=True,
+                 lev=True)
     return [
         ModelSpec('E: quasi-steady (wind)', Terms()),
         ModelSpec('E: + added mass (theory)', Terms(added_mass=True), fit=theory),
@@ -331,14 +333,12 @@ def default_specs() -> List[ModelSpec]:
         ModelSpec('E: + Wagner (C(k))', Terms(wagner='theodorsen')),
         ModelSpec('E: + chord-normal', Terms(formulation='chord')),
         ModelSpec('E: + sin 2α lift', Terms(sine_lift=True)),
-        ModelSpec('E: all, wind', Terms(added_mass=True, rotational=True, wagner='theodorsen',
-                                        sine_lift=True)),
-        ModelSpec('E: all, chord', Terms(formulation='chord', added_mass=True,
-                                         rotational=True, wagner='theodorsen',
-                                         sine_lift=True)),
-        ModelSpec('E: all, chord, Cl±(θm)', Terms(formulation='chord', added_mass=True,
-                                                  rotational=True, wagner='theodorsen',
-                                                  sine_lift=True),
+        ModelSpec('E: + LEV (Polhamus)', Terms(lev=True)),
+        ModelSpec('E: all, wind', Terms(**every)),
+        ModelSpec('E: all, chord', Terms(formulation='chord', **every)),
+        ModelSpec('E: all, chord, theory gains', Terms(formulation='chord', **every),
+                  fit=theory),
+        ModelSpec('E: all, chord, Cl±(θm)', Terms(formulation='chord', **every),
                   theta_m_linear=('cl_pos', 'cl_neg')),
     ]
 

@@ -424,6 +424,9 @@ class Terms:
         vorticity force of these motions nearly chord-normal).
     sine_lift: add ``cl_sin sin 2α`` to the circulatory coefficient
         (flat-plate normal-force shape, lift ∝ sin α cos α).
+    lev: add ``cl_lev sin α |sin α|`` — the leading-edge-vortex normal force
+        of Polhamus' (1966) suction analogy, ``K_v sin² α`` with the sign
+        of α.
     added_mass: the non-circulatory force, :func:`added_mass_force`.
     rotational: the Kramer circulation, :func:`rotational_circulation`.
     wagner: lag of the circulation — ``'none'``, ``'theodorsen'`` (exact
@@ -434,6 +437,7 @@ class Terms:
     induced: bool = True
     formulation: str = 'wind'
     sine_lift: bool = False
+    lev: bool = False
     added_mass: bool = False
     rotational: bool = False
     wagner: str = 'none'
@@ -452,6 +456,8 @@ class Terms:
         names = ['cl_pos', 'cl_neg', 'cd0', 'cd2']
         if self.sine_lift:
             names.append('cl_sin')
+        if self.lev:
+            names.append('cl_lev')
         if self.added_mass:
             names.append('g_am')
         if self.rotational:
@@ -468,6 +474,7 @@ class ExtendedConstants:
     cl_pos, cl_neg: circulatory coefficient for α_eff ≥ 0 and < 0 (NPAM's
         Cl± in wind axes, the normal-force C_N± in chord axes).
     cl_sin: coefficient of ``sin 2α_eff`` added to it.
+    cl_lev: coefficient of ``sin α_eff |sin α_eff|`` (Polhamus K_v).
     cd0, cd2: drag (wind) or chordwise friction (chord) ``cd0 + cd2 α_eff²``.
     g_am: gain of the added-mass force (theory 1).
     g_rot: gain of the rotational circulation (theory 1).
@@ -476,6 +483,7 @@ class ExtendedConstants:
     cl_pos: float = 1.2
     cl_neg: float = -1.2
     cl_sin: float = 0.0
+    cl_lev: float = 0.0
     cd0: float = 0.1
     cd2: float = 2.5
     g_am: float = 1.0
@@ -496,6 +504,7 @@ class ExtendedConstants:
 
 
 CONTRIBUTION_OF = {'cl_pos': 'circulatory', 'cl_neg': 'circulatory', 'cl_sin': 'circulatory',
+                   'cl_lev': 'circulatory',
                    'cd0': 'drag', 'cd2': 'drag', 'g_am': 'added_mass', 'g_rot': 'rotational'}
 """Which physical contribution each constant's basis force belongs to."""
 
@@ -554,6 +563,9 @@ def motion_basis(motion: Motion, terms: Terms, induced: InducedVelocity,
     circ = {'cl_pos': pos * half_u, 'cl_neg': (1.0 - pos) * half_u}
     if terms.sine_lift:
         circ['cl_sin'] = half_u * np.sin(2.0 * alpha)
+    if terms.lev:
+        sa = np.sin(alpha)
+        circ['cl_lev'] = half_u * sa * np.abs(sa)
     if terms.rotational:
         circ['g_rot'] = rotational_circulation(motion.thetadot, pivot) + 0.0 * hd
     if terms.wagner != 'none':
@@ -733,7 +745,7 @@ class ExtendedState:
         self.x1 = self.x2 = 0.0
         self._p = (1.0 + induced.u, induced.w, math.sin(beta), math.cos(beta), beta,
                    0.5 * c.cl_pos, 0.5 * c.cl_neg, 0.5 * c.cl_sin if tm.sine_lift else 0.0,
-                   0.5 * c.cd0, 0.5 * c.cd2,
+                   0.5 * c.cl_lev if tm.lev else 0.0, 0.5 * c.cd0, 0.5 * c.cd2,
                    ADDED_MASS * c.g_am if tm.added_mass else 0.0,
                    math.pi * (0.75 - model.pivot) * c.g_rot if tm.rotational else 0.0,
                    0.5 - model.pivot, tm.formulation == 'wind', lag is not None,
@@ -747,8 +759,8 @@ class ExtendedState:
     def force_scalar(self, hdot: float, hddot: float, theta: float, thetadot: float,
                      thetaddot: float) -> Tuple[float, float]:
         """``(F̂x, F̂z)`` of one sample (see :func:`motion_basis` for every term)."""
-        (ux, w, sb, cb, beta, clp, cln, cls, cd0, cd2, am, rot, hm, wind, lag, d0, a1, a2,
-         e1, e2) = self._p
+        (ux, w, sb, cb, beta, clp, cln, cls, clv, cd0, cd2, am, rot, hm, wind, lag, d0, a1,
+         a2, e1, e2) = self._p
         vx = ux - hdot * sb
         vz = w - hdot * cb
         speed = math.sqrt(vx * vx + vz * vz)
@@ -756,6 +768,9 @@ class ExtendedState:
         gam = speed * (clp if alpha >= 0.0 else cln)
         if cls:
             gam += speed * cls * math.sin(2.0 * alpha)
+        if clv:
+            sa = math.sin(alpha)
+            gam += speed * clv * sa * abs(sa)
         if rot:
             gam += rot * thetadot
         if lag:

@@ -14,10 +14,10 @@ from npam_ros.kinematics import Kinematics
 from npam_ros.unsteady import ExtendedConstants, ExtendedModel, Terms
 
 ALL_CHORD = Terms(formulation='chord', added_mass=True, rotational=True, wagner='theodorsen',
-                  sine_lift=True)
+                  sine_lift=True, lev=True)
 ALL_WIND = replace(ALL_CHORD, formulation='wind', wagner='jones')
-TRUE = ExtendedConstants(cl_pos=1.3, cl_neg=-1.0, cl_sin=0.3, cd0=0.1, cd2=2.0, g_am=0.95,
-                         g_rot=1.1)
+TRUE = ExtendedConstants(cl_pos=1.3, cl_neg=-1.0, cl_sin=0.3, cl_lev=0.5, cd0=0.1, cd2=2.0,
+                         g_am=0.95, g_rot=1.1)
 GRID = [(0, 70), (10, 90), (20, 110), (0, 130), (10, 50)]
 
 
@@ -61,7 +61,7 @@ def test_fit_round_trip_with_theta_m_linear_constants():
 def test_fixed_constants_are_held_and_wrong_ones_leave_a_residual():
     theory = replace(TRUE, g_am=1.0, g_rot=1.0)
     cases = synthetic(ALL_CHORD, theory)
-    names = ('cl_pos', 'cl_neg', 'cd0', 'cd2', 'cl_sin')
+    names = ('cl_pos', 'cl_neg', 'cd0', 'cd2', 'cl_sin', 'cl_lev')
     good = fit_constants(cases, ModelSpec('theory', ALL_CHORD, fit=names, fixed=theory))
     assert set(good.values) == set(names)
     assert good.values['cd2'] == pytest.approx(2.0, abs=1e-6) and good.rms < 1e-7

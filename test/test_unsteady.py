@@ -208,9 +208,9 @@ def test_theodorsen_lift_of_pure_heave_amplitude_and_steady_plate():
 # ---------------------------------------------------------------------------
 # Extended model
 
-ALL = Terms(sine_lift=True, added_mass=True, rotational=True)
-CONST = ExtendedConstants(cl_pos=1.3, cl_neg=-1.1, cl_sin=0.4, cd0=0.12, cd2=2.4, g_am=0.9,
-                          g_rot=1.1)
+ALL = Terms(sine_lift=True, lev=True, added_mass=True, rotational=True)
+CONST = ExtendedConstants(cl_pos=1.3, cl_neg=-1.1, cl_sin=0.4, cl_lev=0.7, cd0=0.12, cd2=2.4,
+                          g_am=0.9, g_rot=1.1)
 
 
 @pytest.mark.parametrize('formulation', ['wind', 'chord'])
@@ -269,13 +269,15 @@ def test_zero_motion_limits():
     assert np.max(np.abs(rotational_circulation(m.thetadot))) == 0.0
     # a steady plate: the Wagner lag changes nothing (C(0) = 1), unsteady terms vanish
     iv = InducedVelocity(0.0, 0.0)
-    quasi = ExtendedModel(CONST, Terms(induced=False, sine_lift=True)).forces(kin, iv, 128)
+    quasi = ExtendedModel(CONST, Terms(induced=False, sine_lift=True, lev=True)
+                          ).forces(kin, iv, 128)
     full = ExtendedModel(CONST, replace_terms(ALL, induced=False, wagner='theodorsen')
                          ).forces(kin, iv, 128)
     np.testing.assert_allclose(full[1], quasi[1], atol=1e-10)
     np.testing.assert_allclose(full[2], quasi[2], atol=1e-10)
     # steady plate at θm = 0.2 rad: lift ½(Cl+ + cl_sin sin 0.4), drag ½(cd0 + cd2 θm²)
-    assert quasi[2][0] == pytest.approx(0.5 * (1.3 + 0.4 * math.sin(0.4)), rel=1e-9)
+    lift = 1.3 + 0.4 * math.sin(0.4) + 0.7 * math.sin(0.2) ** 2
+    assert quasi[2][0] == pytest.approx(0.5 * lift, rel=1e-9)
     assert quasi[1][0] == pytest.approx(0.5 * (0.12 + 2.4 * 0.04), rel=1e-9)
 
 
