@@ -148,3 +148,24 @@ def test_model_spec_parameter_names():
     spec = ModelSpec('s', Terms(added_mass=True), fit=names, theta_m_linear=('cl_neg',))
     assert spec.fitted() == ('cl_pos', 'cl_neg', 'cd0', 'cd2')
     assert spec.parameters() == ('cl_pos', 'cl_neg', 'cd0', 'cd2', 'cl_neg_tm')
+
+
+def test_command_line_on_a_reference_directory(tmp_path, capsys):
+    from npam_ros.extended_fit import main
+    from npam_ros.force_history import write_force_history
+    ref = tmp_path / 'reference'
+    ref.mkdir()
+    for name, (tm, ph) in (('1003', (10, 90)), ('0002', (0, 70))):
+        kin = Kinematics.from_degrees(1.0, 1.41, tm, 30, ph)
+        r = ExtendedModel(TRUE, ALL_CHORD).predict(kin, n=240)
+        t = np.arange(3 * 240) * (kin.period / 240)
+        hist = ForceHistory(t_hat=t, fx_hat=np.tile(r.fx, 3), fz_hat=np.tile(r.fz, 3),
+                            metadata={'case': name}, kinematics=kin)
+        write_force_history(ref / f'{name}.csv', hist)
+    out = tmp_path / 'res.md'
+    assert main(['--reference-dir', str(ref), '--out', str(out), '--img',
+                 str(tmp_path / 'img'), '--json', str(tmp_path / 'm.json')]) == 0
+    text = out.read_text()
+    assert '### Case 0002' in text and '### Case 1003' in text
+    assert 'E: all, chord [LOCO]' in capsys.readouterr().out
+    assert main(['--reference-dir', str(tmp_path / 'img')]) == 1
