@@ -167,7 +167,11 @@ class ModelSpec:
 
 @dataclass(frozen=True)
 class FitOutcome:
-    """Fitted numbers of a spec: ``values[name]`` for every name of ``spec.parameters()``."""
+    """Fitted numbers of a spec: ``values[name]`` for every name of ``spec.parameters()``.
+
+    ``rms`` is the root of the case-averaged mean square of ΔF̂x and ΔF̂z
+    (in-sample, with the fit's induced velocities).
+    """
 
     spec: ModelSpec
     values: Dict[str, float]
@@ -229,7 +233,8 @@ def fit_constants(cases: Sequence[ReferenceCase], spec: ModelSpec) -> FitOutcome
     b = np.concatenate([r[1] for r in rows])
     names = spec.parameters()
     x, *_ = np.linalg.lstsq(a, b, rcond=None)
-    rms = float(np.sqrt(np.mean((a @ x - b) ** 2) * len(cases)))
+    # rows carry 1/√n: Σ rows² / (2 N) is the case-averaged mean square of ΔF̂x, ΔF̂z
+    rms = float(np.sqrt(np.sum((a @ x - b) ** 2) / (2 * len(cases))))
     return FitOutcome(spec, dict(zip(names, map(float, x))), rms,
                       tuple(c.name for c in cases))
 

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from npam_ros.extended_fit import (compare, fit_constants, in_sample, leave_one_out,
+from npam_ros.extended_fit import (case_induced, compare, fit_constants, in_sample, leave_one_out,
                                    markdown_tables, ModelSpec, reference_case, ReferenceCase,
                                    write_report)
 from npam_ros.force_history import ForceHistory
@@ -169,3 +169,17 @@ def test_command_line_on_a_reference_directory(tmp_path, capsys):
     assert '### Case 0002' in text and '### Case 1003' in text
     assert 'E: all, chord [LOCO]' in capsys.readouterr().out
     assert main(['--reference-dir', str(tmp_path / 'img')]) == 1
+
+
+def test_fit_rms_is_the_case_averaged_rms_of_the_force_error():
+    cases = synthetic(Terms(), grid=GRID[:2])
+    bumped = [replace(c, fz=c.fz + d) for c, d in zip(cases, (0.3, -0.1))]
+    spec = ModelSpec('t', Terms(), fit=('cl_pos',))
+    out = fit_constants(bumped, spec)
+    # cl_pos alone cannot absorb constant offsets of opposite sign exactly; rebuild the rms
+    ms = []
+    for c in bumped:
+        m = ExtendedModel(out.constants(c.kin), Terms())
+        _, fx, fz, _ = m.forces(c.kin, case_induced(c, Terms()), c.n)
+        ms.append(np.mean(np.concatenate((fx - c.fx, fz - c.fz)) ** 2))
+    assert out.rms == pytest.approx(math.sqrt(np.mean(ms)), rel=1e-9)
