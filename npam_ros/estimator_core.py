@@ -60,6 +60,14 @@ MAX_GAP_NS = 1_000_000_000
 """A gap longer than this between paired samples restarts the strokes (1 s)."""
 MAX_STROKE_SAMPLES = 200_000
 """A stroke longer than this (200 s at 1 kHz) is abandoned (no reversal)."""
+NO_REVERSAL_PERIODS = 5.0
+"""A stroke longer than this many nominal periods gives a WARN (no plunge reversal)."""
+DROPOUT_FACTOR = 1.5
+"""A stamp gap beyond this many sample periods of a stream counts as lost samples."""
+SILENT_STREAM_NS = 250_000_000
+"""A stream whose newest stamp is this far behind the other stream's is silent (0.25 s)."""
+EXTRAPOLATION = 0.1
+"""k, h0/c and θ0 further than this (relative) from the thesis's database give a WARN."""
 
 
 @dataclass(frozen=True)
@@ -364,6 +372,19 @@ class ModelUpdate:
         return kv
 
 
+def extrapolation_message(upd: ModelUpdate) -> str:
+    """Which of k, h0/c, θ0 of ``upd`` lie outside the thesis's database, with the range."""
+    kin, lo, hi = upd.kinematics, 1.0 - EXTRAPOLATION, 1.0 + EXTRAPOLATION
+    parts = []
+    for name, value, ref in (('k', upd.k, THESIS_K),
+                             ('h0/c', kin.h0 / upd.scale.chord, THESIS_H0),
+                             ('theta0', kin.theta0, math.radians(THESIS_THETA0_DEG))):
+        if not lo <= value / ref <= hi:
+            parts.append(f'{name} = {value:.6g} is outside the thesis database: allowed '
+                         f'[{lo * ref:.6g}, {hi * ref:.6g}]')
+    return '; '.join(parts) + f' ({upd.source} kinematics): NPAM extrapolates, estimate untested'
+
+
 def select_coefficients(config: EstimatorConfig,
                         kin: KinematicsSI) -> Tuple[Coefficients, str]:
     """Coefficients per ``coefficient_source`` and a label naming them."""
@@ -514,6 +535,13 @@ class EstimatorCore:
         self.strokes = 0
         self.late_updates = 0
         self._last_stamp: Optional[int] = None
+        self._prev_stamp: Dict[str, Optional[int]] = {'plunge': None, 'pitch': None}
+        self._sample_dt: Dict[str, Optional[int]] = {'plunge': None, 'pitch': None}
+        self.lost: Dict[str, int] = {'plunge': 0, 'pitch': 0}
+        self._silent: Dict[str, bool] = {'plunge': False, 'pitch': False}
+        self._stroke_forces = 0
+        self._no_reversal_warned = False
+        self._unpaired_seen = 0
         self.u_inf_topic: Optional[Tuple[float, float]] = None  # (value, receipt time)
         self._pending: Optional[Tuple[int, Future]] = None
         self.update = compute_update(self.config, self.config.nominal_kinematics, 'nominal')
@@ -577,14 +605,14 @@ class EstimatorCore:
         bad = self._check(self.config.plunge_joint, h, hdot)
         if bad:
             return [bad]
-        return self._paired(self.pairer.add_plunge(stamp_ns, h, hdot), 'plunge')
+        return self._paired(self.pairer.add_plunge(stamp_ns, h, hdot), 'plunge', stamp_ns)
 
     def add_pitch(self, stamp_ns: int, theta: float, thetadot: float) -> List[Event]:
         """A pitch sample: stamp [ns], θ [rad] (nose up +), θ̇ [rad/s]."""
         bad = self._check(self.config.pitch_joint, theta, thetadot)
         if bad:
             return [bad]
-        return self._paired(self.pairer.add_pitch(stamp_ns, theta, thetadot), 'pitch')
+        return self._paired(self.pairer.add_pitch(stamp_ns, theta, thetadot), 'pitch', stamp_ns)
 
     def add_joints(self, stamp_ns: int, h: float, hdot: float, theta: float,
                    thetadot: float) -> List[Event]:
@@ -593,10 +621,10 @@ class EstimatorCore:
                or self._check(self.config.pitch_joint, theta, thetadot))
         if bad:
             return [bad]
-        out = self._paired(self.pairer.add_pitch(stamp_ns, theta, thetadot), 'pitch')
-        return out + self._paired(self.pairer.add_plunge(stamp_ns, h, hdot), 'plunge')
+        out = self._paired(self.pairer.add_pitch(stamp_ns, theta, thetadot), 'pitch', stamp_ns)
+        return out + self._paired(self.pairer.add_plunge(stamp_ns, h, hdot), 'plunge', stamp_ns)
 
-    def _paired(self, samples: List[PairedSample], stream: str) -> List[Event]:
+    def _paired(self, samples: List[PairedSample], stream: str, stamp_ns: int) -> List[Event]:
         out: List[Event] = []
         if self.pairer.last_reset:
             out.append(Fault('stamp.reset', self.pairer.last_reset))
@@ -605,11 +633,50 @@ class EstimatorCore:
                 fut, self._pending = self._pending[1], None
                 out.extend(self._collect(fut, samples[0].stamp_ns if samples else 0))
             self._reset_strokes()
+            self._prev_stamp = {'plunge': None, 'pitch': None}
+            self._silent = {'plunge': False, 'pitch': False}
         if self.pairer.last_reject:
             out.append(Fault(f'{stream}.stamp', self.pairer.last_reject + '; sample dropped'))
             self.pairer.last_reject = ''
+        else:
+            out.extend(self._track(stream, stamp_ns))
         for s in samples:
             out.extend(self._sample(s))
+        return out
+
+    def _track(self, stream: str, stamp_ns: int) -> List[Event]:
+        """Stamp-based stream health: lost samples (gaps) and a silent other stream."""
+        out: List[Event] = []
+        prev, self._prev_stamp[stream] = self._prev_stamp[stream], stamp_ns
+        if prev is not None and stamp_ns > prev:
+            dt, period = stamp_ns - prev, self._sample_dt[stream]
+            if period is None or dt < period:
+                self._sample_dt[stream] = dt
+            elif dt > DROPOUT_FACTOR * period and dt <= MAX_GAP_NS:
+                n = max(int(round(dt / period)) - 1, 1)
+                self.lost[stream] += n
+                out.append(Fault(f'{stream}.dropout', f'{stream} stamp gap = {dt * 1e-6:.6g} ms '
+                                 f'is invalid: allowed <= {DROPOUT_FACTOR:g} x the sample period '
+                                 f'{period * 1e-6:.6g} ms; {n} sample(s) lost (total '
+                                 f'{self.lost[stream]})'))
+        self._silent[stream] = False
+        other = 'pitch' if stream == 'plunge' else 'plunge'
+        last = self._prev_stamp[other]
+        if last is not None and stamp_ns - last > SILENT_STREAM_NS and not self._silent[other]:
+            self._silent[other] = True
+            out.append(Fault(f'{other}.silent', f'{other} stream silent: its newest stamp is '
+                             f'{(stamp_ns - last) * 1e-9:.6g} s behind the {stream} stamp = '
+                             f'{stamp_ns} ns: allowed <= {SILENT_STREAM_NS * 1e-9:g} s; '
+                             + ('plunge samples go unpaired' if other == 'pitch' else
+                                'no paired samples, no estimates')))
+        if self.pairer.unpaired > self._unpaired_seen:
+            n = self.pairer.unpaired - self._unpaired_seen
+            out.append(Fault('pairing', f'{n} plunge sample(s) unpaired (total '
+                             f'{self.pairer.unpaired}): no pitch sample within pairing_tolerance '
+                             f'= {self.config.pairing_tolerance:g} s of their stamps, allowed '
+                             f'|pitch stamp - plunge stamp| <= {self.config.pairing_tolerance:g} '
+                             's; dropped'))
+        self._unpaired_seen = self.pairer.unpaired
         return out
 
     # ------------------------------------------------------------------ per sample
@@ -621,9 +688,13 @@ class EstimatorCore:
             self._active = upd
         if upd.error:
             level = 'ERROR' if upd.state is None else 'WARN'
+            keep = ('' if upd.state is not None else '; keeping the previous update'
+                    if self._active is not None else
+                    '; no update in use: no estimates until one succeeds')
             events.append(Fault('model' if upd.state is None else 'identification',
-                                upd.error + ('' if upd.state is not None else
-                                             '; keeping the previous update'), level))
+                                upd.error + keep, level))
+        if upd.state is not None and not upd.near_thesis_kinematics:
+            events.append(Fault('kinematics.extrapolated', extrapolation_message(upd)))
         return events
 
     def _collect(self, fut: Future, stamp_ns: int) -> List[Event]:
@@ -651,16 +722,17 @@ class EstimatorCore:
                                 '(pause or dropout)'))
             self._reset_strokes()
         act = self._active
-        if act is None:
-            return events
-        sc = act.scale
-        fx_hat, fz_hat = act.state.force_scalar(s.hdot / sc.u_inf, s.theta)
-        unit = sc.force_unit
-        force = to_wing_frame(fx_hat * unit, fz_hat * unit)
-        events.append(SampleForce(s.stamp_ns, force))
+        if act is not None:
+            sc = act.scale
+            fx_hat, fz_hat = act.state.force_scalar(s.hdot / sc.u_inf, s.theta)
+            unit = sc.force_unit
+            force = to_wing_frame(fx_hat * unit, fz_hat * unit)
+            events.append(SampleForce(s.stamp_ns, force))
+            self._sum[0] += force[0]
+            self._sum[1] += force[2]
+            self._stroke_forces += 1
+        # strokes are tracked (and identified) even without an update in use: one may succeed
         self._current.append((s.stamp_ns, s.h, s.hdot, s.theta, s.thetadot))
-        self._sum[0] += force[0]
-        self._sum[1] += force[2]
         if self.detector.update(s.hdot):
             events.extend(self._stroke_end(s.stamp_ns))
         elif len(self._current) > MAX_STROKE_SAMPLES:
@@ -668,12 +740,25 @@ class EstimatorCore:
                                 f'invalid: allowed [1, {MAX_STROKE_SAMPLES}] (no plunge '
                                 'reversal); stroke discarded'))
             self._reset_strokes()
+        elif not self._no_reversal_warned:
+            limit = NO_REVERSAL_PERIODS / self.config.nominal_frequency
+            length = (s.stamp_ns - self._current[0][0]) * 1e-9
+            if length > limit:
+                self._no_reversal_warned = True
+                events.append(Fault('stroke.no_reversal', (
+                    f'stroke duration = {length:.6g} s without a plunge reversal is invalid: '
+                    f'allowed <= {limit:.6g} s ({NO_REVERSAL_PERIODS:g} nominal periods; '
+                    f'|hdot| must cross reversal_hysteresis = '
+                    f'{self.config.reversal_hysteresis:g} m/s): no plunge motion (h0 -> 0) or '
+                    f'a stroke that never reverses; keeping the current update')))
         return events
 
     def _reset_strokes(self) -> None:
         self._strokes.clear()
         self._current = []
         self._sum = [0.0, 0.0]
+        self._stroke_forces = 0
+        self._no_reversal_warned = False
         self.detector.reset()
         self.strokes = 0
 
@@ -682,11 +767,14 @@ class EstimatorCore:
         stroke, n = self._current, len(self._current)
         self.strokes += 1
         if self.strokes > 1:  # the first "stroke" starts mid-way: not a complete one
-            events.append(StrokeMean(stamp_ns, (self._sum[0] / n, 0.0, self._sum[1] / n), n,
-                                     self.strokes - 1))
+            if self._stroke_forces == n:  # a mean only over a stroke estimated throughout
+                events.append(StrokeMean(stamp_ns, (self._sum[0] / n, 0.0, self._sum[1] / n),
+                                         n, self.strokes - 1))
             self._strokes.append(stroke)
         self._current = []
         self._sum = [0.0, 0.0]
+        self._stroke_forces = 0
+        self._no_reversal_warned = False
         if len(self._strokes) == 2:
             if self._pending is not None:  # an older update not yet applied: apply it now
                 events.extend(self._collect(self._pending[1], stamp_ns))
@@ -708,7 +796,8 @@ def joint_values(names, positions, velocities, joint: str, topic: str) -> Tuple[
     """``(position, velocity)`` of ``joint`` in a JointState's arrays.
 
     Raises ValueError naming the topic, field, value and what is allowed when
-    the joint is missing or the arrays are too short.
+    the joint is missing or ``position`` / ``velocity`` do not have one entry
+    per name.
     """
     try:
         i = list(names).index(joint)
@@ -716,7 +805,7 @@ def joint_values(names, positions, velocities, joint: str, topic: str) -> Tuple[
         raise ValueError(f'{topic}.name = {list(names)!r} is invalid: allowed a list '
                          f'containing {joint!r} (the configured joint name)') from None
     for fname, arr in (('position', positions), ('velocity', velocities)):
-        if len(arr) <= i:
+        if len(arr) != len(names):  # sensor_msgs/JointState: one entry per name
             raise ValueError(f'{topic}.{fname} length = {len(arr)} is invalid: allowed '
                              f'len(name) = {len(names)} entries (joint {joint!r} at {i})')
     return float(positions[i]), float(velocities[i])

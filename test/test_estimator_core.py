@@ -255,17 +255,26 @@ def test_pause_and_one_stream_stopping_then_estimates_resume():
     assert before.source == 'identified'
     # the pitch stream stops for 0.4 s: plunge samples go unpaired, nothing piles up
     w = 2 * math.pi * 3.74
+    alone = []
     for i in range(900, 1300):
         tau = i * 1e-3
-        core.add_plunge(T0_NS + i * 1_000_000, 0.03 * math.sin(w * tau + 0.4),
-                        w * 0.03 * math.cos(w * tau + 0.4))
+        alone += core.add_plunge(T0_NS + i * 1_000_000, 0.03 * math.sin(w * tau + 0.4),
+                                 w * 0.03 * math.cos(w * tau + 0.4))
     assert core.pairer.pending <= 501 and len(core.pairer._pitch) <= 1
+    silent = [e for e in alone if isinstance(e, Fault)]
+    assert [e.key for e in silent] == ['pitch.silent']  # 0.25 s of plunge stamps without pitch
+    assert silent[0].message.startswith('pitch stream silent: its newest stamp is 0.251 s '
+                                        'behind the plunge stamp')
     # both streams come back 5 s later (a pause) with another phase
     events = feed(core, 1200, start=6300, psi=2.0)
     forces = [e for e in events if isinstance(e, SampleForce)]
     assert len(forces) == 1200
-    gap = [e for e in events if isinstance(e, Fault)]
-    assert len(gap) == 1 and gap[0].key == 'stamp.gap'
+    faults = [e for e in events if isinstance(e, Fault)]
+    assert [e.key for e in faults] == ['pairing', 'stamp.gap']
+    # the 400 plunge samples that waited for pitch are dropped as unpaired, and said so
+    assert faults[0].message.startswith('400 plunge sample(s) unpaired (total 400): no pitch '
+                                        'sample within pairing_tolerance = 0.002 s')
+    gap = faults[1:]
     assert 'jumped forward by 5.401 s: allowed <= 1 s' in gap[0].message
     ups = [e.update for e in events if isinstance(e, UpdateApplied)]
     assert ups and ups[-1].source == 'identified'

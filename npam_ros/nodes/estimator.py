@@ -404,8 +404,8 @@ class EstimatorNode(Node):
             stamp, names, position, velocity = self._decode(buf)
             pos, vel = joint_values(names, position, velocity, joint, topic)
             self._handle(add(stamp, pos, vel))
-        except ValueError as exc:
-            self._publish_fault(Fault(f'{topic}.input', f'{exc}; message dropped'))
+        except ValueError as exc:  # the key names the field: "plunge_state.name" ...
+            self._publish_fault(Fault(str(exc).split(' ', 1)[0], f'{exc}; message dropped'))
         except Exception as exc:  # noqa: B902 - never let a callback raise
             self._publish_fault(Fault(f'{topic}.internal', f'{type(exc).__name__}: {exc}',
                                       'ERROR'))
@@ -418,7 +418,7 @@ class EstimatorNode(Node):
             th, thd = joint_values(names, position, velocity, cfg.pitch_joint, 'joint_states')
             self._handle(self.core.add_joints(stamp, h, hd, th, thd))
         except ValueError as exc:
-            self._publish_fault(Fault('joint_states.input', f'{exc}; message dropped'))
+            self._publish_fault(Fault(str(exc).split(' ', 1)[0], f'{exc}; message dropped'))
         except Exception as exc:  # noqa: B902 - never let a callback raise
             self._publish_fault(Fault('joint_states.internal',
                                       f'{type(exc).__name__}: {exc}', 'ERROR'))
@@ -467,6 +467,8 @@ class EstimatorNode(Node):
         p = self.core.pairer
         u, u_src = self.core.current_u_inf()
         return [('paired', p.paired), ('unpaired', p.unpaired), ('rejected_stamps', p.rejected),
+                ('lost_plunge', self.core.lost['plunge']),
+                ('lost_pitch', self.core.lost['pitch']),
                 ('pending_plunge', p.pending), ('strokes', self.core.strokes),
                 ('late_updates', self.core.late_updates),
                 ('u_inf_now_mps', repr(u)), ('u_inf_source', u_src),
