@@ -322,3 +322,16 @@ def test_accelerations_for_the_estimator():
     tail = slice(10000, None)
     assert np.max(np.abs(out[tail] - lagged[tail])) < 2e-3 * np.max(np.abs(lagged))
     assert CausalDerivative(0.1).step(3.0) == 0.0
+
+
+def test_garrick_suction_quasi_steady_limit_is_glauert_a0_at_mid_chord():
+    """k → 0 (C → 1): σ = θ + (½ − x_p) θ̇ − ḣ, the mid-chord angle (Glauert's A0)."""
+    kin = Kinematics.from_degrees(h0=0.01, k=1e-5, theta_m_deg=3, theta0_deg=2, phi_deg=60)
+    t = kin.period_samples(64)
+    pivot = 0.1
+    r = theodorsen_garrick(kin, t, pivot)
+    a0 = kin.pitch(t) + (0.5 - pivot) * kin.pitch_rate(t) - kin.plunge_rate(t)
+    np.testing.assert_allclose(r.suction, math.pi * a0 ** 2, rtol=1e-3)
+    # and the circulatory lift is 2π × the three-quarter-chord angle (Pistolesi)
+    q = kin.pitch(t) + (0.75 - pivot) * kin.pitch_rate(t) - kin.plunge_rate(t)
+    np.testing.assert_allclose(r.lift_circulatory, math.pi * q, rtol=1e-3)
