@@ -326,7 +326,7 @@ def test_accelerations_for_the_estimator():
 
 def test_garrick_suction_quasi_steady_limit_is_glauert_a0_at_mid_chord():
     """k → 0 (C → 1): σ = θ + (½ − x_p) θ̇ − ḣ, the mid-chord angle (Glauert's A0)."""
-    kin = Kinematics.from_degrees(h0=0.01, k=1e-5, theta_m_deg=3, theta0_deg=2, phi_deg=60)
+    kin = Kinematics.from_degrees(h0=1000.0, k=1e-5, theta_m_deg=3, theta0_deg=2, phi_deg=60)
     t = kin.period_samples(64)
     pivot = 0.1
     r = theodorsen_garrick(kin, t, pivot)
