@@ -38,6 +38,7 @@ from collections import deque
 from concurrent.futures import Future
 from dataclasses import dataclass, fields, replace
 import math
+import re
 import time
 from typing import Any, Callable, Deque, Dict, List, Optional, Tuple, Union
 
@@ -372,6 +373,20 @@ class ModelUpdate:
         return kv
 
 
+def fault_key(upd: ModelUpdate) -> str:
+    """Key of a failed or degraded update's fault: its kind, so kinds do not mask each other.
+
+    ``model.<ExceptionName>`` for a failed update, ``identification.<quantity>`` for a
+    rejected identification (e.g. ``identification.residual_rms``).
+    """
+    if upd.state is None:
+        m = re.search(r'(\w+Error)', upd.error)
+        return 'model.' + m.group(1) if m else 'model'
+    words = upd.error.split(' ')
+    return 'identification.' + (words[1] if len(words) > 1 and words[0] == 'identification:'
+                                else 'error')
+
+
 def extrapolation_message(upd: ModelUpdate) -> str:
     """Which of k, h0/c, θ0 of ``upd`` lie outside the thesis's database, with the range."""
     kin, lo, hi = upd.kinematics, 1.0 - EXTRAPOLATION, 1.0 + EXTRAPOLATION
@@ -662,7 +677,9 @@ class EstimatorCore:
         self._silent[stream] = False
         other = 'pitch' if stream == 'plunge' else 'plunge'
         last = self._prev_stamp[other]
-        if last is not None and stamp_ns - last > SILENT_STREAM_NS and not self._silent[other]:
+        steady = prev is not None and 0 < stamp_ns - prev <= SILENT_STREAM_NS  # not a pause
+        if steady and last is not None and stamp_ns - last > SILENT_STREAM_NS and \
+                not self._silent[other]:
             self._silent[other] = True
             out.append(Fault(f'{other}.silent', f'{other} stream silent: its newest stamp is '
                              f'{(stamp_ns - last) * 1e-9:.6g} s behind the {stream} stamp = '
@@ -691,8 +708,7 @@ class EstimatorCore:
             keep = ('' if upd.state is not None else '; keeping the previous update'
                     if self._active is not None else
                     '; no update in use: no estimates until one succeeds')
-            events.append(Fault('model' if upd.state is None else 'identification',
-                                upd.error + keep, level))
+            events.append(Fault(fault_key(upd), upd.error + keep, level))
         if upd.state is not None and not upd.near_thesis_kinematics:
             events.append(Fault('kinematics.extrapolated', extrapolation_message(upd)))
         return events
