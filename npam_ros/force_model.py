@@ -44,6 +44,8 @@ from .validation import check_finite, check_positive
 
 DEFAULT_SAMPLES = 2000
 DEFAULT_TOL = 1e-8
+ANDERSON_DEPTH = 2  # mixing depth of Option 2: a secant (quasi-Newton) step in 2-D
+ANDERSON_ITERATIONS = 25  # then plain damped fixed-point steps
 OPTIONS = (1, 2)
 
 
@@ -271,10 +273,12 @@ def option2(kin: Kinematics, coeffs: Coefficients, e_model: str = 'constant',
 
     Each iteration: mean forces → induced velocity (eq. 2.76) → forces with
     the known ``Cl±`` → new (exact, :func:`period_mean`) mean forces.  Stops
-    when both means change by less than ``tol``.  An Anderson(1) step
-    accelerates the plain fixed point; if the residual grows the step is
-    halved.  Raises :class:`ConvergenceError` after ``max_iter`` iterations
-    or if an iterate leaves the momentum-theory domain.
+    when both means change by less than ``tol``.  Anderson mixing of depth 2
+    (in two unknowns, a secant quasi-Newton step) accelerates the plain fixed
+    point; if the residual grows the history is dropped and the step halved,
+    and after ``ANDERSON_ITERATIONS`` the iteration continues unaccelerated.
+    Raises :class:`ConvergenceError` after ``max_iter`` iterations or if an
+    iterate leaves the momentum-theory domain.
     """
     _check_options(2, e_model)
     tol = check_positive('tol (Option 2 tolerance)', tol)
@@ -287,15 +291,31 @@ def option2(kin: Kinematics, coeffs: Coefficients, e_model: str = 'constant',
     grid = PeriodGrid(kin)
     state: Optional[WingState] = None
     history = []
+    dxs: list = []  # last ANDERSON_DEPTH differences of iterates and residuals
+    dfs: list = []
     prev_x = prev_f = None
     step = relaxation
-    for it in range(1, int(max_iter) + 1):
+    fallback = None  # the plain damped step, if the accelerated one fails
+
+    def solve(xv, speed):
         try:
-            speed = 0.0 if state is None else state.induced.speed
-            state = WingState(induced_velocity(x[0], x[1], kin.h0, speed), law, 1.0, kin.beta)
+            return induced_velocity(xv[0], xv[1], kin.h0, speed), ''
         except MomentumDomainError as exc:
+            return None, str(exc)
+
+    for it in range(1, int(max_iter) + 1):
+        speed = 0.0 if state is None else state.induced.speed
+        induced, why = solve(x, speed)
+        if induced is None and fallback is not None:
+            x, fallback = fallback, None  # retry without acceleration, smaller step
+            step = max(step * 0.5, 1e-3)
+            dxs.clear()
+            dfs.clear()
+            induced, why = solve(x, speed)
+        if induced is None:
             raise ConvergenceError(f'Option 2 left the momentum-theory domain at iteration '
-                                   f'{it}: {exc}') from exc
+                                   f'{it}: {why}')
+        state = WingState(induced, law, 1.0, kin.beta)
         gx = np.array(period_mean(kin, state, grid))
         r = gx - x
         res = float(np.max(np.abs(r)))
@@ -306,12 +326,22 @@ def option2(kin: Kinematics, coeffs: Coefficients, e_model: str = 'constant',
             return _result(2, e_model, kin, n, state, x, gx, it, history)
         if len(history) > 1 and res > history[-2]:
             step = max(step * 0.5, 1e-3)
+            dxs.clear()
+            dfs.clear()
+        elif prev_x is not None and it <= ANDERSON_ITERATIONS:
+            dxs.append(x - prev_x)
+            dfs.append(r - prev_f)
+            del dxs[:-ANDERSON_DEPTH], dfs[:-ANDERSON_DEPTH]
         new = x + step * r
-        if prev_x is not None:  # Anderson(1) mixing on the residual
-            dr = r - prev_f
-            denom = float(dr @ dr)
-            if denom > 0.0:
-                new = new - (float(r @ dr) / denom) * ((x - prev_x) + step * dr)
+        fallback = None
+        if it > ANDERSON_ITERATIONS:
+            dxs.clear()
+            dfs.clear()
+        if dfs:  # Anderson mixing: least-squares combination of the last residuals
+            df = np.array(dfs).T
+            gamma = np.linalg.lstsq(df, r, rcond=1e-12)[0]
+            fallback = new
+            new = new - (np.array(dxs).T + step * df) @ gamma
         prev_x, prev_f = x, r
         x = new
     raise ConvergenceError(
