@@ -690,8 +690,8 @@ class BagWriter:
         self._retired = still
         if self._file is not None and not self._file.spool.retry(force=force):
             ok = False
-        if ok and self._closed:
-            self._write_metadata_file()
+        if ok and self._closed and not self._write_metadata_file():
+            ok = False  # e.g. the disk is still full: a stale metadata.yaml would hide files
         return ok
 
     def metadata(self) -> Dict[str, Any]:
