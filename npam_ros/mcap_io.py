@@ -771,8 +771,14 @@ class BagWriter:
 
 def _mcap_errors():
     from mcap.exceptions import McapError
-    return (McapError, EOFError, OSError, ValueError, KeyError, IndexError, UnicodeDecodeError,
-            AssertionError, RuntimeError, TypeError, __import__('struct').error)
+    errors = [McapError, EOFError, OSError, ValueError, KeyError, IndexError, UnicodeDecodeError,
+              AssertionError, RuntimeError, TypeError, __import__('struct').error]
+    try:  # a corrupt zstd chunk whose CRC is not checked first (e.g. CRC 0: none recorded)
+        from zstandard import ZstdError
+        errors.append(ZstdError)
+    except ImportError:
+        pass
+    return tuple(errors)
 
 
 class BagReader:
@@ -822,7 +828,7 @@ class BagReader:
         from mcap.reader import make_reader
         try:
             with open(path, 'rb') as stream:
-                reader = make_reader(stream)
+                reader = make_reader(stream, validate_crcs=True)
                 header = reader.get_header()
                 self.profile = header.profile
                 summary = reader.get_summary()
@@ -882,7 +888,8 @@ class BagReader:
         path = self.files[index]
         try:
             with open(path, 'rb') as stream:
-                return {m.name: dict(m.metadata) for m in make_reader(stream).iter_metadata()}
+                reader = make_reader(stream, validate_crcs=True)
+                return {m.name: dict(m.metadata) for m in reader.iter_metadata()}
         except _mcap_errors() as exc:
             raise ValueError(f'{path}: corrupt or truncated MCAP file ({type(exc).__name__}: '
                              f'{exc})') from None
@@ -933,7 +940,7 @@ class BagReader:
                 it = reader.iter_messages(topics=list(wanted) if wanted else None,
                                           log_time_order=False)
             else:
-                reader = make_reader(stream)
+                reader = make_reader(stream, validate_crcs=True)
                 it = reader.iter_messages(topics=list(wanted) if wanted else None,
                                           log_time_order=True)
             while True:
