@@ -90,6 +90,30 @@ def plunge_origin_ns(reader, topic: str = PLUNGE_TOPIC) -> int:
     return int(stamps[i] + round(frac * (stamps[i + 1] - stamps[i])))
 
 
+def plunge_period_hat(path, scale: Optional[Scale] = None,
+                      topic: str = PLUNGE_TOPIC) -> Optional[float]:
+    """Period of the recorded plunge (upward zero crossings), in c/U∞; None if < 2."""
+    from .force_history import upward_crossing_period
+    reader = _reader(path)
+    scale = scale_from_provenance(reader.metadata_records().get('npam_provenance', {}), scale)
+    stamps, h = _series(reader, reader.resolve_topic(topic), 'position')
+    ok = np.isfinite(h)
+    t = (stamps[ok] - stamps[0]).astype(float) * 1e-9
+    period = upward_crossing_period(t, h[ok])
+    return None if period is None else period / scale.time_unit
+
+
+def check_bag_period(path, kin: Kinematics, scale: Optional[Scale] = None) -> None:
+    """Raise ValueError when the bag's plunge period differs from ``kin``'s by > 2 %."""
+    from .force_history import PERIOD_RTOL
+    period = plunge_period_hat(path, scale)
+    if period is not None and abs(period / kin.period - 1.0) > PERIOD_RTOL:
+        raise ValueError(f'{path}: plunge period = {period:.6g} (t U_inf / c) is invalid: '
+                         f'allowed the compared kinematics\' T_hat = 2 pi / k = '
+                         f'{kin.period:.6g} +- {100 * PERIOD_RTOL:g} % (the reference is for '
+                         'another motion)')
+
+
 def wrench_history(path, topic: str, scale: Optional[Scale] = None,
                    kin: Optional[Kinematics] = None,
                    origin_ns: Optional[int] = None) -> ForceHistory:

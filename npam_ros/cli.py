@@ -29,8 +29,8 @@ import numpy as np
 
 from . import cases
 from .coefficients import Coefficients
-from .force_history import (ForceHistory, last_periods, phase_average, read_force_history,
-                            whole_periods)
+from .force_history import (check_reference, ForceHistory, last_periods, phase_average,
+                            read_force_history, whole_periods)
 from .force_model import DEFAULT_SAMPLES, NpamResult, predict
 from .kinematics import Kinematics
 
@@ -248,6 +248,8 @@ def cmd_predict(args) -> int:
     series = {f'NPAM option {r.option} ({r.e_model})': (r.t, r.ct, r.cz)}
     comp = None
     if ref is not None:
+        for w in check_reference(ref, kin, f'reference {args.reference}', r.fx, r.fz):
+            print(f'npam: warning: {w}', file=sys.stderr)
         ref1 = _reference_period(ref, kin)
         comp = _compare(r.t, r.ct, r.cz, ref1, kin)
         out['comparison'] = comp.as_dict()
@@ -328,12 +330,22 @@ def cmd_compare(args) -> int:
     name, kin, coeffs = model_from_args(args, ref)
     out = {'reference': args.reference}
     if args.bag:
-        from .bag_reference import model_from_bag
+        from .bag_reference import bag_provenance, check_bag_period, \
+            kinematics_from_provenance, model_from_bag
+        prov = bag_provenance(Path(args.bag))
+        bag_kin = kinematics_from_provenance(prov) or (
+            cases.thesis_case(prov['case']).kinematics if prov.get('case') in cases.CASE_NAMES
+            else None)
+        if bag_kin is not None and args.case is None and \
+                all(getattr(args, f) is None for f in KIN_FLAGS):
+            kin = bag_kin  # the bag's own motion: the reference must match it
+        check_bag_period(Path(args.bag), kin)
         model = model_from_bag(Path(args.bag), kin)
         t, ct, cz, label = model.t_hat, -2 * model.fx_hat, 2 * model.fz_hat, 'recorded'
         ref_c = ref
     elif args.model:
         model = read_force_history(args.model)
+        check_reference(model, kin, f'model {args.model}')
         t, ct, cz, label = model.t_hat, -2 * model.fx_hat, 2 * model.fz_hat, args.model
         ref_c = ref
     else:
@@ -341,6 +353,12 @@ def cmd_compare(args) -> int:
         out.update(_result_dict(name, r, source))
         t, ct, cz, label = r.t, r.ct, r.cz, f'NPAM option {r.option} ({r.e_model})'
         ref_c = _reference_period(ref, kin)
+    warnings = check_reference(ref, kin, f'reference {args.reference}', -0.5 * np.asarray(ct),
+                               0.5 * np.asarray(cz))
+    for w in warnings:
+        print(f'npam: warning: {w}', file=sys.stderr)
+    if warnings:
+        out['warnings'] = warnings
     comp = _compare(t, ct, cz, ref_c, kin)
     out['comparison'] = comp.as_dict()
     if args.plot:

@@ -377,3 +377,87 @@ def phase_average(history: ForceHistory, period: float, n_bins: int = 1000,
     return ForceHistory(t_hat=grid, fx_hat=avg(history.fx_hat), fz_hat=avg(history.fz_hat),
                         h_hat=avg(history.h_hat), theta=avg(history.theta), metadata=meta,
                         kinematics=history.kinematics)
+
+
+# ---------------------------------------------------------------------------
+# Comparability
+
+
+PERIOD_RTOL = 0.02
+"""Largest relative difference of two periods taken to be the same motion."""
+PLUNGE_RTOL = 0.1
+"""Largest RMS deviation of a reference's ``h_hat`` from the compared plunge, over h0."""
+MAGNITUDE_FACTOR = 20.0
+"""Largest ratio of the reference's to the model's force RMS before units are suspect."""
+
+
+def upward_crossing_period(t, h) -> Optional[float]:
+    """Mean spacing of the upward zero crossings of ``h − mean(h)``; None if fewer than 2."""
+    t, h = np.asarray(t, dtype=float), np.asarray(h, dtype=float)
+    h = h - np.mean(h)
+    i = np.flatnonzero((h[:-1] <= 0.0) & (h[1:] > 0.0))
+    if i.size < 2:
+        return None
+    tz = t[i] - h[i] * (t[i + 1] - t[i]) / (h[i + 1] - h[i])
+    return float(np.mean(np.diff(tz)))
+
+
+def check_reference(ref: ForceHistory, kin: Kinematics, source: str = 'reference',
+                    model_fx=None, model_fz=None) -> List[str]:
+    """Refuse a reference that cannot be compared with a model of kinematics ``kin``.
+
+    Raises ValueError (naming ``source``, the field, its value and what is
+    allowed) when the reference's kinematics metadata differ from ``kin``
+    (another motion or period), when it spans less than one period
+    ``T̂ = 2π/k`` (e.g. ``t_hat`` given in seconds), when its ``h_hat`` is
+    not the compared plunge ``h0 sin(k t̂)`` (another period or phase, or
+    another time unit), when ``theta`` is not in radians, or when
+    its force RMS is more than :data:`MAGNITUDE_FACTOR` away from the
+    model's (``model_fx``/``model_fz``; e.g. newtons instead of
+    ``F/(ρ U∞² c)``).  Returns warnings for what cannot be checked.
+    """
+    warnings: List[str] = []
+    if ref.kinematics is not None:
+        rk = ref.kinematics
+        for name, a, b, tol, unit in (
+                ('k', rk.k, kin.k, PERIOD_RTOL * kin.k / 2, ''),
+                ('h0', rk.h0, kin.h0, 0.01 * kin.h0, ''),
+                ('theta_m_deg', math.degrees(rk.theta_m), math.degrees(kin.theta_m), 0.5,
+                 ' deg'),
+                ('theta0_deg', math.degrees(rk.theta0), math.degrees(kin.theta0), 0.5, ' deg'),
+                ('phi_deg', math.degrees(rk.phi), math.degrees(kin.phi), 0.5, ' deg'),
+                ('beta_deg', math.degrees(rk.beta), math.degrees(kin.beta), 0.5, ' deg')):
+            if abs(a - b) > tol:
+                raise ValueError(f'{source}: metadata {name} = {a:.6g}{unit} is invalid: allowed '
+                                 f'{b:.6g}{unit} +- {tol:.3g} (the compared motion): the '
+                                 'reference is for another motion or period')
+    period = kin.period
+    m0, m1 = whole_periods(ref, period)
+    if m1 - m0 < 1:
+        span = float(ref.t_hat[-1] - ref.t_hat[0])
+        raise ValueError(f'{source}: t_hat spans {span:.6g} is invalid: allowed at least one '
+                         f'whole period T_hat = 2 pi / k = {period:.6g} (t_hat is t U_inf / c, '
+                         'not seconds)')
+    if ref.h_hat is not None:  # the reference's plunge must be the compared one, in phase
+        dev = float(np.sqrt(np.mean((ref.h_hat - kin.plunge(ref.t_hat)) ** 2)))
+        if dev > PLUNGE_RTOL * kin.h0:
+            raise ValueError(f'{source}: h_hat RMS deviation from h0 sin(k t_hat) = {dev:.4g} '
+                             f'is invalid: allowed <= {PLUNGE_RTOL * kin.h0:.4g} (h0 = '
+                             f'{kin.h0:.6g}, T_hat = 2 pi / k = {period:.6g}): another period '
+                             'or phase, or t_hat is not t U_inf / c')
+    elif ref.kinematics is None:
+        warnings.append(f'{source} has neither kinematics metadata nor h_hat: its period '
+                        f'cannot be checked against T_hat = {period:.6g}')
+    if ref.theta is not None and float(np.max(np.abs(ref.theta))) >= math.pi / 2:
+        raise ValueError(f'{source}: column theta max |theta| = '
+                         f'{float(np.max(np.abs(ref.theta))):.6g} is invalid: allowed '
+                         '(-pi/2, pi/2) rad (degrees given?)')
+    if model_fx is not None and model_fz is not None:
+        r_ref = float(np.sqrt(np.mean(ref.fx_hat ** 2 + ref.fz_hat ** 2)))
+        r_mod = float(np.sqrt(np.mean(np.asarray(model_fx) ** 2 + np.asarray(model_fz) ** 2)))
+        if r_mod > 0.0 and not 1.0 / MAGNITUDE_FACTOR <= r_ref / r_mod <= MAGNITUDE_FACTOR:
+            raise ValueError(f'{source}: force RMS of fx_hat, fz_hat = {r_ref:.4g} is invalid: '
+                             f'allowed within a factor {MAGNITUDE_FACTOR:g} of the model\'s '
+                             f'{r_mod:.4g} (forces are F / (rho U_inf^2 c) per unit span, not '
+                             'newtons)')
+    return warnings

@@ -30,10 +30,10 @@ from typing import Dict, List, Optional
 
 import numpy as np
 
-from .bag_reference import (bag_provenance, kinematics_from_provenance, model_from_bag,
-                            reference_from_bag, REFERENCE_TOPIC)
+from .bag_reference import (bag_provenance, check_bag_period, kinematics_from_provenance,
+                            model_from_bag, reference_from_bag, REFERENCE_TOPIC)
 from .cases import reference_path, thesis_case
-from .force_history import ForceHistory, read_force_history
+from .force_history import check_reference, ForceHistory, read_force_history
 
 OUTPUT_TOPICS = ('/wrench', '/stroke_wrench', '/diagnostics')
 STATE_TOPICS = ('/plunge_state', '/pitch_state')
@@ -117,6 +117,10 @@ def run_pipeline(bag, out_dir, params_file: Optional[str] = None, rate: float = 
                  timeout: float = 60.0) -> PipelineRun:
     """Replay ``bag`` through a fresh estimator into a recording under ``out_dir``."""
     bag, out_dir = Path(bag), Path(out_dir)
+    from .mcap_io import BagReader
+    reader = BagReader(bag)  # a missing, truncated or corrupt bag: ValueError, nothing started
+    for _ in reader.messages([reader.resolve_topic(t) for t in STATE_TOPICS], decode=False):
+        pass  # every chunk read once: its CRC checked before any process starts
     out_dir.mkdir(parents=True, exist_ok=True)
     recorded = out_dir / 'recorded.mcap'
     if recorded.exists():
@@ -207,6 +211,9 @@ def compare_run(run: PipelineRun, reference: Optional[str] = None,
         model.t_hat, -2 * model.fx_hat, 2 * model.fz_hat, kin)}
     if ref is not None:
         run.reference = ref
+        check_bag_period(run.bag, kin)
+        run.notes += check_reference(ref, kin, f'reference {run.reference_source}',
+                                     model.fx_hat, model.fz_hat)
         if _overlap(model, ref):  # same clock: sample by sample, no folding
             ct = np.interp(ref.t_hat, model.t_hat, -2 * model.fx_hat)
             cz = np.interp(ref.t_hat, model.t_hat, 2 * model.fz_hat)
