@@ -189,6 +189,9 @@ def test_postprocess_round_trip(tmp_path, monkeypatch):
     assert np.allclose(info['mean_fx_per_period'], -0.2, atol=1e-9)
     assert np.allclose(info['mean_fz_per_period'], 0.8, atol=1e-9)
     assert max(info['rel_change_mean_fz']) < 1e-9
+    # Period means recomputed from the CSV: every sample lands in its own period
+    # (t_hat is printed precisely enough for the period boundary samples).
+    assert np.allclose(pp.period_means(ts, cols['fz_hat'], T_PERIOD), 0.8, atol=1e-5)
     assert os.path.getsize(csv) < 150_000
 
 

@@ -112,7 +112,7 @@ def write_force_history(path: str, t: np.ndarray, fx: np.ndarray, fz: np.ndarray
             fh.write(f'# {key}: {val}\n')
         fh.write(','.join(names) + '\n')
         data = np.column_stack(cols)
-        fmt = ['%.6f'] + ['%.6g'] * (len(cols) - 1)
+        fmt = ['%.8f'] + ['%.6g'] * (len(cols) - 1)
         np.savetxt(fh, data, delimiter=',', fmt=fmt)
     return path
 
@@ -148,7 +148,7 @@ def period_means(t: np.ndarray, y: np.ndarray, period: float) -> np.ndarray:
     exact period mean of a periodic signal.
     """
     t = np.asarray(t, dtype=float)
-    idx = np.ceil(t / period - 1e-9).astype(int) - 1
+    idx = np.ceil(t / period - 1e-6).astype(int) - 1
     n_full = int(math.floor(t[-1] / period + 1e-9)) if t.size else 0
     return np.array([np.mean(y[idx == n]) for n in range(n_full) if np.any(idx == n)])
 

@@ -44,7 +44,7 @@ def load_results() -> List[Dict[str, object]]:
     for p in paths:
         with open(p, encoding='utf-8') as fh:
             info = json.load(fh)
-        info['_file'] = os.path.relpath(p, os.path.dirname(os.path.dirname(ref)))
+        info['_file'] = os.path.relpath(p, os.path.dirname(os.path.dirname(os.path.dirname(ref))))
         out.append(info)
     return out
 
@@ -99,7 +99,8 @@ def status_markdown() -> str:
             'ΔF̂ = relative change of the period mean between the last two periods; '
             'constants are the quick check of `postprocess.thesis_constants` over the '
             'last period (periodic cases) or the last 5 periods (non-periodic ones, '
-            'as the thesis did), thesis values from tables 3.3/3.5.\n\n'
+            'as the thesis did), thesis values from tables 3.3/3.5, difference '
+            '(ours − thesis) / |thesis|.\n\n'
             + (results_table(res) if res else '(no finished results yet)')
             + '\n\nRun directories (`$NPAM_RUNS`, this machine):\n\n' + run_status() + '\n')
 
