@@ -35,7 +35,7 @@ Command line (writes a Markdown table and figures)::
 from __future__ import annotations
 
 import argparse
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import json
 import math
 import os
@@ -130,7 +130,8 @@ def load_reference_cases(directory, pivot: Optional[float] = None) -> List[Refer
     from .dns_report import load_references
     out = []
     for name, (hist, prov) in load_references(directory).items():
-        p = pivot if pivot is not None else float(prov.get('pivot', DEFAULT_PIVOT))
+        p = pivot if pivot is not None else float(prov.get('pivot_x_over_c',
+                                                           prov.get('pivot', DEFAULT_PIVOT)))
         out.append(reference_case(name, hist, p))
     return out
 
@@ -273,7 +274,6 @@ def predict_case(case: ReferenceCase, spec: ModelSpec, outcome: FitOutcome,
 
 
 def _no_induced(terms: Terms) -> Terms:
-    from dataclasses import replace
     return replace(terms, induced=False)
 
 
@@ -325,27 +325,59 @@ def theodorsen_score(case: ReferenceCase) -> CaseScore:
     return score(case, r.t, r.ct, r.cz, 'no constants')
 
 
+RECOMMENDED = 'E*: wind, C(k), theory gains'
+"""Label of the recommended variant (figures; docs/extended_model.md)."""
+
+
+def recommended_spec() -> ModelSpec:
+    """The recommended extended model: five global constants, theory gains.
+
+    NPAM's wind axes and momentum core; circulation ``½ Û (Cl± + cl_sin
+    sin 2α)`` plus the Kramer circulation (gain 1), lagged by Theodorsen's
+    C(k); drag ``cd0 + cd2 α²``; added mass at gain 1.  Fitted: ``cl_pos,
+    cl_neg, cl_sin, cd0, cd2``.
+    """
+    return ModelSpec(RECOMMENDED, Terms(added_mass=True, rotational=True, wagner='theodorsen',
+                                        sine_lift=True),
+                     fit=('cl_pos', 'cl_neg', 'cl_sin', 'cd0', 'cd2'))
+
+
 def default_specs() -> List[ModelSpec]:
-    """The variants of the issue's table: quasi-steady core, each term in turn, all terms."""
+    """The variants of the issue's table.
+
+    The quasi-steady core (global constants), each term added to it on its
+    own, the recommended model, the recommended model with each term
+    removed (ablation), and richer variants (all terms with fitted gains,
+    chord-normal, Polhamus LEV, Cl±(θm)).
+    """
     theory = ('cl_pos', 'cl_neg', 'cd0', 'cd2', 'cl_sin', 'cl_lev')
     every = dict(added_mass=True, rotational=True, wagner='theodorsen', sine_lift=True,
                  lev=True)
-    return [
+    star = recommended_spec()
+    out = [
         ModelSpec('E: quasi-steady (wind)', Terms()),
         ModelSpec('E: + added mass (theory)', Terms(added_mass=True), fit=theory),
         ModelSpec('E: + added mass (fitted gain)', Terms(added_mass=True)),
-        ModelSpec('E: + rotational', Terms(rotational=True)),
+        ModelSpec('E: + rotational (fitted gain)', Terms(rotational=True)),
         ModelSpec('E: + Wagner (C(k))', Terms(wagner='theodorsen')),
         ModelSpec('E: + chord-normal', Terms(formulation='chord')),
         ModelSpec('E: + sin 2α lift', Terms(sine_lift=True)),
         ModelSpec('E: + LEV (Polhamus)', Terms(lev=True)),
-        ModelSpec('E: all, wind', Terms(**every)),
-        ModelSpec('E: all, chord', Terms(formulation='chord', **every)),
-        ModelSpec('E: all, chord, theory gains', Terms(formulation='chord', **every),
-                  fit=theory),
+        star,
+    ]
+    for label, change in (('added mass', dict(added_mass=False)),
+                          ('rotational', dict(rotational=False)),
+                          ('Wagner', dict(wagner='none')),
+                          ('sin 2α', dict(sine_lift=False))):
+        out.append(ModelSpec(f'E* − {label}', replace(star.terms, **change), fit=star.fit))
+    out += [
+        ModelSpec('E*, chord-normal', replace(star.terms, formulation='chord'), fit=star.fit),
+        ModelSpec('E: all, wind, fitted gains', Terms(**every)),
+        ModelSpec('E: all, chord, fitted gains', Terms(formulation='chord', **every)),
         ModelSpec('E: all, chord, Cl±(θm)', Terms(formulation='chord', **every),
                   theta_m_linear=('cl_pos', 'cl_neg')),
     ]
+    return out
 
 
 @dataclass
@@ -461,7 +493,7 @@ def plot_contributions(case: ReferenceCase, result: ExtendedResult, path,
 
 def write_report(cases: Sequence[ReferenceCase], out_md, img_dir,
                  specs: Optional[Sequence[ModelSpec]] = None,
-                 best: str = 'E: all, chord') -> Comparison:
+                 best: str = RECOMMENDED) -> Comparison:
     """Run :func:`compare`, write the Markdown tables and the figures."""
     comp = compare(cases, specs)
     out_md, img_dir = Path(out_md), Path(img_dir)
@@ -473,7 +505,10 @@ def write_report(cases: Sequence[ReferenceCase], out_md, img_dir,
     lines += markdown_tables(comp)
     lines += ['', '## Figures', '']
     tag = '[LOCO]' if len(cases) >= 2 else '[in-sample]'
-    spec = {s.label: s for s in (specs or default_specs())}[best]
+    by_label = {s.label: s for s in (specs or default_specs())}
+    if best not in by_label:              # figures of the last variant given
+        best = list(by_label)[-1]
+    spec = by_label[best]
     for c in cases:
         p = plot_case(c, comp, ['NPAM Opt 2, E constant', 'Theodorsen–Garrick',
                                 f'{best} {tag}'], img_dir / f'extended_{c.name}.png')

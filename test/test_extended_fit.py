@@ -167,7 +167,7 @@ def test_command_line_on_a_reference_directory(tmp_path, capsys):
                  str(tmp_path / 'img'), '--json', str(tmp_path / 'm.json')]) == 0
     text = out.read_text()
     assert '### Case 0002' in text and '### Case 1003' in text
-    assert 'E: all, chord [LOCO]' in capsys.readouterr().out
+    assert 'E: all, chord, fitted gains [LOCO]' in capsys.readouterr().out
     assert main(['--reference-dir', str(tmp_path / 'img')]) == 1
 
 
