@@ -184,6 +184,10 @@ def run_case(cfg: CaseConfig, progress: bool = True) -> float:
                     seg.update(end=t_log, wall_s=time.time() - wall0)
                     _save_state(cdir, state)
                     last_save = time.time()
+                    if bar is None and int(seg['wall_s']) % 600 < 60:
+                        print(f'[queue] {cfg.level}/{cfg.run_name} t={t_log:.3f} '
+                              f'({t_log / cfg.kinematics.period:.2f} of {cfg.periods} periods)',
+                              flush=True)
         except BaseException:
             proc.terminate()
             proc.wait(timeout=60)
