@@ -146,7 +146,9 @@ class ModelSpec:
     ``fit`` defaults to every constant the terms use; the others keep their
     values in ``fixed`` (e.g. ``g_am = g_rot = 1``, the theory).  Names in
     ``theta_m_linear`` become ``c0 + c1 θm`` (two fitted numbers, the
-    second called ``<name>_tm``).
+    second called ``<name>_tm``).  ``tied`` pairs ``(follower, leader)``
+    make the follower equal to the leader (e.g. ``('cl_neg', 'cl_pos')``:
+    one lift constant for both signs of α, no jump at α = 0).
     """
 
     label: str
@@ -154,11 +156,20 @@ class ModelSpec:
     fit: Optional[Tuple[str, ...]] = None
     fixed: ExtendedConstants = field(default_factory=ExtendedConstants)
     theta_m_linear: Tuple[str, ...] = ()
+    tied: Tuple[Tuple[str, str], ...] = ()
 
     def fitted(self) -> Tuple[str, ...]:
-        """Names of the fitted base constants."""
+        """Names of the fitted base constants (followers of ``tied`` excluded)."""
         names = self.terms.constant_names()
-        return names if self.fit is None else tuple(n for n in self.fit if n in names)
+        names = names if self.fit is None else tuple(n for n in self.fit if n in names)
+        followers = {f for f, _ in self.tied}
+        return tuple(n for n in names if n not in followers)
+
+    def followers(self) -> Dict[str, str]:
+        """``{follower: leader}`` of the tied constants the terms use and the fit estimates."""
+        names = self.fitted()
+        used = self.terms.constant_names()
+        return {f: ld for f, ld in self.tied if ld in names and f in used}
 
     def parameters(self) -> Tuple[str, ...]:
         """Names of every fitted number (base constants, then θm slopes)."""
@@ -187,6 +198,8 @@ class FitOutcome:
             if name in self.spec.theta_m_linear:
                 v += self.values[f'{name}_tm'] * kin.theta_m
             out[name] = v
+        for follower, leader in self.spec.followers().items():
+            out[follower] = out[leader]
         return self.spec.fixed.with_values(list(out), list(out.values()))
 
 
@@ -213,12 +226,15 @@ def design(case: ReferenceCase, spec: ModelSpec) -> Tuple[np.ndarray, np.ndarray
     model = ExtendedModel(spec.fixed, spec.terms, case.pivot)
     _, basis = model.basis(case.kin, case_induced(case, spec.terms), case.n)
     names = spec.fitted()
-    cols = [np.concatenate(basis[n]) for n in names]
-    cols += [np.concatenate(basis[n]) * case.kin.theta_m for n in spec.theta_m_linear
-             if n in names]
+    tied = spec.followers()
+    col = {n: np.concatenate(basis[n]) for n in names}
+    for follower, leader in tied.items():
+        col[leader] = col[leader] + np.concatenate(basis[follower])
+    cols = [col[n] for n in names]
+    cols += [col[n] * case.kin.theta_m for n in spec.theta_m_linear if n in names]
     fixed = np.zeros(2 * case.n)
     for name, (bx, bz) in basis.items():
-        if name not in names:
+        if name not in names and name not in tied:
             fixed += getattr(spec.fixed, name) * np.concatenate((bx, bz))
     w = 1.0 / math.sqrt(case.n)
     a = np.column_stack(cols) if cols else np.zeros((2 * case.n, 0))
@@ -330,16 +346,19 @@ RECOMMENDED = 'E*: wind, C(k), theory gains'
 
 
 def recommended_spec() -> ModelSpec:
-    """The recommended extended model: five global constants, theory gains.
+    """The recommended extended model E*: four global constants, theory gains.
 
-    NPAM's wind axes and momentum core; circulation ``½ Û (Cl± + cl_sin
-    sin 2α)`` plus the Kramer circulation (gain 1), lagged by Theodorsen's
-    C(k); drag ``cd0 + cd2 α²``; added mass at gain 1.  Fitted: ``cl_pos,
-    cl_neg, cl_sin, cd0, cd2``.
+    NPAM's wind axes and momentum core; circulation ``½ Û (cl_0 + cl_sin
+    sin 2α)`` (one constant for both signs of α: no jump at α = 0) plus the
+    Kramer circulation (gain 1), lagged by Theodorsen's C(k); drag
+    ``cd0 + cd2 α²``; added mass at gain 1.  Fitted: ``cl_pos`` (= cl_neg
+    = cl_0), ``cl_sin``, ``cd0``, ``cd2``.  Preliminary choice, made on
+    case 1003 alone (docs/extended_model.md).
     """
     return ModelSpec(RECOMMENDED, Terms(added_mass=True, rotational=True, wagner='theodorsen',
                                         sine_lift=True),
-                     fit=('cl_pos', 'cl_neg', 'cl_sin', 'cd0', 'cd2'))
+                     fit=('cl_pos', 'cl_neg', 'cl_sin', 'cd0', 'cd2'),
+                     tied=(('cl_neg', 'cl_pos'),))
 
 
 def default_specs() -> List[ModelSpec]:
@@ -369,9 +388,14 @@ def default_specs() -> List[ModelSpec]:
                           ('rotational', dict(rotational=False)),
                           ('Wagner', dict(wagner='none')),
                           ('sin 2α', dict(sine_lift=False))):
-        out.append(ModelSpec(f'E* − {label}', replace(star.terms, **change), fit=star.fit))
+        out.append(replace(star, label=f'E* − {label}', terms=replace(star.terms, **change)))
+    odd = ExtendedConstants(cl_pos=0.0, cl_neg=0.0)
     out += [
-        ModelSpec('E*, chord-normal', replace(star.terms, formulation='chord'), fit=star.fit),
+        replace(star, label='E* with Cl± (jump at α = 0)', tied=()),
+        replace(star, label='E* odd law: sin 2α + LEV, no cl_0',
+                terms=replace(star.terms, lev=True), fit=('cl_sin', 'cl_lev', 'cd0', 'cd2'),
+                fixed=odd, tied=()),
+        replace(star, label='E*, chord-normal', terms=replace(star.terms, formulation='chord')),
         ModelSpec('E: all, wind, fitted gains', Terms(**every)),
         ModelSpec('E: all, chord, fitted gains', Terms(formulation='chord', **every)),
         ModelSpec('E: all, chord, Cl±(θm)', Terms(formulation='chord', **every),

@@ -183,3 +183,16 @@ def test_fit_rms_is_the_case_averaged_rms_of_the_force_error():
         _, fx, fz, _ = m.forces(c.kin, case_induced(c, Terms()), c.n)
         ms.append(np.mean(np.concatenate((fx - c.fx, fz - c.fz)) ** 2))
     assert out.rms == pytest.approx(math.sqrt(np.mean(ms)), rel=1e-9)
+
+
+def test_tied_constants_round_trip_and_recommended_spec():
+    from npam_ros.extended_fit import recommended_spec
+    star = recommended_spec()
+    true = replace(TRUE, cl_neg=TRUE.cl_pos, g_am=1.0, g_rot=1.0)
+    cases = synthetic(star.terms, true)
+    out = fit_constants(cases, star)
+    assert set(out.values) == {'cl_pos', 'cl_sin', 'cd0', 'cd2'}
+    c = out.constants(cases[0].kin)
+    assert c.cl_neg == c.cl_pos == pytest.approx(1.3, abs=1e-6)
+    assert c.cl_sin == pytest.approx(0.3, abs=1e-6) and c.g_am == 1.0 and c.g_rot == 1.0
+    assert star.followers() == {'cl_neg': 'cl_pos'}
