@@ -395,6 +395,8 @@ def default_specs() -> List[ModelSpec]:
         replace(star, label='E* odd law: sin 2α + LEV, no cl_0',
                 terms=replace(star.terms, lev=True), fit=('cl_sin', 'cl_lev', 'cd0', 'cd2'),
                 fixed=odd, tied=()),
+        replace(star, label='E*, theory lift (cl_sin = π, cl_0 = 0)', fit=('cd0', 'cd2'),
+                fixed=ExtendedConstants(cl_pos=0.0, cl_neg=0.0, cl_sin=math.pi), tied=()),
         replace(star, label='E*, chord-normal', terms=replace(star.terms, formulation='chord')),
         ModelSpec('E: all, wind, fitted gains', Terms(**every)),
         ModelSpec('E: all, chord, fitted gains', Terms(formulation='chord', **every)),
