@@ -526,6 +526,7 @@ def positive_fraction(alpha) -> np.ndarray:
     mid_r = 0.5 * (a + np.roll(a, -1))
 
     def frac(x, y):
+        """Fraction of a half cell with α ≥ 0, α linear from ``x`` to ``y``."""
         both = np.where((x >= 0.0) & (y >= 0.0), 1.0, 0.0)
         mixed = (x >= 0.0) != (y >= 0.0)
         with np.errstate(invalid='ignore', divide='ignore'):
