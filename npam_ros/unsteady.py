@@ -58,7 +58,7 @@ JONES_A = (0.165, 0.335)
 JONES_B = (0.0455, 0.3)
 """Rates of Jones' approximation per semichord travelled, ``s = 2 t̂``."""
 
-WAGNER_MODES = ('none', 'jones', 'theodorsen')
+WAGNER_MODES = ('none', 'jones', 'theodorsen', 'travel')
 FORMULATIONS = ('wind', 'chord')
 
 Pair = Tuple[np.ndarray, np.ndarray]
@@ -276,6 +276,41 @@ def _harmonic_transfer(mode: str, k: float, m: int) -> np.ndarray:
     return out
 
 
+def periodic_jones_travel(y, speed, k: float) -> np.ndarray:
+    """Periodic Jones lag with the wake clock ``ds = 2 Û dt̂`` (distance travelled by the wing).
+
+    Large-amplitude variant of :func:`periodic_filter` (mode ``'jones'``):
+    the indicial response is a function of the semichords travelled
+    relative to the air, ``s = 2∫Û dt̂``, not of ``2 t̂`` (Leishman 2006
+    §8.14.3 for time-varying speed).  The two Jones states then obey the
+    linear time-varying ``dx_i/dt̂ = 2 b_i Û(t) (y − x_i)``, whose periodic
+    solution is closed-form: with ``B_i(t) = ∫₀ᵗ 2 b_i Û`` (trapezoid on the
+    period grid) ``x_i = e^{−B_i}[x_i(0) + ∫₀ᵗ e^{B_i} 2 b_i Û y]`` and
+    ``x_i(0)`` from periodicity.  Output ``(1 − A1 − A2) y + A1 x1 + A2 x2``.
+    ``y`` is ``(…, n)`` sampled on one period ``j T̂/n``, ``speed`` Û of shape
+    ``(n,)``; with ``Û ≡ 1`` this is the periodic Jones solution.
+    """
+    y = np.asarray(y, dtype=float)
+    u = np.broadcast_to(np.asarray(speed, dtype=float), y.shape[-1:])
+    n = u.size
+    dt = (2.0 * math.pi / check_positive('k (reduced frequency)', k)) / n
+    u_ext = np.append(u, u[0])
+    y_ext = np.concatenate((y, y[..., :1]), axis=-1)
+    out = (1.0 - sum(JONES_A)) * y
+    for amp, b in zip(JONES_A, JONES_B):
+        rate = 2.0 * b * u_ext
+        big_b = np.concatenate(([0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]) * dt)))
+        g = np.exp(big_b) * rate * y_ext
+        integ = np.concatenate((np.zeros(y.shape[:-1] + (1,)),
+                                np.cumsum(0.5 * (g[..., 1:] + g[..., :-1]) * dt, axis=-1)),
+                               axis=-1)
+        total = big_b[-1]
+        x0 = np.exp(-total) * integ[..., -1] / (1.0 - np.exp(-total))
+        x = np.exp(-big_b[:-1]) * (x0[..., None] + integ[..., :-1])
+        out = out + amp * x
+    return out
+
+
 class WagnerFilter:
     """Causal Wagner lag (Jones' two-state model), exact for inputs held over a step.
 
@@ -430,8 +465,9 @@ class Terms:
     added_mass: the non-circulatory force, :func:`added_mass_force`.
     rotational: the Kramer circulation, :func:`rotational_circulation`.
     wagner: lag of the circulation — ``'none'``, ``'theodorsen'`` (exact
-        periodic C(k) per harmonic) or ``'jones'`` (Jones' two-state filter;
-        the causal onboard form).
+        periodic C(k) per harmonic), ``'jones'`` (Jones' two-state filter;
+        the causal onboard form) or ``'travel'`` (Jones with the wake clock
+        ``2∫Û dt̂``, :func:`periodic_jones_travel`).
     """
 
     induced: bool = True
@@ -573,7 +609,11 @@ def motion_basis(motion: Motion, terms: Terms, induced: InducedVelocity,
         if k is None:
             raise ValueError('k = None is invalid with a Wagner lag: allowed the reduced '
                              'frequency of the sampled period')
-        stack = periodic_filter(np.array(list(circ.values())), k, terms.wagner, axis=-1)
+        values = np.array(list(circ.values()))
+        if terms.wagner == 'travel':
+            stack = periodic_jones_travel(values, speed, k)
+        else:
+            stack = periodic_filter(values, k, terms.wagner, axis=-1)
         circ = dict(zip(circ.keys(), stack))
     if terms.formulation == 'wind':
         dx, dz = -vz, vx                      # Û l̂
@@ -729,7 +769,9 @@ class ExtendedState:
     """Per-sample extended-model force (plain floats; the estimator's hot path).
 
     The Wagner lag, if on, is Jones' causal filter (:class:`WagnerFilter`,
-    inlined; the lag is linear, so the total circulation is filtered once).
+    inlined; the lag is linear, so the total circulation is filtered once;
+    ``'theodorsen'`` is run as Jones, ``'travel'`` with per-sample decays
+    ``exp(−2 b_i Û dt)``).
     Inputs per sample: ḣ, ḧ, θ, θ̇, θ̈ (t̂ derivatives), at the fixed
     sample interval ``dt`` [c/U∞]; the induced velocity is given.  The sign
     switch is the sharp one of eq. 2.39 (``cell_average=False`` of
@@ -752,6 +794,9 @@ class ExtendedState:
                    0.5 - model.pivot, tm.formulation == 'wind', lag is not None,
                    lag.direct if lag else 1.0, JONES_A[0], JONES_A[1],
                    lag.decay[0] if lag else 0.0, lag.decay[1] if lag else 0.0)
+        # 'travel': the decays depend on Û per sample, exp(−2 b_i Û dt)
+        self._travel = (-2.0 * JONES_B[0] * dt, -2.0 * JONES_B[1] * dt) \
+            if tm.wagner == 'travel' else None
 
     def reset(self, circulation: float = 0.0) -> None:
         """Set the Wagner states to a settled circulation Γ̂ (default 0: impulsive start)."""
@@ -775,6 +820,8 @@ class ExtendedState:
         if rot:
             gam += rot * thetadot
         if lag:
+            if self._travel is not None:
+                e1, e2 = math.exp(self._travel[0] * speed), math.exp(self._travel[1] * speed)
             x1, x2 = self.x1, self.x2
             self.x1 = e1 * x1 + (1.0 - e1) * gam
             self.x2 = e2 * x2 + (1.0 - e2) * gam
@@ -807,7 +854,8 @@ class ExtendedState:
 __all__ = ['ADDED_MASS', 'JONES_A', 'JONES_B', 'Motion', 'harmonic_accelerations',
            'CausalDerivative', 'normal_velocity', 'added_mass_force',
            'theodorsen_noncirculatory_lift', 'rotational_circulation', 'theodorsen',
-           'jones_transfer', 'wagner_jones', 'periodic_filter', 'WagnerFilter',
+           'jones_transfer', 'wagner_jones', 'periodic_filter', 'periodic_jones_travel',
+           'WagnerFilter',
            'LinearTheoryResult', 'theodorsen_garrick', 'garrick_heave_mean_thrust', 'Terms',
            'ExtendedConstants', 'motion_basis', 'ExtendedResult', 'ExtendedModel',
            'ExtendedState', 'MomentumDomainError']

@@ -335,3 +335,42 @@ def test_garrick_suction_quasi_steady_limit_is_glauert_a0_at_mid_chord():
     # and the circulatory lift is 2π × the three-quarter-chord angle (Pistolesi)
     q = kin.pitch(t) + (0.75 - pivot) * kin.pitch_rate(t) - kin.plunge_rate(t)
     np.testing.assert_allclose(r.lift_circulatory, math.pi * q, rtol=1e-3)
+
+
+def test_travel_clock_lag_matches_jones_at_unit_speed_and_an_ode_solution():
+    from scipy.integrate import solve_ivp
+    from npam_ros.unsteady import JONES_A, JONES_B, periodic_jones_travel
+    k, n = K, 1000
+    t = Kinematics(k=k).period_samples(n)
+    y = np.array([0.3 + np.cos(k * t) + 0.4 * np.sin(2 * k * t), np.sin(k * t)])
+    np.testing.assert_allclose(periodic_jones_travel(y, np.ones(n), k),
+                               periodic_filter(y, k, 'jones'), atol=1e-6)
+
+    # time-varying speed: periodic solution against a long ODE integration
+    def speed(tt):
+        return 1.0 + 0.5 * np.cos(k * tt)
+
+    def rhs(tt, x):
+        u = math.cos(k * tt)
+        return [2 * b * speed(tt) * (u - xi) for b, xi in zip(JONES_B, x)]
+    period = 2 * math.pi / k
+    sol = solve_ivp(rhs, (0.0, 40 * period), [0.0, 0.0], t_eval=39 * period + t,
+                    rtol=1e-10, atol=1e-12)
+    ref = (1 - sum(JONES_A)) * np.cos(k * t) + JONES_A[0] * sol.y[0] + JONES_A[1] * sol.y[1]
+    got = periodic_jones_travel(np.cos(k * t), speed(t), k)
+    assert np.max(np.abs(got - ref)) < 1e-5
+
+
+def test_travel_clock_scalar_path_settles_to_the_periodic_solution():
+    kin = Kinematics.from_degrees(h0=1.0, k=K, theta_m_deg=10, theta0_deg=30, phi_deg=90)
+    model = ExtendedModel(CONST, replace_terms(ALL, wagner='travel'), 0.25)
+    iv = InducedVelocity(0.01, -0.04)
+    n = 400
+    t, fx, fz, _ = model.forces(kin, iv, n, cell_average=False)
+    m = Motion.from_kinematics(kin, t)
+    st = model.state(iv, kin.period / n)
+    rows = [(float(m.hdot[i]), float(m.hddot[i]), float(m.theta[i]), float(m.thetadot[i]),
+             float(m.thetaddot[i])) for i in range(n)]
+    for _ in range(30):
+        out = np.array([st.force_scalar(*r) for r in rows])
+    assert np.mean(np.abs(out[:, 1] - fz)) < 0.01 * np.max(np.abs(fz))
