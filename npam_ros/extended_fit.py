@@ -392,6 +392,10 @@ def default_specs() -> List[ModelSpec]:
     odd = ExtendedConstants(cl_pos=0.0, cl_neg=0.0)
     out += [
         replace(star, label='E* with Cl± (jump at α = 0)', tied=()),
+        replace(star, label='E*, Jones lag (onboard form)',
+                terms=replace(star.terms, wagner='jones')),
+        replace(star, label='E*, lag on travelled distance',
+                terms=replace(star.terms, wagner='travel')),
         replace(star, label='E* odd law: sin 2α + LEV, no cl_0',
                 terms=replace(star.terms, lev=True), fit=('cl_sin', 'cl_lev', 'cd0', 'cd2'),
                 fixed=odd, tied=()),
