@@ -232,13 +232,15 @@ def write_report(reference_dir, out_md, img_dir) -> List[CaseAnalysis]:
         lines.append('No reference data yet: see docs/cfd.md for the simulation queue.')
     else:
         lines += ['## Provenance and periodicity', '',
-                  '| case | mesh | cells | Δt | periods | periods averaged | '
+                  '| case | mesh | cells | Δt | periods simulated | periods averaged | '
                   'ΔF̄x last period | ΔF̄z last period |', '|---|---|---|---|---|---|---|---|']
         for a in analyses:
             px, pz = a.periodicity
             p = a.provenance
-            lines.append(f"| {a.name} | {p.get('level', '?')} | {p.get('cells', '?')} | "
-                         f"{p.get('dt', '?')} | {len(a.period_means)} | {a.periods_averaged} "
+            dt = p.get('dt')
+            lines.append(f"| {a.name} | {p.get('mesh_level', '?')} | {p.get('mesh_cells', '?')} "
+                         f"| {f'{dt:.3g}' if isinstance(dt, float) else '?'} | "
+                         f"{p.get('periods', len(a.period_means))} | {a.periods_averaged} "
                          f"| {100 * px:.2f} % | {100 * pz:.2f} % |")
         lines += ['', '## Tables 3.3 and 3.5: K1, K2 (Cd = K1 + K2 α²) and Cl±', '']
         lines += _constants_table(analyses, CONSTANTS[:4])

@@ -7,10 +7,15 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from npam_ros.cases import thesis_case
+from npam_ros.dimensional import Scale
+from npam_ros.estimator_core import EstimatorConfig, run_offline
 from npam_ros.force_history import ForceHistory, write_force_history
 from npam_ros.force_model import option2
+from npam_ros.mcap_io import BagReader
+from npam_ros.statistics import error_stats
 
 REPO = Path(__file__).resolve().parent.parent
 CASE_0002 = ('--param', "case:='0002'", '--param', 'nominal_theta_m:=0.0', '--param',
@@ -23,15 +28,39 @@ def npam(*args, domain):
                           capture_output=True, text=True, timeout=240)
 
 
-def test_demo_runs_the_whole_pipeline_with_no_drops(tmp_path):
+def _stamp(msg):
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def test_demo_pipeline_equals_offline_library_and_compares_with_dns(tmp_path):
     p = npam('demo', '--out', str(tmp_path), '--json', domain=61)
     assert p.returncode == 0, p.stderr
     d = json.loads(p.stdout)
     assert d['state_samples'] == 1605 and d['wrench_messages'] == 1605 and d['dropped'] == 0
-    assert (tmp_path / 'recorded.mcap').stat().st_size > 10000
     assert (tmp_path / 'ct_cz.png').read_bytes()[:4] == b'\x89PNG'
-    # online estimate equals the offline library prediction away from the alpha jumps
-    assert d['comparison']['ct']['eps_avg'] < 0.02 and d['comparison']['cz']['eps_avg'] < 0.03
+    # every recorded wrench equals the library's offline estimate of the same samples
+    bag = BagReader(REPO / 'bags' / 'case_1003.mcap')
+    samples = [(m.topic.strip('/').split('_')[0], _stamp(m.msg), m.msg.position[0],
+                m.msg.velocity[0]) for m in bag.messages(['/plunge_state', '/pitch_state'])]
+    offline = run_offline(EstimatorConfig(), samples)
+    rec = {_stamp(m.msg): m.msg.wrench.force
+           for m in BagReader(tmp_path / 'recorded.mcap').messages(['/wrench'])}
+    assert len(rec) == len(offline.stamps_ns) == 1605
+    got = np.array([[rec[s].x, rec[s].y, rec[s].z] for s in offline.stamps_ns])
+    np.testing.assert_allclose(got, offline.forces, rtol=1e-9, atol=1e-15)
+    # the comparison with the bag's DNS force, recomputed here by matching stamps
+    unit = Scale().force_unit
+    dns = {_stamp(m.msg): m.msg.wrench.force for m in bag.messages(['/dns/wrench'])}
+    common = [s for s in offline.stamps_ns if s in dns]
+    ct_est = np.array([2 * rec[s].x for s in common]) / unit  # wing x = -x_model
+    cz_est = np.array([2 * rec[s].z for s in common]) / unit
+    ct_dns = np.array([2 * dns[s].x for s in common]) / unit
+    cz_dns = np.array([2 * dns[s].z for s in common]) / unit
+    assert d['reference'].endswith('(/dns/wrench)')
+    assert d['comparison']['ct']['eps_avg'] == pytest.approx(
+        error_stats(ct_est, ct_dns).eps_avg, rel=1e-6)
+    assert d['comparison']['cz']['eps_max'] == pytest.approx(
+        error_stats(cz_est, cz_dns).eps_max, rel=1e-6)
 
 
 def test_replay_test_fails_past_threshold_against_a_wrong_reference(tmp_path):
