@@ -324,7 +324,10 @@ def npam_scores(case: ReferenceCase) -> Dict[str, CaseScore]:
     """NPAM Option 1/2 × E constant/parabolic, constants fitted on this case (chapter 3)."""
     from .dns_report import analyse_case
     hist = case.history if case.history is not None else case.one_period_history()
-    a = analyse_case(case.name, hist)
+    try:
+        a = analyse_case(case.name, hist)
+    except (ValueError, np.linalg.LinAlgError):  # chapter-3 fit impossible on these data
+        return {}
     out = {}
     for (option, e_model), m in a.models.items():
         label = f'NPAM Opt {option}, E {e_model}'
