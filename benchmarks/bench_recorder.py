@@ -19,6 +19,7 @@ Usage::
 
     .venv/bin/python benchmarks/bench_recorder.py [--count 200000] [--cpu N]
     .venv/bin/python benchmarks/bench_recorder.py --sustain 300 --rates 10000   # load run
+    .venv/bin/python benchmarks/bench_recorder.py --soak        # highest lossless rate, 5 min
 
 Uses ROS_DOMAIN_ID 27 and loopback discovery only.
 """
@@ -110,7 +111,7 @@ def bench_writer(count: int, tmp: Path) -> None:
               f'({count} msgs in {dt:.2f} s, {size / 1e6:.1f} MB file)')
 
 
-def bench_dds(count: int, rate: float, cpu: int, tmp: Path) -> None:
+def bench_dds(count: int, rate: float, cpu: int, tmp: Path) -> dict:
     """Recorder node ← publisher over loopback DDS, both pinned to ``cpu``."""
     from npam_ros.mcap_io import BagReader
     bag = tmp / f'dds_{int(rate)}'
@@ -123,7 +124,7 @@ def bench_dds(count: int, rate: float, cpu: int, tmp: Path) -> None:
         rec = subprocess.Popen(
             [sys.executable, '-m', 'npam_ros.nodes.recorder', '--ros-args',
              '-p', 'topics:=[bench_state]', '-p', f'output:={bag}',
-             '-p', f'qos_depth:={count + 1000}', '-p', 'discovery_period:=0.1'],
+             '-p', f'qos_depth:={min(count + 1000, 1000000)}', '-p', 'discovery_period:=0.1'],
             cwd=REPO, stdout=out, stderr=subprocess.STDOUT, preexec_fn=pin)
     pub = subprocess.Popen([sys.executable, '-c', PUBLISHER, str(count), str(rate), 'bench_state',
                             '0'],
@@ -161,6 +162,33 @@ def bench_dds(count: int, rate: float, cpu: int, tmp: Path) -> None:
     print(f'  recorder CPU {per_msg * 1e6:.1f} us/msg -> {1.0 / per_msg:.0f} msg/s on a '
           f'core of its own (publisher and recorder shared CPU {cpu}); bag valid: '
           f'{len(times)} messages read back, {n_rosbags} by rosbags')
+    shutil.rmtree(bag, ignore_errors=True)
+    return {'count': count, 'received': received, 'written': written, 'read': len(times),
+            'rosbags': n_rosbags, 'rate': received / span if span > 0 else 0.0}
+
+
+def soak(seconds: float, rates, cpu: int, tmp: Path, probe: float = 10.0) -> int:
+    """The highest of ``rates`` that loses nothing for ``probe`` s, then held ``seconds``.
+
+    Every message must be received, written and read back (by BagReader and
+    rosbags): exit status 0, else 1.
+    """
+    def complete(r: dict) -> bool:
+        return r['count'] == r['received'] == r['written'] == r['read'] == r['rosbags']
+    for rate in sorted(rates, reverse=True):
+        print(f'probe {rate:.0f} msg/s for {probe:g} s', flush=True)
+        if complete(bench_dds(int(rate * probe), rate, cpu, tmp)):
+            break
+    else:
+        print('no rate sustained without loss')
+        return 1
+    print(f'soak at {rate:.0f} msg/s for {seconds:g} s', flush=True)
+    r = bench_dds(int(rate * seconds), rate, cpu, tmp)
+    ok = complete(r)
+    print(f'soak {"PASS" if ok else "FAIL"}: {r["count"]} published, {r["received"]} received, '
+          f'{r["written"]} written, {r["read"]} read back ({r["rosbags"]} by rosbags) at '
+          f'{r["rate"]:.0f} msg/s sustained for {seconds:g} s')
+    return 0 if ok else 1
 
 
 def bench_drain(count: int, cpu: int, tmp: Path) -> None:
@@ -232,10 +260,19 @@ def main() -> int:
     parser.add_argument('--sustain', type=float, default=0.0, metavar='SECONDS',
                         help='load run only: record each paced rate for this long (e.g. 300) '
                         'and check every message is in a valid bag')
+    parser.add_argument('--soak', type=float, nargs='?', const=300.0, default=0.0,
+                        metavar='SECONDS', help='soak: find the highest of --rates (default '
+                        '20000 15000 10000 5000) that loses nothing in 10 s, record it for '
+                        'SECONDS (default 300) and check every message is in a valid bag')
     opts = parser.parse_args()
     os.sched_setaffinity(0, {opts.cpu})
     tmp = Path(tempfile.mkdtemp(prefix='npam_bench_recorder_'))
     try:
+        if opts.soak > 0:
+            rates = [r for r in opts.rates if r > 0]
+            if rates == [10000.0, 20000.0]:  # the default list: probe a finer ladder
+                rates = [20000.0, 15000.0, 10000.0, 5000.0]
+            return soak(opts.soak, rates, opts.cpu, tmp)
         if opts.sustain > 0:
             for rate in (r for r in opts.rates if r > 0):
                 bench_dds(int(rate * opts.sustain), rate, opts.cpu, tmp)
