@@ -283,6 +283,11 @@ def test_bad_samples_stamps_missing_streams_and_dropouts_over_dds(session):
         str(pairer.unpaired), str(pairer.rejected), str(s.core.lost['plunge']),
         str(s.core.lost['pitch']))
     assert pairer.rejected == 3 and s.core.lost['plunge'] >= 600 + 60
+    forces, strokes = s.expected()
+    print(f'items 1-5: {len(forces)} wrenches and {len(strokes)} stroke means equal to the '
+          f'offline core; paired {pairer.paired}, unpaired {pairer.unpaired}, rejected '
+          f'{pairer.rejected}, lost plunge/pitch {s.core.lost["plunge"]}/{s.core.lost["pitch"]}, '
+          f'{len(s.statuses("fault"))} fault diagnostics')
     # estimates resumed: the last update is identified with the true kinematics
     last = s.last_update()
     assert last['kinematics_source'] == 'identified' and last['converged'] == 'true'
@@ -350,6 +355,10 @@ def test_kinematics_outside_the_domain_failed_updates_and_bad_parameters_over_dd
     assert failed and all(u['converged'] == 'false' for u in failed)
     # the fallbacks: during the failures the wrench kept the last good update
     assert any(u['kinematics_source'] == 'previous' for u in updates)
+    forces, strokes = s.expected()
+    print(f'items 6-8: {len(forces)} wrenches and {len(strokes)} stroke means equal to the '
+          f'offline core; {len(failed)} failed updates (previous kept), '
+          f'{len(s.statuses("fault"))} fault diagnostics')
     last = s.last_update()
     assert last['kinematics_source'] == 'identified' and last['option'] == '2'
     assert float(last['k']) == pytest.approx(1.41, rel=1e-3)
