@@ -374,3 +374,24 @@ def test_travel_clock_scalar_path_settles_to_the_periodic_solution():
     for _ in range(30):
         out = np.array([st.force_scalar(*r) for r in rows])
     assert np.mean(np.abs(out[:, 1] - fz)) < 0.01 * np.max(np.abs(fz))
+
+
+@pytest.mark.parametrize('pivot', [0.25, 0.5])
+def test_extended_model_with_theory_constants_reduces_to_theodorsen_at_small_amplitude(pivot):
+    """cl_sin = π (C = π sin 2α ≈ 2π α), gains 1, C(k) lag, no v_i: F̂z → Theodorsen's lift."""
+    const = ExtendedConstants(cl_pos=0.0, cl_neg=0.0, cl_sin=math.pi, cd0=0.0, cd2=0.0,
+                              g_am=1.0, g_rot=1.0)
+    terms = Terms(induced=False, sine_lift=True, added_mass=True, rotational=True,
+                  wagner='theodorsen')
+    rel = []
+    for eps in (0.02, 0.01):
+        kin = Kinematics(h0=eps, k=K, theta_m=0.0, theta0=eps, phi=math.radians(80))
+        model = ExtendedModel(const, terms, pivot)
+        t, fx, fz, _ = model.forces(kin, InducedVelocity(0.0, 0.0), 512)
+        ref = theodorsen_garrick(kin, t, pivot)
+        rel.append(np.max(np.abs(fz - ref.fz)) / np.max(np.abs(ref.fz)))
+        # the x-force is second order in the amplitude in both
+        assert np.max(np.abs(fx)) < 5 * eps * np.max(np.abs(fz))
+    assert rel[0] < 3e-3
+    # relative error O(ε²): Û = 1 + O(ε²), sin 2α = 2α + O(α³), cos θ = 1 + O(θ²)
+    assert rel[0] / rel[1] == pytest.approx(4.0, rel=0.1)
