@@ -38,6 +38,7 @@ def best_us(fn, repeat: int, number: int = 1) -> float:
 
 
 TERMS = {
+    'E* (recommended)': Terms(added_mass=True, rotational=True, wagner='jones', sine_lift=True),
     'all, chord, Jones': Terms(formulation='chord', added_mass=True, rotational=True,
                                wagner='jones', sine_lift=True, lev=True),
     'all, wind, Jones': Terms(added_mass=True, rotational=True, wagner='jones',
