@@ -65,6 +65,8 @@ NO_REVERSAL_PERIODS = 5.0
 """A stroke longer than this many nominal periods gives a WARN (no plunge reversal)."""
 DROPOUT_FACTOR = 1.5
 """A stamp gap beyond this many sample periods of a stream counts as lost samples."""
+PERIOD_AVERAGING = 64
+"""Samples over which a stream's sample period is averaged (exponentially)."""
 SILENT_STREAM_NS = 250_000_000
 """A stream whose newest stamp is this far behind the other stream's is silent (0.25 s)."""
 EXTRAPOLATION = 0.1
@@ -551,7 +553,7 @@ class EstimatorCore:
         self.late_updates = 0
         self._last_stamp: Optional[int] = None
         self._prev_stamp: Dict[str, Optional[int]] = {'plunge': None, 'pitch': None}
-        self._sample_dt: Dict[str, Optional[int]] = {'plunge': None, 'pitch': None}
+        self._sample_dt: Dict[str, Optional[float]] = {'plunge': None, 'pitch': None}
         self.lost: Dict[str, int] = {'plunge': 0, 'pitch': 0}
         self._silent: Dict[str, bool] = {'plunge': False, 'pitch': False}
         self._stroke_forces = 0
@@ -665,9 +667,11 @@ class EstimatorCore:
         prev, self._prev_stamp[stream] = self._prev_stamp[stream], stamp_ns
         if prev is not None and stamp_ns > prev:
             dt, period = stamp_ns - prev, self._sample_dt[stream]
-            if period is None or dt < period:
-                self._sample_dt[stream] = dt
-            elif dt > DROPOUT_FACTOR * period and dt <= MAX_GAP_NS:
+            if period is None:
+                self._sample_dt[stream] = float(dt)
+            elif dt <= DROPOUT_FACTOR * period:  # the sample period, robust to stamp jitter
+                self._sample_dt[stream] = period + (dt - period) / PERIOD_AVERAGING
+            elif dt <= MAX_GAP_NS:
                 n = max(int(round(dt / period)) - 1, 1)
                 self.lost[stream] += n
                 out.append(Fault(f'{stream}.dropout', f'{stream} stamp gap = {dt * 1e-6:.6g} ms '

@@ -287,7 +287,8 @@ def test_bad_samples_stamps_missing_streams_and_dropouts_over_dds(session):
     print(f'items 1-5: {len(forces)} wrenches and {len(strokes)} stroke means equal to the '
           f'offline core; paired {pairer.paired}, unpaired {pairer.unpaired}, rejected '
           f'{pairer.rejected}, lost plunge/pitch {s.core.lost["plunge"]}/{s.core.lost["pitch"]}, '
-          f'{len(s.statuses("fault"))} fault diagnostics')
+          f'{len(s.statuses("fault"))} fault diagnostics of '
+          f'{len({diag_values(f)["key"] for f in s.statuses("fault")})} kinds')
     # estimates resumed: the last update is identified with the true kinematics
     last = s.last_update()
     assert last['kinematics_source'] == 'identified' and last['converged'] == 'true'
@@ -358,7 +359,8 @@ def test_kinematics_outside_the_domain_failed_updates_and_bad_parameters_over_dd
     forces, strokes = s.expected()
     print(f'items 6-8: {len(forces)} wrenches and {len(strokes)} stroke means equal to the '
           f'offline core; {len(failed)} failed updates (previous kept), '
-          f'{len(s.statuses("fault"))} fault diagnostics')
+          f'{len(s.statuses("fault"))} fault diagnostics of '
+          f'{len({diag_values(f)["key"] for f in s.statuses("fault")})} kinds')
     last = s.last_update()
     assert last['kinematics_source'] == 'identified' and last['option'] == '2'
     assert float(last['k']) == pytest.approx(1.41, rel=1e-3)
@@ -610,3 +612,20 @@ def test_check_parameter_names_every_rejected_start_up_value():
             ('max_iterations', 0, 'max_iterations = 0 is invalid: allowed [1, 10000]')):
         assert check_parameter(name, value).startswith(reason)
     assert PERIOD_NS == 1_000_000 and T0_NS > 0
+
+
+def test_core_stamp_jitter_is_not_a_loss_but_a_gap_is():
+    # +-0.2 ms of stamp jitter at 1 kHz: no sample counted lost; then one sample missing
+    rng = random.Random(3)
+    core = EstimatorCore(EstimatorConfig())
+    events = []
+    for i in range(2000):
+        if i == 1500:
+            continue
+        ns, h, hd, th, thd = motion(i)
+        ns += int(rng.uniform(-2e5, 2e5))
+        events += core.add_plunge(ns, h, hd) + core.add_pitch(ns, th, thd)
+    faults = [e for e in events if isinstance(e, Fault)]
+    assert [f.key for f in faults] == ['plunge.dropout', 'pitch.dropout']
+    assert core.lost == {'plunge': 1, 'pitch': 1}
+    assert 'sample(s) lost (total 1)' in faults[0].message
