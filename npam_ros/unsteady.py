@@ -179,6 +179,42 @@ def added_mass_force(motion: Motion, pivot: float = 0.25, beta: float = 0.0) -> 
     return a * s - b * c, a * c + b * s
 
 
+ADDED_INERTIA = math.pi / 128.0
+"""Added moment of inertia of a plate about its mid-chord over ρc⁴: ``π(c/2)⁴/8``."""
+
+
+def added_mass_moment(motion: Motion, pivot: float = 0.25, beta: float = 0.0) -> np.ndarray:
+    """Non-circulatory pitching moment about the pivot, ``M̂ = M/(ρ U∞² c²)``, nose up > 0.
+
+    Kirchhoff/Lamb (Lamb 1932 §124; Newman 1977 §4.13): with the fluid
+    impulse ``P = m22 v_n e_n`` and angular impulse ``I_a θ̇`` about the
+    mid-chord (``I_a = π ρ c⁴/128``), the moment about the moving mid-chord
+    is ``−I_a θ̈ − (V_m × P)`` and about the pivot::
+
+        M̂_p = −(π/128) θ̈ − (π/4) v_c v_n + (½ − x_p)(π/4) v̇_n
+        v_c = V_m·e_c = ḣ sin(θ − β) + cos θ
+
+    (``V_m`` = mid-chord velocity relative to the far fluid; the second term
+    is Munk's moment, nose-up for a plate at positive incidence).  Small
+    angles (β = 0): ``M̂_p = (π/4)[θ − ḣ + (½ − x_p) ḧ − ((½ − x_p)² + 1/32) θ̈]``,
+    which is Theodorsen's non-circulatory moment plus ``(π/4) Q`` — Theodorsen
+    books that quasi-steady Munk part with the circulatory moment (his
+    circulatory lift then acts at c/4).  Checked by the energy balance
+    ``dT/dt = −(F̂·V_p + M̂ θ̇)``, ``T = ½(π/4) v_n² + ½(π/128) θ̇²``.
+    """
+    th = np.asarray(motion.theta, dtype=float)
+    td = np.asarray(motion.thetadot, dtype=float)
+    hd = np.asarray(motion.hdot, dtype=float)
+    d = 0.5 - pivot
+    vn = hd * np.cos(th - beta) - np.sin(th) - d * td
+    vn_dot = (np.asarray(motion.hddot, dtype=float) * np.cos(th - beta)
+              - hd * td * np.sin(th - beta) - td * np.cos(th)
+              - d * np.asarray(motion.thetaddot, dtype=float))
+    vc = hd * np.sin(th - beta) + np.cos(th)
+    return (-ADDED_INERTIA * np.asarray(motion.thetaddot, dtype=float)
+            - ADDED_MASS * vc * vn + d * ADDED_MASS * vn_dot)
+
+
 def theodorsen_noncirculatory_lift(hddot, thetadot, thetaddot, pivot: float = 0.25):
     """Theodorsen's (1935) non-circulatory lift ``F̂z = (π/4)(−ḧ + θ̇ + (½ − x_p) θ̈)`` (h up)."""
     return ADDED_MASS * (-np.asarray(hddot, dtype=float) + np.asarray(thetadot, dtype=float)
@@ -853,7 +889,8 @@ class ExtendedState:
 
 __all__ = ['ADDED_MASS', 'JONES_A', 'JONES_B', 'Motion', 'harmonic_accelerations',
            'CausalDerivative', 'normal_velocity', 'added_mass_force',
-           'theodorsen_noncirculatory_lift', 'rotational_circulation', 'theodorsen',
+           'theodorsen_noncirculatory_lift', 'added_mass_moment', 'ADDED_INERTIA',
+           'rotational_circulation', 'theodorsen',
            'jones_transfer', 'wagner_jones', 'periodic_filter', 'periodic_jones_travel',
            'WagnerFilter',
            'LinearTheoryResult', 'theodorsen_garrick', 'garrick_heave_mean_thrust', 'Terms',

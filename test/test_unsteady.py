@@ -395,3 +395,39 @@ def test_extended_model_with_theory_constants_reduces_to_theodorsen_at_small_amp
     assert rel[0] < 3e-3
     # relative error O(ε²): Û = 1 + O(ε²), sin 2α = 2α + O(α³), cos θ = 1 + O(θ²)
     assert rel[0] / rel[1] == pytest.approx(4.0, rel=0.1)
+
+
+def test_added_mass_moment_energy_balance_and_theodorsen_limit():
+    from npam_ros.unsteady import ADDED_INERTIA, added_mass_moment
+    kin = Kinematics.from_degrees(h0=0.8, k=1.2, theta_m_deg=10, theta0_deg=35, phi_deg=80,
+                                  beta_deg=15)
+    pivot = 0.3
+    t = kin.period_samples(20000)
+    m = Motion.from_kinematics(kin, t)
+    fx, fz = added_mass_force(m, pivot, kin.beta)
+    mom = added_mass_moment(m, pivot, kin.beta)
+    # power into the fluid = rate of change of its kinetic energy (frame of the far fluid)
+    vn = normal_velocity(m.hdot, m.theta, m.thetadot, pivot, kin.beta)
+    energy = 0.5 * ADDED_MASS * vn ** 2 + 0.5 * ADDED_INERTIA * m.thetadot ** 2
+    dt = t[1] - t[0]
+    de = (np.roll(energy, -1) - np.roll(energy, 1)) / (2 * dt)
+    vpx = m.hdot * math.sin(kin.beta) - 1.0
+    vpz = m.hdot * math.cos(kin.beta)
+    power = -(fx * vpx + fz * vpz + mom * m.thetadot)
+    assert np.max(np.abs(power - de)) < 1e-6 * np.max(np.abs(de))
+    # small angles: Theodorsen's non-circulatory moment + (π/4) Q (Munk part)
+    for p in (0.25, 0.5):
+        rel = []
+        for theta0 in (0.02, 0.01):
+            kin = Kinematics(h0=1.0, k=K, theta_m=0.0, theta0=theta0, phi=math.radians(70))
+            t, m = _motion(kin, 500)
+            a = 2 * p - 1
+            # Theodorsen (h down): πρb²[b a ḧ − U b (½ − a) α̇ − b² (⅛ + a²) α̈]; ours h up
+            th_nc = math.pi / 4 * (-0.5 * a * m.hddot - 0.5 * (0.5 - a) * m.thetadot
+                                   - 0.25 * (0.125 + a * a) * m.thetaddot)
+            q = m.theta - m.hdot + (0.75 - p) * m.thetadot
+            ref = th_nc + math.pi / 4 * q
+            rel.append(np.max(np.abs(added_mass_moment(m, p) - ref)) / np.max(np.abs(ref)))
+        # with h0/c = 1 the neglected terms (ḣ² sin θ, ...) are O(θ0) relative
+        assert rel[0] < 0.03
+        assert rel[0] / rel[1] == pytest.approx(2.0, rel=0.05)
