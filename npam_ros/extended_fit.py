@@ -278,15 +278,27 @@ def score(case: ReferenceCase, t, ct, cz, note: str = '') -> CaseScore:
 
 def predict_case(case: ReferenceCase, spec: ModelSpec, outcome: FitOutcome,
                  self_consistent: bool = True) -> ExtendedResult:
-    """Extended-model forces for a case: self-consistent v_i, or from the case means."""
+    """Extended-model forces for a case: self-consistent v_i, or from the case means.
+
+    If the momentum-theory branch has no solution for the (iterated) mean
+    forces (:class:`MomentumDomainError`, strong mean drag), the case is
+    predicted without induced velocity and the result is marked
+    ``converged = False``.
+    """
     model = ExtendedModel(outcome.constants(case.kin), spec.terms, case.pivot)
     means = None if self_consistent else case.means
     try:
         return model.predict(case.kin, case.n, means)
     except MomentumDomainError:
-        return model.predict(case.kin, case.n, None) if means is not None else \
-            ExtendedModel(model.constants, _no_induced(spec.terms), case.pivot).predict(
-                case.kin, case.n)
+        r = ExtendedModel(model.constants, _no_induced(spec.terms), case.pivot).predict(
+            case.kin, case.n)
+        return replace(r, converged=False, residual=math.inf)
+
+
+def _note(r: ExtendedResult) -> str:
+    if r.converged:
+        return ''
+    return 'v_i = 0 (no momentum solution)' if math.isinf(r.residual) else 'v_i not converged'
 
 
 def _no_induced(terms: Terms) -> Terms:
@@ -300,7 +312,7 @@ def in_sample(cases: Sequence[ReferenceCase], spec: ModelSpec,
     scores = {}
     for c in cases:
         r = predict_case(c, spec, out, self_consistent)
-        scores[c.name] = score(c, r.t, r.ct, r.cz, '' if r.converged else 'v_i not converged')
+        scores[c.name] = score(c, r.t, r.ct, r.cz, _note(r))
     return out, scores
 
 
@@ -316,7 +328,7 @@ def leave_one_out(cases: Sequence[ReferenceCase], spec: ModelSpec,
         out = fit_constants(others, spec)
         r = predict_case(c, spec, out, self_consistent)
         fits[c.name] = out
-        scores[c.name] = score(c, r.t, r.ct, r.cz, '' if r.converged else 'v_i not converged')
+        scores[c.name] = score(c, r.t, r.ct, r.cz, _note(r))
     return fits, scores
 
 
@@ -471,7 +483,8 @@ def markdown_tables(comp: Comparison) -> List[str]:
             s = per.get(case)
             if s is None:
                 continue
-            lines.append(f'| {label} | {s.ct.eps_avg:.3f} | {s.ct.eps_max:.3f} | '
+            mark = f' ({s.note})' if s.note.startswith('v_i') else ''
+            lines.append(f'| {label}{mark} | {s.ct.eps_avg:.3f} | {s.ct.eps_max:.3f} | '
                          f'{s.ct.sigma:.3f} | {s.cz.eps_avg:.3f} | {s.cz.eps_max:.3f} | '
                          f'{s.cz.sigma:.3f} |')
     lines += ['', '### Fitted constants (in-sample, all cases)', '',

@@ -196,3 +196,18 @@ def test_tied_constants_round_trip_and_recommended_spec():
     assert c.cl_neg == c.cl_pos == pytest.approx(1.3, abs=1e-6)
     assert c.cl_sin == pytest.approx(0.3, abs=1e-6) and c.g_am == 1.0 and c.g_rot == 1.0
     assert star.followers() == {'cl_neg': 'cl_pos'}
+
+
+def test_prediction_outside_momentum_theory_falls_back_to_no_induced_velocity():
+    from npam_ros.extended_fit import FitOutcome, predict_case
+    kin = Kinematics.from_degrees(1.0, 1.41, 20, 30, 30)
+    heavy = ExtendedConstants(cd0=6.0, cd2=0.0)
+    r0 = ExtendedModel(heavy, Terms(induced=False)).predict(kin, n=240)
+    case = ReferenceCase('2000', kin, r0.fx, r0.fz)
+    spec = ModelSpec('drag', Terms(), fit=('cd0',), fixed=heavy)
+    outcome = FitOutcome(spec, {'cd0': 6.0}, 0.0, ('2000',))
+    r = predict_case(case, spec, outcome)
+    assert not r.converged and math.isinf(r.residual)
+    np.testing.assert_allclose(r.fz, r0.fz, atol=1e-14)
+    _, scores = in_sample([case], spec)
+    assert scores['2000'].note == 'v_i = 0 (no momentum solution)'
