@@ -28,13 +28,23 @@ from npam_ros.unsteady import ExtendedConstants, ExtendedModel, Motion, Terms
 
 def best_us(fn, repeat: int, number: int = 1) -> float:
     """Best-of-``repeat`` wall time of ``number`` calls, in µs per call."""
-    times = []
+    return best_pair_us(fn, fn, repeat, number)[0]
+
+
+def best_pair_us(fa, fb, repeat: int, number: int = 1):
+    """Best-of-``repeat`` µs per call of ``fa`` and ``fb``, timed alternately.
+
+    Interleaving puts both under the same load (the machine is shared with
+    OpenFOAM), so their ratio is steadier than two separate best-ofs.
+    """
+    ta, tb = [], []
     for _ in range(repeat):
-        t0 = time.perf_counter()
-        for _ in range(number):
-            fn()
-        times.append((time.perf_counter() - t0) / number)
-    return min(times) * 1e6
+        for fn, out in ((fa, ta), (fb, tb)):
+            t0 = time.perf_counter()
+            for _ in range(number):
+                fn()
+            out.append((time.perf_counter() - t0) / number)
+    return min(ta) * 1e6, min(tb) * 1e6
 
 
 TERMS = {
@@ -68,15 +78,18 @@ def main() -> None:
         m = Motion.from_kinematics(kin, t)
         one = (float(m.hdot[7]), float(m.hddot[7]), float(m.theta[7]), float(m.thetadot[7]),
                float(m.thetaddot[7]))
-        npam_s = best_us(lambda: st.force_scalar(one[0], one[2]), a.repeat, 5000)
-        npam_v = best_us(lambda: st.force(hd, th), a.repeat, 20) / n
         for label, terms in TERMS.items():
             model = ExtendedModel(ExtendedConstants(), terms, 0.25)
             es = model.state(st.induced, kin.period / n)
-            ext_s = best_us(lambda: es.force_scalar(*one), a.repeat, 5000)
+            npam_s, ext_s = best_pair_us(lambda: st.force_scalar(one[0], one[2]),
+                                         lambda: es.force_scalar(*one), a.repeat, 5000)
             vec_terms = replace(terms, wagner='theodorsen' if terms.wagner != 'none' else 'none')
             vm = ExtendedModel(ExtendedConstants(), vec_terms, 0.25)
-            ext_v = best_us(lambda: vm.forces(kin, st.induced, n), a.repeat, 5) / n
+            npam_v, ext_v = best_pair_us(lambda: st.force(hd, th),
+                                         lambda: vm.forces(kin, st.induced, n,
+                                                           contributions=False),
+                                         a.repeat, 5)
+            npam_v, ext_v = npam_v / n, ext_v / n
             ratios_s.append(ext_s / npam_s)
             ratios_v.append(ext_v / npam_v)
             print(f'{name:6} {label:20} {npam_s:9.2f} {ext_s:9.2f} {ext_s / npam_s:6.2f} '

@@ -847,12 +847,15 @@ class ExtendedState:
         vz = w - hdot * cb
         speed = math.sqrt(vx * vx + vz * vz)
         alpha = theta - math.atan2(-vz, vx)
+        s, c = math.sin(theta), math.cos(theta)
         gam = speed * (clp if alpha >= 0.0 else cln)
-        if cls:
-            gam += speed * cls * math.sin(2.0 * alpha)
-        if clv:
-            sa = math.sin(alpha)
-            gam += speed * clv * sa * abs(sa)
+        if cls or clv:
+            # Û sin α = s Vx + c Vz and Û cos α = c Vx − s Vz (α = θ − ε, tan ε = −Vz/Vx)
+            us, uc = s * vx + c * vz, c * vx - s * vz
+            if cls:
+                gam += 2.0 * cls * us * uc / speed
+            if clv:
+                gam += clv * us * abs(us) / speed
         if rot:
             gam += rot * thetadot
         if lag:
@@ -866,17 +869,13 @@ class ExtendedState:
         if wind:
             fx = drag * vx - gam * vz
             fz = gam * vx + drag * vz
-            if not am:
-                return fx, fz
-            s, c = math.sin(theta), math.cos(theta)
         else:
-            s, c = math.sin(theta), math.cos(theta)
             gam *= speed
             drag *= speed
             fx = gam * s + drag * c
             fz = gam * c - drag * s
-            if not am:
-                return fx, fz
+        if not am:
+            return fx, fz
         if beta:
             sb, cb = math.sin(theta - beta), math.cos(theta - beta)
         else:
