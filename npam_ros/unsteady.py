@@ -829,10 +829,10 @@ class ExtendedState:
                    math.pi * (0.75 - model.pivot) * c.g_rot if tm.rotational else 0.0,
                    0.5 - model.pivot, tm.formulation == 'wind', lag is not None,
                    lag.direct if lag else 1.0, JONES_A[0], JONES_A[1],
-                   lag.decay[0] if lag else 0.0, lag.decay[1] if lag else 0.0)
+                   lag.decay[0] if lag else 0.0, lag.decay[1] if lag else 0.0,
+                   tm.wagner == 'travel')
         # 'travel': the decays depend on Û per sample, exp(−2 b_i Û dt)
-        self._travel = (-2.0 * JONES_B[0] * dt, -2.0 * JONES_B[1] * dt) \
-            if tm.wagner == 'travel' else None
+        self._travel = (-2.0 * JONES_B[0] * dt, -2.0 * JONES_B[1] * dt)
 
     def reset(self, circulation: float = 0.0) -> None:
         """Set the Wagner states to a settled circulation Γ̂ (default 0: impulsive start)."""
@@ -842,7 +842,7 @@ class ExtendedState:
                      thetaddot: float) -> Tuple[float, float]:
         """``(F̂x, F̂z)`` of one sample (see :func:`motion_basis` for every term)."""
         (ux, w, sb, cb, beta, clp, cln, cls, clv, cd0, cd2, am, rot, hm, wind, lag, d0, a1,
-         a2, e1, e2) = self._p
+         a2, e1, e2, travel) = self._p
         vx = ux - hdot * sb
         vz = w - hdot * cb
         speed = math.sqrt(vx * vx + vz * vz)
@@ -859,11 +859,11 @@ class ExtendedState:
         if rot:
             gam += rot * thetadot
         if lag:
-            if self._travel is not None:
+            if travel:
                 e1, e2 = math.exp(self._travel[0] * speed), math.exp(self._travel[1] * speed)
             x1, x2 = self.x1, self.x2
-            self.x1 = e1 * x1 + (1.0 - e1) * gam
-            self.x2 = e2 * x2 + (1.0 - e2) * gam
+            self.x1 = gam + e1 * (x1 - gam)
+            self.x2 = gam + e2 * (x2 - gam)
             gam = d0 * gam + a1 * x1 + a2 * x2
         drag = speed * (cd0 + cd2 * alpha * alpha)
         if wind:
