@@ -58,6 +58,9 @@ JONES_A = (0.165, 0.335)
 JONES_B = (0.0455, 0.3)
 """Rates of Jones' approximation per semichord travelled, ``s = 2 t̂``."""
 
+COARSE_SAMPLES = 256
+"""Grid of the first, cheap stage of the self-consistent induced-velocity iteration."""
+
 WAGNER_MODES = ('none', 'jones', 'theodorsen', 'travel')
 FORMULATIONS = ('wind', 'chord')
 
@@ -770,17 +773,29 @@ class ExtendedModel:
             iv = induced_velocity(check_finite('mean_forces[0]', mean_forces[0]),
                                   check_finite('mean_forces[1]', mean_forces[1]), kin.h0)
             return self._result(kin, iv, n, 1, True, 0.0)
-        x = np.zeros(2)
+        # converge on a coarse grid first (cheap), then polish on the n-sample grid
+        x, total = np.zeros(2), 0
+        for grid in ((min(int(n), COARSE_SAMPLES),) if n > COARSE_SAMPLES else ()) + (n,):
+            x, iv, it, ok, res = self._fixed_point(kin, grid, x, tol, int(max_iter))
+            total += it
+        return self._result(kin, iv, n, total, ok, res)
+
+    def _fixed_point(self, kin: Kinematics, n: int, x: np.ndarray, tol: float, max_iter: int):
+        """Anderson(1) iteration of the period-mean forces on an ``n``-sample grid."""
+        t = kin.period_samples(n)
+        motion = Motion.from_kinematics(kin, t)
         prev_x = prev_r = None
         res = math.inf
         iv = InducedVelocity(0.0, 0.0)
-        for it in range(1, int(max_iter) + 1):
+        for it in range(1, max_iter + 1):
             iv = induced_velocity(x[0], x[1], kin.h0, iv.speed)
-            _, fx, fz, _ = self.forces(kin, iv, n, contributions=False)
-            r = np.array([fx.mean(), fz.mean()]) - x
+            basis = motion_basis(motion, self.terms, iv, self.pivot, kin.beta, kin.k, True)
+            mx = sum(getattr(self.constants, k) * b[0].mean() for k, b in basis.items())
+            mz = sum(getattr(self.constants, k) * b[1].mean() for k, b in basis.items())
+            r = np.array([mx, mz]) - x
             res = float(np.max(np.abs(r)))
             if res < tol:
-                return self._result(kin, iv, n, it, True, res)
+                return x, iv, it, True, res
             new = x + r
             if prev_x is not None:
                 dr = r - prev_r
@@ -789,7 +804,7 @@ class ExtendedModel:
                     new = new - (float(r @ dr) / den) * ((x - prev_x) + dr)
             prev_x, prev_r = x, r
             x = new
-        return self._result(kin, iv, n, int(max_iter), False, res)
+        return x, iv, max_iter, False, res
 
     def _result(self, kin, iv, n, it, ok, res) -> ExtendedResult:
         t, fx, fz, contrib = self.forces(kin, iv, n)
