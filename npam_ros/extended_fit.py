@@ -407,6 +407,7 @@ def default_specs() -> List[ModelSpec]:
     odd = ExtendedConstants(cl_pos=0.0, cl_neg=0.0)
     out += [
         replace(star, label='E* with Cl± (jump at α = 0)', tied=()),
+        replace(star, label='E*, cl_0 = c0 + c1 θm', theta_m_linear=('cl_pos',)),
         replace(star, label='E*, Jones lag (onboard form)',
                 terms=replace(star.terms, wagner='jones')),
         replace(star, label='E*, lag on travelled distance',

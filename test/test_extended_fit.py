@@ -211,3 +211,21 @@ def test_prediction_outside_momentum_theory_falls_back_to_no_induced_velocity():
     np.testing.assert_allclose(r.fz, r0.fz, atol=1e-14)
     _, scores = in_sample([case], spec)
     assert scores['2000'].note == 'v_i = 0 (no momentum solution)'
+
+
+def test_tied_and_theta_m_linear_together():
+    from npam_ros.extended_fit import recommended_spec
+    star = replace(recommended_spec(), theta_m_linear=('cl_pos',))
+    true = replace(TRUE, g_am=1.0, g_rot=1.0)
+    cases = []
+    for tm, ph in GRID:
+        kin = Kinematics.from_degrees(1.0, 1.41, tm, 30, ph)
+        cl0 = 0.2 + 1.5 * kin.theta_m
+        r = ExtendedModel(replace(true, cl_pos=cl0, cl_neg=cl0), star.terms).predict(
+            kin, n=240, tol=1e-12)
+        cases.append(ReferenceCase(f'{tm:02d}{ph}', kin, r.fx, r.fz))
+    out = fit_constants(cases, star)
+    assert out.values['cl_pos'] == pytest.approx(0.2, abs=1e-6)
+    assert out.values['cl_pos_tm'] == pytest.approx(1.5, abs=1e-6)
+    c = out.constants(cases[2].kin)
+    assert c.cl_neg == c.cl_pos == pytest.approx(0.2 + 1.5 * cases[2].kin.theta_m, abs=1e-6)
