@@ -148,7 +148,10 @@ class ModelSpec:
     ``theta_m_linear`` become ``c0 + c1 θm`` (two fitted numbers, the
     second called ``<name>_tm``).  ``tied`` pairs ``(follower, leader)``
     make the follower equal to the leader (e.g. ``('cl_neg', 'cl_pos')``:
-    one lift constant for both signs of α, no jump at α = 0).
+    one lift constant for both signs of α, no jump at α = 0).  ``prior``
+    maps a fitted number to ``(value, weight)``: a ridge penalty
+    ``weight (x − value)²`` per case, in units of the mean square force
+    error (e.g. ``{'g_am': (1.0, 0.1)}`` pulls the added-mass gain to theory).
     """
 
     label: str
@@ -157,6 +160,7 @@ class ModelSpec:
     fixed: ExtendedConstants = field(default_factory=ExtendedConstants)
     theta_m_linear: Tuple[str, ...] = ()
     tied: Tuple[Tuple[str, str], ...] = ()
+    prior: Dict[str, Tuple[float, float]] = field(default_factory=dict)
 
     def fitted(self) -> Tuple[str, ...]:
         """Names of the fitted base constants (followers of ``tied`` excluded)."""
@@ -249,7 +253,16 @@ def fit_constants(cases: Sequence[ReferenceCase], spec: ModelSpec) -> FitOutcome
     a = np.vstack([r[0] for r in rows])
     b = np.concatenate([r[1] for r in rows])
     names = spec.parameters()
-    x, *_ = np.linalg.lstsq(a, b, rcond=None)
+    pa, pb = [], []
+    for name, (value, weight) in spec.prior.items():
+        if name in names and weight > 0.0:   # ridge row √w (x − x0) per case-weight unit
+            row = np.zeros(len(names))
+            row[names.index(name)] = math.sqrt(weight * len(cases))
+            pa.append(row)
+            pb.append(row[names.index(name)] * value)
+    aa = np.vstack([a] + [np.array(pa)]) if pa else a
+    bb = np.concatenate([b, np.array(pb)]) if pb else b
+    x, *_ = np.linalg.lstsq(aa, bb, rcond=None)
     # rows carry 1/√n: Σ rows² / (2 N) is the case-averaged mean square of ΔF̂x, ΔF̂z
     rms = float(np.sqrt(np.sum((a @ x - b) ** 2) / (2 * len(cases))))
     return FitOutcome(spec, dict(zip(names, map(float, x))), rms,

@@ -229,3 +229,14 @@ def test_tied_and_theta_m_linear_together():
     assert out.values['cl_pos_tm'] == pytest.approx(1.5, abs=1e-6)
     c = out.constants(cases[2].kin)
     assert c.cl_neg == c.cl_pos == pytest.approx(0.2 + 1.5 * cases[2].kin.theta_m, abs=1e-6)
+
+
+def test_prior_pulls_a_constant_towards_its_value():
+    cases = synthetic(ALL_CHORD)                  # true g_am = 0.95
+    free = fit_constants(cases, ModelSpec('t', ALL_CHORD))
+    strong = fit_constants(cases, ModelSpec('t', ALL_CHORD, prior={'g_am': (1.0, 1e8)}))
+    none = fit_constants(cases, ModelSpec('t', ALL_CHORD, prior={'g_am': (1.0, 0.0)}))
+    assert free.values['g_am'] == pytest.approx(0.95, abs=1e-6)
+    assert none.values == pytest.approx(free.values, abs=1e-12)
+    assert strong.values['g_am'] == pytest.approx(1.0, abs=1e-4)
+    assert strong.rms > free.rms
