@@ -134,8 +134,13 @@ class ForceLaw:
         cl = np.where(pos, self.lift_pos, self.lift_neg)
         if self.e_model == 'constant':
             inv_e = np.where(pos, self._inv_e[0], self._inv_e[1])
-        else:
-            inv_e = 1.0 / efficiency_parabolic(alpha, c.cl_pos, c.cl_neg, c.k1, c.k2)
+        else:  # 1/E = sign(α) Cd_cut / Cl± (validated constants: no checks on the hot path)
+            a = np.asarray(alpha, dtype=float)
+            cl_ref = np.where(pos, c.cl_pos, c.cl_neg)
+            cd = c.k1 + c.k2 * a * a
+            cd_cut = np.where(cd < 0.0, -1.0, 1.0) * np.maximum(np.abs(cd),
+                                                                CUTOFF_RATIO * np.abs(cl_ref))
+            inv_e = np.where(pos, 1.0, -1.0) * cd_cut / cl_ref
         return cl, np.where(pos, 1.0, -1.0) * cl * inv_e
 
     def lift_drag_scalar(self, alpha: float) -> Tuple[float, float]:

@@ -265,6 +265,23 @@ def _result(option, e_model, kin, n, state, means_in, means_out, iterations, his
                       iterations, True, cl0, tuple(history))
 
 
+def _anderson_weights(dfs, r):
+    """Least-squares weights ``γ`` minimising ``|r − Σ γ_j Δf_j|`` (2-D, closed form).
+
+    Uses the last two residual differences when they are well conditioned,
+    else the last one alone.  Returns the weights and the indices they apply to.
+    """
+    last = dfs[-1]
+    if len(dfs) >= 2:
+        a, b = dfs[-2], last
+        det = a[0] * b[1] - a[1] * b[0]
+        if abs(det) > 1e-10 * float(a @ a + b @ b):  # square 2x2 system: solve exactly
+            return ((r[0] * b[1] - r[1] * b[0]) / det,
+                    (a[0] * r[1] - a[1] * r[0]) / det), (len(dfs) - 2, len(dfs) - 1)
+    denom = float(last @ last)
+    return ((float(last @ r) / denom,), (len(dfs) - 1,)) if denom > 0.0 else ((), ())
+
+
 def option2(kin: Kinematics, coeffs: Coefficients, e_model: str = 'constant',
             initial_guess: Sequence[float] = (0.0, 0.0), n: int = DEFAULT_SAMPLES,
             tol: float = DEFAULT_TOL, max_iter: int = 200,
@@ -338,10 +355,9 @@ def option2(kin: Kinematics, coeffs: Coefficients, e_model: str = 'constant',
             dxs.clear()
             dfs.clear()
         if dfs:  # Anderson mixing: least-squares combination of the last residuals
-            df = np.array(dfs).T
-            gamma = np.linalg.lstsq(df, r, rcond=1e-12)[0]
+            gamma, cols = _anderson_weights(dfs, r)
             fallback = new
-            new = new - (np.array(dxs).T + step * df) @ gamma
+            new = new - sum(g * (dxs[j] + step * dfs[j]) for g, j in zip(gamma, cols))
         prev_x, prev_f = x, r
         x = new
     raise ConvergenceError(
