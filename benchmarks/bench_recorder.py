@@ -168,27 +168,30 @@ def bench_dds(count: int, rate: float, cpu: int, tmp: Path) -> dict:
 
 
 def soak(seconds: float, rates, cpu: int, tmp: Path, probe: float = 10.0) -> int:
-    """The highest of ``rates`` that loses nothing for ``probe`` s, then held ``seconds``.
+    """The highest of ``rates`` that loses nothing, held for ``seconds``.
 
-    Every message must be received, written and read back (by BagReader and
-    rosbags): exit status 0, else 1.
+    Each rate, highest first, is probed for ``probe`` s and, if nothing is
+    lost, held for ``seconds``; a soak that loses messages steps down to the
+    next rate.  Every message must be received, written and read back (by
+    BagReader and rosbags): exit status 0 for the first rate that passes,
+    1 if none does.
     """
     def complete(r: dict) -> bool:
         return r['count'] == r['received'] == r['written'] == r['read'] == r['rosbags']
     for rate in sorted(rates, reverse=True):
         print(f'probe {rate:.0f} msg/s for {probe:g} s', flush=True)
-        if complete(bench_dds(int(rate * probe), rate, cpu, tmp)):
-            break
-    else:
-        print('no rate sustained without loss')
-        return 1
-    print(f'soak at {rate:.0f} msg/s for {seconds:g} s', flush=True)
-    r = bench_dds(int(rate * seconds), rate, cpu, tmp)
-    ok = complete(r)
-    print(f'soak {"PASS" if ok else "FAIL"}: {r["count"]} published, {r["received"]} received, '
-          f'{r["written"]} written, {r["read"]} read back ({r["rosbags"]} by rosbags) at '
-          f'{r["rate"]:.0f} msg/s sustained for {seconds:g} s')
-    return 0 if ok else 1
+        if not complete(bench_dds(int(rate * probe), rate, cpu, tmp)):
+            continue
+        print(f'soak at {rate:.0f} msg/s for {seconds:g} s', flush=True)
+        r = bench_dds(int(rate * seconds), rate, cpu, tmp)
+        ok = complete(r)
+        print(f'soak {"PASS" if ok else "FAIL"}: {r["count"]} published, {r["received"]} '
+              f'received, {r["written"]} written, {r["read"]} read back ({r["rosbags"]} by '
+              f'rosbags) at {r["rate"]:.0f} msg/s for {seconds:g} s', flush=True)
+        if ok:
+            return 0
+    print('no rate sustained without loss')
+    return 1
 
 
 def bench_drain(count: int, cpu: int, tmp: Path) -> None:
@@ -261,9 +264,9 @@ def main() -> int:
                         help='load run only: record each paced rate for this long (e.g. 300) '
                         'and check every message is in a valid bag')
     parser.add_argument('--soak', type=float, nargs='?', const=300.0, default=0.0,
-                        metavar='SECONDS', help='soak: find the highest of --rates (default '
-                        '20000 15000 10000 5000) that loses nothing in 10 s, record it for '
-                        'SECONDS (default 300) and check every message is in a valid bag')
+                        metavar='SECONDS', help='soak: the highest of --rates (default 20000 '
+                        '15000 10000 5000) that loses nothing in a 10 s probe and then for '
+                        'SECONDS (default 300), every message checked in a valid bag')
     opts = parser.parse_args()
     os.sched_setaffinity(0, {opts.cpu})
     tmp = Path(tempfile.mkdtemp(prefix='npam_bench_recorder_'))
