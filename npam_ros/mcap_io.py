@@ -498,6 +498,7 @@ class BagWriter:
         self._start_ns: Optional[int] = None
         self._end_ns: Optional[int] = None
         self._closed = False
+        self._metadata_stale = False
         self._extra_metadata: Dict[str, Dict[str, str]] = {}
         self._open_next()
 
@@ -570,7 +571,8 @@ class BagWriter:
         self._check_open()
         self._finish_file()
         self._open_next()
-        self._write_metadata_file()
+        # on a failing destination the old file list stays on disk: rewrite it on recovery
+        self._metadata_stale = not self._write_metadata_file()
 
     # ---- topics and messages
     def _check_open(self) -> None:
@@ -690,8 +692,10 @@ class BagWriter:
         self._retired = still
         if self._file is not None and not self._file.spool.retry(force=force):
             ok = False
-        if ok and self._closed and not self._write_metadata_file():
-            ok = False  # e.g. the disk is still full: a stale metadata.yaml would hide files
+        if ok and (self._closed or self._metadata_stale):
+            # e.g. the disk is still full: a stale metadata.yaml would hide split files
+            ok = self._write_metadata_file()
+            self._metadata_stale = not ok
         return ok
 
     def metadata(self) -> Dict[str, Any]:

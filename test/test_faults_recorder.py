@@ -106,6 +106,11 @@ def test_destination_fills_up_while_splitting_then_space_returns(tmp_path, disk)
         assert on_disk <= disk.SIZE
         disk.grow(rec.pid)
         wait_for_line(str(tmp_path / 'rec.log'), r'writable again; backlog written', 10, rec)
+        # the file list written at the splits made while the disk was full is current again
+        listed = yaml.safe_load((bag / 'metadata.yaml').read_text())[
+            'rosbag2_bagfile_information']['relative_file_paths']
+        assert listed == sorted((f.name for f in bag.glob('*.mcap')),
+                                key=lambda n: int(n[4:-5]))
         rc = finish(rec, sig=signal.SIGTERM)
     finally:
         finish(pub)
