@@ -100,8 +100,12 @@ def _speed_root(c2: float, n_x: float, u_inf: float, guess: float = 0.0) -> floa
     roots = np.roots([1.0, -2.0 * n_x * u_inf, u_inf * u_inf, 0.0, -c2])
     real = roots[np.abs(roots.imag) <= 1e-7 * max(1.0, float(np.max(np.abs(roots))))].real
     s = float(np.min(real[real > 0.0]))
-    p, dp = _quartic(s, c2, n_x, u_inf)  # one Newton polish step
-    return s - p / dp if dp > 0.0 else s
+    p, dp = _quartic(s, c2, n_x, u_inf)  # one Newton polish step, only if it is sound
+    if dp > 0.0:
+        polished = s - p / dp  # (at a double root, the turbulent-wake limit, dp -> 0)
+        if abs(polished - s) <= 1e-6 * s and abs(_quartic(polished, c2, n_x, u_inf)[0]) < abs(p):
+            return polished
+    return s
 
 
 def solve_disc(fx: float, fz: float, disc_height: float, u_inf: float = 1.0,

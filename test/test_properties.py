@@ -2,7 +2,7 @@
 
 import math
 
-from hypothesis import assume, given, settings, strategies as st
+from hypothesis import assume, example, given, settings, strategies as st
 import numpy as np
 
 from npam_ros.coefficients import Coefficients
@@ -26,6 +26,7 @@ forces = st.floats(-5.0, 5.0)
 
 @settings(max_examples=300, deadline=None)
 @given(forces, forces, st.floats(0.05, 5.0))
+@example(3.0, 5.960464477539063e-08, 3.0)  # the turbulent-wake limit: a double root
 def test_induced_velocity_satisfies_momentum_equations(fx, fz, h0):
     try:
         v = induced_velocity(fx, fz, h0)
