@@ -4,7 +4,8 @@ This is the main job (``npam demo``) and the replay test an MAV team puts in
 its CI (``npam replay-test BAG``):
 
 1. start the recorder (all of the bag's topics plus the estimator's outputs)
-   and a fresh estimator (``--params-file``, default ``config/estimator.yaml``);
+   and a fresh estimator (``--params-file``, default ``config/estimator.yaml``,
+   with reliable state subscriptions so that nothing is lost under load);
 2. wait until the recorder subscribes to the estimator's ``wrench``;
 3. replay the bag (it waits until both the estimator and the recorder
    subscribe to the state topics, so nothing is lost);
@@ -25,6 +26,7 @@ from pathlib import Path
 import signal
 import subprocess
 import sys
+import threading
 import time
 from typing import Dict, List, Optional
 
@@ -86,19 +88,43 @@ def _stop(proc: subprocess.Popen, timeout: float = 15.0) -> int:
     return proc.wait()
 
 
-def _wait_for_subscriber(topic: str, count: int, env, timeout: float,
-                         procs: List[subprocess.Popen]) -> None:
-    """Block until ``topic`` has ``count`` subscriptions (graph query from a helper node)."""
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    os.environ['ROS_DOMAIN_ID'] = env['ROS_DOMAIN_ID']
-    import rclpy
-    from rclpy.context import Context
-    ctx = Context()
-    rclpy.init(context=ctx)
-    try:
-        node = rclpy.create_node('npam_pipeline_probe', context=ctx)
+class _Probe:
+    """An in-process node that watches the graph and counts the estimator's ``wrench``."""
+
+    def __init__(self, env):
+        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        os.environ['ROS_DOMAIN_ID'] = env['ROS_DOMAIN_ID']
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from geometry_msgs.msg import WrenchStamped
+        self._rclpy = rclpy
+        self.ctx = Context()
+        rclpy.init(context=self.ctx)
+        self.node = rclpy.create_node('npam_pipeline_probe', context=self.ctx)
+        self.count = 0
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        self.node.create_subscription(WrenchStamped, '/wrench', self._on_wrench, qos)
+        self.executor = SingleThreadedExecutor(context=self.ctx)
+        self.executor.add_node(self.node)
+        self._stop = threading.Event()
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _on_wrench(self, _msg) -> None:
+        self.count += 1
+
+    def _spin(self) -> None:
+        while not self._stop.is_set() and self.ctx.ok():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def wait_for_subscribers(self, topic: str, count: int, timeout: float,
+                             procs: List[subprocess.Popen]) -> None:
+        """Block until ``topic`` has ``count`` subscriptions besides this probe's."""
         deadline = time.monotonic() + timeout
-        while node.count_subscribers(topic) < count:
+        own = 1 if topic == '/wrench' else 0
+        while self.node.count_subscribers(topic) < count + own:
             for p in procs:
                 if p.poll() is not None:
                     raise RuntimeError(f'{p.args[2]} exited with status {p.returncode} '
@@ -107,9 +133,26 @@ def _wait_for_subscriber(topic: str, count: int, env, timeout: float,
                 raise RuntimeError(f'timed out after {timeout:g} s waiting for {count} '
                                    f'subscriber(s) on {topic}')
             time.sleep(0.05)
-        node.destroy_node()
-    finally:
-        rclpy.try_shutdown(context=ctx)
+
+    def wait_for_wrenches(self, expected: int, idle: float = 2.0, timeout: float = 60.0):
+        """Wait until ``expected`` wrenches arrived, or none for ``idle`` seconds."""
+        deadline = time.monotonic() + timeout
+        last, since = self.count, time.monotonic()
+        while self.count < expected and time.monotonic() < deadline:
+            time.sleep(0.05)
+            if self.count != last:
+                last, since = self.count, time.monotonic()
+            elif time.monotonic() - since > idle:
+                break
+        time.sleep(0.3)  # the recorder's subscription sees the same samples
+
+    def close(self) -> None:
+        """Stop spinning, join the thread, shut the context down."""
+        self._stop.set()
+        self.thread.join()
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self._rclpy.try_shutdown(context=self.ctx)
 
 
 def run_pipeline(bag, out_dir, params_file: Optional[str] = None, rate: float = 1.0,
@@ -133,32 +176,38 @@ def run_pipeline(bag, out_dir, params_file: Optional[str] = None, rate: float = 
     est_argv = [py, '-m', 'npam_ros.nodes.estimator', '--ros-args']
     if params_file:
         est_argv += ['--params-file', str(params_file)]
-    est_argv += list(estimator_args or [])
+    # replay publishes reliably: a reliable reader makes the run lossless and so exactly
+    # reproducible under load (a best-effort one may drop samples when the CPU is busy)
+    est_argv += ['-p', 'qos_reliability:=reliable'] + list(estimator_args or [])
     rec_argv = [py, '-m', 'npam_ros.nodes.recorder', '--ros-args', '-p',
                 f'output:={recorded}', '-p', 'topics:=[' + ','.join(topics) + ']']
+    from .mcap_io import BagReader
+    source = BagReader(bag)
+    expected = source.topics[source.resolve_topic('/plunge_state')].message_count
+    probe = _Probe(env)
     recorder = _start('recorder', rec_argv, env, out_dir)
     estimator = _start('estimator', est_argv, env, out_dir)
     procs = [recorder, estimator]
     try:
-        _wait_for_subscriber('/wrench', 1, env, timeout, procs)
-        replay = subprocess.run(
-            [py, '-m', 'npam_ros.nodes.replay', str(bag), '--rate', str(rate),
-             '--topics', *STATE_TOPICS, *([REFERENCE_TOPIC] if _has_topic(bag, REFERENCE_TOPIC)
-                                          else []),
-             '--wait-for-subscribers', '2', '--wait-topics', *STATE_TOPICS,
-             '--wait-timeout', str(timeout)],
-            env=env, stdout=open(logs['replay'], 'wb'), stderr=subprocess.STDOUT,
-            timeout=timeout + 600)
+        probe.wait_for_subscribers('/wrench', 1, timeout, procs)
+        with open(logs['replay'], 'wb') as replay_log:
+            replay = subprocess.run(
+                [py, '-m', 'npam_ros.nodes.replay', str(bag), '--rate', str(rate),
+                 '--topics', *STATE_TOPICS,
+                 *([REFERENCE_TOPIC] if REFERENCE_TOPIC in source.topics else []),
+                 '--wait-for-subscribers', '2', '--wait-topics', *STATE_TOPICS,
+                 '--wait-timeout', str(timeout)],
+                env=env, stdout=replay_log, stderr=subprocess.STDOUT, timeout=timeout + 600)
         if replay.returncode != 0:
             raise RuntimeError(f'replay exited with status {replay.returncode} '
                                f'(see {logs["replay"]})')
-        time.sleep(1.0)  # let the last samples through the estimator
+        probe.wait_for_wrenches(expected)  # let the last samples through the estimator
     finally:
         rec_rc = _stop(recorder)
         _stop(estimator)
+        probe.close()
     if rec_rc != 0:
         run.notes.append(f'recorder exited with status {rec_rc} (see {logs["recorder"]})')
-    from .mcap_io import BagReader
     reader = BagReader(recorded)
     counts = {t.name: t.message_count for t in reader.topics.values()}
     run.wrench_count = counts.get('/wrench', 0)

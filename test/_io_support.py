@@ -89,7 +89,9 @@ def _publish(opts) -> int:
     from sensor_msgs.msg import JointState
     rclpy.init()
     node = rclpy.create_node('io_test_publisher')
-    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    # the writer history holds the whole test stream: a reliable keep-last writer that a
+    # busy reader lags by more than its depth overwrites unacknowledged samples
+    qos = QoSProfile(depth=max(1000, int(opts.count)), reliability=ReliabilityPolicy.RELIABLE)
     pubs = {'plunge_state': node.create_publisher(JointState, 'plunge_state', qos),
             'wrench': node.create_publisher(WrenchStamped, 'wrench', qos)}
     odom = None
