@@ -98,14 +98,17 @@ class _Probe:
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import WrenchStamped
         self._rclpy = rclpy
         self.ctx = Context()
         rclpy.init(context=self.ctx)
         self.node = rclpy.create_node('npam_pipeline_probe', context=self.ctx)
         self.count = 0
+        self.heartbeats = 0
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         self.node.create_subscription(WrenchStamped, '/wrench', self._on_wrench, qos)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, qos)
         self.executor = SingleThreadedExecutor(context=self.ctx)
         self.executor.add_node(self.node)
         self._stop = threading.Event()
@@ -114,6 +117,23 @@ class _Probe:
 
     def _on_wrench(self, _msg) -> None:
         self.count += 1
+
+    def _on_diag(self, msg) -> None:
+        if any(st.name == 'estimator: heartbeat' for st in msg.status):
+            self.heartbeats += 1
+
+    def wait_for_estimator(self, timeout: float, procs: List[subprocess.Popen]) -> None:
+        """Block until the estimator's first heartbeat: it is up and serving its inputs."""
+        deadline = time.monotonic() + timeout
+        while self.heartbeats < 1:
+            for p in procs:
+                if p.poll() is not None:
+                    raise RuntimeError(f'{p.args[2]} exited with status {p.returncode} '
+                                       'before the pipeline started (see its log)')
+            if time.monotonic() > deadline:
+                raise RuntimeError(f'timed out after {timeout:g} s waiting for the '
+                                   "estimator's first heartbeat on /diagnostics")
+            time.sleep(0.05)
 
     def _spin(self) -> None:
         while not self._stop.is_set() and self.ctx.ok():
@@ -189,6 +209,7 @@ def run_pipeline(bag, out_dir, params_file: Optional[str] = None, rate: float = 
     estimator = _start('estimator', est_argv, env, out_dir)
     procs = [recorder, estimator]
     try:
+        probe.wait_for_estimator(timeout, procs)
         probe.wait_for_subscribers('/wrench', 1, timeout, procs)
         with open(logs['replay'], 'wb') as replay_log:
             replay = subprocess.run(
