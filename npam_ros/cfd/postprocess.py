@@ -161,23 +161,17 @@ def relative_changes(means: np.ndarray) -> List[float]:
 
 def thesis_constants(t: np.ndarray, fx: np.ndarray, fz: np.ndarray,
                      kin: Kinematics) -> Dict[str, float]:
-    """Cl±, K1, K2 of thesis eqs. 3.3-3.6 over the given samples.
+    """Cl±, K1, K2 of thesis eqs. 3.3-3.6 over the given samples (quick check).
 
-    ``ε = atan(ḣ)``, ``U_eff² = 1 + ḣ²``, ``Cl = 2 (F̂x sin ε + F̂z cos ε) / U_eff²``,
-    ``Cd = 2 (F̂x cos ε − F̂z sin ε) / U_eff²``, ``α_eff = θ − ε``;
-    Cl± are the means of Cl where α_eff ≷ 0, and ``Cd ≈ K1 + K2 α_eff²`` by
-    least squares.  A quick check only; the library's fitting code is the reference.
+    Cl± are the means of Cl where α_eff ≷ 0 and ``Cd ≈ K1 + K2 α_eff²`` by
+    least squares — the library's :mod:`npam_ros.fitting`, applied to a slice.
     """
-    hd = kin.plunge_rate(t)
-    eps = np.arctan(hd)
-    u2 = 1.0 + hd ** 2
-    cl = 2.0 * (fx * np.sin(eps) + fz * np.cos(eps)) / u2
-    cd = 2.0 * (fx * np.cos(eps) - fz * np.sin(eps)) / u2
-    alpha = kin.pitch(t) - eps
-    a_mat = np.column_stack([np.ones_like(alpha), alpha ** 2])
-    k1, k2 = np.linalg.lstsq(a_mat, cd, rcond=None)[0]
-    return {'cl_pos': float(np.mean(cl[alpha > 0])), 'cl_neg': float(np.mean(cl[alpha < 0])),
-            'k1': float(k1), 'k2': float(k2)}
+    from ..fitting import fit_cd_alpha2, fit_cl_constant, lift_drag_from_forces
+    ld = lift_drag_from_forces(t, fx, fz, kin)
+    cl = fit_cl_constant(ld.alpha_eff, ld.cl)
+    cd = fit_cd_alpha2(ld.alpha_eff, ld.cd)
+    return {'cl_pos': float(cl.cl_pos), 'cl_neg': float(cl.cl_neg),
+            'k1': float(cd.k1), 'k2': float(cd.k2)}
 
 
 def write_json(path: str, data: Dict[str, object]) -> str:
