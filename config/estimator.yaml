@@ -14,13 +14,15 @@
     # geometry and flow
     chord: 0.03                     # airfoil chord c [m]
     span: 0.1                       # span b the force is reported for [m]
-    pivot: 0.25                     # pivot, fraction of chord from the LE (no effect on NPAM forces)
+    pivot: 0.25                     # pitch axis, fraction of chord from the LE (extended model only)
     rho: 1.2                        # fluid density [kg/m^3]
     u_inf: 0.5                      # free-stream speed [m/s]
     u_inf_source: parameter         # parameter | topic (std_msgs/Float64 on u_inf)
     u_inf_timeout: 1.0              # topic value older than this -> use u_inf [s]
     # model
-    option: 2                       # NPAM option 1 (mean forces in) | 2 (iterate)
+    model: npam                     # npam (thesis NPAM) | extended (docs/extended_model.md)
+    option: 2                       # induced velocity: 1 (mean forces in) | 2 (iterate)
+    extended_file: ''               # extended-model JSON; '' = shipped fit (model extended)
     e_model: constant               # constant | parabolic
     coefficient_source: case        # case | explicit | table
     case: '1003'                    # thesis case for coefficient_source = case

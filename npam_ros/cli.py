@@ -466,7 +466,7 @@ def cmd_replay_test(args) -> int:
     if failed:
         print('npam: FAIL: ' + '; '.join(failed), file=sys.stderr)
         return 1
-    print('npam: PASS')
+    print('npam: PASS', file=sys.stderr if args.json else sys.stdout)  # stdout: JSON only
     return 0
 
 

@@ -37,6 +37,7 @@ from __future__ import annotations
 from collections import deque
 from concurrent.futures import Future
 from dataclasses import dataclass, fields, replace
+from functools import lru_cache
 import math
 import re
 import time
@@ -48,12 +49,17 @@ from .cases import CASE_NAMES, in_validity_envelope, nearest_case, THESIS_H0, TH
     THESIS_THETA0_DEG, thesis_case
 from .coefficients import Coefficients, E_MODELS
 from .dimensional import KinematicsSI, Scale
+from .extended_defaults import load_extended
 from .force_model import predict, WingState
+from .unsteady import ExtendedModel, ExtendedState
 from .identification import identify_period, Identification, Pairer, PairedSample, \
     StrokeDetector
 from .validation import interval
 
 COEFFICIENT_SOURCES = ('case', 'explicit', 'table')
+MODELS = ('npam', 'extended')
+NOMINAL_SAMPLE_DT = 1e-3
+"""Sample interval [s] assumed by the extended model's lag before the first identification."""
 U_INF_SOURCES = ('parameter', 'topic')
 RELIABILITIES = ('best_effort', 'reliable')
 UPDATE_WORKERS = ('process', 'thread', 'inline')
@@ -92,8 +98,9 @@ _C1003 = thesis_case('1003').coefficients
 PARAMETERS: Tuple[ParamSpec, ...] = (
     ParamSpec('chord', 0.03, 'airfoil chord c', 1e-6, 100.0, unit='m'),
     ParamSpec('span', 0.1, 'span b the force is reported for', 1e-6, 1000.0, unit='m'),
-    ParamSpec('pivot', 0.25, 'pivot (fraction of chord from the leading edge); '
-              'NPAM forces do not depend on it, torque is reported as zero', 0.0, 1.0),
+    ParamSpec('pivot', 0.25, 'pitch axis (fraction of chord from the leading edge); '
+              'NPAM forces do not depend on it, the extended model\'s added-mass and '
+              'rotational terms do; torque is reported as zero', 0.0, 1.0),
     ParamSpec('rho', 1.2, 'fluid density', 1e-6, 2000.0, unit='kg/m^3'),
     ParamSpec('u_inf', 0.5, 'free-stream speed used when u_inf_source is parameter, and as '
               'fallback when the u_inf topic is silent', 1e-6, 1000.0, unit='m/s'),
@@ -101,8 +108,13 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
               '(std_msgs/Float64 on u_inf)', choices=U_INF_SOURCES),
     ParamSpec('u_inf_timeout', 1.0, 'a u_inf topic value older than this is stale; the '
               'parameter is used instead', 1e-3, 3600.0, unit='s'),
-    ParamSpec('option', 2, 'NPAM option: 1 (mean forces in) or 2 (Cl+- known, iterate)',
-              1, 2),
+    ParamSpec('model', 'npam', 'force model: npam (thesis NPAM, constants per coefficient_'
+              'source) | extended (NPAM momentum core + added mass, rotational circulation, '
+              'Wagner lag; global constants from extended_file)', choices=MODELS),
+    ParamSpec('option', 2, 'induced velocity from: 1 (the mean_force_* inputs) or 2 (the '
+              'self-consistent iteration); NPAM Option 1/2 with model npam', 1, 2),
+    ParamSpec('extended_file', '', 'extended-model file (JSON, npam_ros.extended_defaults); '
+              "'' = the shipped fit on our OpenFOAM cases"),
     ParamSpec('e_model', 'constant', 'efficiency model: constant | parabolic',
               choices=E_MODELS),
     ParamSpec('coefficient_source', 'case', 'constants from: case (named thesis case) | '
@@ -220,7 +232,9 @@ class EstimatorConfig:
     u_inf: float = SPECS['u_inf'].default
     u_inf_source: str = SPECS['u_inf_source'].default
     u_inf_timeout: float = SPECS['u_inf_timeout'].default
+    model: str = SPECS['model'].default
     option: int = SPECS['option'].default
+    extended_file: str = SPECS['extended_file'].default
     e_model: str = SPECS['e_model'].default
     coefficient_source: str = SPECS['coefficient_source'].default
     case: str = SPECS['case'].default
@@ -264,7 +278,17 @@ class EstimatorConfig:
                 self.explicit_coefficients()
             except ValueError as exc:
                 raise ValueError(f'explicit coefficients are invalid: {exc}') from None
+        if self.model == 'extended':
+            try:
+                self.extended_model()
+            except ValueError as exc:
+                raise ValueError(f'extended_file = {self.extended_file!r} is invalid: '
+                                 f'{exc}') from None
         return self
+
+    def extended_model(self) -> ExtendedModel:
+        """The extended model of ``extended_file`` (ValueError naming the bad field)."""
+        return _load_extended(self.extended_file).model
 
     def with_values(self, values: Dict[str, Any]) -> 'EstimatorConfig':
         """A validated copy with ``values`` changed (ValueError with the reason)."""
@@ -295,6 +319,11 @@ class EstimatorConfig:
                             self.cd_neg)
 
 
+@lru_cache(maxsize=8)
+def _load_extended(path: str):
+    return load_extended(path or None)
+
+
 def to_wing_frame(fx_model: float, fz_model: float) -> Tuple[float, float, float]:
     """Model-frame force (x downstream, z up) → REP-103 wing frame (x fwd, y left, z up)."""
     return -fx_model, 0.0, fz_model
@@ -315,7 +344,7 @@ class ModelUpdate:
     source: str
     kinematics: KinematicsSI
     scale: Scale
-    state: Optional[WingState]
+    state: Optional[Union[WingState, 'ExtendedSampler']]
     case: str
     option: int
     e_model: str
@@ -329,6 +358,7 @@ class ModelUpdate:
     stamp_ns: int = 0
     error: str = ''
     cl0: Optional[float] = None
+    model: str = 'npam'
 
     @property
     def k(self) -> float:
@@ -350,7 +380,8 @@ class ModelUpdate:
     def status(self) -> List[Tuple[str, str]]:
         """Key/value pairs for the diagnostics message."""
         kin = self.kinematics
-        kv = [('kinematics_source', self.source), ('converged', str(self.converged).lower()),
+        kv = [('model', self.model),
+              ('kinematics_source', self.source), ('converged', str(self.converged).lower()),
               ('iterations', str(self.iterations)), ('option', str(self.option)),
               ('e_model', self.e_model), ('coefficients', self.case),
               ('k', repr(self.k)), ('h0_over_c', repr(kin.h0 / self.scale.chord)),
@@ -413,15 +444,73 @@ def select_coefficients(config: EstimatorConfig,
     return thesis_case(config.case).coefficients, f'case:{config.case}'
 
 
+EXTENDED_GRID = 256
+"""Samples per period of the extended model's induced-velocity iteration in an update."""
+
+
+class ExtendedSampler:
+    """Per-sample force of the extended model (the hot path of ``model = extended``).
+
+    Inputs per sample in model units: ``ĥ = h/c``, ``ḣ/U∞``, θ [rad],
+    ``θ̇ c/U∞``.  The accelerations the added-mass force needs come from the
+    identified harmonic kinematics, ``ḧ = −k²(ĥ − ĥ_off)`` and
+    ``θ̈ = −k²(θ − θm)`` (:func:`npam_ros.unsteady.harmonic_accelerations`,
+    inlined): no delay and no differentiation noise; exact for the
+    thesis's motion (eqs. 2.32, 3.1), wrong in proportion to any other
+    harmonic in the motion.  The Wagner lag (Jones' filter) runs at the
+    identified sample interval and carries over from one update to the next
+    (:meth:`inherit`); the first one starts settled (no start-up transient).
+    """
+
+    __slots__ = ('state', 'k2', 'h_off', 'theta_m')
+
+    def __init__(self, state: ExtendedState, k: float, h_off: float, theta_m: float):
+        """``k`` reduced frequency [t̂ units], ``h_off`` = ĥ offset, ``theta_m`` [rad]."""
+        self.state = state
+        self.k2 = k * k
+        self.h_off = h_off
+        self.theta_m = theta_m
+        state.reset(None)
+
+    def force_sample(self, h: float, hdot: float, theta: float,
+                     thetadot: float) -> Tuple[float, float]:
+        """``(F̂x, F̂z)`` of one sample (model frame, nondimensional)."""
+        k2 = self.k2
+        return self.state.force_scalar(hdot, -k2 * (h - self.h_off), theta, thetadot,
+                                       -k2 * (theta - self.theta_m))
+
+    def inherit(self, other) -> None:
+        """Continue the Wagner-lag states of the previous update's sampler."""
+        if isinstance(other, ExtendedSampler) and other.state.x1 is not None:
+            self.state.x1, self.state.x2 = other.state.x1, other.state.x2
+
+
+def _extended(config: EstimatorConfig, kin_hat, means, identification, scale: Scale,
+              sample_dt: float):
+    """The extended model's update: induced velocity (eq. 2.76) and the sampler."""
+    model = replace(config.extended_model(), pivot=config.pivot)  # this wing's pitch axis
+    res = model.predict(kin_hat, n=EXTENDED_GRID, mean_forces=means, tol=config.tolerance,
+                        max_iter=config.max_iterations)
+    h_off = (identification.h_offset / scale.chord
+             if identification is not None and identification.valid else 0.0)
+    state = model.state(res.induced, sample_dt / scale.time_unit, kin_hat.beta)
+    return res, ExtendedSampler(state, kin_hat.k, h_off, kin_hat.theta_m)
+
+
 def compute_update(config: EstimatorConfig, kin: KinematicsSI, source: str = 'nominal',
                    u_inf: Optional[float] = None,
                    identification: Optional[Identification] = None,
-                   stamp_ns: int = 0) -> ModelUpdate:
-    """Run one NPAM update; never raises for model failures (``error`` is set instead).
+                   stamp_ns: int = 0, sample_dt: float = NOMINAL_SAMPLE_DT) -> ModelUpdate:
+    """Run one model update; never raises for model failures (``error`` is set instead).
 
     ``u_inf`` overrides the parameter U∞ (e.g. from the topic).  Option 1's
     input means are the ``mean_force_*`` parameters [N, wing frame], made
     nondimensional with ``ρ U∞² c b`` and turned to the model frame.
+    ``model = npam``: :func:`npam_ros.force_model.predict` with the
+    constants of ``coefficient_source``; ``model = extended``: the extended
+    model of ``extended_file`` (:meth:`npam_ros.unsteady.ExtendedModel.predict`,
+    Option 1 = induced velocity from the input means, Option 2 = its
+    self-consistent fixed point) whose Wagner lag runs at ``sample_dt`` [s].
     """
     t_start = time.perf_counter()
     scale = config.scale if u_inf is None else replace(config.scale, u_inf=u_inf)
@@ -429,26 +518,32 @@ def compute_update(config: EstimatorConfig, kin: KinematicsSI, source: str = 'no
     common = dict(source=source, kinematics=kin, scale=scale, option=config.option,
                   e_model=config.e_model, in_envelope=in_validity_envelope(kin.theta_m,
                                                                            kin.phi),
-                  identification=identification, stamp_ns=stamp_ns)
+                  identification=identification, stamp_ns=stamp_ns, model=config.model)
     try:
-        coeffs, label = select_coefficients(config, kin)
         kin_hat = kin.to_hat(scale)
         means = None
         if config.option == 1:
             means = (-config.mean_force_x / scale.force_unit,
                      config.mean_force_z / scale.force_unit)
-        res = predict(kin_hat, coeffs, option=config.option, e_model=config.e_model,
-                      mean_forces=means, n=64, tol=config.tolerance,
-                      max_iter=config.max_iterations)
+        if config.model == 'extended':
+            label = 'extended:' + (config.extended_file or 'shipped')
+            res, state = _extended(config, kin_hat, means, identification, scale, sample_dt)
+            cl0 = None
+        else:
+            coeffs, label = select_coefficients(config, kin)
+            res = predict(kin_hat, coeffs, option=config.option, e_model=config.e_model,
+                          mean_forces=means, n=64, tol=config.tolerance,
+                          max_iter=config.max_iterations)
+            state, cl0 = res.state, res.cl0
     except ValueError as exc:
         return ModelUpdate(state=None, case=label, converged=False, iterations=0,
                            mean_force_x=math.nan, mean_force_z=math.nan,
                            processing_time=time.perf_counter() - t_start,
                            error=f'{type(exc).__name__}: {exc}', **common)
     fx, _, fz = to_wing_frame(res.mean_fx * scale.force_unit, res.mean_fz * scale.force_unit)
-    return ModelUpdate(state=res.state, case=label, converged=res.converged,
+    return ModelUpdate(state=state, case=label, converged=res.converged,
                        iterations=res.iterations, mean_force_x=fx, mean_force_z=fz,
-                       processing_time=time.perf_counter() - t_start, cl0=res.cl0, **common)
+                       processing_time=time.perf_counter() - t_start, cl0=cl0, **common)
 
 
 def identify_and_update(config: EstimatorConfig, window: np.ndarray, stamp_ns: int,
@@ -460,6 +555,8 @@ def identify_and_update(config: EstimatorConfig, window: np.ndarray, stamp_ns: i
     """
     t_start = time.perf_counter()
     t = (window[:, 0] - window[0, 0]) * 1e-9
+    sample_dt = float(np.median(np.diff(t))) if t.size > 1 else NOMINAL_SAMPLE_DT
+    sample_dt = sample_dt if sample_dt > 0.0 else NOMINAL_SAMPLE_DT
     reason = ''
     try:
         ident = identify_period(t, window[:, 1], window[:, 2], window[:, 3], window[:, 4],
@@ -467,10 +564,11 @@ def identify_and_update(config: EstimatorConfig, window: np.ndarray, stamp_ns: i
     except ValueError as exc:
         ident, reason = None, str(exc)
     if ident is not None and ident.valid:
-        upd = compute_update(config, ident.kinematics, 'identified', u_inf, ident, stamp_ns)
+        upd = compute_update(config, ident.kinematics, 'identified', u_inf, ident, stamp_ns,
+                             sample_dt)
     else:
         reason = reason or ident.reason
-        upd = compute_update(config, fallback, 'previous', u_inf, ident, stamp_ns)
+        upd = compute_update(config, fallback, 'previous', u_inf, ident, stamp_ns, sample_dt)
         upd = replace(upd, error=('identification: ' + reason + (
             '; ' + upd.error if upd.error else '')))
     return replace(upd, processing_time=time.perf_counter() - t_start)
@@ -706,6 +804,8 @@ class EstimatorCore:
         self.history.append((stamp_ns, upd))
         events: List[Event] = [UpdateApplied(stamp_ns, upd)]
         if upd.state is not None:
+            if isinstance(upd.state, ExtendedSampler) and self._active is not None:
+                upd.state.inherit(self._active.state)
             self._active = upd
         if upd.error:
             level = 'ERROR' if upd.state is None else 'WARN'
@@ -744,7 +844,11 @@ class EstimatorCore:
         act = self._active
         if act is not None:
             sc = act.scale
-            fx_hat, fz_hat = act.state.force_scalar(s.hdot / sc.u_inf, s.theta)
+            if act.model == 'extended':
+                fx_hat, fz_hat = act.state.force_sample(s.h / sc.chord, s.hdot / sc.u_inf,
+                                                        s.theta, s.thetadot * sc.time_unit)
+            else:
+                fx_hat, fz_hat = act.state.force_scalar(s.hdot / sc.u_inf, s.theta)
             unit = sc.force_unit
             force = to_wing_frame(fx_hat * unit, fz_hat * unit)
             events.append(SampleForce(s.stamp_ns, force))
@@ -871,3 +975,30 @@ def run_offline(config: EstimatorConfig, samples) -> OfflineRun:
                       [e for e in events if isinstance(e, StrokeMean)],
                       [e for e in events if isinstance(e, UpdateApplied)],
                       [e for e in events if isinstance(e, Fault)])
+
+
+def parameter_table() -> List[str]:
+    """The Markdown table of :data:`PARAMETERS` (docs/ros_interface.md embeds it verbatim)."""
+    lines = ['| parameter | default | unit | allowed | runtime | meaning |',
+             '|---|---|---|---|---|---|']
+    for p in PARAMETERS:
+        d = p.default
+        default = (str(d).lower() if isinstance(d, bool) else f'`{d}`' if isinstance(d, str)
+                   and d else "`''`" if isinstance(d, str) else f'{d:.6g}'
+                   if isinstance(d, float) and abs(d) >= 1e-3 else f'{d:.11g}'
+                   if isinstance(d, float) else str(d))
+        if p.name == 'case':
+            allowed = ('a thesis case name (`0000` … `2005`; an integer is read as a '
+                       '4-digit name)')
+        elif p.choices is not None:
+            allowed = ' \\| '.join(p.choices)
+        elif isinstance(d, bool):
+            allowed = 'true \\| false'
+        elif p.low is not None or p.high is not None:
+            allowed = interval(p.low, p.high)
+        else:
+            allowed = 'non-empty string' if p.name == 'frame_id' else 'string'
+        runtime = 'no (start-up)' if p.read_only else 'yes'
+        lines.append(f'| `{p.name}` | {default} | {p.unit or "–"} | {allowed} | {runtime} | '
+                     f'{p.description.replace("|", chr(92) + "|")} |')
+    return lines

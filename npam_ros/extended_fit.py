@@ -39,6 +39,7 @@ from dataclasses import dataclass, field, replace
 import json
 import math
 import os
+import re
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple
 
@@ -582,6 +583,35 @@ def write_report(cases: Sequence[ReferenceCase], out_md, img_dir,
     return comp
 
 
+def write_constants(cases: Sequence[ReferenceCase], path: Optional[str] = None,
+                    spec: Optional[ModelSpec] = None) -> str:
+    """Fit ``spec`` (default: the recommended one) on ``cases`` and write the model file.
+
+    The file is what the estimator's ``model = extended`` loads
+    (:mod:`npam_ros.extended_defaults`); constants may not depend on θm here.
+    """
+    from .extended_defaults import DEFAULT_PATH, save_extended
+    spec = spec or recommended_spec()
+    if spec.theta_m_linear:
+        raise ValueError(f'spec {spec.label!r}: theta_m_linear = {spec.theta_m_linear} is '
+                         'invalid for the estimator file: allowed () (global constants)')
+    fit = fit_constants(cases, spec)
+    pivots = {c.pivot for c in cases}
+    if len(pivots) != 1:
+        raise ValueError(f'pivots = {sorted(pivots)} is invalid: allowed one pitch axis')
+    model = ExtendedModel(fit.constants(cases[0].kin), spec.terms, pivots.pop())
+    levels = sorted({m.group(1) for c in cases if c.history is not None
+                     for m in [re.search(r'mesh (L\d+)', (c.history.metadata or {})
+                                         .get('source', ''))] if m})
+    prov = {'generated_by': 'python -m npam_ros.extended_fit --write-constants',
+            'reference': 'npam_ros OpenFOAM runs (docs/cfd.md), mesh level(s) '
+                         + ', '.join(levels),
+            'fit_rms_force': fit.rms, 'fitted': list(fit.values),
+            'note': 'fitted on every case listed; docs/extended_results.md gives the '
+                    'leave-one-case-out scores of the same spec'}
+    return save_extended(path or DEFAULT_PATH, spec.label, model, fit.cases, prov)
+
+
 def main(argv=None) -> int:
     """Command-line entry: fit, compare, write the report."""
     p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
@@ -589,11 +619,20 @@ def main(argv=None) -> int:
     p.add_argument('--out', default='docs/extended_results.md')
     p.add_argument('--img', default='docs/img/extended')
     p.add_argument('--json', default=None, help='also write the mean table as JSON')
+    p.add_argument('--write-constants', nargs='?', const='', default=None, metavar='PATH',
+                   help='fit the recommended model on every case and write the estimator\'s '
+                   'extended-model file (default path: the shipped one)')
+    p.add_argument('--no-report', action='store_true', help='skip the tables and figures')
     a = p.parse_args(argv)
     cases = load_reference_cases(a.reference_dir)
     if not cases:
         print(f'no reference cases in {a.reference_dir}')
         return 1
+    if a.write_constants is not None:
+        path = write_constants(cases, a.write_constants or None)
+        print(f'wrote {path} (fitted on {len(cases)} cases)')
+    if a.no_report:
+        return 0
     comp = write_report(cases, a.out, a.img)
     if a.json:
         Path(a.json).write_text(json.dumps(

@@ -102,7 +102,7 @@ class _Probe:
         from geometry_msgs.msg import WrenchStamped
         self._rclpy = rclpy
         self.ctx = Context()
-        rclpy.init(context=self.ctx)
+        rclpy.init(args=[], context=self.ctx)  # not the CLI's argv (NAME:=VALUE)
         self.node = rclpy.create_node('npam_pipeline_probe', context=self.ctx)
         self.count = 0
         self.heartbeats = 0

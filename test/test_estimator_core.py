@@ -287,3 +287,13 @@ def test_no_plunge_motion_keeps_the_nominal_update():
     assert not [e for e in events if isinstance(e, (StrokeMean, UpdateApplied))]
     assert core.active.source == 'nominal'
     assert len([e for e in events if isinstance(e, SampleForce)]) == 1500
+
+
+def test_docs_parameter_table_is_the_declared_parameters():
+    """docs/ros_interface.md embeds :func:`parameter_table` verbatim (no drift)."""
+    from pathlib import Path
+    from npam_ros.estimator_core import parameter_table
+    doc = (Path(__file__).resolve().parent.parent / 'docs' / 'ros_interface.md').read_text()
+    table = parameter_table()
+    assert len(table) == len(PARAMETERS) + 2
+    assert '\n'.join(table) in doc

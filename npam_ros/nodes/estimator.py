@@ -322,7 +322,8 @@ class EstimatorNode(Node):
             self._publish_fault(Fault('parameter.' + reason.split(' ', 1)[0],
                                       'rejected at start-up: ' + reason, 'ERROR'))
         self.get_logger().info(
-            f'estimator ready: option {config.option}, e_model {config.e_model}, '
+            f'estimator ready: model {config.model}, option {config.option}, '
+            f'e_model {config.e_model}, '
             f'coefficients {self.core.update.case}, U_inf {config.u_inf} m/s, '
             f'frame {config.frame_id!r}, inputs '
             f'{"joint_states" if config.use_joint_states else "plunge_state + pitch_state"}'
