@@ -28,6 +28,7 @@ tails measure that competition (look at the echo floor's p99).  Usage::
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import subprocess
 import sys
@@ -71,6 +72,10 @@ def echo_main() -> int:
                 pub.publish(got[0])
                 progress = True
     subs.append(node.create_subscription(JointState, 'pitch_state', echo, STATE_QOS, raw=True))
+    gc.collect()
+    gc.freeze()
+    if '--gc' not in sys.argv:
+        gc.disable()
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -119,6 +124,9 @@ def main() -> int:
     ap.add_argument('--estimator-arg', action='append', default=[], metavar='ARG',
                     help='extra --ros-args argument for the estimator, e.g. '
                     '--estimator-arg=-p --estimator-arg=update_worker:=thread')
+    ap.add_argument('--gc', action='store_true', help='keep the driver\'s and echo\'s garbage '
+                    'collector on while streaming (default off: their pauses are not the '
+                    'estimator\'s)')
     ap.add_argument('--echo', action='store_true', help=argparse.SUPPRESS)
     args = ap.parse_args()
     os.environ.update(ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID=str(args.domain))
@@ -130,7 +138,8 @@ def main() -> int:
         est += ['--ros-args'] + args.estimator_arg
     procs = [subprocess.Popen(est, env=env, cwd=REPO, stdout=subprocess.DEVNULL),
              subprocess.Popen([sys.executable, os.path.abspath(__file__), '--echo',
-                               '--domain', str(args.domain)], env=env, cwd=REPO)]
+                               '--domain', str(args.domain)] + (['--gc'] if args.gc else []),
+                              env=env, cwd=REPO)]
     ctx = Context()
     rclpy.init(context=ctx, domain_id=args.domain)
     node = Node('latency_driver', context=ctx)
@@ -185,6 +194,10 @@ def main() -> int:
         pids = {'estimator': procs[0].pid, 'echo': procs[1].pid, 'driver': os.getpid()}
         cpu0 = {k: cpu_seconds(p) for k, p in pids.items()}
         rss0 = rss_mib(procs[0].pid)
+        gc.collect()
+        gc.freeze()     # the driver's own GC pauses would delay both paths (see --gc)
+        if not args.gc:
+            gc.disable()
         start = time.monotonic()
         for i in range(n):
             target = start + i * dt
@@ -197,6 +210,7 @@ def main() -> int:
             pub_t.publish(frames[i][1])
             sent[stamps[i]] = time.monotonic()
         late = time.monotonic() - start - n * dt
+        gc.enable()
         cpu = {k: (cpu_seconds(p) - cpu0[k]) / (n * dt) for k, p in pids.items()}
         rss1 = rss_mib(procs[0].pid)
         end = time.monotonic() + 10

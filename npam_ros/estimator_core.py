@@ -25,9 +25,11 @@ positive), ``F_y,wing = 0``, ``F_z,wing = F_z,model`` (lift positive), see
 :func:`to_wing_frame`.  Option 1's input means are given in that frame too.
 
 Update timing (deterministic).  An update requested at the stroke end with
-stamp ``t_e`` is applied to the first paired sample with stamp ``≥ t_e +
-update_delay`` (and never to the stroke-end sample itself); if it is not
-computed by then, the core waits for it.  So the force of every sample is a
+stamp ``t_e`` takes effect at the next stroke end (``update_at =
+next_stroke``, the default: the worker has a whole stroke to compute it), or
+at the first paired sample with stamp ``≥ t_e + update_delay``
+(``update_at = delay``); never at the stroke-end sample itself.  If it is
+not computed by then, the core waits for it (counted in ``late_updates``).  So the force of every sample is a
 function of the sample stream and the configuration only, whether updates run
 inline or in a worker thread or process, and an offline run reproduces it exactly.
 """
@@ -63,6 +65,8 @@ NOMINAL_SAMPLE_DT = 1e-3
 U_INF_SOURCES = ('parameter', 'topic')
 RELIABILITIES = ('best_effort', 'reliable')
 UPDATE_WORKERS = ('process', 'thread', 'inline')
+UPDATE_AT = ('next_stroke', 'delay')
+_NEVER = 2 ** 63 - 1
 MAX_GAP_NS = 1_000_000_000
 """A gap longer than this between paired samples restarts the strokes (1 s)."""
 MAX_STROKE_SAMPLES = 200_000
@@ -153,8 +157,12 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
               'interpolate the pitch at a plunge stamp', 1e-9, 10.0, unit='s'),
     ParamSpec('reversal_hysteresis', 0.01, 'plunge-velocity band a reversal must cross '
               '(noise rejection)', 0.0, 100.0, unit='m/s'),
-    ParamSpec('update_delay', 0.05, 'stamp delay after a stroke end at which the new update '
-              'is applied (the update runs meanwhile; deterministic)', 0.0, 10.0, unit='s'),
+    ParamSpec('update_at', 'next_stroke', 'when a stroke-end update takes effect: '
+              'next_stroke (at the following stroke end: the update has a whole stroke to '
+              'run) | delay (update_delay after its stroke end); deterministic either way',
+              choices=UPDATE_AT),
+    ParamSpec('update_delay', 0.05, 'with update_at = delay: stamp delay after a stroke end '
+              'at which the new update is applied', 0.0, 10.0, unit='s'),
     ParamSpec('max_rel_rms', 0.1, 'largest normalised residual RMS of a valid '
               'identification', 1e-9, 10.0),
     ParamSpec('frame_id', 'wing', 'frame_id of the published wrenches (REP-103: x forward, '
@@ -256,6 +264,7 @@ class EstimatorConfig:
     beta: float = SPECS['beta'].default
     pairing_tolerance: float = SPECS['pairing_tolerance'].default
     reversal_hysteresis: float = SPECS['reversal_hysteresis'].default
+    update_at: str = SPECS['update_at'].default
     update_delay: float = SPECS['update_delay'].default
     max_rel_rms: float = SPECS['max_rel_rms'].default
     frame_id: str = SPECS['frame_id'].default
@@ -900,7 +909,9 @@ class EstimatorCore:
         self._stroke_forces = 0
         self._no_reversal_warned = False
         if len(self._strokes) == 2:
-            if self._pending is not None:  # an older update not yet applied: apply it now
+            if self._pending is not None:  # the previous stroke's update takes effect now
+                if not self._pending[1].done():
+                    self.late_updates += 1
                 events.extend(self._collect(self._pending[1], stamp_ns))
                 self._pending = None
             window = np.array(self._strokes[0] + self._strokes[1], dtype=float)
@@ -911,8 +922,11 @@ class EstimatorCore:
             fut = self._submit(identify_and_update, self.config, window, stamp_ns,
                                self.current_u_inf()[0] if self.config.u_inf_source == 'topic'
                                else None, fallback)
-            delay = max(int(round(self.config.update_delay * 1e9)), 1)
-            self._pending = (stamp_ns + delay, fut)
+            if self.config.update_at == 'delay':
+                delay = max(int(round(self.config.update_delay * 1e9)), 1)
+                self._pending = (stamp_ns + delay, fut)
+            else:                          # at the next stroke end (above), never per sample
+                self._pending = (_NEVER, fut)
         return events
 
 

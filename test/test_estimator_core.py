@@ -67,8 +67,9 @@ def test_nominal_update_is_the_library_prediction():
     assert np.all(got[:, 1] == 0.0)
 
 
-def test_stroke_means_updates_and_identified_kinematics():
-    core = EstimatorCore(EstimatorConfig())
+@pytest.mark.parametrize('update_at', ['next_stroke', 'delay'])
+def test_stroke_means_updates_and_identified_kinematics(update_at):
+    core = EstimatorCore(EstimatorConfig(update_at=update_at))
     events = feed(core, 1200)
     forces = {e.stamp_ns: e.force for e in events if isinstance(e, SampleForce)}
     strokes = [e for e in events if isinstance(e, StrokeMean)]
@@ -83,9 +84,15 @@ def test_stroke_means_updates_and_identified_kinematics():
         assert s.force[0] == pytest.approx(np.mean([f[0] for f in inside]), rel=1e-12)
         assert s.force[2] == pytest.approx(np.mean([f[2] for f in inside]), rel=1e-12)
     # an update per stroke end once a full period exists, applied update_delay later
-    assert len(updates) == 7
-    for s, u in zip(strokes[1:], updates):
-        assert u.stamp_ns == s.stamp_ns + 50_000_000  # update_delay
+    # (delay) or at the following stroke end (next_stroke)
+    if update_at == 'delay':
+        assert len(updates) == 7
+        applied = [s.stamp_ns + 50_000_000 for s in strokes[1:]]  # update_delay
+    else:
+        assert len(updates) == 6
+        applied = [s.stamp_ns for s in strokes[2:]]
+    for s, u, at in zip(strokes[1:], updates, applied):
+        assert u.stamp_ns == at and u.update.stamp_ns == s.stamp_ns  # computed at s
         assert u.update.source == 'identified' and u.update.converged
         kin = u.update.kinematics
         assert kin.frequency == pytest.approx(3.74, rel=1e-6)

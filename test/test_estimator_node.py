@@ -147,7 +147,10 @@ def test_stream_gives_library_forces_strokes_and_diagnostics(driver, estimator):
     # one diagnostics per update, with the identified kinematics
     updates = [diag_values(s) for s in got_diags if s.name == 'estimator: update'
                and diag_values(s).get('kinematics_source') == 'identified']
-    assert len(updates) == 7
+    exp_updates = [e for e in events if isinstance(e, UpdateApplied)
+                   and e.update.source == 'identified']
+    # 8 complete strokes; an update per stroke end from the 2nd on, in effect one stroke later
+    assert len(updates) == len(exp_updates) == 6
     for kv in updates:
         assert kv['converged'] == 'true' and kv['in_envelope'] == 'true'
         assert int(kv['iterations']) >= 2

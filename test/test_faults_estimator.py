@@ -470,14 +470,16 @@ def test_core_a_burst_with_one_stream_far_ahead_drops_the_oldest_and_says_so():
     assert [e.stamp_ns for e in burst] == [e.stamp_ns for e in ref][499:]
 
 
-def test_core_stroke_that_never_reverses_then_motion_returns():
-    core = EstimatorCore(EstimatorConfig())
+@pytest.mark.parametrize('update_at', ['next_stroke', 'delay'])
+def test_core_stroke_that_never_reverses_then_motion_returns(update_at):
+    core = EstimatorCore(EstimatorConfig(update_at=update_at))
     feed(core, range(900))
     events = feed(core, range(900, 3000), h0=1e-5)
     good = core.active
-    # only the update pending at the last reversal is applied (50 ms later), then none
+    # delay: only the update pending at the last reversal is applied (50 ms later), then
+    # none; next_stroke: that update waits for a stroke end that does not come
     assert [e.stamp_ns < motion(1000)[0] for e in events if isinstance(e, UpdateApplied)] \
-        == [True]
+        == ([True] if update_at == 'delay' else [])
     faults = [e for e in events if isinstance(e, Fault)]
     assert [f.key for f in faults] == ['stroke.no_reversal']  # once per stroke
     assert faults[0].message.startswith('stroke duration = 1.337 s without a plunge reversal '

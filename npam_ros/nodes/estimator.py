@@ -38,6 +38,7 @@ from __future__ import annotations
 
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from contextlib import ExitStack
+import gc
 import multiprocessing
 import os
 import signal
@@ -547,6 +548,10 @@ def main(args: Optional[Sequence[str]] = None) -> int:
         node = EstimatorNode(source)
         if isinstance(node._pool, ThreadPoolExecutor):  # the pump gets the GIL in 0.2 ms
             sys.setswitchinterval(SWITCH_INTERVAL)
+        # everything built so far (rclpy, numpy, scipy, the model) lives as long as the
+        # node: keep it out of the collector's scans, whose pauses would hit the sample path
+        gc.collect()
+        gc.freeze()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         while not stop and rclpy.ok():  # wakes at least every 0.1 s to see a signal
