@@ -29,9 +29,10 @@ stamp ``t_e`` takes effect at the next stroke end (``update_at =
 next_stroke``, the default: the worker has a whole stroke to compute it), or
 at the first paired sample with stamp ``≥ t_e + update_delay``
 (``update_at = delay``); never at the stroke-end sample itself.  If it is
-not computed by then, the core waits for it (counted in ``late_updates``).  So the force of every sample is a
-function of the sample stream and the configuration only, whether updates run
-inline or in a worker thread or process, and an offline run reproduces it exactly.
+not computed by then, the core waits for it (counted in ``late_updates``).
+So the force of every sample is a function of the sample stream and the
+configuration only, whether updates run inline or in a worker thread or
+process, and an offline run reproduces it exactly.
 """
 
 from __future__ import annotations

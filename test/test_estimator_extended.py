@@ -45,8 +45,10 @@ def feed(core, n, **kw):
     return stamps, t_hat, forces, events
 
 
-def model_file(tmp_path, terms: Terms, consts=ExtendedConstants(cl_pos=0.5, cl_neg=0.5,
-                                                                 cl_sin=2.9, cd0=0.0, cd2=2.3)):
+CONSTS = ExtendedConstants(cl_pos=0.5, cl_neg=0.5, cl_sin=2.9, cd0=0.0, cd2=2.3)
+
+
+def model_file(tmp_path, terms: Terms, consts=CONSTS):
     base = load_extended().model
     path = tmp_path / 'ext.json'
     save_extended(str(path), 'test', replace(base, terms=terms, constants=consts), ['x'], {})
