@@ -165,7 +165,7 @@ def test_postprocess_round_trip(tmp_path, monkeypatch):
         fh.write(_synthetic_force_dat(t, f, 0.1 * f))
     os.makedirs(os.path.join(cdir, f'{t[-1]:.12g}'))
     csv = Q.postprocess_case(cfg, samples=240)
-    assert csv == str(tmp_path / 'ref' / '1003.csv')
+    assert csv == str(tmp_path / 'ref' / 'studies' / 'L1' / '1003.csv')  # L0 is the base
     with open(csv) as fh:
         lines = fh.read().splitlines()
     assert lines[0] == '# npam-force-history v1'
@@ -181,7 +181,7 @@ def test_postprocess_round_trip(tmp_path, monkeypatch):
     assert np.allclose(cols['fz_hat'], 0.8 + 1.5 * np.cos(1.41 * ts + 0.3), atol=5e-6)
     assert np.allclose(cols['h_hat'], np.sin(1.41 * ts), atol=1e-6)
     assert np.allclose(cols['theta'], np.radians(_theta_deg('1003', ts)), atol=1e-6)
-    with open(str(tmp_path / 'ref' / '1003.json')) as fh:
+    with open(str(tmp_path / 'ref' / 'studies' / 'L1' / '1003.json')) as fh:
         info = json.load(fh)
     assert info['periods'] == 3 and info['mesh_cells'] == 21504
     assert info['pivot_x_over_c'] == 0.25
@@ -224,6 +224,9 @@ def test_queue_helpers(tmp_path, monkeypatch):
     cfg = C.CaseConfig('1003', 'L1', periods=6, pivot=0.5)
     assert Q.output_stem(cfg).endswith(os.path.join('reference', 'studies', 'L1', '1003_pivot0.5'))
     assert Q.output_stem(C.CaseConfig('1003')).endswith(os.path.join('reference', '1003'))
+    assert C.CaseConfig('1003').level == Q.BASE_LEVEL == 'L0'
+    assert Q.output_stem(C.CaseConfig('1003', 'L1')).endswith(
+        os.path.join('studies', 'L1', '1003'))
     stem_l2 = Q.output_stem(C.CaseConfig('1003', 'L2'))
     assert stem_l2.endswith(os.path.join('studies', 'L2', '1003'))
     # Incomplete (killed) time directories are removed; complete ones kept.

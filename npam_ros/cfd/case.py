@@ -69,7 +69,7 @@ class CaseConfig:
     """
 
     case: str
-    level: str = 'L1'
+    level: str = 'L0'
     periods: int = 6
     pivot: float = 0.25
     steps_per_period: Optional[int] = None

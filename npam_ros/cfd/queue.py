@@ -9,7 +9,7 @@ Each case runs in ``$NPAM_RUNS/<level>/<run_name>`` (default
 ``/var/tmp/npam_runs``, outside the git work tree).  A case is set up once;
 afterwards pimpleFoam restarts from the latest complete time directory.  A
 case whose latest time reaches ``periods T̂`` is finished; its forces are then
-written to ``npam_ros/data/reference/<case>.csv`` + ``.json`` (base level L1,
+written to ``npam_ros/data/reference/<case>.csv`` + ``.json`` (base level L0,
 quarter-chord pivot, default Δt) or ``npam_ros/data/reference/studies/
 <level>/<run_name>.csv`` + ``.json`` (any other configuration).
 """
@@ -31,7 +31,7 @@ from .case import CASES, CaseConfig, write_case, write_control
 from . import postprocess as pp
 
 #: Base (production) configuration whose results go to ``reference/<case>.*``.
-BASE_LEVEL = 'L1'
+BASE_LEVEL = 'L0'
 BASE_PIVOT = 0.25
 #: Default output samples per period of the CSV (must be >= 200).
 SAMPLES_PER_PERIOD = 240
