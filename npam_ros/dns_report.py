@@ -64,6 +64,12 @@ class CaseAnalysis:
     fit: FitResult
     models: Dict[Tuple[int, str], dict] = field(default_factory=dict)
     provenance: Dict[str, object] = field(default_factory=dict)
+    per_period: List[FitResult] = field(default_factory=list)  # one fit per averaged period
+
+    def scatter(self, attr: str) -> float:
+        """Standard deviation of constant ``attr`` over the single-period fits (nan if < 2)."""
+        v = [getattr(f, attr) for f in self.per_period]
+        return float(np.std(v)) if len(v) >= 2 else float('nan')
 
     @property
     def periodicity(self) -> Tuple[float, float]:
@@ -82,6 +88,25 @@ def _period_means(history: ForceHistory, period: float) -> np.ndarray:
         sel = (t >= m * period - 1e-9) & (t < (m + 1) * period - 1e-9)
         out.append((history.fx_hat[sel].mean(), history.fz_hat[sel].mean()))
     return np.array(out).reshape(-1, 2)
+
+
+def per_period_fits(history: ForceHistory, kin, n_last: int, n_bins: int) -> List[FitResult]:
+    """Chapter-3 fits of each of the last ``n_last`` whole periods on its own.
+
+    Their spread is the period-to-period scatter of the constants: zero for
+    a periodic flow, the sampling uncertainty of a five-period average
+    (÷ √5) for a non-periodic one.
+    """
+    m0, m1 = whole_periods(history, kin.period)
+    out = []
+    for m in range(max(m0, m1 - int(n_last)), m1):
+        keep = history.t_hat <= (m + 1) * kin.period + 1e-9
+        one = phase_average(ForceHistory(history.t_hat[keep], history.fx_hat[keep],
+                                         history.fz_hat[keep], metadata=history.metadata,
+                                         kinematics=kin), kin.period, n_bins=n_bins,
+                            n_periods=1)
+        out.append(fit_all(one, kin))
+    return out
 
 
 def analyse_case(name: str, history: ForceHistory, n_bins: Optional[int] = None
@@ -104,7 +129,8 @@ def analyse_case(name: str, history: ForceHistory, n_bins: Optional[int] = None
     fit = fit_all(one, kin)
     coeffs = Coefficients(fit.cl_pos, fit.cl_neg, fit.k1_alpha2, fit.k2_alpha2,
                           fit.cd_cut_pos, fit.cd_cut_neg)
-    analysis = CaseAnalysis(name, n, _period_means(history, kin.period), one, fit)
+    analysis = CaseAnalysis(name, n, _period_means(history, kin.period), one, fit,
+                            per_period=per_period_fits(history, kin, n, n_bins))
     means = (float(np.mean(one.fx_hat)), float(np.mean(one.fz_hat)))
     ct_ref, cz_ref = -2.0 * one.fx_hat, 2.0 * one.fz_hat
     for option, e_model, _, _ in MODELS:
@@ -151,6 +177,54 @@ def _constants_table(analyses: List[CaseAnalysis], keys) -> List[str]:
     return lines
 
 
+Agreement = Tuple[str, int, int, float, str]
+
+
+def agreement(analyses: List[CaseAnalysis], tol: float = 0.10) -> List[Agreement]:
+    """Per constant: ``(name, cases within tol, cases, median |Δ|, worst case)``.
+
+    Δ = (ours − thesis)/|thesis| (cases whose thesis value is 0 are left out).
+    """
+    out = []
+    for key, attr, _ in CONSTANTS:
+        rel = {}
+        for a in analyses:
+            theirs = thesis_case(a.name).extras[key]
+            if theirs != 0.0:
+                rel[a.name] = (getattr(a.fit, attr) - theirs) / abs(theirs)
+        if not rel:
+            continue
+        mags = np.abs(np.array(list(rel.values())))
+        worst = max(rel, key=lambda n: abs(rel[n]))
+        out.append((key, int(np.sum(mags <= tol)), len(rel), float(np.median(mags)),
+                    f'{worst} ({100 * rel[worst]:+.0f} %)'))
+    return out
+
+
+def _agreement_table(analyses: List[CaseAnalysis]) -> List[str]:
+    lines = ['| constant (table) | cases within 10 % of the thesis | median abs. Δ | worst case |',
+             '|---|---|---|---|']
+    tables = {k: t for k, _, t in CONSTANTS}
+    for key, n_ok, n, med, worst in agreement(analyses):
+        lines.append(f'| {key} ({tables[key]}) | {n_ok} of {n} | {100 * med:.1f} % | {worst} |')
+    return lines
+
+
+def _scatter_table(analyses: List[CaseAnalysis]) -> List[str]:
+    keys = CONSTANTS[:4]
+    lines = ['| case | periods | ' + ' | '.join(f'{k} ± std (std / thesis)' for k, _, _ in keys)
+             + ' |', '|' + '---|' * (2 + len(keys))]
+    for a in analyses:
+        extras = thesis_case(a.name).extras
+        cells = []
+        for key, attr, _ in keys:
+            sd = a.scatter(attr)
+            cells.append(f'{getattr(a.fit, attr):+.3f} ± {sd:.3f} '
+                         f'({100 * sd / abs(extras[key]):.0f} %)' if extras[key] else '—')
+        lines.append(f'| {a.name} | {len(a.per_period)} | ' + ' | '.join(cells) + ' |')
+    return lines
+
+
 def _stats_table(analyses: List[CaseAnalysis], thesis) -> List[str]:
     lines = ['| case | model | Ct ε_avg ours | thesis | Ct ε_max ours | thesis | Ct σ ours | '
              'thesis | Cz ε_avg ours | thesis | Cz ε_max ours | thesis | Cz σ ours | thesis |',
@@ -172,11 +246,14 @@ def _stats_table(analyses: List[CaseAnalysis], thesis) -> List[str]:
             s = sums.setdefault((option, e_model), [])
             s.append((m['ct'].eps_avg, th_ct.eps_avg, m['cz'].eps_avg, th_cz.eps_avg))
     lines += ['', '| model | cases | mean Ct ε_avg ours | thesis (same cases) | '
-              'mean Cz ε_avg ours | thesis (same cases) |', '|---|---|---|---|---|---|']
+              'mean Cz ε_avg ours | thesis (same cases) | median Ct ε_avg ours | thesis | '
+              'median Cz ε_avg ours | thesis |', '|' + '---|' * 10]
     for (option, e_model), rows in sums.items():
         r = np.array(rows)
+        med = np.median(r, axis=0)
         lines.append(f'| Opt {option}, E {e_model} | {len(rows)} | {r[:, 0].mean():.4f} | '
-                     f'{r[:, 1].mean():.4f} | {r[:, 2].mean():.4f} | {r[:, 3].mean():.4f} |')
+                     f'{r[:, 1].mean():.4f} | {r[:, 2].mean():.4f} | {r[:, 3].mean():.4f} | '
+                     f'{med[0]:.4f} | {med[1]:.4f} | {med[2]:.4f} | {med[3]:.4f} |')
     return lines
 
 
@@ -223,7 +300,7 @@ def write_report(reference_dir, out_md, img_dir) -> List[CaseAnalysis]:
     lines = ['# The thesis\'s tables on our own Navier–Stokes data',
              '',
              'Generated by `npam report` (npam_ros/dns_report.py) from the reference force',
-             f'histories in `{reference_dir}`; {len(analyses)} of 18 cases available.',
+             f'histories in `{_shown(reference_dir)}`; {len(analyses)} of 18 cases available.',
              'Each case: phase average of its last (up to) five whole periods; constants by',
              'the library\'s chapter-3 fits; NPAM with those constants (Option 1 fed with',
              'the mean forces of that period). Thesis values from its tables; Δ = relative',
@@ -242,6 +319,12 @@ def write_report(reference_dir, out_md, img_dir) -> List[CaseAnalysis]:
                          f"| {f'{dt:.3g}' if isinstance(dt, float) else '?'} | "
                          f"{p.get('periods', len(a.period_means))} | {a.periods_averaged} "
                          f"| {100 * px:.2f} % | {100 * pz:.2f} % |")
+        lines += ['', '## Agreement with the thesis\'s constants', '']
+        lines += _agreement_table(analyses)
+        lines += ['', 'Period-to-period scatter: each of the averaged periods fitted on its own; '
+                  'std over them (a periodic flow gives ~0; for a non-periodic one the '
+                  'five-period average is uncertain by about std/√5).', '']
+        lines += _scatter_table(analyses)
         lines += ['', '## Tables 3.3 and 3.5: K1, K2 (Cd = K1 + K2 α²) and Cl±', '']
         lines += _constants_table(analyses, CONSTANTS[:4])
         lines += ['', '## Tables 3.11 and 3.12: Cd± (with the cut-off) and E±', '']
@@ -257,6 +340,14 @@ def write_report(reference_dir, out_md, img_dir) -> List[CaseAnalysis]:
     out_md.parent.mkdir(parents=True, exist_ok=True)
     out_md.write_text('\n'.join(lines) + '\n', encoding='utf-8')
     return analyses
+
+
+def _shown(path) -> str:
+    """``path`` relative to the working directory when inside it (no machine paths in docs)."""
+    try:
+        return os.path.relpath(path) if not os.path.relpath(path).startswith('..') else str(path)
+    except ValueError:
+        return str(path)
 
 
 def default_reference_dir() -> Optional[Path]:

@@ -62,3 +62,32 @@ def test_report_written_with_figures(tmp_path, capsys):
     assert pngs == ['ct_cz_1003_constant.png', 'ct_cz_1003_parabolic.png', 'forces_1003.png']
     analyses = write_report(tmp_path / 'empty', tmp_path / 'r2.md', tmp_path / 'img2')
     assert analyses == [] and 'No reference data yet' in (tmp_path / 'r2.md').read_text()
+
+
+def test_period_to_period_scatter_and_agreement_counts():
+    """Periodic input: every single-period fit equals the thesis; alternating Cl−: known std."""
+    from npam_ros.dns_report import agreement
+    a = analyse_case('1003', synthetic_reference('1003'))
+    assert len(a.per_period) == 5
+    for attr in ('k1_alpha2', 'k2_alpha2', 'cl_pos', 'cl_neg'):
+        assert a.scatter(attr) < 1e-9
+    rows = {r[0]: r for r in agreement([a])}
+    assert rows['cl_pos'][1:3] == (1, 1) and rows['cl_pos'][3] < 1e-6  # within 10 %, Δ ≈ 0
+    # a period-doubled flow: Cl− alternates between two values from one period to the next
+    case = thesis_case('1003')
+    kin, c = case.kinematics, case.coefficients
+    per = 400
+    t = np.arange(6 * per) * (kin.period / per)
+    hd = kin.plunge_rate(t)
+    eps = np.arctan(hd)
+    alpha = kin.pitch(t) - eps
+    odd = (np.floor(t / kin.period + 1e-9) % 2).astype(bool)
+    cl_neg = np.where(odd, c.cl_neg * 1.5, c.cl_neg * 0.5)
+    cl = np.where(alpha >= 0, c.cl_pos, cl_neg)
+    fx, fz = forces_from_lift_drag(cl, c.k1 + c.k2 * alpha ** 2, eps, np.sqrt(1 + hd ** 2))
+    b = analyse_case('1003', ForceHistory(t, fx, fz, kin.plunge(t), kin.pitch(t),
+                                          metadata={'case': '1003'}, kinematics=kin))
+    # periods 1..5 averaged: values 1.5, 0.5, 1.5, 0.5, 1.5 (x cl_neg): std = 0.4899 |cl_neg|
+    assert b.scatter('cl_neg') == pytest.approx(np.std([1.5, 0.5, 1.5, 0.5, 1.5])
+                                                * abs(c.cl_neg), rel=1e-3)
+    assert b.scatter('cl_pos') < 1e-6
