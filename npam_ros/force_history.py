@@ -247,13 +247,22 @@ def _kinematics_metadata(kin: Kinematics) -> Dict[str, str]:
     return meta
 
 
-def write_force_history(path: PathLike, history: ForceHistory) -> None:
+COMPACT_FORMAT = ('%.8f', '%.6g')
+"""``(t̂, other columns)`` formats of the shipped reference data: t̂ to 1e-8, forces
+and kinematics to 6 significant digits (1e-6 relative, well below the solver's error),
+so 18 cases × 6 periods × 240 samples stay under 2 MB."""
+
+
+def write_force_history(path: PathLike, history: ForceHistory,
+                        formats: Optional[Tuple[str, str]] = None) -> None:
     """Write ``history`` as an ``npam-force-history v1`` CSV file.
 
     The tag line, then the metadata (the kinematic keys filled in from
     ``history.kinematics`` when the metadata lacks them), the header and the
-    rows.  Numbers are written with 17 significant digits, so reading the
-    file back gives bit-identical arrays.
+    rows.  By default numbers are written with 17 significant digits, so
+    reading the file back gives bit-identical arrays; ``formats`` =
+    ``(t̂ format, other columns' format)``, e.g. :data:`COMPACT_FORMAT`,
+    trades that for size.  The parent directory is created if needed.
     """
     meta = dict(history.metadata)
     if history.kinematics is not None and not all(k in meta for k in KINEMATIC_KEYS):
@@ -271,9 +280,11 @@ def write_force_history(path: PathLike, history: ForceHistory) -> None:
         lines.append(f'# {key}: {value}')
     lines.append(','.join(names))
     table = np.column_stack(cols)
+    fmt = '%.17g' if formats is None else [formats[0]] + [formats[1]] * (len(cols) - 1)
+    os.makedirs(os.path.dirname(os.path.abspath(os.fspath(path))), exist_ok=True)
     with open(os.fspath(path), 'w', encoding='utf-8', newline='\n') as fh:
         fh.write('\n'.join(lines) + '\n')
-        np.savetxt(fh, table, fmt='%.17g', delimiter=',')
+        np.savetxt(fh, table, fmt=fmt, delimiter=',')
 
 
 # ---------------------------------------------------------------------------

@@ -13,6 +13,7 @@ import pytest
 from npam_ros.cfd import case as C
 from npam_ros.cfd import postprocess as pp
 from npam_ros.cfd import queue as Q
+from npam_ros.force_history import read_force_history
 
 T_PERIOD = 2 * math.pi / 1.41
 
@@ -173,7 +174,10 @@ def test_postprocess_round_trip(tmp_path, monkeypatch):
     assert '# theta_m_deg: 10' in lines and '# theta0_deg: 30' in lines
     header = [ln for ln in lines if not ln.startswith('#')][0]
     assert header == 't_hat,fx_hat,fz_hat,h_hat,theta'
-    meta, cols = pp.read_force_history(csv)
+    hist = read_force_history(csv)   # the library's reader: the file is valid
+    cols = {'t_hat': hist.t_hat, 'fx_hat': hist.fx_hat, 'fz_hat': hist.fz_hat,
+            'h_hat': hist.h_hat, 'theta': hist.theta}
+    assert hist.kinematics is not None and hist.kinematics.k == pytest.approx(1.41)
     ts = cols['t_hat']
     assert ts.size == 3 * 240 and np.all(np.diff(ts) > 0)
     assert np.allclose(np.diff(ts), T_PERIOD / 240, rtol=1e-4)
@@ -280,8 +284,8 @@ def test_report_section(tmp_path, monkeypatch):
     from npam_ros.cfd import report as R
     ref = tmp_path / 'pkg' / 'data' / 'reference'
     ref.mkdir(parents=True)
-    (tmp_path / 'pkg' / 'data' / 'thesis_constants.csv').write_text(
-        '# comment\ncase,periodic,k1,k2,cl_pos,cl_neg\n1003,1,0.0788,3.064,1.5176,-0.4222\n')
+    th = R.thesis_constants()       # the embedded tables 3.3/3.5 (npam_ros.cases)
+    assert th['1003']['cl_pos'] == 1.5176 and th['1003']['k1'] == 0.0788 and len(th) == 18
     info = {'case': '1003', 'mesh_cells': 21504, 'dt': 7.4269e-4, 'periods': 6,
             'wall_time_per_period_s': 570.0, 'rel_change_mean_fx': [0.1, 0.004],
             'rel_change_mean_fz': [0.2, 0.01],

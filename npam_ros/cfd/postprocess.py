@@ -93,51 +93,18 @@ def nondimensional(f: np.ndarray, span: float) -> Tuple[np.ndarray, np.ndarray]:
 def write_force_history(path: str, t: np.ndarray, fx: np.ndarray, fz: np.ndarray,
                         h: Optional[np.ndarray] = None, theta: Optional[np.ndarray] = None,
                         meta: Optional[Dict[str, object]] = None) -> str:
-    """Write an ``npam-force-history v1`` CSV (docs/force_history_format.md)."""
-    t = np.asarray(t, dtype=float)
-    if t.size and np.any(np.diff(t) <= 0):
-        raise ValueError('t_hat must be strictly increasing')
-    cols = [t, np.asarray(fx, float), np.asarray(fz, float)]
-    names = ['t_hat', 'fx_hat', 'fz_hat']
-    if h is not None:
-        cols.append(np.asarray(h, float))
-        names.append('h_hat')
-    if theta is not None:
-        cols.append(np.asarray(theta, float))
-        names.append('theta')
-    os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
-    with open(path, 'w', encoding='utf-8', newline='\n') as fh:
-        fh.write('# npam-force-history v1\n')
-        for key, val in (meta or {}).items():
-            fh.write(f'# {key}: {val}\n')
-        fh.write(','.join(names) + '\n')
-        data = np.column_stack(cols)
-        fmt = ['%.8f'] + ['%.6g'] * (len(cols) - 1)
-        np.savetxt(fh, data, delimiter=',', fmt=fmt)
+    """Write a run's forces as the library's compact ``npam-force-history v1`` CSV.
+
+    :func:`npam_ros.force_history.write_force_history` with
+    :data:`~npam_ros.force_history.COMPACT_FORMAT` (docs/force_history_format.md).
+    """
+    from ..force_history import COMPACT_FORMAT, ForceHistory, write_force_history as write
+    hist = ForceHistory(np.asarray(t, float), np.asarray(fx, float), np.asarray(fz, float),
+                        None if h is None else np.asarray(h, float),
+                        None if theta is None else np.asarray(theta, float),
+                        metadata={str(k): str(v) for k, v in (meta or {}).items()})
+    write(path, hist, COMPACT_FORMAT)
     return path
-
-
-def read_force_history(path: str) -> Tuple[Dict[str, str], Dict[str, np.ndarray]]:
-    """Minimal reader of our own CSV: ``(metadata, columns)`` (for round-trip checks)."""
-    meta: Dict[str, str] = {}
-    header = None
-    rows = []
-    with open(path, encoding='utf-8') as fh:
-        for line in fh:
-            line = line.strip()
-            if not line:
-                continue
-            if line.startswith('#'):
-                if ':' in line:
-                    key, val = line[1:].split(':', 1)
-                    meta[key.strip()] = val.strip()
-                continue
-            if header is None:
-                header = [c.strip().lower() for c in line.split(',')]
-                continue
-            rows.append([float(v) for v in line.split(',')])
-    arr = np.array(rows, dtype=float).reshape(-1, len(header or []))
-    return meta, {name: arr[:, i] for i, name in enumerate(header or [])}
 
 
 def period_means(t: np.ndarray, y: np.ndarray, period: float) -> np.ndarray:

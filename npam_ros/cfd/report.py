@@ -9,12 +9,12 @@ of the document between ``<!-- cfd-status:begin -->`` and
 from __future__ import annotations
 
 import argparse
-import csv
 import glob
 import json
 import os
 from typing import Dict, List, Optional
 
+from ..cases import CASE_NAMES, thesis_case
 from .queue import reference_dir, runs_root
 
 BEGIN = '<!-- cfd-status:begin -->'
@@ -22,16 +22,12 @@ END = '<!-- cfd-status:end -->'
 
 
 def thesis_constants() -> Dict[str, Dict[str, float]]:
-    """Thesis tables 3.3/3.5 per case from ``npam_ros/data/thesis_constants.csv``."""
-    path = os.path.join(os.path.dirname(reference_dir()), 'thesis_constants.csv')
+    """Thesis tables 3.3/3.5 per case (``npam_ros.cases``) and its periodic flag (table 3.1)."""
     out: Dict[str, Dict[str, float]] = {}
-    if not os.path.isfile(path):
-        return out
-    with open(path, encoding='utf-8') as fh:
-        rows = csv.DictReader(ln for ln in fh if not ln.startswith('#'))
-        for row in rows:
-            out[row['case']] = {k: float(row[k]) for k in ('k1', 'k2', 'cl_pos', 'cl_neg')}
-            out[row['case']]['periodic'] = float(row['periodic'])
+    for name in CASE_NAMES:
+        case = thesis_case(name)
+        out[name] = {k: case.extras[k] for k in ('k1', 'k2', 'cl_pos', 'cl_neg')}
+        out[name]['periodic'] = float(case.periodic)
     return out
 
 
