@@ -18,6 +18,7 @@ Target (issue 6): extended ≤ 2× NPAM per sample.
 
 import argparse
 from dataclasses import replace
+import math
 import statistics
 import time
 
@@ -98,6 +99,64 @@ def main() -> None:
           f'vectorised {statistics.median(ratios_v):.2f} (target <= 2)')
     print('note: the vectorised extended time includes evaluating the kinematics '
           '(ḣ, ḧ, θ, θ̇, θ̈) and the FFT lag; NPAM\'s is given ḣ and θ.')
+    estimator_path()
+
+
+def estimator_path() -> None:
+    """The estimator's own per-sample cost: model npam vs extended, model call and whole core.
+
+    The model call is ``WingState.force_scalar`` against
+    ``ExtendedSampler.force_sample`` (which also derives ḧ, θ̈ from the
+    identified harmonic kinematics); the whole core is ``add_plunge`` +
+    ``add_pitch`` of :class:`npam_ros.estimator_core.EstimatorCore` (pairing,
+    stream checks, force, stroke tracking) over 0.2 s of 1 kHz samples with
+    no stroke end, the shipped model file, SI in and N out.
+    """
+    from npam_ros.estimator_core import compute_update, EstimatorConfig, EstimatorCore
+    cfg = EstimatorConfig()
+    npam = compute_update(cfg, cfg.nominal_kinematics).state
+    ext = compute_update(EstimatorConfig(model='extended'), cfg.nominal_kinematics).state
+    samples = [(0.3 * math.sin(0.1 * i), 0.4 * math.cos(0.1 * i), 0.2 + 0.5 * math.sin(0.1 * i),
+                0.6 * math.cos(0.1 * i)) for i in range(1000)]
+
+    def run_npam():
+        f = npam.force_scalar
+        for h, hd, th, thd in samples:
+            f(hd, th)
+
+    def run_ext():
+        f = ext.force_sample
+        for h, hd, th, thd in samples:
+            f(h, hd, th, thd)
+    a, b = best_pair_us(run_npam, run_ext, 15)
+    print(f'estimator model call (1000 samples): NPAM {a / 1000:.2f} us, extended '
+          f'{b / 1000:.2f} us, ratio {b / a:.2f}')
+    # 1 s of 1 kHz samples with a rising plunge (no reversal, so no stroke update: the
+    # per-sample path alone); pitch oscillates at 3.74 Hz
+    w = 2 * math.pi * 3.74
+    stream = [(1_000_000_000 + i * 1_000_000, 0.01 + 0.02 * i * 1e-3, 0.02,
+               0.17 + 0.52 * math.sin(w * i * 1e-3), 0.52 * w * math.cos(w * i * 1e-3))
+              for i in range(1000)]
+    cores = {}
+
+    def core_run(model):
+        def run():
+            core = cores[model] = EstimatorCore(EstimatorConfig(model=model,
+                                                                update_worker='inline'))
+            t0 = time.perf_counter()
+            for ns, h, hd, th, thd in stream:
+                core.add_plunge(ns, h, hd)
+                core.add_pitch(ns, th, thd)
+            run.elapsed.append(time.perf_counter() - t0)
+        run.elapsed = []
+        return run
+    rn, re_ = core_run('npam'), core_run('extended')
+    best_pair_us(rn, re_, 7)
+    c_n, c_e = min(rn.elapsed) * 1e6, min(re_.elapsed) * 1e6   # start-up excluded
+    n = len(stream)
+    print(f'estimator core per paired sample (pair + force + stroke tracking, {n} samples): '
+          f'NPAM {c_n / n:.2f} us, extended {c_e / n:.2f} us, ratio {c_e / c_n:.2f} '
+          f'(target <= 2)')
 
 
 if __name__ == '__main__':
