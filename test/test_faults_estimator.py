@@ -366,6 +366,31 @@ def test_kinematics_outside_the_domain_failed_updates_and_bad_parameters_over_dd
     assert float(last['k']) == pytest.approx(1.41, rel=1e-3)
 
 
+def test_model_switched_at_runtime_and_bad_model_files_over_dds(session, tmp_path):
+    """model npam -> extended -> npam while streaming: every wrench is the offline twin's."""
+    s = session
+    s.play(range(0, 900))
+    assert s.set_parameters(model='extended') == [(True, '')]
+    s.play(range(900, 1800))
+    s.sync()
+    assert s.last_update()['model'] == 'extended'
+    bad = tmp_path / 'bad.json'
+    bad.write_text('{"terms": {"wagner": "none"}, "constants": {"cl_x": 1}}')
+    for name, value, reason in (
+            ('model', 'npam3', "model = 'npam3' is invalid: allowed one of npam, extended"),
+            ('extended_file', str(bad), 'constants.cl_x is invalid: allowed keys'),
+            ('extended_file', '/nonexistent.json', "extended_file = '/nonexistent.json' is "
+                                                   'invalid')):
+        ((ok, why),) = s.set_parameters(**{name: value})
+        assert not ok and reason in why, why
+    s.play(range(1800, 2400))
+    assert s.set_parameters(model='npam') == [(True, '')]
+    s.play(range(2400, 3000))
+    s.check_outputs()
+    models = [diag_values(u)['model'] for u in s.statuses('update')]
+    assert models[0] == 'npam' and 'extended' in models and models[-1] == 'npam'
+
+
 # --------------------------------------------------------------------------- library
 
 
