@@ -112,6 +112,21 @@ def rss_mib(pid: int) -> float:
     return float('nan')
 
 
+def timer_jitter_ms(duration: float) -> np.ndarray:
+    """Overshoot [ms] of 1 ms sleeps over ``duration`` s, before anything else starts.
+
+    The scheduling floor of the machine itself: no process here can react
+    faster than this at the same percentile, DDS or not.
+    """
+    over = []
+    end = time.monotonic() + duration
+    while time.monotonic() < end:
+        t0 = time.monotonic()
+        time.sleep(0.001)
+        over.append(time.monotonic() - t0 - 0.001)
+    return np.array(over) * 1e3
+
+
 def percentiles(x: np.ndarray):
     return np.percentile(x, 50), np.percentile(x, 99), np.max(x)
 
@@ -132,6 +147,7 @@ def main() -> int:
     os.environ.update(ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID=str(args.domain))
     if args.echo:
         return echo_main()
+    jitter = timer_jitter_ms(5.0)
     env = dict(os.environ, PYTHONUNBUFFERED='1')
     est = [sys.executable, '-m', 'npam_ros.nodes.estimator']
     if args.estimator_arg:
@@ -237,6 +253,9 @@ def main() -> int:
     print('CPU while streaming (fraction of one core): ' + ', '.join(
         f'{k} {v:.2f}' for k, v in cpu.items()) + f'; load average {os.getloadavg()[0]:.2f}')
     print(f'estimator resident memory: {rss0:.1f} MiB at start, {rss1:.1f} MiB at end')
+    print(f'machine timer jitter (1 ms sleeps, 5 s, nothing else of ours running): p50 '
+          f'{np.percentile(jitter, 50):.3f} ms  p99 {np.percentile(jitter, 99):.3f} ms  '
+          f'p99.9 {np.percentile(jitter, 99.9):.3f} ms  max {jitter.max():.3f} ms')
     if len(lat_w) and len(lat_e):
         ew, ee = percentiles(lat_w), percentiles(lat_e)
         print(f'echo floor   p50 {ee[0]:.3f} ms  p99 {ee[1]:.3f} ms  max {ee[2]:.3f} ms')
