@@ -305,3 +305,43 @@ def test_report_section(tmp_path, monkeypatch):
     out = doc.read_text()
     assert out.startswith('# title\n\nintro\n') and 'second' in out and 'first' not in out
     assert out.count(R.BEGIN) == 1 and out.count(R.END) == 1
+
+
+@pytest.mark.parametrize('name', sorted(C.OFF_GRID))
+def test_off_grid_cases_keep_the_time_step_and_land_in_offgrid(name, tmp_path, monkeypatch):
+    """Off-grid validation runs: their own kinematics, the level's Δt, ``reference/offgrid``."""
+    h0, k, theta_m, theta0, phi = C.OFF_GRID[name]
+    cfg = C.CaseConfig(name)
+    kin = cfg.kinematics
+    assert (kin.h0, kin.k) == (h0, k)
+    assert math.degrees(kin.theta0) == pytest.approx(theta0)
+    assert cfg.dt == pytest.approx(C.CaseConfig('1003').dt, rel=2e-3)  # same Δt at any k
+    assert cfg.run_name == name
+    assert Q.output_stem(cfg).endswith(os.path.join('reference', 'offgrid', name))
+    # the motion table follows these kinematics, not the thesis's
+    t, d, ang = C.motion_table(kin, cfg.end_time, cfg.table_per_period)
+    np.testing.assert_allclose(d[:, 1], kin.plunge(t), atol=1e-9)
+    # post-processing writes a file whose metadata gives these kinematics back
+    monkeypatch.setenv('NPAM_RUNS', str(tmp_path / 'runs'))
+    monkeypatch.setattr(Q, 'reference_dir', lambda: str(tmp_path / 'ref'))
+    cfg = C.CaseConfig(name, periods=2, span=0.1)
+    cdir = Q.run_dir(cfg)
+    n = 2 * cfg.n_steps_period
+    tt = cfg.dt * np.arange(1, n + 1)
+    f = np.column_stack([np.sin(k * tt), np.cos(k * tt), np.zeros(n)]) * cfg.span
+    d = os.path.join(cdir, 'postProcessing', 'forces', '0')
+    os.makedirs(d)
+    with open(os.path.join(d, 'force.dat'), 'w') as fh:
+        fh.write(_synthetic_force_dat(tt, f, 0.0 * f))
+    os.makedirs(os.path.join(cdir, f'{tt[-1]:.12g}'))
+    hist = read_force_history(Q.postprocess_case(cfg))
+    back = hist.kinematics
+    assert (back.h0, back.k) == pytest.approx((h0, k))
+    assert math.degrees(back.theta0) == pytest.approx(theta0)
+    assert math.degrees(back.theta_m) == pytest.approx(theta_m)
+
+
+def test_unknown_case_names_the_allowed_ones():
+    with pytest.raises(ValueError, match=r"case = 'x' is invalid: allowed \['0000'.* or an "
+                       r"off-grid case \['1003-a20'"):
+        C.case_kinematics('x')

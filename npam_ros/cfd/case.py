@@ -43,10 +43,25 @@ THETA0_DEG = 30.0  # pitch amplitude [deg]
 NU = 1e-3         # kinematic viscosity (Re = 1000 with c = U = 1)
 
 
+#: Off-grid validation cases (not in the thesis): name -> (h0/c, k, θm, θ0, φ [deg]).
+#: Each changes one of the parameters the thesis held fixed, so that a model
+#: fitted on the 18-case grid can be tested on kinematics it has not seen.
+OFF_GRID: Dict[str, Tuple[float, float, float, float, float]] = {
+    '1003-k0.8': (1.0, 0.8, 10.0, 30.0, 90.0),
+    '1003-h0.5': (0.5, 1.41, 10.0, 30.0, 90.0),
+    '1003-a20': (1.0, 1.41, 10.0, 20.0, 90.0),
+}
+
+
 def case_kinematics(case: str) -> Kinematics:
-    """Kinematics of a table-3.1 case name such as ``'1003'``."""
+    """Kinematics of a table-3.1 case name such as ``'1003'`` or an :data:`OFF_GRID` one."""
+    if case in OFF_GRID:
+        h0, k, theta_m, theta0, phi = OFF_GRID[case]
+        return Kinematics.from_degrees(h0=h0, k=k, theta_m_deg=theta_m, theta0_deg=theta0,
+                                       phi_deg=phi)
     if case not in CASES:
-        raise ValueError(f'case = {case!r} is invalid: allowed {sorted(CASES)}')
+        raise ValueError(f'case = {case!r} is invalid: allowed {sorted(CASES)} or an '
+                         f'off-grid case {sorted(OFF_GRID)}')
     theta_m, phi = CASES[case]
     return Kinematics.from_degrees(h0=H0, k=K_RED, theta_m_deg=theta_m,
                                    theta0_deg=THETA0_DEG, phi_deg=phi)
@@ -90,9 +105,19 @@ class CaseConfig:
         return case_kinematics(self.case)
 
     @property
+    def default_steps_per_period(self) -> int:
+        """The level's steps per period, scaled so Δt is the level's at any k.
+
+        A level's Δt is set for the thesis's period 2π/1.41; an off-grid case
+        with another k keeps that Δt (and so its Courant number bound).
+        """
+        base = self.mesh_level.steps_per_period
+        return int(round(base * self.kinematics.period / (2.0 * math.pi / K_RED)))
+
+    @property
     def n_steps_period(self) -> int:
         """Time steps per period."""
-        return int(self.steps_per_period or self.mesh_level.steps_per_period)
+        return int(self.steps_per_period or self.default_steps_per_period)
 
     @property
     def dt(self) -> float:
@@ -110,7 +135,7 @@ class CaseConfig:
         name = self.case
         if abs(self.pivot - 0.25) > 1e-12:
             name += f'_pivot{self.pivot:.4g}'
-        if self.steps_per_period and self.steps_per_period != self.mesh_level.steps_per_period:
+        if self.steps_per_period and self.steps_per_period != self.default_steps_per_period:
             name += f'_spp{self.steps_per_period}'
         return name
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import shutil
 import subprocess
@@ -27,7 +28,7 @@ from typing import Dict, List, Optional
 
 import numpy as np
 
-from .case import CASES, CaseConfig, write_case, write_control
+from .case import CASES, CaseConfig, OFF_GRID, write_case, write_control
 from . import postprocess as pp
 
 #: Base (production) configuration whose results go to ``reference/<case>.*``.
@@ -59,6 +60,8 @@ def output_stem(cfg: CaseConfig) -> str:
     """Path stem (no extension) of the CSV/JSON of a configuration."""
     if (cfg.level == BASE_LEVEL and cfg.run_name == cfg.case
             and abs(cfg.pivot - BASE_PIVOT) < 1e-12):
+        if cfg.case in OFF_GRID:
+            return os.path.join(reference_dir(), 'offgrid', cfg.case)
         return os.path.join(reference_dir(), cfg.case)
     return os.path.join(reference_dir(), 'studies', cfg.level, cfg.run_name)
 
@@ -244,10 +247,10 @@ def postprocess_case(cfg: CaseConfig, samples: int = SAMPLES_PER_PERIOD) -> str:
     stride = stride_for(cfg.n_steps_period, samples)
     mask = pp.downsample(t, cfg.dt, stride)
     ts, fxs, fzs = t[mask], fx[mask], fz[mask]
-    theta_m, phi = CASES[cfg.case]
     version = solver_version(cdir)
-    meta = {'case': cfg.case, 'k': kin.k, 'h0': kin.h0, 'theta_m_deg': f'{theta_m:g}',
-            'theta0_deg': '30', 'phi_deg': f'{phi:g}',
+    meta = {'case': cfg.case, 'k': f'{kin.k:g}', 'h0': f'{kin.h0:g}',
+            'theta_m_deg': f'{math.degrees(kin.theta_m):g}',
+            'theta0_deg': f'{math.degrees(kin.theta0):g}', 'phi_deg': f'{math.degrees(kin.phi):g}',
             'source': f'{version}, mesh {cfg.level} ({cfg.mesh_level.n_cells} cells), '
                       f'dt {cfg.dt:.6g}, pivot x/c {cfg.pivot:g}'}
     stem = output_stem(cfg)
@@ -261,7 +264,10 @@ def postprocess_case(cfg: CaseConfig, samples: int = SAMPLES_PER_PERIOD) -> str:
     for label, n_last in (('last_period', 1), ('last_5_periods', 5)):
         if n_done >= n_last:
             w = t > t[-1] - n_last * kin.period
-            consts[label] = pp.thesis_constants(t[w], fx[w], fz[w], kin)
+            try:
+                consts[label] = pp.thesis_constants(t[w], fx[w], fz[w], kin)
+            except ValueError as exc:  # e.g. α_eff of one sign only (off-grid kinematics)
+                consts[label] = {'error': str(exc)}
     info = {
         'case': cfg.case, 'solver': version, 'mesh_level': cfg.level,
         'mesh_cells': cfg.mesh_level.n_cells, 'far_field_c': cfg.mesh_level.far_field,

@@ -35,6 +35,7 @@ def load_results() -> List[Dict[str, object]]:
     """All provenance JSON files, base results first."""
     ref = reference_dir()
     paths = sorted(glob.glob(os.path.join(ref, '*.json')))
+    paths += sorted(glob.glob(os.path.join(ref, 'offgrid', '*.json')))
     paths += sorted(glob.glob(os.path.join(ref, 'studies', '*', '*.json')))
     out = []
     for p in paths:
