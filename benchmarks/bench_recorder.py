@@ -9,15 +9,19 @@
    This is the recorder's own cost per message, without the DDS transport.
 3. **Through DDS, streaming**: the real recorder process and a publisher of
    raw JointState bytes in another (loopback, reliable), both pinned to one
-   CPU, as fast as possible and paced.  Reported: the end-to-end rate
-   (messages recorded over the span of their log times), the drops
-   (published − recorded) and the recorder process's CPU time per message
-   (take + write + the DDS receive threads), whose inverse is the rate it
-   sustains with a core of its own (here it shares one with the publisher).
+   CPU (or a core each with ``--pub-cpu``), as fast as possible and paced,
+   first with Fast DDS defaults, then with the high-rate profile of
+   :mod:`npam_ros.dds_profile` in both processes (the recorder installs it
+   for itself; publishers need it too — ``npam fastdds-profile``).
+   Reported: the end-to-end rate (messages recorded over the span of their
+   log times), the drops (published − recorded) and the recorder process's
+   CPU time per message (take + write + the DDS receive threads), whose
+   inverse is the rate it sustains with a core of its own.
 
 Usage::
 
     .venv/bin/python benchmarks/bench_recorder.py [--count 200000] [--cpu N]
+    .venv/bin/python benchmarks/bench_recorder.py --cpu 1 --pub-cpu 0 --rates 0 50000
     .venv/bin/python benchmarks/bench_recorder.py --sustain 300 --rates 10000   # load run
     .venv/bin/python benchmarks/bench_recorder.py --soak        # highest lossless rate, 5 min
 
@@ -36,6 +40,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from typing import Optional
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
@@ -111,11 +116,25 @@ def bench_writer(count: int, tmp: Path) -> None:
               f'({count} msgs in {dt:.2f} s, {size / 1e6:.1f} MB file)')
 
 
-def bench_dds(count: int, rate: float, cpu: int, tmp: Path) -> dict:
-    """Recorder node ← publisher over loopback DDS, both pinned to ``cpu``."""
+def bench_dds(count: int, rate: float, cpu: int, tmp: Path,
+              pub_cpu: Optional[int] = None, profile: bool = True) -> dict:
+    """Recorder node ← publisher over loopback DDS, pinned to ``cpu`` (and ``pub_cpu``).
+
+    ``profile``: both processes use npam_ros.dds_profile's high-rate Fast DDS
+    profile (what ``npam fastdds-profile`` writes for your publishers);
+    otherwise Fast DDS defaults for both (the recorder's own is disabled).
+    """
+    from npam_ros import dds_profile
     from npam_ros.mcap_io import BagReader
     bag = tmp / f'dds_{int(rate)}'
     log = tmp / f'recorder_{int(rate)}.log'
+    env = dict(os.environ)
+    if profile:
+        xml = tmp / 'fastdds_high_rate.xml'
+        xml.write_text(dds_profile.profile_xml(dds_profile.localhost_only(env)))
+        env['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(xml)
+    else:
+        env['NPAM_FASTDDS_PROFILE'] = '0'
 
     def pin():
         os.sched_setaffinity(0, {cpu})
@@ -125,10 +144,12 @@ def bench_dds(count: int, rate: float, cpu: int, tmp: Path) -> dict:
             [sys.executable, '-m', 'npam_ros.nodes.recorder', '--ros-args',
              '-p', 'topics:=[bench_state]', '-p', f'output:={bag}',
              '-p', f'qos_depth:={min(count + 1000, 1000000)}', '-p', 'discovery_period:=0.1'],
-            cwd=REPO, stdout=out, stderr=subprocess.STDOUT, preexec_fn=pin)
+            cwd=REPO, stdout=out, stderr=subprocess.STDOUT, preexec_fn=pin, env=env)
     pub = subprocess.Popen([sys.executable, '-c', PUBLISHER, str(count), str(rate), 'bench_state',
                             '0'],
-                           cwd=REPO, stdout=subprocess.PIPE, text=True, preexec_fn=pin)
+                           cwd=REPO, stdout=subprocess.PIPE, text=True, env=env,
+                           preexec_fn=pin if pub_cpu is None else
+                           (lambda: os.sched_setaffinity(0, {pub_cpu})))
     try:
         assert pub.stdout.readline().strip() == 'start'
         cpu0 = cpu_seconds(rec.pid)
@@ -156,11 +177,14 @@ def bench_dds(count: int, rate: float, cpu: int, tmp: Path) -> dict:
     span = (times[-1] - times[0]) * 1e-9
     per_msg = (cpu1 - cpu0) / max(received, 1)
     label = 'as fast as possible' if rate <= 0 else f'paced at {rate:.0f} msg/s'
+    label += ', high-rate profile' if profile else ', Fast DDS defaults'
     print(f'through DDS, {label}: {received / span:9.0f} msg/s recorded end to end '
           f'({received} of {count} received, {written} written, {count - received} dropped; '
           f'publisher: {line})')
     print(f'  recorder CPU {per_msg * 1e6:.1f} us/msg -> {1.0 / per_msg:.0f} msg/s on a '
-          f'core of its own (publisher and recorder shared CPU {cpu}); bag valid: '
+          f'core of its own (' + ('publisher and recorder shared CPU '
+                                  f'{cpu}' if pub_cpu is None else f'recorder on CPU {cpu}, '
+                                  f'publisher on CPU {pub_cpu}') + '); bag valid: '
           f'{len(times)} messages read back, {n_rosbags} by rosbags')
     shutil.rmtree(bag, ignore_errors=True)
     return {'count': count, 'received': received, 'written': written, 'read': len(times),
@@ -260,6 +284,8 @@ def main() -> int:
     parser.add_argument('--rates', type=float, nargs='+', default=[0.0, 10000.0, 20000.0],
                         help='publisher rates for the DDS runs (0: as fast as possible)')
     parser.add_argument('--cpu', type=int, default=sorted(os.sched_getaffinity(0))[-1])
+    parser.add_argument('--pub-cpu', type=int, default=None,
+                        help='pin the publisher to this CPU instead (a core each)')
     parser.add_argument('--sustain', type=float, default=0.0, metavar='SECONDS',
                         help='load run only: record each paced rate for this long (e.g. 300) '
                         'and check every message is in a valid bag')
@@ -278,12 +304,13 @@ def main() -> int:
             return soak(opts.soak, rates, opts.cpu, tmp)
         if opts.sustain > 0:
             for rate in (r for r in opts.rates if r > 0):
-                bench_dds(int(rate * opts.sustain), rate, opts.cpu, tmp)
+                bench_dds(int(rate * opts.sustain), rate, opts.cpu, tmp, opts.pub_cpu)
             return 0
         bench_writer(opts.count, tmp)
         bench_drain(opts.dds_count, opts.cpu, tmp)
-        for rate in opts.rates:
-            bench_dds(opts.dds_count, rate, opts.cpu, tmp)
+        for profile in (False, True):
+            for rate in opts.rates:
+                bench_dds(opts.dds_count, rate, opts.cpu, tmp, opts.pub_cpu, profile)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return 0

@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 from pathlib import Path
 from typing import List, Optional, Sequence, Tuple
@@ -544,7 +545,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--img-dir', default='docs/img/dns', help='directory for the figures')
     p.add_argument('--json', action='store_true', help='also print the numbers as JSON')
     p.set_defaults(func=cmd_report)
+    p = sub.add_parser('fastdds-profile', help='write the high-rate Fast DDS profile for your '
+                       'publishers (export FASTRTPS_DEFAULT_PROFILES_FILE=FILE)')
+    p.add_argument('--out', help='file to write (default: print it)')
+    p.set_defaults(func=cmd_fastdds_profile)
     return parser
+
+
+def cmd_fastdds_profile(args) -> int:
+    """``npam fastdds-profile``: the profile npam-recorder and npam-replay use for themselves."""
+    from . import dds_profile
+    xml = dds_profile.profile_xml(dds_profile.localhost_only(os.environ))
+    if not args.out:
+        sys.stdout.write(xml)
+        return 0
+    Path(args.out).write_text(xml, encoding='utf-8')
+    print(f'wrote {args.out}: export FASTRTPS_DEFAULT_PROFILES_FILE={os.path.abspath(args.out)} '
+          'in the processes that publish at high rates'
+          + (' (UDP on 127.0.0.1 only, as ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST)'
+             if dds_profile.localhost_only(os.environ) else ''))
+    return 0
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:

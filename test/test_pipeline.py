@@ -80,16 +80,19 @@ def test_replay_test_fails_past_threshold_against_a_wrong_reference(tmp_path):
 
 
 def test_replay_test_passes_and_compare_reads_the_recording(tmp_path):
-    p = npam('replay-test', str(REPO / 'bags' / 'case_0002.mcap'), '--max-eps-ct', '0.05',
-             '--max-eps-cz', '0.05', '--out', str(tmp_path), *CASE_0002, domain=63)
-    assert p.returncode == 0, p.stdout + p.stderr
-    assert 'npam: PASS' in p.stdout and '0 dropped' in p.stdout
-    # offline compare of the recorded bag with the library: the same numbers
+    # reference: the library's own Option 2 prediction of case 0002 (the onboard estimate
+    # must reproduce it), not the bundled DNS
     case = thesis_case('0002')
     r = option2(case.kinematics, case.coefficients)
     ref = tmp_path / 'offline.csv'
     write_force_history(ref, ForceHistory(r.t, r.fx, r.fz, kinematics=case.kinematics,
                                           metadata={'case': '0002'}))
+    p = npam('replay-test', str(REPO / 'bags' / 'case_0002.mcap'), '--reference', str(ref),
+             '--max-eps-ct', '0.05', '--max-eps-cz', '0.05', '--out', str(tmp_path),
+             *CASE_0002, domain=63)
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert 'npam: PASS' in p.stdout and '0 dropped' in p.stdout
+    # offline compare of the recorded bag with the library: the same numbers
     q = npam('compare', '--bag', str(tmp_path / 'recorded.mcap'), '--reference', str(ref),
              '--json', domain=64)
     assert q.returncode == 0, q.stderr
@@ -101,7 +104,7 @@ def test_replay_test_passes_and_compare_reads_the_recording(tmp_path):
 def test_replay_test_with_the_extended_model_equals_its_offline_run(tmp_path):
     """``model:=extended`` through real DDS: every wrench is the core's offline value."""
     p = npam('replay-test', str(REPO / 'bags' / 'case_1003.mcap'), '--param', 'model:=extended',
-             '--out', str(tmp_path), '--json', domain=63)
+             '--out', str(tmp_path), '--json', domain=65)
     assert p.returncode == 0, p.stdout + p.stderr
     d = json.loads(p.stdout)
     assert d['dropped'] == 0 and d['wrench_messages'] == 1605

@@ -73,7 +73,7 @@ from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 from rclpy.signals import SignalHandlerOptions
 
-from npam_ros import mcap_io
+from npam_ros import dds_profile, mcap_io
 
 DEFAULT_TOPICS = ['plunge_state', 'pitch_state', 'wrench', 'stroke_wrench', 'diagnostics',
                   'dns/wrench']
@@ -375,6 +375,7 @@ def main(args: Optional[List[str]] = None) -> int:
         stop_requested.append(signum)
 
     rc = 0
+    profile = dds_profile.install()  # before rclpy.init: Fast DDS reads it at start-up
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         signal.signal(signal.SIGINT, request_stop)
@@ -385,6 +386,7 @@ def main(args: Optional[List[str]] = None) -> int:
             print(f'npam-recorder: {exc}', file=sys.stderr)
             rclpy.try_shutdown()
             return 2
+        node.get_logger().info(profile)
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         try:
@@ -401,6 +403,8 @@ def main(args: Optional[List[str]] = None) -> int:
             rclpy.try_shutdown()
     except KeyboardInterrupt:
         pass
+    finally:
+        dds_profile.remove()
     return rc
 
 

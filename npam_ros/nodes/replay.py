@@ -34,7 +34,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
-from npam_ros import mcap_io
+from npam_ros import dds_profile, mcap_io
 
 
 def _positive_float(text: str) -> float:
@@ -216,6 +216,7 @@ def main(args: Optional[List[str]] = None) -> int:
         return bool(stop_requested)
 
     rc = 0
+    profile = dds_profile.install()  # a high-rate publisher: larger Fast DDS transports
     try:
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
         signal.signal(signal.SIGINT, request_stop)
@@ -226,6 +227,7 @@ def main(args: Optional[List[str]] = None) -> int:
             print(f'npam-replay: {opts.bag}: {exc}', file=sys.stderr)
             rclpy.try_shutdown()
             return 2
+        node.get_logger().info(profile)
         try:
             if opts.wait_for_subscribers and not node.wait_for_subscribers(
                     opts.wait_for_subscribers, wait_topics, opts.wait_timeout, stop):
@@ -246,6 +248,8 @@ def main(args: Optional[List[str]] = None) -> int:
             rclpy.try_shutdown()
     except KeyboardInterrupt:
         pass
+    finally:
+        dds_profile.remove()
     return rc
 
 
