@@ -148,7 +148,8 @@ def test_replay_into_recorder_round_trip(tmp_path):
     rec = start([sys.executable, '-m', 'npam_ros.nodes.recorder', '--ros-args', '-p',
                  'topics:=[plunge_state,pitch_state]', '-p', f'output:={out}', '-p',
                  'discovery_period:=0.1'], DOMAIN, str(tmp_path / 'rec.log'))
-    rep = start(REPLAY + [str(source), '--rate', '4', '--wait-for-subscribers', '1'],
+    rep = start(REPLAY + [str(source), '--rate', '4', '--wait-for-subscribers', '1',
+                          '--topics', '/plunge_state', '/pitch_state'],  # not /dns/wrench
                 DOMAIN, str(tmp_path / 'rep.log'))
     try:
         assert rep.wait(60) == 0, (tmp_path / 'rep.log').read_text()
