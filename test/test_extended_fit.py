@@ -240,3 +240,25 @@ def test_prior_pulls_a_constant_towards_its_value():
     assert none.values == pytest.approx(free.values, abs=1e-12)
     assert strong.values['g_am'] == pytest.approx(1.0, abs=1e-4)
     assert strong.rms > free.rms
+
+
+def test_selection_rule_weighs_each_coefficient_by_its_goal():
+    """select(): lowest mean LOCO ε_avg(Ct)/0.30 + ε_avg(Cz)/0.70 among the candidates."""
+    from types import SimpleNamespace
+    from npam_ros.extended_fit import CANDIDATES, Comparison, select, selection_score
+
+    def sc(ct, cz):
+        return SimpleNamespace(ct=SimpleNamespace(eps_avg=ct), cz=SimpleNamespace(eps_avg=cz))
+    comp = Comparison(['a', 'b'])
+    values = {CANDIDATES[0]: (0.30, 0.70), CANDIDATES[1]: (0.20, 1.05),   # 2.0 vs 2.1667
+              CANDIDATES[2]: (0.45, 0.35)}                                # 2.0 (tie: first)
+    for label, (ct, cz) in values.items():
+        for tag in ('[in-sample]', '[LOCO]'):
+            comp.scores[f'{label} {tag}'] = {'a': sc(ct, cz), 'b': sc(ct, cz)}
+    assert selection_score(comp, CANDIDATES[0]) == pytest.approx(2.0)
+    assert selection_score(comp, CANDIDATES[1]) == pytest.approx(0.2 / 0.3 + 1.5)
+    assert select(comp) == CANDIDATES[0]
+    comp.scores[f'{CANDIDATES[2]} [LOCO]'] = {'a': sc(0.3, 0.35), 'b': sc(0.3, 0.35)}
+    assert select(comp) == CANDIDATES[2]
+    with pytest.raises(ValueError, match='candidates'):
+        select(comp, ['nope'])
