@@ -1,0 +1,12 @@
+#!/usr/bin/env bash
+# Regenerate everything derived from the OpenFOAM reference data, after new cases land:
+# the thesis-tables report, the CFD status section, the extended-model tables, figures and
+# shipped constants, and the bundled bags.  Then review `git diff` and commit.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-57}"
+PY=.venv/bin/python
+$PY -m npam_ros.cli report                                  # docs/dns_report.md, docs/img/dns
+$PY -m npam_ros.cfd.report --update-doc docs/cfd.md         # status table in docs/cfd.md
+$PY -m npam_ros.extended_fit --write-constants              # docs/extended_results.md + json
+$PY scripts/make_bags.py                                    # bags/case_{0002,1003,2000}.mcap
