@@ -73,11 +73,18 @@ class CaseAnalysis:
 
     @property
     def periodicity(self) -> Tuple[float, float]:
-        """Relative change of the mean F̂x, F̂z between the last two periods."""
+        """Change of the mean F̂x, F̂z between the last two periods, relative to the force.
+
+        Divided by ``max(|mean|, std)`` of that force over the averaged period:
+        a mean near zero (θm = 0: F̄z ≈ 0 by symmetry) would make a plain
+        relative change meaningless, so the force's own fluctuation sets the
+        scale there.
+        """
         if len(self.period_means) < 2:
             return float('nan'), float('nan')
         a, b = self.period_means[-2], self.period_means[-1]
-        return tuple(float(abs(b[i] - a[i]) / max(abs(b[i]), 1e-12)) for i in range(2))
+        std = (float(np.std(self.one_period.fx_hat)), float(np.std(self.one_period.fz_hat)))
+        return tuple(float(abs(b[i] - a[i]) / max(abs(b[i]), std[i], 1e-12)) for i in range(2))
 
 
 def _period_means(history: ForceHistory, period: float) -> np.ndarray:
@@ -309,6 +316,8 @@ def write_report(reference_dir, out_md, img_dir) -> List[CaseAnalysis]:
         lines.append('No reference data yet: see docs/cfd.md for the simulation queue.')
     else:
         lines += ['## Provenance and periodicity', '',
+                  'ΔF̄: change of the period mean between the last two periods, over '
+                  'max(|mean|, std of the force).', '',
                   '| case | mesh | cells | Δt | periods simulated | periods averaged | '
                   'ΔF̄x last period | ΔF̄z last period |', '|---|---|---|---|---|---|---|---|']
         for a in analyses:

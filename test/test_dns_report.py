@@ -91,3 +91,16 @@ def test_period_to_period_scatter_and_agreement_counts():
     assert b.scatter('cl_neg') == pytest.approx(np.std([1.5, 0.5, 1.5, 0.5, 1.5])
                                                 * abs(c.cl_neg), rel=1e-3)
     assert b.scatter('cl_pos') < 1e-6
+
+
+def test_periodicity_is_relative_to_the_force_when_the_mean_is_zero():
+    """θm = 0: F̄z ≈ 0, so a mean shift is measured against the force's std, not the mean."""
+    h = synthetic_reference('0002')
+    kin = h.kinematics
+    step = np.floor(h.t_hat / kin.period + 1e-9) * 1e-3        # mean F̂z grows 1e-3 / period
+    fz = h.fz_hat - np.mean(h.fz_hat) + step
+    a = analyse_case('0002', ForceHistory(h.t_hat, h.fx_hat, fz, h.h_hat, h.theta,
+                                          metadata=h.metadata, kinematics=kin))
+    std = np.std(a.one_period.fz_hat)
+    assert abs(a.period_means[-1, 1]) < 0.01 and std > 0.5
+    assert a.periodicity[1] == pytest.approx(1e-3 / std, rel=1e-3)
