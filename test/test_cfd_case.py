@@ -345,3 +345,50 @@ def test_unknown_case_names_the_allowed_ones():
     with pytest.raises(ValueError, match=r"case = 'x' is invalid: allowed \['0000'.* or an "
                        r"off-grid case \['1003-a20'"):
         C.case_kinematics('x')
+
+
+def _finished_synthetic_run(name, periods=2):
+    """A run directory whose force.dat and latest time say the run is complete."""
+    cfg = C.CaseConfig(name, periods=periods, span=0.1)
+    cdir = Q.run_dir(cfg)
+    n = periods * cfg.n_steps_period
+    t = cfg.dt * np.arange(1, n + 1)
+    f = np.column_stack([np.sin(1.41 * t), 1.0 + np.cos(1.41 * t), np.zeros(n)]) * cfg.span
+    d = os.path.join(cdir, 'postProcessing', 'forces', '0')
+    os.makedirs(d)
+    with open(os.path.join(d, 'force.dat'), 'w') as fh:
+        fh.write(_synthetic_force_dat(t, f, 0.0 * f))
+    os.makedirs(os.path.join(cdir, f'{t[-1]:.12g}'))
+    return cfg
+
+
+def test_queue_jobs_locks_and_failures(tmp_path, monkeypatch, capsys):
+    """--jobs 2 processes every case; a case locked by another queue is skipped; a failed
+    pimpleFoam is reported and the others go on (exit 1)."""
+    monkeypatch.setenv('NPAM_RUNS', str(tmp_path / 'runs'))
+    monkeypatch.setattr(Q, 'reference_dir', lambda: str(tmp_path / 'ref'))
+    done = [_finished_synthetic_run(n) for n in ('0002', '1003', '2000')]
+    assert Q.main(['--cases', '0002', '1003', '2000', '--periods', '2', '--jobs', '2',
+                   '--no-progress']) == 0
+    for cfg in done:
+        assert os.path.isfile(tmp_path / 'ref' / f'{cfg.case}.csv')
+    out = capsys.readouterr().out
+    assert out.count('[queue] finished') == 3
+    # another queue holds 1003: skipped, not run twice
+    with Q.case_lock(done[1]) as mine:
+        assert mine
+        with Q.case_lock(done[1]) as again:
+            assert not again
+        assert Q.process_case(done[1]) == 'busy'
+    assert 'another queue is running it' in capsys.readouterr().out
+    # an unfinished case whose pimpleFoam fails: reported, the finished one still processed
+
+    def boom(cfg, progress=True, position=0):
+        raise RuntimeError('pimpleFoam failed (rc 1), see log')
+    monkeypatch.setattr(Q, 'run_case', boom)
+    assert Q.main(['--cases', '0003', '0002', '--periods', '2', '--no-progress']) == 1
+    out = capsys.readouterr().out
+    assert '[queue] failed L0/0003: pimpleFoam failed (rc 1)' in out
+    assert '[queue] finished L0/0002' in out
+    with pytest.raises(SystemExit):
+        Q.main(['--cases', '0002', '--jobs', '0'])

@@ -1,9 +1,15 @@
-"""Sequential, resumable OpenFOAM queue for the reference cases (one core).
+"""Resumable OpenFOAM queue for the reference cases (one core per running case).
 
 Usage::
 
+    python -m npam_ros.cfd.queue --cases all --periods 6 --jobs 2
     python -m npam_ros.cfd.queue --cases 1003 2000 --periods 6 --level L1
-    python -m npam_ros.cfd.queue --status --cases all --level L1
+    python -m npam_ros.cfd.queue --status --cases all
+
+``--jobs N`` runs N cases at once (one pimpleFoam, one core, each); every
+case is run under a lock in its run directory, so queues started with
+overlapping case lists share the work instead of running a case twice.  A
+case whose pimpleFoam fails is reported and the others go on (exit 1).
 
 Each case runs in ``$NPAM_RUNS/<level>/<run_name>`` (default
 ``/var/tmp/npam_runs``, outside the git work tree).  A case is set up once;
@@ -17,14 +23,19 @@ quarter-chord pivot, default Δt) or ``npam_ros/data/reference/studies/
 from __future__ import annotations
 
 import argparse
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
+import fcntl
 import json
 import math
 import os
+import queue
 import shutil
 import subprocess
 import sys
+import threading
 import time
-from typing import Dict, List, Optional
+from typing import Dict, Iterator, List, Optional
 
 import numpy as np
 
@@ -144,7 +155,32 @@ def solver_version(case_dir: str) -> str:
     return 'OpenFOAM v1912 pimpleFoam'
 
 
-def run_case(cfg: CaseConfig, progress: bool = True) -> float:
+_STOP = threading.Event()
+"""Set by :func:`main` on Ctrl-C: every running case stops its pimpleFoam and saves its state."""
+
+
+@contextmanager
+def case_lock(cfg: CaseConfig) -> Iterator[bool]:
+    """Hold the run directory's ``queue.lock`` (flock); yields False if another queue has it.
+
+    Two queues given overlapping case lists (e.g. one per core) then never run
+    the same case at once: the second skips it.  The lock dies with its process.
+    """
+    cdir = run_dir(cfg)
+    os.makedirs(cdir, exist_ok=True)
+    with open(os.path.join(cdir, 'queue.lock'), 'a') as fh:
+        try:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            yield False
+            return
+        try:
+            yield True
+        finally:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
+
+
+def run_case(cfg: CaseConfig, progress: bool = True, position: int = 0) -> float:
     """Run (or resume) one case to ``cfg.end_time``; returns wall time of this segment [s]."""
     cdir = run_dir(cfg)
     if not os.path.isfile(os.path.join(cdir, 'constant', 'polyMesh', 'owner')):
@@ -171,7 +207,7 @@ def run_case(cfg: CaseConfig, progress: bool = True) -> float:
         from tqdm import tqdm
         bar = tqdm(total=round(cfg.end_time / cfg.dt), initial=round(t0 / cfg.dt),
                    desc=f'{cfg.level}/{cfg.run_name}', unit='step', mininterval=5,
-                   file=sys.stdout)
+                   file=sys.stdout, position=position)
     wall0 = time.time()
     with open(log_path, 'w', encoding='ascii') as log:
         proc = subprocess.Popen(['pimpleFoam', '-case', cdir], stdout=log,
@@ -179,7 +215,8 @@ def run_case(cfg: CaseConfig, progress: bool = True) -> float:
         last_save = time.time()
         try:
             while proc.poll() is None:
-                time.sleep(5)
+                if _STOP.wait(5):
+                    raise KeyboardInterrupt
                 t_log = _log_time(log_path)
                 if bar is not None:
                     bar.update(max(0, round(t_log / cfg.dt) - bar.n))
@@ -312,7 +349,11 @@ def main(argv: Optional[List[str]] = None) -> int:
     ap.add_argument('--postprocess-only', action='store_true',
                     help='rewrite CSV/JSON of finished runs without running')
     ap.add_argument('--no-progress', action='store_true')
+    ap.add_argument('--jobs', type=int, default=1,
+                    help='cases run at once, one pimpleFoam (one core) each (default 1)')
     args = ap.parse_args(argv)
+    if args.jobs < 1:
+        ap.error(f'--jobs = {args.jobs} is invalid: allowed >= 1')
     names = sorted(CASES) if args.cases == ['all'] else args.cases
     cfgs = [CaseConfig(c, args.level, args.periods, args.pivot, args.steps_per_period)
             for c in names]
@@ -320,16 +361,60 @@ def main(argv: Optional[List[str]] = None) -> int:
         for cfg in cfgs:
             print(status_line(cfg))
         return 0
-    for cfg in cfgs:
-        if not (args.postprocess_only or is_finished(cfg)):
+    slots = queue.Queue()
+    for i in range(args.jobs):
+        slots.put(i)
+
+    def one(cfg: CaseConfig) -> str:
+        slot = slots.get()
+        try:
+            return process_case(cfg, args.samples, args.postprocess_only,
+                                not args.no_progress, slot)
+        finally:
+            slots.put(slot)
+    results: List[str] = []
+    with ThreadPoolExecutor(args.jobs) as pool:
+        futures = [pool.submit(one, cfg) for cfg in cfgs]
+        try:
+            for fut in futures:
+                while not fut.done():
+                    time.sleep(0.2)     # the main thread stays responsive to Ctrl-C
+                results.append(fut.result())
+        except KeyboardInterrupt:
+            _STOP.set()
+            for fut in futures:
+                fut.cancel()
+            raise
+    return 1 if any(r == 'failed' for r in results) else 0
+
+
+def process_case(cfg: CaseConfig, samples: int = SAMPLES_PER_PERIOD,
+                 postprocess_only: bool = False, progress: bool = True,
+                 position: int = 0) -> str:
+    """Run (unless finished) and post-process one case under its lock.
+
+    Returns ``'finished'``, ``'unfinished'`` (``postprocess_only`` on a partial
+    run), ``'busy'`` (another queue holds the case) or ``'failed'`` (pimpleFoam
+    exited non-zero; the other cases go on).
+    """
+    with case_lock(cfg) as mine:
+        if not mine:
+            print(f'[queue] skipped {cfg.level}/{cfg.run_name}: another queue is running it',
+                  flush=True)
+            return 'busy'
+        if not (postprocess_only or is_finished(cfg)):
             print(f'[queue] running {status_line(cfg)}', flush=True)
-            run_case(cfg, progress=not args.no_progress)
+            try:
+                run_case(cfg, progress=progress, position=position)
+            except RuntimeError as exc:
+                print(f'[queue] failed {cfg.level}/{cfg.run_name}: {exc}', flush=True)
+                return 'failed'
         if is_finished(cfg):
-            path = postprocess_case(cfg, args.samples)
+            path = postprocess_case(cfg, samples)
             print(f'[queue] finished {cfg.level}/{cfg.run_name} -> {path}', flush=True)
-        else:
-            print(f'[queue] not finished: {status_line(cfg)}', flush=True)
-    return 0
+            return 'finished'
+        print(f'[queue] not finished: {status_line(cfg)}', flush=True)
+        return 'unfinished'
 
 
 if __name__ == '__main__':
