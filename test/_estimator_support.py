@@ -18,25 +18,16 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 import yaml
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+from _process_support import REPO, ros_env, start  # noqa: F401 (re-exported)
+
 CONFIG = os.path.join(REPO, 'config', 'estimator.yaml')
 PERIOD_NS = 1_000_000  # 1 kHz
 T0_NS = 1_765_000_000_000_000_000
 
 
-def ros_env(domain: int) -> Dict[str, str]:
-    """Environment of a child process: loopback discovery on ``domain``."""
-    env = dict(os.environ)
-    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID=str(domain),
-               PYTHONUNBUFFERED='1', AMENT_PREFIX_PATH=os.path.join(REPO, '.venv'))
-    return env
-
-
 def start_process(cmd: List[str], domain: int, log_path: str) -> subprocess.Popen:
     """Start ``cmd`` with its output in ``log_path``."""
-    log = open(log_path, 'w')
-    return subprocess.Popen(cmd, env=ros_env(domain), stdout=log, stderr=subprocess.STDOUT,
-                            cwd=REPO)
+    return start(cmd, domain, log_path)
 
 
 def start_estimator(domain: int, log_path: str, extra: Optional[List[str]] = None,

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import re
 import signal
 import subprocess
@@ -24,23 +23,9 @@ import sys
 import time
 from typing import Dict, List, Optional
 
-REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+from _process_support import REPO, ros_env, start  # noqa: F401 (re-exported)
+
 T0_NS = 1_765_000_000_000_000_000
-
-
-def ros_env(domain: int) -> Dict[str, str]:
-    """Environment of a child process: loopback discovery on ``domain``."""
-    env = dict(os.environ)
-    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID=str(domain),
-               PYTHONUNBUFFERED='1', AMENT_PREFIX_PATH=os.path.join(REPO, '.venv'))
-    return env
-
-
-def start(cmd: List[str], domain: int, log_path: str) -> subprocess.Popen:
-    """Start ``cmd`` in the repository with stdout and stderr in ``log_path``."""
-    log = open(log_path, 'w')
-    return subprocess.Popen(cmd, env=ros_env(domain), stdout=log, stderr=subprocess.STDOUT,
-                            cwd=REPO)
 
 
 def wait_for_line(log_path: str, pattern: str, timeout: float,
