@@ -24,6 +24,7 @@ import csv
 from dataclasses import dataclass, field
 from importlib import resources
 import json
+import math
 import os
 from pathlib import Path
 from typing import Dict, List, Optional, Tuple
@@ -208,12 +209,45 @@ def agreement(analyses: List[CaseAnalysis], tol: float = 0.10) -> List[Agreement
     return out
 
 
+def drag_conditioning(a: CaseAnalysis) -> Tuple[float, float, float]:
+    """``(corr(K1, K2), K1 + K2⟨α²⟩ ours, the same with the thesis's K1, K2)``.
+
+    The least-squares fit of ``Cd = K1 + K2 α²`` (eq. 3.4) over samples of
+    α = θ − atan(ḣ) (eq. 3.5) has the estimate correlation
+    ``−⟨α²⟩/√⟨α⁴⟩`` (from ``(AᵀA)⁻¹`` with ``A = [1, α²]``): close to −1,
+    so K1 and K2 trade against each other and K1, the small intercept, is
+    poorly determined; their combination ``K1 + K2⟨α²⟩`` — the period-mean
+    drag of the law — is what the data fix.
+    """
+    kin = a.one_period.kinematics
+    t = kin.period_samples(2000)
+    alpha = kin.pitch(t) - np.arctan(kin.plunge_rate(t))
+    m2, m4 = float(np.mean(alpha ** 2)), float(np.mean(alpha ** 4))
+    th = thesis_case(a.name).extras
+    return (-m2 / math.sqrt(m4), a.fit.k1_alpha2 + a.fit.k2_alpha2 * m2,
+            th['k1'] + th['k2'] * m2)
+
+
 def _agreement_table(analyses: List[CaseAnalysis]) -> List[str]:
     lines = ['| constant (table) | cases within 10 % of the thesis | median abs. Δ | worst case |',
              '|---|---|---|---|']
     tables = {k: t for k, _, t in CONSTANTS}
     for key, n_ok, n, med, worst in agreement(analyses):
         lines.append(f'| {key} ({tables[key]}) | {n_ok} of {n} | {100 * med:.1f} % | {worst} |')
+    rel = {a.name: drag_conditioning(a) for a in analyses}
+    if rel:
+        d = {k: (v[1] - v[2]) / abs(v[2]) for k, v in rel.items()}
+        mags = np.abs(np.array(list(d.values())))
+        worst = max(d, key=lambda k: abs(d[k]))
+        corr = [v[0] for v in rel.values()]
+        lines.append(f'| K1 + K2⟨α²⟩ (3.3, period-mean drag of the law) | '
+                     f'{int(np.sum(mags <= 0.10))} of {len(d)} | {100 * np.median(mags):.1f} % | '
+                     f'{worst} ({100 * d[worst]:+.0f} %) |')
+        lines += ['', f'K1 and K2 are fitted together and their estimates are strongly '
+                  f'anti-correlated (correlation {min(corr):.2f} to {max(corr):.2f} over these '
+                  'cases, `dns_report.drag_conditioning`): K1, the small intercept, carries the '
+                  'error of the split, while the period-mean drag K1 + K2⟨α²⟩ is well '
+                  'determined.']
     return lines
 
 

@@ -104,3 +104,17 @@ def test_periodicity_is_relative_to_the_force_when_the_mean_is_zero():
     std = np.std(a.one_period.fz_hat)
     assert abs(a.period_means[-1, 1]) < 0.01 and std > 0.5
     assert a.periodicity[1] == pytest.approx(1e-3 / std, rel=1e-3)
+
+
+def test_drag_conditioning_matches_a_direct_least_squares_covariance():
+    from npam_ros.dns_report import drag_conditioning
+    a = analyse_case('1003', synthetic_reference('1003'))
+    corr, ours, theirs = drag_conditioning(a)
+    kin = a.one_period.kinematics
+    t = kin.period_samples(2000)
+    alpha = kin.pitch(t) - np.arctan(kin.plunge_rate(t))
+    cov = np.linalg.inv(np.column_stack([np.ones_like(alpha), alpha ** 2]).T
+                        @ np.column_stack([np.ones_like(alpha), alpha ** 2]))
+    assert corr == pytest.approx(cov[0, 1] / np.sqrt(cov[0, 0] * cov[1, 1]), rel=1e-9)
+    assert -1.0 < corr < -0.5
+    assert ours == pytest.approx(theirs, rel=1e-6)   # model-generated data: thesis K1, K2
