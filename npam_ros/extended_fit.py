@@ -431,6 +431,15 @@ def default_specs() -> List[ModelSpec]:
                 fixed=odd, tied=()),
         replace(star, label='E*, theory lift (cl_sin = π, cl_0 = 0)', fit=('cd0', 'cd2'),
                 fixed=ExtendedConstants(cl_pos=0.0, cl_neg=0.0, cl_sin=math.pi), tied=()),
+    ]
+    # the theory-lift model with one theory value freed at a time: do the data agree?
+    theory = out[-1]
+    out += [replace(theory, label=f'E*, theory lift, {name} fitted (theory {value})',
+                    fit=('cd0', 'cd2', key))
+            for name, key, value in (('lift slope cl_sin', 'cl_sin', 'π'),
+                                     ('Kramer gain g_rot', 'g_rot', '1'),
+                                     ('added-mass gain g_am', 'g_am', '1'))]
+    out += [
         replace(star, label='E*, chord-normal', terms=replace(star.terms, formulation='chord')),
         ModelSpec('E: all, wind, fitted gains', Terms(**every)),
         ModelSpec('E: all, chord, fitted gains', Terms(formulation='chord', **every)),
