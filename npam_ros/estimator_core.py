@@ -42,6 +42,7 @@ from concurrent.futures import Future
 from dataclasses import dataclass, fields, replace
 from functools import lru_cache
 import math
+import os
 import re
 import time
 from typing import Any, Callable, Deque, Dict, List, Optional, Tuple, Union
@@ -52,7 +53,7 @@ from .cases import CASE_NAMES, in_validity_envelope, nearest_case, THESIS_H0, TH
     THESIS_THETA0_DEG, thesis_case
 from .coefficients import Coefficients, E_MODELS
 from .dimensional import KinematicsSI, Scale
-from .extended_defaults import load_extended
+from .extended_defaults import DEFAULT_PATH as DEFAULT_EXTENDED, load_extended
 from .force_model import predict, WingState
 from .unsteady import ExtendedModel, ExtendedState
 from .identification import identify_period, Identification, Pairer, PairedSample, \
@@ -329,8 +330,17 @@ class EstimatorConfig:
                             self.cd_neg)
 
 
-@lru_cache(maxsize=8)
 def _load_extended(path: str):
+    """The extended-model file at ``path`` ('' = shipped), re-read when it changes on disk."""
+    try:
+        stamp = os.stat(path or DEFAULT_EXTENDED).st_mtime_ns
+    except OSError:
+        stamp = -1                  # load_extended raises the error naming the file
+    return _load_extended_cached(path, stamp)
+
+
+@lru_cache(maxsize=8)
+def _load_extended_cached(path: str, mtime_ns: int):
     return load_extended(path or None)
 
 

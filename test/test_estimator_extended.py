@@ -190,3 +190,17 @@ def test_diagnostics_name_the_model():
 def test_file_json_is_plain_numbers():
     raw = json.loads(open(DEFAULT_PATH).read())
     assert all(isinstance(v, float) for v in raw['constants'].values())
+
+
+def test_an_edited_model_file_is_read_again(tmp_path):
+    path = model_file(tmp_path, Terms(added_mass=True))
+    a = EstimatorConfig(model='extended', extended_file=path).extended_model()
+    raw = json.loads(open(path).read())
+    raw['constants']['cd2'] = 9.5
+    import os
+    st = os.stat(path)
+    with open(path, 'w') as fh:
+        json.dump(raw, fh)
+    os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000_000))
+    b = EstimatorConfig(model='extended', extended_file=path).extended_model()
+    assert a.constants.cd2 == 2.3 and b.constants.cd2 == 9.5
