@@ -253,8 +253,9 @@ def _agreement_table(analyses: List[CaseAnalysis]) -> List[str]:
 
 def _scatter_table(analyses: List[CaseAnalysis]) -> List[str]:
     keys = CONSTANTS[:4]
-    lines = ['| case | periods | ' + ' | '.join(f'{k} ± std (std / thesis)' for k, _, _ in keys)
-             + ' |', '|' + '---|' * (2 + len(keys))]
+    lines = ['| case | periods | share of α_eff < 0 | '
+             + ' | '.join(f'{k} ± std (std / thesis)' for k, _, _ in keys)
+             + ' |', '|' + '---|' * (3 + len(keys))]
     for a in analyses:
         extras = thesis_case(a.name).extras
         cells = []
@@ -262,7 +263,9 @@ def _scatter_table(analyses: List[CaseAnalysis]) -> List[str]:
             sd = a.scatter(attr)
             cells.append(f'{getattr(a.fit, attr):+.3f} ± {sd:.3f} '
                          f'({100 * sd / abs(extras[key]):.0f} %)' if extras[key] else '—')
-        lines.append(f'| {a.name} | {len(a.per_period)} | ' + ' | '.join(cells) + ' |')
+        share = a.fit.n_neg / max(a.fit.n_samples, 1)
+        lines.append(f'| {a.name} | {len(a.per_period)} | {100 * share:.0f} % | '
+                     + ' | '.join(cells) + ' |')
     return lines
 
 
@@ -366,7 +369,8 @@ def write_report(reference_dir, out_md, img_dir) -> List[CaseAnalysis]:
         lines += _agreement_table(analyses)
         lines += ['', 'Period-to-period scatter: each of the averaged periods fitted on its own; '
                   'std over them (a periodic flow gives ~0; for a non-periodic one the '
-                  'five-period average is uncertain by about std/√5).', '']
+                  'five-period average is uncertain by about std/√5).  The share of the '
+                  'period with α_eff < 0 is how much of the data Cl− and Cd− rest on.', '']
         lines += _scatter_table(analyses)
         lines += ['', '## Tables 3.3 and 3.5: K1, K2 (Cd = K1 + K2 α²) and Cl±', '']
         lines += _constants_table(analyses, CONSTANTS[:4])
