@@ -28,7 +28,7 @@ from .validation import check_array, check_positive
 
 FORMAT_TAG = 'npam-force-history v1'
 REQUIRED_COLUMNS = ('t_hat', 'fx_hat', 'fz_hat')
-OPTIONAL_COLUMNS = ('h_hat', 'theta')
+OPTIONAL_COLUMNS = ('h_hat', 'theta', 'm_hat')
 KINEMATIC_KEYS = ('k', 'h0', 'theta_m_deg', 'theta0_deg', 'phi_deg')
 MIN_ROWS = 8
 
@@ -84,6 +84,8 @@ class ForceHistory:
     metadata: ``# key: value`` pairs of the file (keys lower case, values str).
     kinematics: the motion; built from ``metadata`` when not given and the
         metadata holds all kinematic keys.
+    m_hat: optional pitching moment about the pitch axis, M/(ρ U∞² c²) per unit
+        span, nose up positive.
     """
 
     t_hat: np.ndarray
@@ -93,6 +95,7 @@ class ForceHistory:
     theta: Optional[np.ndarray] = None
     metadata: Dict[str, str] = field(default_factory=dict)
     kinematics: Optional[Kinematics] = None
+    m_hat: Optional[np.ndarray] = None
 
     def __post_init__(self):
         """Validate the arrays; build ``kinematics`` from metadata if absent."""
@@ -103,7 +106,7 @@ class ForceHistory:
             i = int(bad[0]) + 1
             raise ValueError(f't_hat[{i}] = {self.t_hat[i]:.9g} is invalid: allowed > '
                              f't_hat[{i - 1}] = {self.t_hat[i - 1]:.9g} (strictly increasing)')
-        for name in ('fx_hat', 'fz_hat', 'h_hat', 'theta'):
+        for name in ('fx_hat', 'fz_hat', 'h_hat', 'theta', 'm_hat'):
             value = getattr(self, name)
             if value is None:
                 continue
@@ -127,7 +130,8 @@ class ForceHistory:
             return None if a is None else a[mask_or_slice]
         return replace(self, t_hat=self.t_hat[mask_or_slice], fx_hat=self.fx_hat[mask_or_slice],
                        fz_hat=self.fz_hat[mask_or_slice], h_hat=pick(self.h_hat),
-                       theta=pick(self.theta), metadata=dict(self.metadata))
+                       theta=pick(self.theta), m_hat=pick(self.m_hat),
+                       metadata=dict(self.metadata))
 
 
 # ---------------------------------------------------------------------------
@@ -231,7 +235,7 @@ def read_force_history(path: PathLike) -> ForceHistory:
     kin = kinematics_from_metadata(metadata, source=name)
     return ForceHistory(t_hat=t, fx_hat=data['fx_hat'], fz_hat=data['fz_hat'],
                         h_hat=data.get('h_hat'), theta=data.get('theta'),
-                        metadata=metadata, kinematics=kin)
+                        metadata=metadata, kinematics=kin, m_hat=data.get('m_hat'))
 
 
 # ---------------------------------------------------------------------------
@@ -361,7 +365,7 @@ def phase_average(history: ForceHistory, period: float, n_bins: int = 1000,
     ``t̂_j = j T̂/n_bins`` (j = 0…n_bins−1, time origin of the kinematics) and
     the periods are averaged point by point — the thesis averaged its
     non-periodic cases over five periods.  Returns a one-period history on
-    ``[0, T̂)`` with the averaged F̂x, F̂z (and h_hat, theta when present);
+    ``[0, T̂)`` with the averaged F̂x, F̂z (and h_hat, theta, m_hat when present);
     metadata gains ``phase_averaged_periods``.
     """
     period = check_positive('period (T_hat = 2 pi / k)', period)
@@ -386,7 +390,8 @@ def phase_average(history: ForceHistory, period: float, n_bins: int = 1000,
     meta = dict(history.metadata)
     meta['phase_averaged_periods'] = str(n)
     return ForceHistory(t_hat=grid, fx_hat=avg(history.fx_hat), fz_hat=avg(history.fz_hat),
-                        h_hat=avg(history.h_hat), theta=avg(history.theta), metadata=meta,
+                        h_hat=avg(history.h_hat), theta=avg(history.theta),
+                        m_hat=avg(history.m_hat), metadata=meta,
                         kinematics=history.kinematics)
 
 

@@ -6,6 +6,9 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-57}"
 PY=.venv/bin/python
+export WM_PROJECT_DIR="${WM_PROJECT_DIR:-/usr/share/openfoam}"
+# rewrite every finished run's CSV/JSON with the current post-processing (e.g. new columns)
+$PY -m npam_ros.cfd.queue --cases all --postprocess-only --no-progress | grep -v 'not finished' || true
 $PY -m npam_ros.cli report                                  # docs/dns_report.md, docs/img/dns
 $PY -m npam_ros.cfd.report --update-doc docs/cfd.md         # status table in docs/cfd.md
 $PY -m npam_ros.extended_fit --write-constants              # docs/extended_results.md + json

@@ -392,3 +392,34 @@ def test_queue_jobs_locks_and_failures(tmp_path, monkeypatch, capsys):
     assert '[queue] finished L0/0002' in out
     with pytest.raises(SystemExit):
         Q.main(['--cases', '0002', '--jobs', '0'])
+
+
+def test_pitching_moment_is_taken_about_the_moving_pivot_nose_up_positive():
+    """A force through the displaced pivot has no moment about it; a couple is a couple."""
+    t = np.linspace(0.0, 1.0, 11)
+    h = 0.5 * np.sin(t)
+    fx, fy = 0.3 + 0.1 * t, -0.7 + 0.0 * t
+    span = 0.1
+    # force applied at the pivot (0.25, h): moment about CofR (0.25, 0) is d x F, d = (0, h)
+    mz_cofr = 0.0 * fx - h * fx           # (d x F)_z = d_x F_y - d_y F_x
+    m = np.column_stack([0 * t, 0 * t, mz_cofr])
+    np.testing.assert_allclose(pp.pitching_moment(t, m, t, fx, h, span), 0.0, atol=1e-15)
+    # a pure couple M_z (counter-clockwise seen from +z: trailing edge up = nose down)
+    couple = np.column_stack([0 * t, 0 * t, 0.02 + 0 * t])
+    np.testing.assert_allclose(pp.pitching_moment(t, couple, t, 0 * fx, h, span), -0.2)
+    assert fy[0] < 0  # (unused component: the moment about z needs F_x only)
+
+
+def test_reference_moment_has_the_centre_of_pressure_behind_the_quarter_chord():
+    """Shipped 1003 data: M̂ ≈ −x_cp F̂n with x_cp ≈ 0.1 c aft of the c/4 pivot (positive
+    lift, nose-down moment), as a separated airfoil at these angles has."""
+    from npam_ros.cases import reference_path
+    path = reference_path('1003')
+    hist = read_force_history(path)
+    assert hist.m_hat is not None, f'{path} has no m_hat column (re-run the post-processing)'
+    sel = hist.t_hat >= hist.kinematics.period
+    th = hist.theta[sel]
+    fn = hist.fz_hat[sel] * np.cos(th) + hist.fx_hat[sel] * np.sin(th)
+    slope = np.polyfit(fn, hist.m_hat[sel], 1)[0]
+    assert -0.25 < slope < -0.02
+    assert np.corrcoef(fn, hist.m_hat[sel])[0, 1] < -0.7

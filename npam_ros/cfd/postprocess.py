@@ -79,6 +79,39 @@ def read_run_forces(run_dir: str) -> Tuple[np.ndarray, np.ndarray]:
     return merge_segments(segs)
 
 
+def read_run_moments(run_dir: str) -> Tuple[np.ndarray, np.ndarray]:
+    """Total moment (pressure + viscous) about the fixed ``CofR`` of a run: ``(t, M (n, 3))``.
+
+    ``moment.dat`` has the layout of ``force.dat``; empty arrays when absent.
+    """
+    segs = []
+    for path in glob.glob(os.path.join(run_dir, 'postProcessing', 'forces', '*',
+                                       'moment*.dat')):
+        try:
+            start = float(os.path.basename(os.path.dirname(path)))
+        except ValueError:
+            continue
+        with open(path, encoding='ascii', errors='replace') as fh:
+            t, mp, mv = parse_force_dat(fh.read())
+        segs.append((start, t, mp + mv))
+    return merge_segments(segs)
+
+
+def pitching_moment(t_m: np.ndarray, m: np.ndarray, t: np.ndarray, fx_of: np.ndarray,
+                    h: np.ndarray, span: float) -> np.ndarray:
+    """``M̂`` about the moving pitch axis, nose up positive, per unit span, at times ``t``.
+
+    OpenFOAM's moment is about the fixed ``CofR`` (the pivot's rest position);
+    the pivot sits ``h`` above it (OpenFOAM +y), so about the pivot
+    ``M_z = M_z,CofR − (d × F)_z = M_z,CofR + h F_x`` with ``d = (0, h, 0)``.
+    OpenFOAM's +z is counter-clockwise seen from +z, nose-up pitch is
+    clockwise there (docs/cfd.md): ``M̂ = −M_z / span`` (ρ = U∞ = c = 1).
+    ``fx_of`` is OpenFOAM's F_x [per the mesh thickness] at ``t``.
+    """
+    mz = np.interp(t, t_m, m[:, 2])
+    return -(mz + h * fx_of) / span
+
+
 def downsample(t: np.ndarray, dt: float, stride: int) -> np.ndarray:
     """Boolean mask of samples whose step index ``round(t / dt)`` is a multiple of ``stride``."""
     step = np.rint(np.asarray(t) / dt).astype(np.int64)
@@ -92,7 +125,8 @@ def nondimensional(f: np.ndarray, span: float) -> Tuple[np.ndarray, np.ndarray]:
 
 def write_force_history(path: str, t: np.ndarray, fx: np.ndarray, fz: np.ndarray,
                         h: Optional[np.ndarray] = None, theta: Optional[np.ndarray] = None,
-                        meta: Optional[Dict[str, object]] = None) -> str:
+                        meta: Optional[Dict[str, object]] = None,
+                        m: Optional[np.ndarray] = None) -> str:
     """Write a run's forces as the library's compact ``npam-force-history v1`` CSV.
 
     :func:`npam_ros.force_history.write_force_history` with
@@ -102,7 +136,8 @@ def write_force_history(path: str, t: np.ndarray, fx: np.ndarray, fz: np.ndarray
     hist = ForceHistory(np.asarray(t, float), np.asarray(fx, float), np.asarray(fz, float),
                         None if h is None else np.asarray(h, float),
                         None if theta is None else np.asarray(theta, float),
-                        metadata={str(k): str(v) for k, v in (meta or {}).items()})
+                        metadata={str(k): str(v) for k, v in (meta or {}).items()},
+                        m_hat=None if m is None else np.asarray(m, float))
     write(path, hist, COMPACT_FORMAT)
     return path
 

@@ -291,7 +291,13 @@ def postprocess_case(cfg: CaseConfig, samples: int = SAMPLES_PER_PERIOD) -> str:
             'source': f'{version}, mesh {cfg.level} ({cfg.mesh_level.n_cells} cells), '
                       f'dt {cfg.dt:.6g}, pivot x/c {cfg.pivot:g}'}
     stem = output_stem(cfg)
-    csv = pp.write_force_history(stem + '.csv', ts, fxs, fzs, kin.plunge(ts), kin.pitch(ts), meta)
+    t_m, mom = pp.read_run_moments(cdir)
+    m_hat = None
+    if t_m.size and t_m[0] <= ts[0] + 1e-9 and t_m[-1] >= ts[-1] - 1e-9:
+        m_hat = pp.pitching_moment(t_m, mom, ts, f[mask, 0], kin.plunge(ts), cfg.span)
+        meta['moment'] = 'm_hat about the moving pivot, nose up positive'
+    csv = pp.write_force_history(stem + '.csv', ts, fxs, fzs, kin.plunge(ts), kin.pitch(ts), meta,
+                                 m_hat)
     mfx = pp.period_means(t, fx, kin.period)
     mfz = pp.period_means(t, fz, kin.period)
     state = _load_state(cdir)
