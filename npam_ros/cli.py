@@ -240,13 +240,31 @@ def _plot(path, title, kin, series, reference_label=None):
 # ---------------------------------------------------------------------------
 # sub-commands
 
+def _extended_prediction(args, kin: Kinematics, means) -> Tuple[object, dict, str]:
+    """The shipped (or ``--extended-file``) extended model at ``kin``; Option 1: v_i from means."""
+    from .extended_defaults import load_extended
+    ext = load_extended(args.extended_file)
+    r = ext.model.predict(kin, args.samples, means if args.option == 1 else None)
+    d = {'model': f'extended ({ext.label})', 'extended_file': ext.path,
+         'fitted_on': list(ext.fitted_on), 'converged': r.converged,
+         'iterations': r.iterations, 'ext_mean_fx': r.mean_fx, 'ext_mean_fz': r.mean_fz,
+         'ext_mean_ct': -2.0 * r.mean_fx, 'ext_mean_cz': 2.0 * r.mean_fz,
+         'ext_u_i': r.induced.u, 'ext_w_i': r.induced.w}
+    return r, d, f'extended model ({ext.label})'
+
+
 def cmd_predict(args) -> int:
-    """``npam predict``: run NPAM and report it (and compare if a reference is given)."""
+    """``npam predict``: NPAM (or the extended model), reported and compared with a reference."""
     ref = _load_reference(args.reference)
     name, kin, coeffs = model_from_args(args, ref)
     r, source = run_model(args, kin, coeffs, name, ref)
     out = _result_dict(name, r, source)
     series = {f'NPAM option {r.option} ({r.e_model})': (r.t, r.ct, r.cz)}
+    if args.model == 'extended':   # NPAM above chose the Option 1 means; the extended model
+        ext, extra, label = _extended_prediction(args, kin, (r.mean_fx_in, r.mean_fz_in))
+        out.update(extra)
+        series[label] = (ext.t, ext.ct, ext.cz)
+        r = ext                     # compared, written and plotted from here on
     comp = None
     if ref is not None:
         for w in check_reference(ref, kin, f'reference {args.reference}', r.fx, r.fz):
@@ -255,20 +273,28 @@ def cmd_predict(args) -> int:
         comp = _compare(r.t, r.ct, r.cz, ref1, kin)
         out['comparison'] = comp.as_dict()
         series['reference'] = (ref1.t_hat, -2.0 * ref1.fx_hat, 2.0 * ref1.fz_hat)
+    title = (f'Case {name}: NPAM Option {args.option}, E {args.e_model}'
+             + (' and the extended model' if args.model == 'extended' else ''))
     if args.csv:
         from .force_history import write_force_history
-        meta = {'case': name, 'source': f'npam_ros NPAM option {r.option} E {r.e_model}'}
+        meta = {'case': name, 'source': 'npam_ros ' + (out['model'] if args.model == 'extended'
+                                                       else f'NPAM option {args.option} E '
+                                                       f'{args.e_model}')}
         write_force_history(args.csv, ForceHistory(r.t, r.fx, r.fz, kin.plunge(r.t),
                                                    kin.pitch(r.t), metadata=meta,
                                                    kinematics=kin))
         out['csv'] = str(args.csv)
     if args.plot:
-        out['plot'] = _plot(args.plot, f'Case {name}: NPAM Option {r.option}, '
-                                       f'E {r.e_model}', kin, series, 'reference')
+        out['plot'] = _plot(args.plot, title, kin, series, 'reference')
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
     rows = _result_rows(out)
+    if args.model == 'extended':
+        rows += [('extended model', f"{out['model']}, fitted on {len(out['fitted_on'])} case(s)"),
+                 ('  converged', f"{out['converged']} in {out['iterations']} iteration(s)"),
+                 ('  mean Ct, Cz', f"{out['ext_mean_ct']:+.6f}  {out['ext_mean_cz']:+.6f}"),
+                 ('  induced u_i, w_i', f"{out['ext_u_i']:+.6f}  {out['ext_w_i']:+.6f}")]
     if comp is not None:
         rows += [('vs reference', args.reference)] + _stats_rows(comp)
     if args.csv:
@@ -494,8 +520,13 @@ def build_parser() -> argparse.ArgumentParser:
     """The ``npam`` argument parser."""
     parser = argparse.ArgumentParser(prog='npam', description=__doc__.split('\n')[0])
     sub = parser.add_subparsers(dest='command', required=True)
-    p = sub.add_parser('predict', help='run NPAM on a case or explicit inputs')
+    p = sub.add_parser('predict', help='run NPAM (or the extended model) on a case or '
+                       'explicit inputs')
     _add_model_args(p)
+    p.add_argument('--model', choices=('npam', 'extended'), default='npam',
+                   help='npam (default) or the extended model (docs/extended_model.md); '
+                        'the statistics, --csv and the plot follow it')
+    p.add_argument('--extended-file', help="extended-model JSON (default: the shipped one)")
     p.add_argument('--reference', help='reference force history (CSV) or bag to compare')
     p.add_argument('--csv', help='write the predicted force history to this CSV')
     _add_output_args(p)

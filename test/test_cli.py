@@ -126,3 +126,33 @@ def test_malformed_reference_file(capsys, tmp_path):
     bad.write_text('t_hat,fx_hat\n0,1\n1,2\n')
     code, _, err = run(capsys, 'compare', '--reference', str(bad))
     assert code == 2 and 'fz_hat' in err
+
+
+def test_predict_extended_model_matches_the_library_and_its_own_forces(capsys, tmp_path):
+    from npam_ros.extended_defaults import load_extended
+    ext = load_extended()
+    kin = thesis_case('2000').kinematics
+    lib = ext.model.predict(kin, 2000)
+    code, out, _ = run(capsys, 'predict', '--case', '2000', '--model', 'extended', '--json',
+                       '--csv', str(tmp_path / 'ext.csv'))
+    assert code == 0
+    d = json.loads(out)
+    assert d['model'].startswith('extended (') and d['converged']
+    assert d['ext_mean_fx'] == pytest.approx(lib.mean_fx, rel=1e-12)
+    assert d['ext_mean_cz'] == pytest.approx(2 * lib.mean_fz, rel=1e-12)
+    # compared against its own written forces: zero error
+    code, out, _ = run(capsys, 'predict', '--case', '2000', '--model', 'extended', '--json',
+                       '--reference', str(tmp_path / 'ext.csv'))
+    d = json.loads(out)
+    assert d['comparison']['ct']['eps_max'] < 1e-9 and d['comparison']['cz']['eps_max'] < 1e-9
+    # Option 1: the induced velocity from the given means (eq. 2.76)
+    from npam_ros.momentum import induced_velocity
+    code, out, _ = run(capsys, 'predict', '--case', '2000', '--model', 'extended', '--option',
+                       '1', '--mean-fx', '0.3', '--mean-fz', '0.5', '--json')
+    d = json.loads(out)
+    iv = induced_velocity(0.3, 0.5, kin.h0)
+    assert (d['ext_u_i'], d['ext_w_i']) == pytest.approx((iv.u, iv.w), rel=1e-12)
+    assert d['iterations'] == 1
+    code, _, err = run(capsys, 'predict', '--case', '2000', '--model', 'extended',
+                       '--extended-file', str(tmp_path / 'missing.json'))
+    assert code == 2 and "extended model file = " in err and 'missing.json' in err
