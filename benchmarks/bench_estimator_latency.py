@@ -266,6 +266,15 @@ def main() -> int:
         diff = np.array([got_w[s] - got_e[s] for s in both]) * 1e3
         print(f'per sample   estimator - echo: p50 {np.percentile(diff, 50):.3f} ms  '
               f'p99 {np.percentile(diff, 99):.3f} ms (common-mode driver delays cancel)')
+        # are the slow samples the estimator's own stroke work (reversals of the plunge
+        # velocity, where updates take effect and stroke means and diagnostics go out)?
+        phase = (w * (np.array(both, dtype=np.int64) - t0_ns) * 1e-9 + 0.4) % np.pi
+        near = np.abs(phase - np.pi / 2) < w * 0.02    # within 20 ms of a reversal
+        slow = diff > 2.0
+        if slow.any():
+            print(f'estimator - echo > 2 ms: {int(slow.sum())} samples, '
+                  f'{100 * near[slow].mean():.0f} % of them within 20 ms of a stroke end '
+                  f'({100 * near.mean():.0f} % of all samples are)')
     statuses = [{kv.key: kv.value for kv in st.values} for m in list(diags) for st in m.status]
     times = [float(kv['processing_time_ms']) for kv in statuses
              if kv.get('kinematics_source') == 'identified']
