@@ -479,7 +479,9 @@ class ExtendedSampler:
     thesis's motion (eqs. 2.32, 3.1), wrong in proportion to any other
     harmonic in the motion.  The Wagner lag (Jones' filter) runs at the
     identified sample interval and carries over from one update to the next
-    (:meth:`inherit`); the first one starts settled (no start-up transient).
+    (:meth:`inherit`); the first one starts on the period-mean circulation
+    (:meth:`~npam_ros.unsteady.ExtendedModel.mean_circulation`), so its slow
+    pole (≈ 2.5 periods) has no start-up transient of the mean.
     """
 
     __slots__ = ('state', 'k2', 'h_off', 'theta_m')
@@ -514,7 +516,10 @@ def _extended(config: EstimatorConfig, kin_hat, means, identification, scale: Sc
     h_off = (identification.h_offset / scale.chord
              if identification is not None and identification.valid else 0.0)
     state = model.state(res.induced, sample_dt / scale.time_unit, kin_hat.beta)
-    return res, ExtendedSampler(state, kin_hat.k, h_off, kin_hat.theta_m)
+    sampler = ExtendedSampler(state, kin_hat.k, h_off, kin_hat.theta_m)
+    if model.terms.wagner != 'none':   # start the lag on its settled mean, not a transient
+        state.reset(model.mean_circulation(kin_hat, res.induced))
+    return res, sampler
 
 
 def compute_update(config: EstimatorConfig, kin: KinematicsSI, source: str = 'nominal',

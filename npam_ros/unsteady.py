@@ -610,6 +610,33 @@ def positive_fraction(alpha) -> np.ndarray:
     return 0.5 * (frac(mid_l, a) + frac(a, mid_r))
 
 
+def circulation_basis(motion: Motion, terms: Terms, induced: InducedVelocity,
+                      pivot: float = 0.25, beta: float = 0.0, cell_average: bool = False):
+    """Circulation per unit value of each circulatory constant, before any Wagner lag.
+
+    ``({name: Γ̂_j(t)}, (Vx, Vz, Û, α_eff))``: ``Γ̂_j = ½ Û C_j(α)`` for the lift
+    constants (Kutta–Joukowski) and the Kramer circulation for ``g_rot``
+    (see :func:`motion_basis`, which turns them into forces).
+    """
+    hd = np.asarray(motion.hdot, dtype=float)
+    th = np.asarray(motion.theta, dtype=float)
+    vx = 1.0 + induced.u - hd * math.sin(beta)
+    vz = induced.w - hd * math.cos(beta)
+    speed = np.sqrt(vx * vx + vz * vz)
+    alpha = th - np.arctan2(-vz, vx)
+    pos = positive_fraction(alpha) if cell_average else (alpha >= 0.0).astype(float)
+    half_u = 0.5 * speed
+    circ = {'cl_pos': pos * half_u, 'cl_neg': (1.0 - pos) * half_u}
+    if terms.sine_lift:
+        circ['cl_sin'] = half_u * np.sin(2.0 * alpha)
+    if terms.lev:
+        sa = np.sin(alpha)
+        circ['cl_lev'] = half_u * sa * np.abs(sa)
+    if terms.rotational:
+        circ['g_rot'] = rotational_circulation(motion.thetadot, pivot) + 0.0 * hd
+    return circ, (vx, vz, speed, alpha)
+
+
 def motion_basis(motion: Motion, terms: Terms, induced: InducedVelocity,
                  pivot: float = 0.25, beta: float = 0.0,
                  k: Optional[float] = None, cell_average: bool = False) -> Dict[str, Pair]:
@@ -628,22 +655,10 @@ def motion_basis(motion: Motion, terms: Terms, induced: InducedVelocity,
     sampled period only) replaces the sharp sign switch of the constants
     Cl± by :func:`positive_fraction`.
     """
-    hd = np.asarray(motion.hdot, dtype=float)
     th = np.asarray(motion.theta, dtype=float)
-    vx = 1.0 + induced.u - hd * math.sin(beta)
-    vz = induced.w - hd * math.cos(beta)
-    speed = np.sqrt(vx * vx + vz * vz)
-    alpha = th - np.arctan2(-vz, vx)
-    pos = positive_fraction(alpha) if cell_average else (alpha >= 0.0).astype(float)
+    circ, (vx, vz, speed, alpha) = circulation_basis(motion, terms, induced, pivot, beta,
+                                                     cell_average)
     half_u = 0.5 * speed
-    circ = {'cl_pos': pos * half_u, 'cl_neg': (1.0 - pos) * half_u}
-    if terms.sine_lift:
-        circ['cl_sin'] = half_u * np.sin(2.0 * alpha)
-    if terms.lev:
-        sa = np.sin(alpha)
-        circ['cl_lev'] = half_u * sa * np.abs(sa)
-    if terms.rotational:
-        circ['g_rot'] = rotational_circulation(motion.thetadot, pivot) + 0.0 * hd
     if terms.wagner != 'none':
         if k is None:
             raise ValueError('k = None is invalid with a Wagner lag: allowed the reduced '
@@ -811,6 +826,19 @@ class ExtendedModel:
         return ExtendedResult(t, fx, fz, contrib, iv, float(fx.mean()), float(fz.mean()),
                               it, ok, res)
 
+    def mean_circulation(self, kin: Kinematics, induced: InducedVelocity,
+                         n: int = COARSE_SAMPLES) -> float:
+        """Period mean of the (unlagged) circulation Γ̂ — the lag's settled mean (C(0) = 1).
+
+        What a causal Wagner filter starts from so that its slow pole (time
+        constant ≈ 11 c/U∞, about 2.5 periods at k = 1.41) has no start-up
+        transient of the mean.
+        """
+        t = kin.period_samples(n)
+        circ, _ = circulation_basis(Motion.from_kinematics(kin, t), self.terms, induced,
+                                    self.pivot, kin.beta, True)
+        return float(sum(getattr(self.constants, name) * g.mean() for name, g in circ.items()))
+
     def state(self, induced: InducedVelocity, dt: float, beta: float = 0.0) -> 'ExtendedState':
         """Per-sample evaluator for a sample interval ``dt`` [c/U∞] (onboard path)."""
         return ExtendedState(self, induced, dt, beta)
@@ -915,5 +943,5 @@ __all__ = ['ADDED_MASS', 'JONES_A', 'JONES_B', 'Motion', 'harmonic_accelerations
            'jones_transfer', 'wagner_jones', 'periodic_filter', 'periodic_jones_travel',
            'WagnerFilter',
            'LinearTheoryResult', 'theodorsen_garrick', 'garrick_heave_mean_thrust', 'Terms',
-           'ExtendedConstants', 'motion_basis', 'ExtendedResult', 'ExtendedModel',
-           'ExtendedState', 'MomentumDomainError']
+           'ExtendedConstants', 'circulation_basis', 'motion_basis', 'ExtendedResult',
+           'ExtendedModel', 'ExtendedState', 'MomentumDomainError']

@@ -204,3 +204,23 @@ def test_an_edited_model_file_is_read_again(tmp_path):
     os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000_000))
     b = EstimatorConfig(model='extended', extended_file=path).extended_model()
     assert a.constants.cd2 == 2.3 and b.constants.cd2 == 9.5
+
+
+def test_symmetric_motion_gives_a_symmetric_estimate_from_the_first_periods():
+    """θm = 0: Ct(t + T/2) = Ct(t) by symmetry.  The lag starts on the period-mean
+    circulation, so its slow pole (≈ 2.5 periods) leaves no transient (was 8 % in
+    period 6 when it started on the first sample's circulation)."""
+    kin = KinematicsSI(0.03, 3.74, 0.0, math.radians(30), math.radians(70))
+    core = EstimatorCore(EstimatorConfig(model='extended', nominal_theta_m=0.0,
+                                         nominal_phi=math.radians(70), update_worker='inline'))
+    n = 6 * 268
+    stamps, t_hat, forces, _ = feed(core, n, kin=kin, psi=0.0)
+    t = (stamps - stamps[0]) * 1e-9
+    ct = np.array([2 * forces[int(s)][0] for s in stamps])
+    period = 1 / 3.74
+    for k in (1, 2, 4):
+        base = k * period + 1e-6
+        ph = np.linspace(0.0, 0.5 * period, 200, endpoint=False)
+        a = np.interp(base + ph, t, ct)
+        b = np.interp(base + ph + 0.5 * period, t, ct)
+        assert np.max(np.abs(a - b)) < 0.01 * np.ptp(a), k
