@@ -65,18 +65,24 @@ def merge_segments(segments: Iterable[Tuple[float, np.ndarray, np.ndarray]]
     return t[keep], f[keep]
 
 
-def read_run_forces(run_dir: str) -> Tuple[np.ndarray, np.ndarray]:
-    """Total force (pressure + viscous) history of a run: ``(t, F (n, 3))`` per span."""
+def _read_run_dat(run_dir: str, stem: str) -> Tuple[np.ndarray, np.ndarray]:
+    """Pressure + viscous totals of every ``<stem>*.dat`` restart segment of a run, merged."""
     segs = []
-    for path in glob.glob(os.path.join(run_dir, 'postProcessing', 'forces', '*', 'force*.dat')):
+    for path in glob.glob(os.path.join(run_dir, 'postProcessing', 'forces', '*',
+                                       f'{stem}*.dat')):
         try:
             start = float(os.path.basename(os.path.dirname(path)))
         except ValueError:
             continue
         with open(path, encoding='ascii', errors='replace') as fh:
-            t, fp, fv = parse_force_dat(fh.read())
-        segs.append((start, t, fp + fv))
+            t, part_p, part_v = parse_force_dat(fh.read())
+        segs.append((start, t, part_p + part_v))
     return merge_segments(segs)
+
+
+def read_run_forces(run_dir: str) -> Tuple[np.ndarray, np.ndarray]:
+    """Total force (pressure + viscous) history of a run: ``(t, F (n, 3))`` per span."""
+    return _read_run_dat(run_dir, 'force')
 
 
 def read_run_moments(run_dir: str) -> Tuple[np.ndarray, np.ndarray]:
@@ -84,17 +90,7 @@ def read_run_moments(run_dir: str) -> Tuple[np.ndarray, np.ndarray]:
 
     ``moment.dat`` has the layout of ``force.dat``; empty arrays when absent.
     """
-    segs = []
-    for path in glob.glob(os.path.join(run_dir, 'postProcessing', 'forces', '*',
-                                       'moment*.dat')):
-        try:
-            start = float(os.path.basename(os.path.dirname(path)))
-        except ValueError:
-            continue
-        with open(path, encoding='ascii', errors='replace') as fh:
-            t, mp, mv = parse_force_dat(fh.read())
-        segs.append((start, t, mp + mv))
-    return merge_segments(segs)
+    return _read_run_dat(run_dir, 'moment')
 
 
 def pitching_moment(t_m: np.ndarray, m: np.ndarray, t: np.ndarray, fx_of: np.ndarray,
