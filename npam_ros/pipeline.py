@@ -28,7 +28,7 @@ import subprocess
 import sys
 import threading
 import time
-from typing import Dict, List, Optional
+from typing import Callable, Dict, List, Optional
 
 import numpy as np
 
@@ -122,18 +122,24 @@ class _Probe:
         if any(st.name == 'estimator: heartbeat' for st in msg.status):
             self.heartbeats += 1
 
-    def wait_for_estimator(self, timeout: float, procs: List[subprocess.Popen]) -> None:
-        """Block until the estimator's first heartbeat: it is up and serving its inputs."""
+    @staticmethod
+    def _wait(ready: Callable[[], bool], what: str, timeout: float,
+              procs: List[subprocess.Popen]) -> None:
+        """Poll ``ready`` until true; fail if a process exits first or after ``timeout``."""
         deadline = time.monotonic() + timeout
-        while self.heartbeats < 1:
+        while not ready():
             for p in procs:
                 if p.poll() is not None:
                     raise RuntimeError(f'{p.args[2]} exited with status {p.returncode} '
                                        'before the pipeline started (see its log)')
             if time.monotonic() > deadline:
-                raise RuntimeError(f'timed out after {timeout:g} s waiting for the '
-                                   "estimator's first heartbeat on /diagnostics")
+                raise RuntimeError(f'timed out after {timeout:g} s waiting for {what}')
             time.sleep(0.05)
+
+    def wait_for_estimator(self, timeout: float, procs: List[subprocess.Popen]) -> None:
+        """Block until the estimator's first heartbeat: it is up and serving its inputs."""
+        self._wait(lambda: self.heartbeats >= 1,
+                   "the estimator's first heartbeat on /diagnostics", timeout, procs)
 
     def _spin(self) -> None:
         while not self._stop.is_set() and self.ctx.ok():
@@ -142,17 +148,9 @@ class _Probe:
     def wait_for_subscribers(self, topic: str, count: int, timeout: float,
                              procs: List[subprocess.Popen]) -> None:
         """Block until ``topic`` has ``count`` subscriptions besides this probe's."""
-        deadline = time.monotonic() + timeout
         own = 1 if topic == '/wrench' else 0
-        while self.node.count_subscribers(topic) < count + own:
-            for p in procs:
-                if p.poll() is not None:
-                    raise RuntimeError(f'{p.args[2]} exited with status {p.returncode} '
-                                       'before the pipeline started (see its log)')
-            if time.monotonic() > deadline:
-                raise RuntimeError(f'timed out after {timeout:g} s waiting for {count} '
-                                   f'subscriber(s) on {topic}')
-            time.sleep(0.05)
+        self._wait(lambda: self.node.count_subscribers(topic) >= count + own,
+                   f'{count} subscriber(s) on {topic}', timeout, procs)
 
     def wait_for_wrenches(self, expected: int, idle: float = 2.0, timeout: float = 60.0):
         """Wait until ``expected`` wrenches arrived, or none for ``idle`` seconds."""
