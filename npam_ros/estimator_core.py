@@ -486,13 +486,15 @@ class ExtendedSampler:
 
     __slots__ = ('state', 'k2', 'h_off', 'theta_m')
 
-    def __init__(self, state: ExtendedState, k: float, h_off: float, theta_m: float):
-        """``k`` reduced frequency [t̂ units], ``h_off`` = ĥ offset, ``theta_m`` [rad]."""
+    def __init__(self, state: ExtendedState, k: float, h_off: float, theta_m: float,
+                 circulation: float = 0.0):
+        """``k`` reduced frequency [t̂ units], ``h_off`` = ĥ offset, ``theta_m`` [rad];
+        the lag starts on ``circulation`` (Γ̂)."""
         self.state = state
         self.k2 = k * k
         self.h_off = h_off
         self.theta_m = theta_m
-        state.reset(None)
+        state.reset(circulation)
 
     def force_sample(self, h: float, hdot: float, theta: float,
                      thetadot: float) -> Tuple[float, float]:
@@ -503,7 +505,7 @@ class ExtendedSampler:
 
     def inherit(self, other) -> None:
         """Continue the Wagner-lag states of the previous update's sampler."""
-        if isinstance(other, ExtendedSampler) and other.state.x1 is not None:
+        if isinstance(other, ExtendedSampler):
             self.state.x1, self.state.x2 = other.state.x1, other.state.x2
 
 
@@ -516,10 +518,10 @@ def _extended(config: EstimatorConfig, kin_hat, means, identification, scale: Sc
     h_off = (identification.h_offset / scale.chord
              if identification is not None and identification.valid else 0.0)
     state = model.state(res.induced, sample_dt / scale.time_unit, kin_hat.beta)
-    sampler = ExtendedSampler(state, kin_hat.k, h_off, kin_hat.theta_m)
-    if model.terms.wagner != 'none':   # start the lag on its settled mean, not a transient
-        state.reset(model.mean_circulation(kin_hat, res.induced))
-    return res, sampler
+    # the lag starts on its settled mean, not a transient
+    gamma = (model.mean_circulation(kin_hat, res.induced) if model.terms.wagner != 'none'
+             else 0.0)
+    return res, ExtendedSampler(state, kin_hat.k, h_off, kin_hat.theta_m, gamma)
 
 
 def compute_update(config: EstimatorConfig, kin: KinematicsSI, source: str = 'nominal',

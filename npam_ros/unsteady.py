@@ -878,13 +878,13 @@ class ExtendedState:
         # 'travel': the decays depend on Û per sample, exp(−2 b_i Û dt)
         self._travel = (-2.0 * JONES_B[0] * dt, -2.0 * JONES_B[1] * dt)
 
-    def reset(self, circulation: Optional[float] = 0.0) -> None:
+    def reset(self, circulation: float = 0.0) -> None:
         """Set the Wagner states to a settled circulation Γ̂ (default 0: impulsive start).
 
-        ``None`` settles them on the quasi-steady circulation of the next
-        sample (no start-up transient: the motion was already running).
+        For a motion already running, start them on the period mean
+        (:meth:`ExtendedModel.mean_circulation`): no start-up transient of the mean.
         """
-        self.x1 = self.x2 = None if circulation is None else float(circulation)
+        self.x1 = self.x2 = float(circulation)
 
     def force_scalar(self, hdot: float, hddot: float, theta: float, thetadot: float,
                      thetaddot: float) -> Tuple[float, float]:
@@ -910,8 +910,6 @@ class ExtendedState:
             if travel:
                 e1, e2 = math.exp(self._travel[0] * speed), math.exp(self._travel[1] * speed)
             x1, x2 = self.x1, self.x2
-            if x1 is None:           # reset(None): settled on this sample's circulation
-                x1 = x2 = gam
             self.x1 = gam + e1 * (x1 - gam)
             self.x2 = gam + e2 * (x2 - gam)
             gam = d0 * gam + a1 * x1 + a2 * x2
