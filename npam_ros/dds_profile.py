@@ -1,12 +1,13 @@
-"""A Fast DDS participant profile for high-rate readers (the recorder).
+"""A Fast DDS participant profile for high-rate publishers and readers (recorder, replay).
 
-Fast DDS delivers same-host samples through shared memory.  Its default
-transport has a 512 KiB segment and a 512-message port queue per reader
-port; a reliable publisher of small messages fills them in a few
-milliseconds at 50k msg/s, samples are then dropped and re-sent after
-NACKs, and the repair traffic costs the reader more than the data (on this
-2-core VM: 41 µs/msg of recorder CPU and 50 % losses at 50k msg/s, against
-13 µs/msg and no loss with the profile below; benchmarks/bench_recorder.py).
+Fast DDS delivers same-host samples through shared memory.  With its
+default transports a reliable publisher of small messages overruns them
+within milliseconds at 50k msg/s; samples are then dropped and re-sent after
+NACKs, and the repair traffic costs the reader more than the data.  The limit
+sits on the publisher's side (a recorder-only profile changed nothing): on
+this 2-core VM, defaults gave 41 µs/msg of recorder CPU and ~50 % losses at
+50k msg/s, the profile below in both processes 13 µs/msg and no loss
+(benchmarks/bench_recorder.py).
 
 :func:`profile_xml` builds a profile with a larger shared-memory segment and
 port queue and an explicit UDPv4 transport; when discovery is restricted to
