@@ -423,3 +423,37 @@ def test_reference_moment_has_the_centre_of_pressure_behind_the_quarter_chord():
     slope = np.polyfit(fn, hist.m_hat[sel], 1)[0]
     assert -0.25 < slope < -0.02
     assert np.corrcoef(fn, hist.m_hat[sel])[0, 1] < -0.7
+
+
+def test_checkpoints_divide_the_period_so_the_end_time_is_written():
+    """k = 0.8 at the level's Δt has 7050 steps per period: writes every 1410, not 1762."""
+    cfg = C.CaseConfig('1003-k0.8')
+    assert cfg.n_steps_period == 7050
+    every = C.checkpoint_interval(cfg)
+    assert every == 1410 and cfg.n_steps_period % every == 0
+    assert cfg.n_steps_period // every >= cfg.checkpoints_per_period
+    assert C.checkpoint_interval(C.CaseConfig('1003')) == 1000      # the grid cases unchanged
+    assert re.search(r'writeInterval\s+1410;', C.control_dict(cfg))
+
+
+def test_a_run_whose_last_steps_were_not_written_is_finished_by_its_force_log(tmp_path,
+                                                                              monkeypatch):
+    """The solver reached End after the last write: the force log, not the time dirs, decides."""
+    monkeypatch.setenv('NPAM_RUNS', str(tmp_path / 'runs'))
+    cfg = C.CaseConfig('1003-k0.8', periods=1, span=0.1)
+    cdir = Q.run_dir(cfg)
+    n = cfg.n_steps_period
+    tt = cfg.dt * np.arange(1, n + 1)
+    f = np.zeros((n, 3))
+    d = os.path.join(cdir, 'postProcessing', 'forces', '0')
+    os.makedirs(d)
+    last_write = tt[1762 * 4 - 1]                     # the old interval: 2 steps short
+    os.makedirs(os.path.join(cdir, f'{last_write:.12g}'))
+    with open(os.path.join(d, 'force.dat'), 'w') as fh:
+        fh.write(_synthetic_force_dat(tt[:-1], f[:-1], f[:-1]))
+    assert not Q.is_finished(cfg)                     # the log stops one step short
+    with open(os.path.join(d, 'force.dat'), 'w') as fh:
+        fh.write(_synthetic_force_dat(tt, f, f))
+    assert Q.is_finished(cfg)
+    os.rename(os.path.join(cdir, f'{last_write:.12g}'), os.path.join(cdir, f'{tt[1000]:.12g}'))
+    assert not Q.is_finished(cfg)                     # a write is still due: the dirs decide

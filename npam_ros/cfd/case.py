@@ -208,9 +208,24 @@ def _foam_file(path: str, cls: str, body: str) -> None:
         fh.write(body)
 
 
+def checkpoint_interval(cfg: CaseConfig) -> int:
+    """Time steps between restart writes: the largest divisor of the steps per period
+    that gives at least ``cfg.checkpoints_per_period`` writes per period.
+
+    A divisor, so that every period end (and the end time) is a write: with
+    7050 steps per period (k = 0.8 at the level's Δt) a plain
+    ``7050 // 4 = 1762`` would leave the last 12 steps of the run unwritten.
+    """
+    n = cfg.n_steps_period
+    for s in range(max(1, n // max(1, cfg.checkpoints_per_period)), 0, -1):
+        if n % s == 0:
+            return s
+    return 1
+
+
 def control_dict(cfg: CaseConfig) -> str:
     """Body of ``system/controlDict``: fixed Δt, restart writes, forces every step."""
-    write_every = max(1, cfg.n_steps_period // cfg.checkpoints_per_period)
+    write_every = checkpoint_interval(cfg)
     return f"""application     pimpleFoam;
 startFrom       latestTime;
 startTime       0;

@@ -39,7 +39,7 @@ from typing import Dict, Iterator, List, Optional
 
 import numpy as np
 
-from .case import CASES, CaseConfig, OFF_GRID, write_case, write_control
+from .case import CASES, CaseConfig, OFF_GRID, checkpoint_interval, write_case, write_control
 from . import postprocess as pp
 
 #: Base (production) configuration whose results go to ``reference/<case>.*``.
@@ -127,8 +127,21 @@ def latest_time(case_dir: str) -> float:
 
 
 def is_finished(cfg: CaseConfig) -> bool:
-    """True when the run reached ``cfg.end_time``."""
-    return latest_time(run_dir(cfg)) >= cfg.end_time - 0.5 * cfg.dt
+    """True when the run reached ``cfg.end_time``.
+
+    Judged by the latest complete time directory, or, when no further write
+    falls before the end (a run set up before the write interval divided the
+    period), by the force history, which is logged every step.
+    """
+    cdir = run_dir(cfg)
+    end = cfg.end_time - 0.5 * cfg.dt
+    last = latest_time(cdir)
+    if last >= end:
+        return True
+    if last <= 0.0 or last + checkpoint_interval(cfg) * cfg.dt < end:
+        return False
+    t, _ = pp.read_run_forces(cdir)
+    return bool(t.size) and float(t[-1]) >= end
 
 
 def _load_state(case_dir: str) -> Dict[str, object]:
