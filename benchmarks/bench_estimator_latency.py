@@ -127,6 +127,17 @@ def timer_jitter_ms(duration: float) -> np.ndarray:
     return np.array(over) * 1e3
 
 
+def set_fifo(priority: int) -> bool:
+    """Put this process under ``SCHED_FIFO`` at ``priority`` (0: leave it); False if refused."""
+    if priority <= 0:
+        return True
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        return True
+    except (PermissionError, OSError):
+        return False
+
+
 def percentiles(x: np.ndarray):
     return np.percentile(x, 50), np.percentile(x, 99), np.max(x)
 
@@ -142,20 +153,29 @@ def main() -> int:
     ap.add_argument('--gc', action='store_true', help='keep the driver\'s and echo\'s garbage '
                     'collector on while streaming (default off: their pauses are not the '
                     'estimator\'s)')
+    ap.add_argument('--fifo', type=int, default=0, metavar='PRIO',
+                    help='run the estimator, the echo and the driver under SCHED_FIFO at '
+                    'this priority (as an onboard deployment would; needs CAP_SYS_NICE)')
     ap.add_argument('--echo', action='store_true', help=argparse.SUPPRESS)
     args = ap.parse_args()
     os.environ.update(ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID=str(args.domain))
     if args.echo:
-        return echo_main()
+        return echo_main() if set_fifo(args.fifo) else 1
     jitter = timer_jitter_ms(5.0)
+    if not set_fifo(args.fifo):
+        print(f'--fifo {args.fifo}: SCHED_FIFO refused (needs CAP_SYS_NICE)')
+        return 2
+    if args.fifo:     # the same sleeps at real-time priority: what is left is the hypervisor's
+        fifo_jitter = timer_jitter_ms(5.0)
     env = dict(os.environ, PYTHONUNBUFFERED='1')
-    est = [sys.executable, '-m', 'npam_ros.nodes.estimator']
+    chrt = ['chrt', '-f', str(args.fifo)] if args.fifo else []
+    est = chrt + [sys.executable, '-m', 'npam_ros.nodes.estimator']
     if args.estimator_arg:
         est += ['--ros-args'] + args.estimator_arg
     procs = [subprocess.Popen(est, env=env, cwd=REPO, stdout=subprocess.DEVNULL),
              subprocess.Popen([sys.executable, os.path.abspath(__file__), '--echo',
-                               '--domain', str(args.domain)] + (['--gc'] if args.gc else []),
-                              env=env, cwd=REPO)]
+                               '--domain', str(args.domain), '--fifo', str(args.fifo)]
+                              + (['--gc'] if args.gc else []), env=env, cwd=REPO)]
     ctx = Context()
     rclpy.init(context=ctx, domain_id=args.domain)
     node = Node('latency_driver', context=ctx)
@@ -256,6 +276,11 @@ def main() -> int:
     print(f'machine timer jitter (1 ms sleeps, 5 s, nothing else of ours running): p50 '
           f'{np.percentile(jitter, 50):.3f} ms  p99 {np.percentile(jitter, 99):.3f} ms  '
           f'p99.9 {np.percentile(jitter, 99.9):.3f} ms  max {jitter.max():.3f} ms')
+    if args.fifo:
+        print(f"  the same at SCHED_FIFO {args.fifo}: "
+              f"p50 {np.percentile(fifo_jitter, 50):.3f} ms  "
+              f'p99 {np.percentile(fifo_jitter, 99):.3f} ms  '
+              f'p99.9 {np.percentile(fifo_jitter, 99.9):.3f} ms  max {fifo_jitter.max():.3f} ms')
     if len(lat_w) and len(lat_e):
         ew, ee = percentiles(lat_w), percentiles(lat_e)
         print(f'echo floor   p50 {ee[0]:.3f} ms  p99 {ee[1]:.3f} ms  max {ee[2]:.3f} ms')

@@ -27,7 +27,7 @@ import json
 import math
 import os
 from pathlib import Path
-from typing import Dict, List, Optional, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -153,10 +153,17 @@ def analyse_case(name: str, history: ForceHistory, n_bins: Optional[int] = None
     return analysis
 
 
-def load_references(directory) -> Dict[str, Tuple[ForceHistory, dict]]:
-    """Reference histories ``<case>.csv`` (+ provenance ``<case>.json``) in a directory."""
+def load_references(directory, names: Optional[Sequence[str]] = None
+                    ) -> Dict[str, Tuple[ForceHistory, dict]]:
+    """Reference histories ``<case>.csv`` (+ provenance ``<case>.json``) in a directory.
+
+    ``names``: the cases to look for (default: the 18 of the grid); ``()``
+    takes every ``*.csv`` of the directory (e.g. ``reference/offgrid``).
+    """
     out = {}
-    for name in CASE_NAMES:
+    if names is not None and not names:
+        names = sorted(p.stem for p in Path(directory).glob('*.csv'))
+    for name in CASE_NAMES if names is None else names:
         csv_path = Path(directory) / f'{name}.csv'
         if not csv_path.is_file():
             continue

@@ -45,7 +45,9 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from .cases import nearest_case
 from .force_history import ForceHistory, phase_average, whole_periods
+from .force_model import predict as npam_predict
 from .kinematics import Kinematics
 from .momentum import induced_velocity, InducedVelocity, MomentumDomainError
 from .statistics import compare_coefficients, ErrorStats
@@ -126,11 +128,16 @@ def reference_case(name: str, history: ForceHistory, pivot: float = DEFAULT_PIVO
     return ReferenceCase(name, kin, one.fx_hat, one.fz_hat, None, pivot, history)
 
 
-def load_reference_cases(directory, pivot: Optional[float] = None) -> List[ReferenceCase]:
-    """Every ``<case>.csv`` of the 18-case grid found in ``directory`` (pivot from its json)."""
+def load_reference_cases(directory, pivot: Optional[float] = None,
+                         names: Optional[Sequence[str]] = None) -> List[ReferenceCase]:
+    """Every ``<case>.csv`` of the 18-case grid found in ``directory`` (pivot from its json).
+
+    ``names``: other cases to look for; ``()`` loads every ``*.csv`` there
+    (the off-grid validation cases of ``reference/offgrid``).
+    """
     from .dns_report import load_references
     out = []
-    for name, (hist, prov) in load_references(directory).items():
+    for name, (hist, prov) in load_references(directory, names).items():
         p = pivot if pivot is not None else float(prov.get('pivot_x_over_c',
                                                            prov.get('pivot', DEFAULT_PIVOT)))
         out.append(reference_case(name, hist, p))
@@ -364,6 +371,25 @@ def npam_scores(case: ReferenceCase) -> Dict[str, CaseScore]:
     return out
 
 
+def npam_table_scores(case: ReferenceCase) -> Dict[str, CaseScore]:
+    """NPAM Option 2 with the thesis's constants of the nearest grid case (θm, φ).
+
+    What the estimator's ``coefficients = table`` source does onboard: the
+    only NPAM an off-grid case can have when its own chapter-3 fit is
+    impossible (e.g. α_eff > 0 over the whole period, no Cl− to fit).
+    """
+    near = nearest_case(case.kin.theta_m, case.kin.phi)
+    out = {}
+    for e_model in ('constant', 'parabolic'):
+        try:
+            r = npam_predict(case.kin, near.coefficients, 2, e_model)
+        except ValueError:          # ConvergenceError, or no momentum solution
+            continue
+        out[f'NPAM Opt 2, E {e_model}, thesis table ({near.name})'] = score(
+            case, r.t, r.ct, r.cz, f'constants of case {near.name}')
+    return out
+
+
 def theodorsen_score(case: ReferenceCase) -> CaseScore:
     """Theodorsen–Garrick linear theory (no fitted constant)."""
     r = theodorsen_garrick(case.kin, case.t, case.pivot)
@@ -485,6 +511,61 @@ def compare(cases: Sequence[ReferenceCase], specs: Optional[Sequence[ModelSpec]]
     return comp
 
 
+OFF_GRID_SPECS = ('E: quasi-steady (wind)', 'E*, chord-normal', 'E: all, wind, fitted gains')
+"""Variants scored off the grid besides the candidates (:data:`CANDIDATES`)."""
+
+GRID_TAG = '[fitted on the grid]'
+
+
+def off_grid(train: Sequence[ReferenceCase], cases: Sequence[ReferenceCase],
+             specs: Optional[Sequence[ModelSpec]] = None) -> Comparison:
+    """Score models fitted on the grid (``train``) on kinematics off it (``cases``).
+
+    Every extended variant is fitted once on all of ``train`` and predicts each
+    off-grid case from its kinematics alone (self-consistent v_i); NPAM runs
+    with its own chapter-3 constants where they can be fitted (in-sample) and
+    with the thesis's table of the nearest grid case (as onboard);
+    Theodorsen–Garrick has no constant.
+    """
+    if not train:
+        raise ValueError('train = [] is invalid: allowed at least one grid case')
+    if specs is None:
+        specs = [spec_by_label(label) for label in CANDIDATES + OFF_GRID_SPECS]
+    comp = Comparison([c.name for c in cases])
+    for c in cases:
+        own = {f'{label}, own constants (in-sample)': sc
+               for label, sc in npam_scores(c).items() if label.startswith('NPAM Opt 2')}
+        for label, sc in list(own.items()) + list(npam_table_scores(c).items()):
+            comp.scores.setdefault(label, {})[c.name] = sc
+        comp.scores.setdefault('Theodorsen–Garrick', {})[c.name] = theodorsen_score(c)
+    for spec in specs:
+        fit = fit_constants(train, spec)
+        comp.fits[spec.label] = fit
+        per = comp.scores.setdefault(f'{spec.label} {GRID_TAG}', {})
+        for c in cases:
+            r = predict_case(c, spec, fit)
+            per[c.name] = score(c, r.t, r.ct, r.cz, _note(r))
+    return comp
+
+
+def off_grid_table(comp: Comparison) -> List[str]:
+    """ε_avg of Ct / Cz per off-grid case and their mean (cases a model cannot run: —)."""
+    lines = ['| model | ' + ' | '.join(f'{c} Ct | {c} Cz' for c in comp.cases)
+             + ' | mean Ct | mean Cz |', '|---|' + '---|' * (2 * len(comp.cases) + 2)]
+    for label, per in comp.scores.items():
+        cells = []
+        for c in comp.cases:
+            s = per.get(c)
+            cells += ['—', '—'] if s is None else [f'{s.ct.eps_avg:.3f}', f'{s.cz.eps_avg:.3f}']
+        if len(per) == len(comp.cases):
+            ct, cz, _ = comp.mean(label)
+            cells += [f'{ct:.3f}', f'{cz:.3f}']
+        else:
+            cells += ['—', '—']
+        lines.append(f'| {label} | ' + ' | '.join(cells) + ' |')
+    return lines
+
+
 # ---------------------------------------------------------------------------
 # Report: tables and figures
 
@@ -600,10 +681,13 @@ def spec_by_label(label: str, specs: Optional[Sequence[ModelSpec]] = None) -> Mo
 
 def write_report(cases: Sequence[ReferenceCase], out_md, img_dir,
                  specs: Optional[Sequence[ModelSpec]] = None,
-                 best: Optional[str] = None) -> Comparison:
+                 best: Optional[str] = None,
+                 offgrid: Sequence[ReferenceCase] = ()) -> Comparison:
     """Run :func:`compare`, write the Markdown tables and the figures.
 
     ``best`` (the variant drawn in the figures) defaults to :func:`select`'s choice.
+    ``offgrid`` cases (kinematics off the 18-case grid) get their own section:
+    :func:`off_grid` with the candidates fitted on ``cases``.
     """
     comp = compare(cases, specs)
     if best is None:
@@ -627,6 +711,19 @@ def write_report(cases: Sequence[ReferenceCase], out_md, img_dir,
             ct, cz, _ = comp.mean(f'{cand} [LOCO]')
             lines.append(f'| {cand} | {selection_score(comp, cand):.3f} | {ct:.3f} | {cz:.3f} |')
     lines += ['']
+    off = off_grid(cases, offgrid) if offgrid else None
+    if off is not None:
+        lines += ['## Off-grid validation', '',
+                  'Kinematics off the 18-case grid (OpenFOAM, same mesh and Δt; '
+                  'docs/cfd.md): every extended variant fitted on all grid cases, NPAM '
+                  'Option 2 with its own constants where they can be fitted and with the '
+                  "thesis's table of the nearest grid case (as onboard). ε_avg:", '']
+        for c in offgrid:
+            kin = c.kin
+            lines.append(f'* {c.name}: k = {kin.k:g}, h0/c = {kin.h0:g}, '
+                         f'θm = {math.degrees(kin.theta_m):g}°, '
+                         f'θ0 = {math.degrees(kin.theta0):g}°, φ = {math.degrees(kin.phi):g}°')
+        lines += ['', *off_grid_table(off), '']
     lines += markdown_tables(comp)
     lines += ['', '## Figures', '']
     tag = '[LOCO]' if len(cases) >= 2 else '[in-sample]'
@@ -642,6 +739,12 @@ def write_report(cases: Sequence[ReferenceCase], out_md, img_dir,
         p = plot_contributions(c, r, img_dir / f'contributions_{c.name}.png',
                                f'Case {c.name}: terms of "{best}" (in-sample constants)')
         lines.append(f'![{c.name} terms]({os.path.relpath(p, out_md.parent)})')
+    if off is not None:
+        near = [label for label in off.scores if 'thesis table' in label and 'constant' in label]
+        for c in offgrid:
+            p = plot_case(c, off, near[:1] + ['Theodorsen–Garrick', f'{best} {GRID_TAG}'],
+                          img_dir / f'offgrid_{c.name}.png')
+            lines.append(f'![{c.name}]({os.path.relpath(p, out_md.parent)})')
     out_md.parent.mkdir(parents=True, exist_ok=True)
     out_md.write_text('\n'.join(lines) + '\n', encoding='utf-8')
     return comp
@@ -680,6 +783,9 @@ def main(argv=None) -> int:
     """Command-line entry: fit, compare, write the report."""
     p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     p.add_argument('--reference-dir', default=str(Path(__file__).parent / 'data' / 'reference'))
+    p.add_argument('--offgrid-dir', default=str(Path(__file__).parent / 'data' / 'reference'
+                                                / 'offgrid'),
+                   help='off-grid validation cases (every *.csv; none: skipped)')
     p.add_argument('--out', default='docs/extended_results.md')
     p.add_argument('--img', default='docs/img/extended')
     p.add_argument('--json', default=None, help='also write the mean table as JSON')
@@ -698,7 +804,9 @@ def main(argv=None) -> int:
             comp = compare(cases, [spec_by_label(c) for c in CANDIDATES])
             best = select(comp)
     else:
-        comp = write_report(cases, a.out, a.img)
+        offgrid = (load_reference_cases(a.offgrid_dir, names=())
+                   if os.path.isdir(a.offgrid_dir) else [])
+        comp = write_report(cases, a.out, a.img, offgrid=offgrid)
         best = select(comp)
     if a.write_constants is not None:
         path = write_constants(cases, a.write_constants or None, spec_by_label(best))

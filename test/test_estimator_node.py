@@ -358,3 +358,19 @@ def test_default_params_file_and_descriptors():
     d = descriptor(SPECS['qos_reliability'])
     assert d.read_only and 'best_effort, reliable' in d.description
     assert descriptor(SPECS['case']).dynamic_typing
+
+
+def test_the_update_worker_leaves_a_real_time_policy_inherited_from_the_node():
+    """``chrt -f`` on the estimator must not put its ~4 ms stroke updates at that priority."""
+    import subprocess
+    import sys
+    code = ('import os; from npam_ros.nodes.estimator import drop_realtime as d; '
+            'before = os.sched_getscheduler(0); changed = d(); '
+            'print(before == os.SCHED_FIFO, changed, os.sched_getscheduler(0) == os.SCHED_OTHER,'
+            ' d())')
+    run = subprocess.run(['chrt', '-f', '1', sys.executable, '-c', code], capture_output=True,
+                         text=True, timeout=60)
+    if run.returncode != 0 and 'Operation not permitted' in run.stderr:
+        pytest.skip('SCHED_FIFO not permitted here (needs CAP_SYS_NICE)')
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.split() == ['True', 'True', 'True', 'False']   # dropped once, then no-op

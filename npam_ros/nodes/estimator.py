@@ -132,10 +132,26 @@ def with_default_params(argv: Sequence[str]) -> List[str]:
     return argv + ['--ros-args', '--params-file', path]
 
 
+def drop_realtime() -> bool:
+    """Leave a real-time policy inherited from the node (``SCHED_FIFO``/``RR`` → ``OTHER``).
+
+    A node run at real-time priority (``chrt -f``) hands it to the update
+    worker it spawns; the stroke updates (≈ 4 ms each) would then compete
+    with the sample path at the same priority.  Dropping it needs no
+    privilege.  True when the policy was changed.
+    """
+    rt = {getattr(os, n) for n in ('SCHED_FIFO', 'SCHED_RR') if hasattr(os, n)}
+    if not hasattr(os, 'sched_getscheduler') or os.sched_getscheduler(0) not in rt:
+        return False
+    os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    return True
+
+
 def _worker_init() -> None:
-    """Update worker process: Ctrl-C goes to the node, which stops the worker."""
+    """Update worker process: Ctrl-C goes to the node, which stops the worker; no RT policy."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    drop_realtime()
 
 
 def make_pool(kind: str):
