@@ -10,6 +10,9 @@ is fitted by a correction that depends on the instantaneous flow state only:
   ``V̂`` (even) of the state ``(α_eff, α̇ c/Û, θ̇ c/Û)``, polynomials of total
   degree ≤ N, force ``½ Û² ΔC`` — the mirror symmetry of the symmetric
   section is built in (lift odd, drag even under α, α̇, θ̇ → −α, −α̇, −θ̇);
+* ``gated-poly-N``: the same, multiplied by a gate ``1/(1 + exp(−(|α| −
+  10°)/3°))`` that switches it off in attached flow (|α_eff| < 10°), where
+  the model reduces to linear theory;
 * ``gbr-state`` / ``gbr-kinematics`` (only if scikit-learn is installed): a
   gradient-boosted regression of ΔF̂x, ΔF̂z on ``(sin α, cos α, α̇, Û, θ̇)``,
   or on the raw kinematic state ``(θ, θ̇, ḣ, ḧ)``.
@@ -61,10 +64,21 @@ def monomials(degree: int, parity: int) -> List[Tuple[int, ...]]:
             for c in itertools.combinations_with_replacement(range(3), d)]
 
 
-def poly_columns(d: Dict[str, np.ndarray], degree: int) -> Tuple[np.ndarray, np.ndarray]:
+GATE_DEG = (10.0, 3.0)
+"""Gate of the separated-flow correction: centre and width in degrees of |α_eff|."""
+
+
+def gate(alpha: np.ndarray) -> np.ndarray:
+    """Smooth switch from 0 (attached, |α| well below 10°) to 1 (separated)."""
+    centre, width = np.radians(GATE_DEG)
+    return 1.0 / (1.0 + np.exp(-(np.abs(alpha) - centre) / width))
+
+
+def poly_columns(d: Dict[str, np.ndarray], degree: int,
+                 gated: bool = False) -> Tuple[np.ndarray, np.ndarray]:
     """Force columns (x, z) of the symmetric polynomial correction."""
     state = np.column_stack([d['alpha'], d['ra'], d['rt']])
-    q = 0.5 * d['U'] ** 2
+    q = 0.5 * d['U'] ** 2 * (gate(d['alpha']) if gated else 1.0)
     lift = [q * np.prod(state[:, list(c)], axis=1) for c in monomials(degree, 1)]
     drag = [q * np.prod(state[:, list(c)], axis=1) for c in monomials(min(degree, 4), 0)
             if c not in ((), (0, 0))]          # cd0, cd2 α² are in the model already
@@ -74,18 +88,18 @@ def poly_columns(d: Dict[str, np.ndarray], degree: int) -> Tuple[np.ndarray, np.
     return ax, az
 
 
-def poly_method(degree: int) -> Callable:
+def poly_method(degree: int, gated: bool = False) -> Callable:
     """Fit/predict pair of the polynomial correction (least squares, tiny ridge)."""
     def run(train: Sequence[Dict], test: Dict) -> Tuple[np.ndarray, np.ndarray]:
         rows, rhs = [], []
         for d in train:
-            ax, az = poly_columns(d, degree)
+            ax, az = poly_columns(d, degree, gated)
             w = 1.0 / np.sqrt(len(d['fx']))
             rows.append(w * np.vstack([ax, az]))
             rhs.append(w * np.concatenate([d['fx'] - d['bx'], d['fz'] - d['bz']]))
         a, b = np.vstack(rows), np.concatenate(rhs)
         x = np.linalg.solve(a.T @ a + 1e-8 * np.eye(a.shape[1]), a.T @ b)
-        ax, az = poly_columns(test, degree)
+        ax, az = poly_columns(test, degree, gated)
         return test['bx'] + ax @ x, test['bz'] + az @ x
     return run
 
@@ -124,6 +138,7 @@ def main() -> int:
     off = [case_data(c, model) for c in load_reference_cases(REF / 'offgrid', names=())]
     methods = {'none (shipped, in-sample)': None}
     methods.update({f'poly-{n}': poly_method(n) for n in (3, 4, 5)})
+    methods.update({f'gated-poly-{n}': poly_method(n, True) for n in (3, 4, 5)})
     try:
         methods['gbr-state'] = gbr_method(('sin', 'cos', 'adot', 'U', 'thetadot'))
         methods['gbr-kinematics'] = gbr_method(('theta', 'thetadot', 'hdot', 'hddot'))
