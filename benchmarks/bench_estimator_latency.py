@@ -20,19 +20,9 @@ added latency (estimator − echo) at p50 and p99, the per-sample difference
 (which cancels delays common to both paths, e.g. the driver's own
 scheduling), the CPU each process used, and the drops (messages sent but
 never received).  On a machine where other work competes for the cores the
-tails measure that competition (look at the echo floor's p99).
+tails measure that competition (look at the echo floor's p99).  Usage::
 
-On a VM the vCPUs themselves pause for milliseconds (the timer-jitter line,
-measured first, shows it).  ``--fifo 50`` runs all three processes at
-real-time priority, as onboard; ``--cpu N`` also pins the estimator and the
-echo to one CPU so that a pause of it delays both paths alike and the
-per-sample difference cancels it.  On one CPU the two take turns: the
-difference of a sample is then the estimator's own time (echo served
-first) or minus the echo's (estimator first), so its p99 is the
-estimator's added latency and its p50 sits slightly below zero.  Usage::
-
-    .venv/bin/python benchmarks/bench_estimator_latency.py [--duration 60] [--rate 1000] \
-        [--fifo 50 [--cpu 1]]
+    .venv/bin/python benchmarks/bench_estimator_latency.py [--duration 60] [--rate 1000]
 """
 
 from __future__ import annotations
@@ -166,9 +156,6 @@ def main() -> int:
     ap.add_argument('--fifo', type=int, default=0, metavar='PRIO',
                     help='run the estimator, the echo and the driver under SCHED_FIFO at '
                     'this priority (as an onboard deployment would; needs CAP_SYS_NICE)')
-    ap.add_argument('--cpu', type=int, default=None, metavar='N',
-                    help='pin the estimator and the echo to CPU N (the driver to the others), '
-                    'so that a pause of that CPU delays both paths alike')
     ap.add_argument('--echo', action='store_true', help=argparse.SUPPRESS)
     args = ap.parse_args()
     os.environ.update(ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID=str(args.domain))
@@ -182,16 +169,13 @@ def main() -> int:
         fifo_jitter = timer_jitter_ms(5.0)
     env = dict(os.environ, PYTHONUNBUFFERED='1')
     chrt = ['chrt', '-f', str(args.fifo)] if args.fifo else []
-    pin = ['taskset', '-c', str(args.cpu)] if args.cpu is not None else []
-    if pin and set(os.sched_getaffinity(0)) - {args.cpu}:
-        os.sched_setaffinity(0, set(os.sched_getaffinity(0)) - {args.cpu})
-    est = pin + chrt + [sys.executable, '-m', 'npam_ros.nodes.estimator']
+    est = chrt + [sys.executable, '-m', 'npam_ros.nodes.estimator']
     if args.estimator_arg:
         est += ['--ros-args'] + args.estimator_arg
-    echo = pin + [sys.executable, os.path.abspath(__file__), '--echo', '--domain',
-                  str(args.domain), '--fifo', str(args.fifo)] + (['--gc'] if args.gc else [])
     procs = [subprocess.Popen(est, env=env, cwd=REPO, stdout=subprocess.DEVNULL),
-             subprocess.Popen(echo, env=env, cwd=REPO)]
+             subprocess.Popen([sys.executable, os.path.abspath(__file__), '--echo',
+                               '--domain', str(args.domain), '--fifo', str(args.fifo)]
+                              + (['--gc'] if args.gc else []), env=env, cwd=REPO)]
     ctx = Context()
     rclpy.init(context=ctx, domain_id=args.domain)
     node = Node('latency_driver', context=ctx)
