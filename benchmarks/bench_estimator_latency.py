@@ -20,9 +20,13 @@ added latency (estimator − echo) at p50 and p99, the per-sample difference
 (which cancels delays common to both paths, e.g. the driver's own
 scheduling), the CPU each process used, and the drops (messages sent but
 never received).  On a machine where other work competes for the cores the
-tails measure that competition (look at the echo floor's p99).  Usage::
+tails measure that competition (look at the echo floor's p99).  On a VM the
+vCPUs themselves pause for milliseconds (the timer-jitter lines, measured
+first, show it); ``--fifo 50`` runs all three processes at real-time
+priority, as onboard.  Usage::
 
-    .venv/bin/python benchmarks/bench_estimator_latency.py [--duration 60] [--rate 1000]
+    .venv/bin/python benchmarks/bench_estimator_latency.py [--duration 60] [--rate 1000] \
+        [--fifo 50]
 """
 
 from __future__ import annotations
