@@ -80,10 +80,15 @@ def reference_path(name: str):
     """Path of the bundled reference force history of case ``name``, or None.
 
     Our own OpenFOAM results (``npam_ros/data/reference/<case>.csv``, see
-    docs/cfd.md); absent until the simulation of that case has been run.
+    docs/cfd.md), or an off-grid validation run of that name
+    (``reference/offgrid/<name>.csv``, e.g. ``1003-k0.8``); None when the
+    simulation has not been run.
     """
-    path = resources.files('npam_ros').joinpath(f'data/reference/{name}.csv')
-    return path if path.is_file() else None
+    root = resources.files('npam_ros').joinpath('data/reference')
+    for path in (root.joinpath(f'{name}.csv'), root.joinpath(f'offgrid/{name}.csv')):
+        if path.is_file():
+            return path
+    return None
 
 
 def nearest_case(theta_m: float, phi: float) -> Case:

@@ -437,8 +437,15 @@ def _pipeline(args, bag: Path):
     from .pipeline import compare_run, run_pipeline
     out = Path(args.out)
     extra = [a for p in (args.param or []) for a in ('-p', p)]
+    settle = getattr(args, 'settle_periods', 0.0) or 0.0
+    if not (math.isfinite(settle) and settle >= 0.0):   # before anything starts
+        raise CliError(f'--settle-periods = {settle:g} is invalid: allowed >= 0 (periods)')
     run = run_pipeline(bag, out, args.params_file, args.rate, args.domain_id, extra)
-    return compare_run(run, getattr(args, 'reference', None), str(out / 'ct_cz.png'))
+    try:
+        return compare_run(run, getattr(args, 'reference', None), str(out / 'ct_cz.png'),
+                           settle)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
 
 
 def _pipeline_report(run, args) -> dict:
@@ -559,6 +566,10 @@ def build_parser() -> argparse.ArgumentParser:
                                                "bag's dns/wrench or its case's bundled data)")
             p.add_argument('--max-eps-ct', type=float, help='Ct eps_avg threshold')
             p.add_argument('--max-eps-cz', type=float, help='Cz eps_avg threshold')
+            p.add_argument('--settle-periods', type=float, default=0.0, metavar='N',
+                           help='leave the first N periods of the recording out of the '
+                                'comparison (the estimator runs on nominal kinematics until '
+                                'its first identification)')
         p.add_argument('--params-file', help='estimator parameters (default '
                                              'config/estimator.yaml)')
         p.add_argument('--param', action='append', metavar='NAME:=VALUE',

@@ -21,6 +21,7 @@ Every process gets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import math
 import os
 from pathlib import Path
 import signal
@@ -255,9 +256,34 @@ def resolve_reference(bag: Path, reference: Optional[str]):
     return None, 'none: the bag has no dns/wrench and no reference data exist for its case'
 
 
+def settled(model: ForceHistory, period: float, periods: float) -> ForceHistory:
+    """The recording without its first ``periods`` periods (the estimator's warm-up).
+
+    Before its first identification the estimator runs on the configured
+    nominal kinematics; for a bag of other kinematics those first strokes
+    say nothing about the settled estimate.  At least one whole period must
+    remain.
+    """
+    periods = float(periods)
+    span = (float(model.t_hat[-1]) - float(model.t_hat[0])) / period if model.t_hat.size else 0.0
+    if not (math.isfinite(periods) and 0.0 <= periods <= span - 1.0):
+        raise ValueError(f'--settle-periods = {periods:g} is invalid: allowed 0 to '
+                         f'{max(span - 1.0, 0.0):.3g} (the recording spans {span:.3g} periods '
+                         'and one whole period must remain)')
+    if periods == 0.0:
+        return model
+    keep = model.t_hat >= model.t_hat[0] + periods * period - 1e-9
+    return ForceHistory(model.t_hat[keep], model.fx_hat[keep], model.fz_hat[keep],
+                        metadata=model.metadata, kinematics=model.kinematics)
+
+
 def compare_run(run: PipelineRun, reference: Optional[str] = None,
-                plot: Optional[str] = None) -> PipelineRun:
-    """Compare the recorded wrench with the reference; optionally plot one period."""
+                plot: Optional[str] = None, settle_periods: float = 0.0) -> PipelineRun:
+    """Compare the recorded wrench with the reference; optionally plot one period.
+
+    ``settle_periods`` leaves the first periods of the recording out of the
+    comparison and the plot (:func:`settled`).
+    """
     from .cli import _fold_one_period, _reference_period
     from .statistics import compare_coefficients
     ref, run.reference_source = resolve_reference(run.bag, reference)
@@ -271,6 +297,11 @@ def compare_run(run: PipelineRun, reference: Optional[str] = None,
     if kin is None:
         run.notes.append('no kinematics known for the bag: comparison skipped')
         return run
+    full = model
+    if settle_periods:
+        model = settled(model, kin.period, settle_periods)
+        run.notes.append(f'first {settle_periods:g} period(s) of the recording left out '
+                         '(estimator warm-up)')
     if ref is None and prov.get('case'):
         ref = _offline_prediction(prov['case'], kin)
         run.reference_source = (f'offline NPAM Option 2 (E constant) of case {prov["case"]}: '
@@ -282,7 +313,11 @@ def compare_run(run: PipelineRun, reference: Optional[str] = None,
         check_bag_period(run.bag, kin)
         run.notes += check_reference(ref, kin, f'reference {run.reference_source}',
                                      model.fx_hat, model.fz_hat)
-        if _overlap(model, ref):  # same clock: sample by sample, no folding
+        if _overlap(full, ref):  # same clock: sample by sample, no folding
+            if model is not full:
+                keep = ref.t_hat >= model.t_hat[0] - 1e-9
+                ref = ForceHistory(ref.t_hat[keep], ref.fx_hat[keep], ref.fz_hat[keep],
+                                   metadata=ref.metadata, kinematics=ref.kinematics)
             ct = np.interp(ref.t_hat, model.t_hat, -2 * model.fx_hat)
             cz = np.interp(ref.t_hat, model.t_hat, 2 * model.fz_hat)
             run.comparison = compare_coefficients(ref.t_hat, ct, cz, ref.t_hat,

@@ -16,15 +16,16 @@ case's motion at the physical scale below:
 
 Scale: chord c = 0.03 m, U∞ = 0.5 m/s, air ν = 1.5e-5 m²/s → Re = 1000,
 ρ = 1.2 kg/m³, span b = 0.1 m; k = 1.41 is f = k U∞ / (2π c) ≈ 3.74 Hz.
-The kinematics are the case's (npam_ros.cases, table 3.1 of the thesis),
-or the reference file's when it states them.
+The kinematics are the reference file's when it states them (always for
+the off-grid runs, e.g. ``1003-k0.8``: f ≈ 2.12 Hz), else the case's
+(npam_ros.cases, table 3.1 of the thesis).
 
 Stamps (header and MCAP log/publish time) are ``2025-01-01T00:00:00Z + t``
 with ``t = t̂ c / U∞``: t̂ = 0 is the kinematics' time origin (mid-stroke
 going up), so the phase can be read off any stamp.  The output is
 deterministic; re-run after reference data land to regenerate::
 
-    .venv/bin/python scripts/make_bags.py            # cases 0002 1003 2000
+    .venv/bin/python scripts/make_bags.py            # 0002 1003 2000 1003-k0.8 1003-a20
     .venv/bin/python scripts/make_bags.py --cases 1003 --periods 8
 
 The script also rewrites the generated table in ``bags/README.md``.
@@ -49,7 +50,8 @@ from npam_ros.dimensional import Scale  # noqa: E402
 from npam_ros.force_history import read_force_history, whole_periods  # noqa: E402
 from npam_ros.kinematics import Kinematics  # noqa: E402
 
-DEFAULT_CASES = ('0002', '1003', '2000')
+DEFAULT_CASES = ('0002', '1003', '2000', '1003-k0.8', '1003-a20')
+"""The three grid cases of issue 6's figures and two off-grid runs (k = 0.8; θ0 = 20°)."""
 SCALE = Scale(chord=0.03, span=0.1, rho=1.2, u_inf=0.5)
 NU_AIR = 1.5e-5
 RATE_HZ = 1000
@@ -108,12 +110,11 @@ def _display_path(path: Path) -> str:
 def make_bag(case: str, out_dir: Path, periods: int = 6,
              reference: Optional[Path] = None) -> Dict[str, object]:
     """Write ``out_dir/case_<case>.mcap``; return a summary for the README table."""
-    kin: Kinematics = thesis_case(case).kinematics
-    history = None
-    if reference is not None:
-        history = read_force_history(reference)
-        if history.kinematics is not None:
-            kin = history.kinematics
+    history = read_force_history(reference) if reference is not None else None
+    if history is not None and history.kinematics is not None:
+        kin: Kinematics = history.kinematics
+    else:                       # an off-grid case has no thesis entry: its file must say
+        kin = thesis_case(case).kinematics
     period_hat = kin.period
     period_s = period_hat * SCALE.time_unit
     if history is not None:
@@ -177,14 +178,15 @@ def make_bag(case: str, out_dir: Path, periods: int = 6,
 
 def _table(rows: List[Dict[str, object]]) -> str:
     lines = [BEGIN, '',
-             '| bag | θm [°] | φ [°] | f [Hz] | periods | samples per state topic | '
-             '`dns/wrench` | size | reference |',
-             '|---|---|---|---|---|---|---|---|---|']
+             '| bag | k | h0/c | θ0 [°] | θm [°] | φ [°] | f [Hz] | periods | '
+             'samples per state topic | `dns/wrench` | size | reference |',
+             '|---|---|---|---|---|---|---|---|---|---|---|---|']
     for r in rows:
         kin = r['kin']
         ref = r['reference'] + (f' ({r["source"]})' if r['source'] else '')
         lines.append(
-            f'| `{r["file"]}` | {math.degrees(kin.theta_m):g} | {math.degrees(kin.phi):g} | '
+            f'| `{r["file"]}` | {kin.k:g} | {kin.h0:g} | {math.degrees(kin.theta0):g} | '
+            f'{math.degrees(kin.theta_m):g} | {math.degrees(kin.phi):g} | '
             f'{r["freq"]:.4f} | {r["periods"]} | {r["samples"]} | '
             f'{r["wrench"] or "absent"} | {r["size"] / 1024:.0f} KiB | {ref} |')
     lines += ['', END]

@@ -121,3 +121,47 @@ def test_replay_test_with_the_extended_model_equals_its_offline_run(tmp_path):
     diag = [m.msg for m in BagReader(tmp_path / 'recorded.mcap').messages(['/diagnostics'])]
     values = {kv.key: kv.value for m in diag for s in m.status for kv in s.values}
     assert values.get('model') == 'extended'
+
+
+def test_settled_leaves_out_the_first_periods_and_names_the_allowed_range():
+    from npam_ros.pipeline import settled
+    period = 2.0
+    t = np.arange(0.0, 6 * period + 1e-9, 0.01) + 10.0
+    hist = ForceHistory(t, np.sin(t), np.cos(t))
+    assert settled(hist, period, 0) is hist
+    two = settled(hist, period, 2)
+    assert two.t_hat[0] == pytest.approx(10.0 + 2 * period) and two.t_hat[-1] == t[-1]
+    np.testing.assert_array_equal(two.fx_hat, np.sin(two.t_hat))
+    for bad in (-1.0, 5.5, float('nan')):
+        with pytest.raises(ValueError, match=r'--settle-periods = .* is invalid: allowed 0 to 5 '
+                                             r'\(the recording spans 6 periods'):
+            settled(hist, period, bad)
+
+
+def test_replay_test_of_an_off_grid_bag_identifies_it_and_keeps_its_offline_score(tmp_path):
+    """k = 0.8 (the grid has only 1.41): identified onboard, scored after the warm-up.
+
+    The extended model through DDS, the first 2 periods (nominal k = 1.41
+    until the first identification) left out: ε_avg 0.204 / 0.603 measured,
+    against 0.197 / 0.585 for the offline model on the phase-averaged case
+    (docs/extended_model.md) and 0.379 / 0.588 for NPAM with the thesis
+    table onboard.
+    """
+    bag = REPO / 'bags' / 'case_1003-k0.8.mcap'
+    p = npam('replay-test', str(bag), '--param', 'model:=extended', '--settle-periods', '2',
+             '--max-eps-ct', '0.25', '--max-eps-cz', '0.70', '--out', str(tmp_path), '--json',
+             domain=66)
+    assert p.returncode == 0, p.stdout + p.stderr
+    d = json.loads(p.stdout)
+    assert d['dropped'] == 0 and d['wrench_messages'] == 2828
+    assert d['comparison']['ct']['eps_avg'] < 0.25 and d['comparison']['cz']['eps_avg'] < 0.70
+    assert any('first 2 period(s)' in n for n in d['notes'])
+    diag = [m.msg for m in BagReader(tmp_path / 'recorded.mcap').messages(['/diagnostics'])]
+    values = {kv.key: kv.value for m in diag for s in m.status for kv in s.values}
+    assert float(values['k']) == pytest.approx(0.8, abs=1e-3)
+    assert values['kinematics_source'] == 'identified'
+    assert values['near_thesis_kinematics'] == 'false'
+    # a settle period the recording cannot give is refused, naming the range
+    p = npam('replay-test', str(bag), '--settle-periods', '-1', '--out', str(tmp_path / 'x'),
+             domain=66)
+    assert p.returncode != 0 and '--settle-periods = -1 is invalid: allowed >= 0' in p.stderr
