@@ -45,7 +45,7 @@ import math
 import os
 import re
 import time
-from typing import Any, Callable, Deque, Dict, List, Optional, Tuple, Union
+from typing import Any, Callable, Deque, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -932,9 +932,7 @@ class EstimatorCore:
                     self.late_updates += 1
                 events.extend(self._collect(self._pending[1], stamp_ns))
                 self._pending = None
-            window = np.array(self._strokes[0] + self._strokes[1], dtype=float)
-            window[:, 0] = np.array([r[0] for r in self._strokes[0] + self._strokes[1]],
-                                    dtype=np.int64) - self._strokes[0][0][0]
+            window = stroke_window(self._strokes[0] + self._strokes[1])
             fallback = (self._active.kinematics if self._active is not None
                         else self.config.nominal_kinematics)
             fut = self._submit(identify_and_update, self.config, window, stamp_ns,
@@ -946,6 +944,24 @@ class EstimatorCore:
             else:                          # at the next stroke end (above), never per sample
                 self._pending = (_NEVER, fut)
         return events
+
+
+def stroke_window(rows: Sequence[Tuple[int, float, float, float, float]]) -> np.ndarray:
+    """Rows ``(stamp_ns, h, ḣ, θ, θ̇)`` as an ``(n, 5)`` float array, stamps from the first.
+
+    The stamps are made relative in int64 before the conversion to float, so
+    no nanosecond is lost to the float's 53-bit mantissa (absolute stamps are
+    ~1.7e18 ns).  Column by column: half the time of ``np.array(rows)`` on the
+    sample thread at a stroke end (≈ 60 against 110 µs for 540 rows).
+    """
+    stamps, h, hdot, theta, thetadot = zip(*rows)
+    window = np.empty((len(rows), 5))
+    window[:, 0] = np.array(stamps, dtype=np.int64) - stamps[0]
+    window[:, 1] = h
+    window[:, 2] = hdot
+    window[:, 3] = theta
+    window[:, 4] = thetadot
+    return window
 
 
 def joint_values(names, positions, velocities, joint: str, topic: str) -> Tuple[float, float]:

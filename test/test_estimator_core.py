@@ -304,3 +304,16 @@ def test_docs_parameter_table_is_the_declared_parameters():
     table = parameter_table()
     assert len(table) == len(PARAMETERS) + 2
     assert '\n'.join(table) in doc
+
+
+def test_stroke_window_keeps_every_nanosecond_of_the_stamps():
+    """Absolute stamps (~1.7e18 ns) exceed a float's 53-bit mantissa; relative ones do not."""
+    from npam_ros.estimator_core import stroke_window
+    t0 = 1_700_000_000_123_456_789
+    rows = [(t0 + 1_000_001 * i + (i % 3), 0.01 * i, -0.2 * i, 0.3 + i, 0.4 - i)
+            for i in range(540)]
+    w = stroke_window(rows)
+    assert w.shape == (540, 5) and w.dtype == np.float64
+    np.testing.assert_array_equal(w[:, 0], [1_000_001 * i + (i % 3) for i in range(540)])
+    np.testing.assert_array_equal(w[:, 1:], np.array([r[1:] for r in rows]))
+    assert float(t0 + 1) == float(t0)   # why: the absolute stamp would lose the nanoseconds
