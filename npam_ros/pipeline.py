@@ -272,9 +272,7 @@ def settled(model: ForceHistory, period: float, periods: float) -> ForceHistory:
                          'and one whole period must remain)')
     if periods == 0.0:
         return model
-    keep = model.t_hat >= model.t_hat[0] + periods * period - 1e-9
-    return ForceHistory(model.t_hat[keep], model.fx_hat[keep], model.fz_hat[keep],
-                        metadata=model.metadata, kinematics=model.kinematics)
+    return model.select(model.t_hat >= model.t_hat[0] + periods * period - 1e-9)
 
 
 def compare_run(run: PipelineRun, reference: Optional[str] = None,
@@ -315,9 +313,7 @@ def compare_run(run: PipelineRun, reference: Optional[str] = None,
                                      model.fx_hat, model.fz_hat)
         if _overlap(full, ref):  # same clock: sample by sample, no folding
             if model is not full:
-                keep = ref.t_hat >= model.t_hat[0] - 1e-9
-                ref = ForceHistory(ref.t_hat[keep], ref.fx_hat[keep], ref.fz_hat[keep],
-                                   metadata=ref.metadata, kinematics=ref.kinematics)
+                ref = ref.select(ref.t_hat >= model.t_hat[0] - 1e-9)
             ct = np.interp(ref.t_hat, model.t_hat, -2 * model.fx_hat)
             cz = np.interp(ref.t_hat, model.t_hat, 2 * model.fz_hat)
             run.comparison = compare_coefficients(ref.t_hat, ct, cz, ref.t_hat,

@@ -208,19 +208,27 @@ def _foam_file(path: str, cls: str, body: str) -> None:
         fh.write(body)
 
 
-def checkpoint_interval(cfg: CaseConfig) -> int:
-    """Time steps between restart writes: the largest divisor of the steps per period
-    that gives at least ``cfg.checkpoints_per_period`` writes per period.
+def every_whole(n: int, per: int) -> int:
+    """Largest divisor ``s`` of ``n`` steps with ``n / s >= per`` (at least ``per`` per period).
 
-    A divisor, so that every period end (and the end time) is a write: with
-    7050 steps per period (k = 0.8 at the level's Δt) a plain
-    ``7050 // 4 = 1762`` would leave the last 12 steps of the run unwritten.
+    Used for restart writes and for the output sampling stride, so both fall
+    on whole periods.
     """
-    n = cfg.n_steps_period
-    for s in range(max(1, n // max(1, cfg.checkpoints_per_period)), 0, -1):
+    for s in range(max(1, n // max(1, per)), 0, -1):
         if n % s == 0:
             return s
     return 1
+
+
+def checkpoint_interval(cfg: CaseConfig) -> int:
+    """Time steps between restart writes: at least ``cfg.checkpoints_per_period`` per period.
+
+    A divisor of the steps per period (:func:`every_whole`), so that every
+    period end (and the end time) is a write: with 7050 steps per period
+    (k = 0.8 at the level's Δt) a plain ``7050 // 4 = 1762`` would leave the
+    last 12 steps of the run unwritten.
+    """
+    return every_whole(cfg.n_steps_period, cfg.checkpoints_per_period)
 
 
 def control_dict(cfg: CaseConfig) -> str:

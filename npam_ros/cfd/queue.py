@@ -39,7 +39,8 @@ from typing import Dict, Iterator, List, Optional
 
 import numpy as np
 
-from .case import CASES, CaseConfig, OFF_GRID, checkpoint_interval, write_case, write_control
+from .case import (CASES, CaseConfig, OFF_GRID, checkpoint_interval, every_whole,
+                   write_case, write_control)
 from . import postprocess as pp
 
 #: Base (production) configuration whose results go to ``reference/<case>.*``.
@@ -280,10 +281,7 @@ def _log_time(log_path: str) -> float:
 
 def stride_for(steps_per_period: int, samples: int = SAMPLES_PER_PERIOD) -> int:
     """Largest divisor ``s`` of ``steps_per_period`` with ``steps_per_period / s >= samples``."""
-    for s in range(max(1, steps_per_period // samples), 0, -1):
-        if steps_per_period % s == 0:
-            return s
-    return 1
+    return every_whole(steps_per_period, samples)
 
 
 def postprocess_case(cfg: CaseConfig, samples: int = SAMPLES_PER_PERIOD) -> str:
