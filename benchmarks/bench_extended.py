@@ -11,6 +11,10 @@ update: µs per sample of
   ``WingState.force`` against ``ExtendedModel.forces`` (periodic
   Theodorsen lag by FFT, cell-averaged sign switch), µs per sample.
 
+Then the estimator path: the model call and the whole core per paired sample for
+``model`` npam, extended and vortex (extended + the vortex table at the plunge
+phase), and the time of one vortex table (computed in the background).
+
 Target (issue 6): extended ≤ 2× NPAM per sample.
 
     python benchmarks/bench_extended.py [--repeat 20] [--cases 0002 1003 2000]
@@ -116,6 +120,8 @@ def estimator_path() -> None:
     cfg = EstimatorConfig()
     npam = compute_update(cfg, cfg.nominal_kinematics).state
     ext = compute_update(EstimatorConfig(model='extended'), cfg.nominal_kinematics).state
+    vcore = EstimatorCore(EstimatorConfig(model='vortex', update_worker='inline'))
+    vortex = vcore.active.state            # extended + the vortex table (computed inline)
     samples = [(0.3 * math.sin(0.1 * i), 0.4 * math.cos(0.1 * i), 0.2 + 0.5 * math.sin(0.1 * i),
                 0.6 * math.cos(0.1 * i)) for i in range(1000)]
 
@@ -128,9 +134,18 @@ def estimator_path() -> None:
         f = ext.force_sample
         for h, hd, th, thd in samples:
             f(h, hd, th, thd)
+
+    def run_vortex():
+        f = vortex.force_sample
+        for h, hd, th, thd in samples:
+            f(h, hd, th, thd)
     a, b = best_pair_us(run_npam, run_ext, 15)
+    _, v = best_pair_us(run_npam, run_vortex, 15)
     print(f'estimator model call (1000 samples): NPAM {a / 1000:.2f} us, extended '
-          f'{b / 1000:.2f} us, ratio {b / a:.2f}')
+          f'{b / 1000:.2f} us (ratio {b / a:.2f}), vortex {v / 1000:.2f} us '
+          f'(ratio {v / a:.2f})')
+    print(f'vortex table (one per identified motion, background worker): '
+          f'{vcore.active.state.table.seconds:.2f} s')
     # 1 s of 1 kHz samples with a rising plunge (no reversal, so no stroke update: the
     # per-sample path alone); pitch oscillates at 3.74 Hz
     w = 2 * math.pi * 3.74
@@ -150,13 +165,15 @@ def estimator_path() -> None:
             run.elapsed.append(time.perf_counter() - t0)
         run.elapsed = []
         return run
-    rn, re_ = core_run('npam'), core_run('extended')
+    rn, re_, rv = core_run('npam'), core_run('extended'), core_run('vortex')
     best_pair_us(rn, re_, 7)
+    best_pair_us(rn, rv, 7)
     c_n, c_e = min(rn.elapsed) * 1e6, min(re_.elapsed) * 1e6   # start-up excluded
+    c_v = min(rv.elapsed) * 1e6
     n = len(stream)
     print(f'estimator core per paired sample (pair + force + stroke tracking, {n} samples): '
-          f'NPAM {c_n / n:.2f} us, extended {c_e / n:.2f} us, ratio {c_e / c_n:.2f} '
-          f'(target <= 2)')
+          f'NPAM {c_n / n:.2f} us, extended {c_e / n:.2f} us (ratio {c_e / c_n:.2f}), '
+          f'vortex {c_v / n:.2f} us (ratio {c_v / c_n:.2f}) (target <= 2)')
 
 
 if __name__ == '__main__':

@@ -20,9 +20,11 @@
     u_inf_source: parameter         # parameter | topic (std_msgs/Float64 on u_inf)
     u_inf_timeout: 1.0              # topic value older than this -> use u_inf [s]
     # model
-    model: npam                     # npam (thesis NPAM) | extended (docs/extended_model.md)
+    model: npam                     # npam (thesis NPAM) | extended (docs/extended_model.md) | vortex (docs/vortex_model.md)
     option: 2                       # induced velocity: 1 (mean forces in) | 2 (iterate)
-    extended_file: ''               # extended-model JSON; '' = shipped fit (model extended)
+    extended_file: ''               # extended-model JSON; '' = shipped fit (model extended, vortex)
+    vortex_file: ''                 # vortex-model JSON; '' = shipped choice (model vortex)
+    kinematic_viscosity: 1.5e-5     # nu [m^2/s]: Re = U_inf c / nu (model vortex; air: 1.5e-5)
     e_model: constant               # constant | parabolic
     coefficient_source: case        # case | explicit | table
     case: '1003'                    # thesis case for coefficient_source = case

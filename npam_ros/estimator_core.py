@@ -56,12 +56,16 @@ from .dimensional import KinematicsSI, Scale
 from .extended_defaults import DEFAULT_PATH as DEFAULT_EXTENDED, load_extended
 from .force_model import predict, WingState
 from .unsteady import ExtendedModel, ExtendedState
+from .vortex import VortexParams
+from .vortex_fit import DEFAULT_CONSTANTS as DEFAULT_VORTEX, load_constants as \
+    load_vortex_constants
+from .vortex_onboard import compute_table, table_key, VortexSampler, VortexTable
 from .identification import identify_period, Identification, Pairer, PairedSample, \
     StrokeDetector
 from .validation import interval
 
 COEFFICIENT_SOURCES = ('case', 'explicit', 'table')
-MODELS = ('npam', 'extended')
+MODELS = ('npam', 'extended', 'vortex')
 NOMINAL_SAMPLE_DT = 1e-3
 """Sample interval [s] assumed by the extended model's lag before the first identification."""
 U_INF_SOURCES = ('parameter', 'topic')
@@ -116,11 +120,18 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
               'parameter is used instead', 1e-3, 3600.0, unit='s'),
     ParamSpec('model', 'npam', 'force model: npam (thesis NPAM, constants per coefficient_'
               'source) | extended (NPAM momentum core + added mass, rotational circulation, '
-              'Wagner lag; global constants from extended_file)', choices=MODELS),
+              'Wagner lag; global constants from extended_file) | vortex (extended model plus '
+              'the periodic correction of the discrete-vortex model of vortex_file, computed '
+              'in the background per identified motion)', choices=MODELS),
     ParamSpec('option', 2, 'induced velocity from: 1 (the mean_force_* inputs) or 2 (the '
               'self-consistent iteration); NPAM Option 1/2 with model npam', 1, 2),
     ParamSpec('extended_file', '', 'extended-model file (JSON, npam_ros.extended_defaults); '
               "'' = the shipped fit on our OpenFOAM cases"),
+    ParamSpec('vortex_file', '', 'vortex-model parameters (JSON, npam_ros.vortex_fit); '
+              "'' = the shipped choice on our OpenFOAM cases (model vortex)"),
+    ParamSpec('kinematic_viscosity', 1.5e-5, 'kinematic viscosity nu of the fluid: the '
+              'vortex model\'s skin friction uses Re = U_inf c / nu', 1e-9, 1.0,
+              unit='m^2/s'),
     ParamSpec('e_model', 'constant', 'efficiency model: constant | parabolic',
               choices=E_MODELS),
     ParamSpec('coefficient_source', 'case', 'constants from: case (named thesis case) | '
@@ -245,6 +256,8 @@ class EstimatorConfig:
     model: str = SPECS['model'].default
     option: int = SPECS['option'].default
     extended_file: str = SPECS['extended_file'].default
+    vortex_file: str = SPECS['vortex_file'].default
+    kinematic_viscosity: float = SPECS['kinematic_viscosity'].default
     e_model: str = SPECS['e_model'].default
     coefficient_source: str = SPECS['coefficient_source'].default
     case: str = SPECS['case'].default
@@ -289,13 +302,23 @@ class EstimatorConfig:
                 self.explicit_coefficients()
             except ValueError as exc:
                 raise ValueError(f'explicit coefficients are invalid: {exc}') from None
-        if self.model == 'extended':
+        if self.model in ('extended', 'vortex'):
             try:
                 self.extended_model()
             except ValueError as exc:
                 raise ValueError(f'extended_file = {self.extended_file!r} is invalid: '
                                  f'{exc}') from None
+        if self.model == 'vortex':
+            try:
+                self.vortex_params()
+            except ValueError as exc:
+                raise ValueError(f'vortex_file = {self.vortex_file!r} is invalid: '
+                                 f'{exc}') from None
         return self
+
+    def vortex_params(self) -> VortexParams:
+        """The vortex-model parameters of ``vortex_file`` (ValueError naming the bad field)."""
+        return _load_vortex(self.vortex_file)
 
     def extended_model(self) -> ExtendedModel:
         """The extended model of ``extended_file`` (ValueError naming the bad field)."""
@@ -328,6 +351,20 @@ class EstimatorConfig:
         """The explicit constants as :class:`Coefficients`."""
         return Coefficients(self.cl_pos, self.cl_neg, self.k1, self.k2, self.cd_pos,
                             self.cd_neg)
+
+
+def _load_vortex(path: str) -> VortexParams:
+    """The vortex parameters at ``path`` ('' = shipped), re-read when the file changes."""
+    try:
+        stamp = os.stat(path or DEFAULT_VORTEX).st_mtime_ns
+    except OSError:
+        stamp = -1                  # load_constants raises the error naming the file
+    return _load_vortex_cached(path, stamp)
+
+
+@lru_cache(maxsize=8)
+def _load_vortex_cached(path: str, mtime_ns: int) -> VortexParams:
+    return load_vortex_constants(path or None)
 
 
 def _load_extended(path: str):
@@ -379,6 +416,10 @@ class ModelUpdate:
     error: str = ''
     cl0: Optional[float] = None
     model: str = 'npam'
+    table: Optional[tuple] = None
+    """``model = vortex``: the arguments of :func:`~npam_ros.vortex_onboard.compute_table`."""
+    vortex: str = ''
+    """``model = vortex``: the correction's state (pending, applied, failed) for diagnostics."""
 
     @property
     def k(self) -> float:
@@ -416,6 +457,8 @@ class ModelUpdate:
               ('stamp_ns', str(self.stamp_ns))]
         if self.cl0 is not None:
             kv.append(('cl0', repr(self.cl0)))
+        if self.vortex:
+            kv.append(('vortex_table', self.vortex))
         if self.identification is not None:
             ident = self.identification
             kv += [('identification_valid', str(ident.valid).lower()),
@@ -552,10 +595,16 @@ def compute_update(config: EstimatorConfig, kin: KinematicsSI, source: str = 'no
         if config.option == 1:
             means = (-config.mean_force_x / scale.force_unit,
                      config.mean_force_z / scale.force_unit)
-        if config.model == 'extended':
+        table = None
+        if config.model in ('extended', 'vortex'):
             label = 'extended:' + (config.extended_file or 'shipped')
             res, state = _extended(config, kin_hat, means, identification, scale, sample_dt)
             cl0 = None
+            if config.model == 'vortex':
+                label = 'vortex:' + (config.vortex_file or 'shipped') + '+' + label
+                model = replace(config.extended_model(), pivot=config.pivot)
+                re = scale.u_inf * scale.chord / config.kinematic_viscosity
+                table = (table_key(kin_hat, re), model, config.vortex_params(), means)
         else:
             coeffs, label = select_coefficients(config, kin)
             res = predict(kin_hat, coeffs, option=config.option, e_model=config.e_model,
@@ -570,7 +619,8 @@ def compute_update(config: EstimatorConfig, kin: KinematicsSI, source: str = 'no
     fx, _, fz = to_wing_frame(res.mean_fx * scale.force_unit, res.mean_fz * scale.force_unit)
     return ModelUpdate(state=state, case=label, converged=res.converged,
                        iterations=res.iterations, mean_force_x=fx, mean_force_z=fz,
-                       processing_time=time.perf_counter() - t_start, cl0=cl0, **common)
+                       processing_time=time.perf_counter() - t_start, cl0=cl0, table=table,
+                       vortex='pending' if table else '', **common)
 
 
 def identify_and_update(config: EstimatorConfig, window: np.ndarray, stamp_ns: int,
@@ -664,10 +714,18 @@ class EstimatorCore:
 
     def __init__(self, config: EstimatorConfig = EstimatorConfig(),
                  submit: Callable[..., Future] = _call_inline,
-                 clock: Callable[[], float] = time.monotonic):
-        """Validate ``config`` and compute the nominal update."""
+                 clock: Callable[[], float] = time.monotonic,
+                 table_submit: Optional[Callable[..., Future]] = None):
+        """Validate ``config`` and compute the nominal update.
+
+        ``table_submit`` runs the vortex model's tables (``model = vortex``;
+        default: ``submit``); the node gives them a worker of their own.
+        """
         self.config = config.validate()
         self._submit = submit
+        self._table_submit = table_submit or submit
+        self._tables: Dict[tuple, Union[VortexTable, str]] = {}
+        self._table_pending: Optional[Tuple[tuple, Future]] = None
         self._clock = clock
         self.pairer = Pairer(int(round(config.pairing_tolerance * 1e9)))
         self.detector = StrokeDetector(config.reversal_hysteresis)
@@ -687,9 +745,12 @@ class EstimatorCore:
         self.u_inf_topic: Optional[Tuple[float, float]] = None  # (value, receipt time)
         self._pending: Optional[Tuple[int, Future]] = None
         self.update = compute_update(self.config, self.config.nominal_kinematics, 'nominal')
+        early: List[Event] = []
+        if self.update.state is not None and self.update.table is not None:
+            self.update = self._with_table(self.update, 0, early)
         self._active = self.update if self.update.state is not None else None
         self.history: Deque[Tuple[int, ModelUpdate]] = deque([(0, self.update)], maxlen=1000)
-        self.startup_events: List[Event] = [UpdateApplied(0, self.update)]
+        self.startup_events: List[Event] = [UpdateApplied(0, self.update)] + early
         if self._active is None:
             self.startup_events.append(
                 Fault('model', f'nominal update failed: {self.update.error}', 'ERROR'))
@@ -827,12 +888,16 @@ class EstimatorCore:
 
     # ------------------------------------------------------------------ per sample
     def _install(self, upd: ModelUpdate, stamp_ns: int) -> List[Event]:
+        events: List[Event] = []
+        if upd.state is not None and upd.table is not None:
+            upd = self._with_table(upd, stamp_ns, events)
         self.update = upd
         self.history.append((stamp_ns, upd))
-        events: List[Event] = [UpdateApplied(stamp_ns, upd)]
+        events.insert(0, UpdateApplied(stamp_ns, upd))
         if upd.state is not None:
-            if isinstance(upd.state, ExtendedSampler) and self._active is not None:
-                upd.state.inherit(self._active.state)
+            if isinstance(upd.state, (ExtendedSampler, VortexSampler)) and \
+                    self._active is not None:
+                upd.state.inherit(getattr(self._active.state, 'base', self._active.state))
             self._active = upd
         if upd.error:
             level = 'ERROR' if upd.state is None else 'WARN'
@@ -842,6 +907,53 @@ class EstimatorCore:
             events.append(Fault(fault_key(upd), upd.error + keep, level))
         if upd.state is not None and not upd.near_thesis_kinematics:
             events.append(Fault('kinematics.extrapolated', extrapolation_message(upd)))
+        return events
+
+    # ------------------------------------------------------------------ vortex tables
+    def _with_table(self, upd: ModelUpdate, stamp_ns: int, events: List[Event]) -> ModelUpdate:
+        """``upd`` with its vortex table if known, else with the table requested."""
+        key = upd.table[0]
+        if key not in self._tables and (self._table_pending is None
+                                        or self._table_pending[0] != key):
+            self._table_pending = (key, self._table_submit(compute_table, *upd.table))
+        if self._table_pending is not None and self._table_pending[0] == key and \
+                self._table_pending[1].done():    # inline: at once
+            events.extend(self._store_table())
+        table = self._tables.get(key)
+        if isinstance(table, VortexTable):
+            sc = upd.scale
+            state = VortexSampler(upd.state, table, upd.k, upd.kinematics.h0 / sc.chord,
+                                  upd.state.h_off)
+            return replace(upd, state=state, table=None,
+                           vortex=f'applied ({table.n} phases, computed in '
+                                  f'{table.seconds:.3g} s)')
+        if isinstance(table, str):
+            return replace(upd, vortex='failed: ' + table + '; extended model alone')
+        return replace(upd, vortex='pending: extended model alone until it is computed')
+
+    def _store_table(self) -> List[Event]:
+        """Move the finished table request into the cache; a failure is a Fault."""
+        key, fut = self._table_pending
+        self._table_pending = None
+        try:
+            self._tables[key] = fut.result()
+            out: List[Event] = []
+        except Exception as exc:  # noqa: B902 - e.g. a broken worker process
+            self._tables[key] = f'{type(exc).__name__}: {exc}'
+            out = [Fault('model.vortex', f'vortex table failed: {self._tables[key]}; '
+                         'using the extended model alone for these kinematics', 'ERROR')]
+        while len(self._tables) > 16:
+            self._tables.pop(next(iter(self._tables)))
+        return out
+
+    def _poll_table(self, stamp_ns: int) -> List[Event]:
+        """At a stroke end: apply a table finished since (never waits for one)."""
+        if self._table_pending is None or not self._table_pending[1].done():
+            return []
+        events = self._store_table()
+        act = self._active
+        if act is not None and act.table is not None:  # waiting for this or a newer table
+            events += self._install(act, stamp_ns)
         return events
 
     def _collect(self, fut: Future, stamp_ns: int) -> List[Event]:
@@ -871,7 +983,7 @@ class EstimatorCore:
         act = self._active
         if act is not None:
             sc = act.scale
-            if act.model == 'extended':
+            if act.model != 'npam':
                 fx_hat, fz_hat = act.state.force_sample(s.h / sc.chord, s.hdot / sc.u_inf,
                                                         s.theta, s.thetadot * sc.time_unit)
             else:
@@ -914,7 +1026,7 @@ class EstimatorCore:
         self.strokes = 0
 
     def _stroke_end(self, stamp_ns: int) -> List[Event]:
-        events: List[Event] = []
+        events: List[Event] = self._poll_table(stamp_ns)
         stroke, n = self._current, len(self._current)
         self.strokes += 1
         if self.strokes > 1:  # the first "stroke" starts mid-way: not a complete one

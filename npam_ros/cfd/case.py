@@ -53,15 +53,24 @@ OFF_GRID: Dict[str, Tuple[float, float, float, float, float]] = {
 }
 
 
+#: Calibration runs (not flapping): name -> (h0/c, k, θm, θ0, φ [deg]).  ``steady-a0``
+#: is the airfoil at rest at zero incidence (a 0.001 c plunge): its drag is the
+#: viscous chordwise force the vortex model's friction term stands for.
+CALIBRATION: Dict[str, Tuple[float, float, float, float, float]] = {
+    'steady-a0': (1e-3, 1.41, 0.0, 0.0, 90.0),
+}
+
+
 def case_kinematics(case: str) -> Kinematics:
-    """Kinematics of a table-3.1 case name such as ``'1003'`` or an :data:`OFF_GRID` one."""
-    if case in OFF_GRID:
-        h0, k, theta_m, theta0, phi = OFF_GRID[case]
+    """Kinematics of a table-3.1 case name such as ``'1003'``, an off-grid or a calibration one."""
+    if case in OFF_GRID or case in CALIBRATION:
+        h0, k, theta_m, theta0, phi = {**OFF_GRID, **CALIBRATION}[case]
         return Kinematics.from_degrees(h0=h0, k=k, theta_m_deg=theta_m, theta0_deg=theta0,
                                        phi_deg=phi)
     if case not in CASES:
-        raise ValueError(f'case = {case!r} is invalid: allowed {sorted(CASES)} or an '
-                         f'off-grid case {sorted(OFF_GRID)}')
+        raise ValueError(f'case = {case!r} is invalid: allowed {sorted(CASES)}, an '
+                         f'off-grid case {sorted(OFF_GRID)} or a calibration case '
+                         f'{sorted(CALIBRATION)}')
     theta_m, phi = CASES[case]
     return Kinematics.from_degrees(h0=H0, k=K_RED, theta_m_deg=theta_m,
                                    theta0_deg=THETA0_DEG, phi_deg=phi)

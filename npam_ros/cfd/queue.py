@@ -39,7 +39,8 @@ from typing import Dict, Iterator, List, Optional
 
 import numpy as np
 
-from .case import (CASES, CaseConfig, OFF_GRID, checkpoint_interval, every_whole,
+from .case import (CALIBRATION, CASES, CaseConfig, OFF_GRID, checkpoint_interval,
+                   every_whole,
                    write_case, write_control)
 from . import postprocess as pp
 
@@ -74,6 +75,8 @@ def output_stem(cfg: CaseConfig) -> str:
             and abs(cfg.pivot - BASE_PIVOT) < 1e-12):
         if cfg.case in OFF_GRID:
             return os.path.join(reference_dir(), 'offgrid', cfg.case)
+        if cfg.case in CALIBRATION:
+            return os.path.join(reference_dir(), 'calibration', cfg.case)
         return os.path.join(reference_dir(), cfg.case)
     return os.path.join(reference_dir(), 'studies', cfg.level, cfg.run_name)
 

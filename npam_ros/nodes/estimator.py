@@ -298,7 +298,9 @@ class EstimatorNode(Node):
         if config.update_worker == 'process' and isinstance(self._pool, ThreadPoolExecutor):
             self.get_logger().warning('update_worker = process unavailable here (no worker '
                                       'process could start): using a thread')
-        self.core = EstimatorCore(config, self._pool.submit) if self._pool else \
+        self._table_pool = None
+        self.core = EstimatorCore(config, self._pool.submit,
+                                  table_submit=self._submit_table) if self._pool else \
             EstimatorCore(config)
         self._fault_counts = {}
         self._fault_last = {}
@@ -538,11 +540,21 @@ class EstimatorNode(Node):
         except Exception as exc:  # noqa: B902 - never let a callback raise
             self.get_logger().error(f'heartbeat failed: {type(exc).__name__}: {exc}')
 
+    def _submit_table(self, fn, *args):
+        """Run a vortex table (seconds) in a worker of its own, started at the first one.
+
+        Stroke updates keep their worker, so a table never makes one late.
+        """
+        if self._table_pool is None:
+            self._table_pool = make_pool(self.config.update_worker)
+        return self._table_pool.submit(fn, *args)
+
     def destroy_node(self):
-        """Stop the state thread and the update worker, then the node."""
+        """Stop the state thread and the update workers, then the node."""
         self._pump.stop()
-        if self._pool is not None:
-            self._pool.shutdown(wait=True)
+        for pool in (self._pool, self._table_pool):
+            if pool is not None:
+                pool.shutdown(wait=True, cancel_futures=True)
         return super().destroy_node()
 
 

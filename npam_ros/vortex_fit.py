@@ -1,0 +1,421 @@
+"""Choosing the vortex model's one constant honestly, and its report against the DNS.
+
+The vortex model (:mod:`npam_ros.vortex`) has a single empirical constant,
+the critical leading-edge suction parameter ``LESP_c``; the skin friction is
+Blasius's laminar law at the run's Reynolds number (no constant).  Because
+the force is not linear in ``LESP_c``, it is chosen from a grid
+(:data:`LESP_GRID`): every case is simulated at every grid value once
+(:func:`simulate_grid`, cached and checkpointed in an ``.npz`` file), and
+
+* in-sample: the value with the lowest 18-case selection score
+  ``mean ε_avg(Ct)/0.30 + mean ε_avg(Cz)/0.70`` (the goals of issue 6; the
+  rule of :func:`npam_ros.extended_fit.selection_score`) — :func:`choose_lesp`;
+* leave one case out: for each case the value chosen on the other 17,
+  scored on the held-out case — :func:`leave_one_out`;
+* off the grid: the in-sample value, scored on runs no choice has seen.
+
+Command line (about 20 min on two cores for 18 cases × 9 values; re-runs
+read the cache)::
+
+    python -m npam_ros.vortex_fit --out docs/vortex_results.md --img docs/img/vortex \\
+        --write-constants
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import asdict, replace
+import json
+import math
+import os
+from pathlib import Path
+from typing import Dict, List, Sequence, Tuple
+
+import numpy as np
+
+from .extended_fit import (CaseScore, GOALS, load_reference_cases, ReferenceCase, score)
+from .force_history import read_force_history
+from .vortex import BLASIUS, chord_friction, periodic_forces, VortexParams
+
+LESP_GRID = (0.1, 0.125, 0.15, 0.175, 0.2, 0.225, 0.25, 0.3, 0.4)
+"""Candidate critical LESP values (Ramesh et al. 2014 report 0.05–0.3 for their airfoils)."""
+DEFAULT_CONSTANTS = Path(__file__).with_name('data') / 'vortex_constants.json'
+"""The shipped vortex-model parameters and their provenance."""
+DATA = Path(__file__).with_name('data') / 'reference'
+
+Run = Tuple[np.ndarray, np.ndarray, np.ndarray]
+"""``(t̂, F̂x, F̂z)`` of one period."""
+
+
+def run_key(name: str, params: VortexParams) -> str:
+    """Cache key of one simulation: the case and every parameter."""
+    return name + '|' + json.dumps(asdict(params), sort_keys=True)
+
+
+def _simulate(job) -> Tuple[str, Run]:
+    key, case, params = job
+    return key, periodic_forces(case.kin, params, case.pivot)
+
+
+def load_cache(path) -> Dict[str, Run]:
+    """Runs stored by :func:`simulate_grid` (empty if ``path`` is None or missing)."""
+    if path is None or not os.path.exists(path):
+        return {}
+    with np.load(path, allow_pickle=False) as z:
+        keys = [str(k) for k in z['keys']]
+        return {k: (z[f't{i}'], z[f'x{i}'], z[f'z{i}']) for i, k in enumerate(keys)}
+
+
+def save_cache(path, runs: Dict[str, Run]) -> None:
+    """Write ``runs`` atomically (a crash leaves the previous file)."""
+    arrays = {'keys': np.array(list(runs))}
+    for i, (t, fx, fz) in enumerate(runs.values()):
+        arrays.update({f't{i}': t, f'x{i}': fx, f'z{i}': fz})
+    tmp = f'{path}.tmp.npz'
+    np.savez_compressed(tmp, **arrays)
+    os.replace(tmp, path)
+
+
+def add_friction(run: Run, case: ReferenceCase, params: VortexParams) -> Run:
+    """An inviscid run plus the skin friction of ``params`` (it does not change the wake)."""
+    t, fx, fz = run
+    fr = chord_friction(case.kin, t, params, case.pivot)
+    return t, fx + fr[:, 0], fz + fr[:, 1]
+
+
+def simulate_grid(cases: Sequence[ReferenceCase], lesps: Sequence[float],
+                  params: VortexParams = VortexParams(), jobs: int = 1,
+                  cache=None, progress: bool = False) -> Dict[Tuple[str, float], Run]:
+    """Every case at every ``LESP_c`` of ``lesps``: ``{(case, lesp): (t̂, F̂x, F̂z)}``.
+
+    The vortex dynamics are simulated inviscid and the friction of
+    ``params`` added (:func:`add_friction`).  Runs already in ``cache`` (an
+    ``.npz`` path) are read, the others simulated on ``jobs`` processes and
+    added to it after each one (checkpoint), with a progress bar if ``progress``.
+    """
+    stored = load_cache(cache)
+    inviscid = replace(params, friction=0.0)
+    want = {(c.name, float(v)): (run_key(c.name, replace(inviscid, lesp_crit=float(v))), c,
+                                 replace(inviscid, lesp_crit=float(v)))
+            for c in cases for v in lesps}
+    todo = [job for job in want.values() if job[0] not in stored]
+    if todo:
+        bar = None
+        if progress:
+            from tqdm import tqdm
+            bar = tqdm(total=len(todo), desc='vortex runs', unit='run')
+        pool = None
+        if jobs > 1:
+            import multiprocessing
+            pool = multiprocessing.get_context('spawn').Pool(jobs)
+        it = pool.imap_unordered(_simulate, todo) if pool else map(_simulate, todo)
+        try:
+            for key, run in it:
+                stored[key] = run
+                if cache is not None:
+                    save_cache(cache, stored)
+                if bar is not None:
+                    bar.update(1)
+        finally:
+            if pool is not None:
+                pool.terminate()
+            if bar is not None:
+                bar.close()
+    return {k: add_friction(stored[job[0]], job[1], params) for k, job in want.items()}
+
+
+def measured_friction(path, reynolds: float = 1000.0) -> Tuple[float, float]:
+    """``(factor, drag)`` from a run of the airfoil at rest at zero incidence.
+
+    ``drag`` is the mean ``F̂x`` of the last period of ``path`` (a force
+    history, e.g. ``reference/calibration/steady-a0.csv``); ``factor`` its
+    ratio to the Blasius friction of both faces at U∞, ``1.328/√Re``: the
+    factor on :func:`npam_ros.vortex.friction_force` that makes the model's
+    chordwise viscous force that of the resolved airfoil.
+    """
+    hist = read_force_history(path)
+    t = hist.t_hat
+    last = t >= t[-1] - (hist.kinematics.period if hist.kinematics else 1.0)
+    drag = float(np.mean(hist.fx_hat[last]))
+    return drag / (BLASIUS / math.sqrt(reynolds)), drag
+
+
+def score_grid(cases: Sequence[ReferenceCase], runs: Dict[Tuple[str, float], Run]
+               ) -> Dict[float, Dict[str, CaseScore]]:
+    """``{lesp: {case: CaseScore}}`` of every run against its reference."""
+    by = {c.name: c for c in cases}
+    out: Dict[float, Dict[str, CaseScore]] = {}
+    for (name, lesp), (t, fx, fz) in runs.items():
+        out.setdefault(lesp, {})[name] = score(by[name], t, -2.0 * fx, 2.0 * fz)
+    return out
+
+
+def selection(scores: Dict[str, CaseScore], names: Sequence[str]) -> float:
+    """``mean ε_avg(Ct)/0.30 + mean ε_avg(Cz)/0.70`` over ``names`` (lower is better)."""
+    ct = float(np.mean([scores[n].ct.eps_avg for n in names]))
+    cz = float(np.mean([scores[n].cz.eps_avg for n in names]))
+    return ct / GOALS[0] + cz / GOALS[1]
+
+
+def choose_lesp(grid: Dict[float, Dict[str, CaseScore]], names: Sequence[str]) -> float:
+    """The grid value with the lowest :func:`selection` over ``names`` (ties: the smaller)."""
+    if not names:
+        raise ValueError('names = [] is invalid: allowed at least one training case')
+    usable = [v for v in sorted(grid) if all(n in grid[v] for n in names)]
+    if not usable:
+        raise ValueError(f'no LESP value has runs of every case in {list(names)}')
+    return min(usable, key=lambda v: (selection(grid[v], names), v))
+
+
+def leave_one_out(grid: Dict[float, Dict[str, CaseScore]], names: Sequence[str]
+                  ) -> Dict[str, Tuple[float, CaseScore]]:
+    """For each case: ``(LESP_c chosen on the others, its score on the case)``."""
+    if len(names) < 2:
+        raise ValueError(f'{len(names)} case(s) is invalid for leave-one-out: allowed >= 2')
+    out = {}
+    for n in names:
+        v = choose_lesp(grid, [o for o in names if o != n])
+        out[n] = (v, grid[v][n])
+    return out
+
+
+def mean_stats(scores: Sequence[CaseScore]) -> Dict[str, float]:
+    """Case means of ε_avg, ε_max, σ of Ct and Cz."""
+    out = {}
+    for coef in ('ct', 'cz'):
+        for stat in ('eps_avg', 'eps_max', 'sigma'):
+            out[f'{coef}_{stat}'] = float(np.mean([getattr(getattr(s, coef), stat)
+                                                   for s in scores]))
+    return out
+
+
+# ---------------------------------------------------------------------------
+# Shipped constants
+
+def write_constants(path, params: VortexParams, provenance: dict) -> None:
+    """Store the chosen parameters with how they were chosen (JSON)."""
+    with open(path, 'w', encoding='utf-8') as f:
+        json.dump({'model': 'vortex (LDVM)', 'params': asdict(params),
+                   'provenance': provenance}, f, indent=1, ensure_ascii=False)
+        f.write('\n')
+
+
+def load_constants(path=None) -> VortexParams:
+    """The vortex parameters of ``path`` (default: the shipped file); ValueError naming a field."""
+    path = path or DEFAULT_CONSTANTS
+    try:
+        with open(path, encoding='utf-8') as f:
+            doc = json.load(f)
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f'vortex constants file {str(path)!r} is invalid: {exc}') from None
+    raw = doc.get('params') if isinstance(doc, dict) else None
+    if not isinstance(raw, dict):
+        raise ValueError(f"vortex constants file {str(path)!r} is invalid: allowed a JSON "
+                         "object with a 'params' object")
+    known = set(VortexParams.__dataclass_fields__)
+    unknown = sorted(set(raw) - known)
+    if unknown:
+        raise ValueError(f'vortex constants file {str(path)!r}: params {unknown} are invalid: '
+                         f'allowed {sorted(known)}')
+    return VortexParams(**raw)
+
+
+# ---------------------------------------------------------------------------
+# Report
+
+def _row(label: str, s: CaseScore, extra: str = '') -> str:
+    return (f'| {label} | {s.ct.eps_avg:.3f} | {s.ct.eps_max:.3f} | {s.ct.sigma:.3f} | '
+            f'{s.cz.eps_avg:.3f} | {s.cz.eps_max:.3f} | {s.cz.sigma:.3f} |{extra}')
+
+
+def _mean_row(label: str, scores: Sequence[CaseScore], extra: str = '') -> str:
+    m = mean_stats(scores)
+    return (f'| **{label}** | **{m["ct_eps_avg"]:.3f}** | {m["ct_eps_max"]:.3f} | '
+            f'{m["ct_sigma"]:.3f} | **{m["cz_eps_avg"]:.3f}** | {m["cz_eps_max"]:.3f} | '
+            f'{m["cz_sigma"]:.3f} |{extra}')
+
+
+HEADER = ('| {first} | ε_avg Ct | ε_max Ct | σ Ct | ε_avg Cz | ε_max Cz | σ Cz |{extra}',
+          '|---|---|---|---|---|---|---|{extra_rule}')
+
+
+def _header(first: str, extra: str = '') -> List[str]:
+    rule = '---|' * extra.count('|')
+    return [HEADER[0].format(first=first, extra=extra),
+            HEADER[1].format(extra_rule=rule)]
+
+
+def comparison_scores(cases: Sequence[ReferenceCase]) -> Dict[str, Dict[str, CaseScore]]:
+    """NPAM Option 2 (E constant, per-case constants) and the shipped extended model (LOCO)."""
+    from .extended_fit import (leave_one_out as ext_loco, npam_scores, spec_by_label)
+    from .extended_defaults import load_extended
+    label = load_extended(None).label
+    _, ext = ext_loco(list(cases), spec_by_label(label))
+    out = {f'extended ({label}), LOCO': ext, 'NPAM Opt 2, E constant': {}}
+    for c in cases:
+        s = npam_scores(c).get('NPAM Opt 2, E constant')
+        if s is not None:
+            out['NPAM Opt 2, E constant'][c.name] = s
+    return out
+
+
+def plot_cases(cases: Sequence[ReferenceCase], series: Dict[str, Dict[str, Run]],
+               img_dir, names: Sequence[str]) -> List[str]:
+    """Ct and Cz over a period for ``names``: DNS against each labelled model."""
+    from .plotting import plot_ct_cz
+    paths = []
+    for c in cases:
+        if c.name not in names:
+            continue
+        s = {'DNS (OpenFOAM)': (c.t, c.ct, c.cz)}
+        for label, runs in series.items():
+            if c.name in runs:
+                t, ct, cz = runs[c.name]
+                s[label] = (t, ct, cz)
+        path = os.path.join(img_dir, f'vortex_{c.name}.png')
+        paths.append(plot_ct_cz(c.t, c.kin.period, s, h_hat=c.kin.plunge(c.t), path=path,
+                                title=f'Case {c.name}: DNS vs NPAM vs extended vs vortex',
+                                reference_label='DNS (OpenFOAM)'))
+    return paths
+
+
+def write_report(cases: Sequence[ReferenceCase], offgrid: Sequence[ReferenceCase],
+                 out_md, img_dir, params: VortexParams = VortexParams(),
+                 lesps: Sequence[float] = LESP_GRID, jobs: int = 1, cache=None,
+                 constants_path=None, progress: bool = True,
+                 friction_note: str = '') -> Dict[str, float]:
+    """Simulate, choose, score and write the Markdown report; return the headline numbers."""
+    names = [c.name for c in cases]
+    runs = simulate_grid(cases, lesps, params, jobs, cache, progress)
+    grid = score_grid(cases, runs)
+    chosen = choose_lesp(grid, names)
+    loco = leave_one_out(grid, names)
+    best = replace(params, lesp_crit=chosen)
+    ablation = {'attached (no LEV, LESP_c = ∞)': replace(best, lesp_crit=math.inf),
+                'inviscid (no friction)': replace(best, friction=0.0),
+                'flat-plate Blasius friction (factor 1)': replace(best, friction=1.0)}
+    abl_runs = {label: simulate_grid(cases, [p.lesp_crit], p, jobs, cache, progress)
+                for label, p in ablation.items()}
+    abl = {label: {n: s for n, s in score_grid(cases, r)[p.lesp_crit].items()}
+           for (label, r), p in zip(abl_runs.items(), ablation.values())}
+    off_runs = simulate_grid(offgrid, [chosen], params, jobs, cache, progress) if offgrid else {}
+    off = score_grid(offgrid, off_runs).get(chosen, {}) if offgrid else {}
+    comp = comparison_scores(cases)
+    ext_label = next(k for k in comp if k.startswith('extended'))
+    lines = [
+        '# Vortex model (LDVM) against our Navier–Stokes runs (generated)',
+        '',
+        'Generated by `python -m npam_ros.vortex_fit` from `npam_ros/data/reference` '
+        '(OpenFOAM, mesh L0, docs/cfd.md); the model is in docs/vortex_model.md.  '
+        f'Numerics: {params.steps_per_period} steps per period, {params.periods} periods, '
+        f'phase average from period {params.average_from + 1}; core {params.core} Δt̂; '
+        f'Blasius friction × {params.friction:.4g} at Re = {params.reynolds:g}'
+        f'{" (" + friction_note + ")" if friction_note else ""}.  One constant, '
+        f'LESP_c, chosen from {list(lesps)} by the lowest mean '
+        f'ε_avg(Ct)/{GOALS[0]} + ε_avg(Cz)/{GOALS[1]}.',
+        '',
+        f'**Chosen on all 18 cases: LESP_c = {chosen:g}.**',
+        '',
+        '## 18-case means',
+        '',
+    ]
+    lines += _header('model')
+    lines.append(_mean_row('vortex, LOCO (LESP_c chosen on the other 17)',
+                           [s for _, s in loco.values()]))
+    lines.append(_mean_row(f'vortex, in-sample (LESP_c = {chosen:g})',
+                           [grid[chosen][n] for n in names]))
+    for label, sc in abl.items():
+        lines.append(_mean_row(f'vortex, {label}', [sc[n] for n in names]))
+    for label, sc in comp.items():
+        lines.append(_mean_row(label, [sc[n] for n in names if n in sc]))
+    lines += ['', f'Goal (issue 6, LOCO): ε_avg ≤ {GOALS[0]} (Ct) and ≤ {GOALS[1]} (Cz).', '',
+              '## Every LESP_c of the grid (in-sample, 18-case means)', '',
+              '| LESP_c | ε_avg Ct | ε_avg Cz | selection score |', '|---|---|---|---|']
+    for v in sorted(grid):
+        m = mean_stats([grid[v][n] for n in names])
+        lines.append(f'| {v:g} | {m["ct_eps_avg"]:.3f} | {m["cz_eps_avg"]:.3f} | '
+                     f'{selection(grid[v], names):.3f} |')
+    lines += ['', '## Per case, leave one case out', '']
+    lines += _header('case', ' LESP_c chosen | extended LOCO ε_avg Ct / Cz |')
+    for n in names:
+        v, s = loco[n]
+        e = comp[ext_label].get(n)
+        ext = f' {e.ct.eps_avg:.3f} / {e.cz.eps_avg:.3f} |' if e else ' — |'
+        lines.append(_row(n, s, f' {v:g} |{ext}'))
+    if off:
+        lines += ['', '## Off the grid (LESP_c chosen on the 18 grid cases)', '']
+        lines += _header('run')
+        for c in offgrid:
+            lines.append(_row(c.name, off[c.name]))
+        lines.append(_mean_row('mean', list(off.values())))
+    os.makedirs(img_dir, exist_ok=True)
+    series = {'NPAM Opt 2, E constant': {n: (s.ct_model, s.cz_model) for n, s in
+                                         comp['NPAM Opt 2, E constant'].items()},
+              'extended': {n: (s.ct_model, s.cz_model) for n, s in comp[ext_label].items()},
+              f'vortex (LESP_c {chosen:g})': {
+                  n: (-2.0 * runs[(n, chosen)][1], 2.0 * runs[(n, chosen)][2]) for n in names}}
+    by = {c.name: c for c in cases}
+    timed = {}
+    for label, per in series.items():
+        timed[label] = {}
+        for n, (ct, cz) in per.items():
+            t = (runs[(n, chosen)][0] if label.startswith('vortex') else by[n].t)
+            timed[label][n] = (t, ct, cz)
+    figs = plot_cases(cases, timed, img_dir, ('0002', '1003', '2000'))
+    lines += ['', '## Figures', '']
+    rel = os.path.relpath(img_dir, os.path.dirname(os.path.abspath(out_md)))
+    lines += [f'![{os.path.basename(p)}]({rel}/{os.path.basename(p)})' for p in figs]
+    Path(out_md).write_text('\n'.join(lines) + '\n', encoding='utf-8')
+    loco_m = mean_stats([s for _, s in loco.values()])
+    head = {'lesp_crit': chosen, 'loco_ct': loco_m['ct_eps_avg'],
+            'loco_cz': loco_m['cz_eps_avg'],
+            'in_sample_ct': mean_stats([grid[chosen][n] for n in names])['ct_eps_avg'],
+            'in_sample_cz': mean_stats([grid[chosen][n] for n in names])['cz_eps_avg']}
+    if off:
+        om = mean_stats(list(off.values()))
+        head.update(offgrid_ct=om['ct_eps_avg'], offgrid_cz=om['cz_eps_avg'])
+    if constants_path is not None:
+        write_constants(constants_path, best, {
+            'generated_by': 'python -m npam_ros.vortex_fit --write-constants',
+            'reference': 'npam_ros OpenFOAM runs (docs/cfd.md), mesh level L0',
+            'chosen_from': list(lesps), 'fitted_on': names,
+            'rule': f'lowest mean eps_avg(Ct)/{GOALS[0]} + eps_avg(Cz)/{GOALS[1]}',
+            'friction': friction_note or 'Blasius flat plate x friction factor',
+            'scores': head})
+    return head
+
+
+def main(argv=None) -> int:
+    """Command line: see the module docstring."""
+    p = argparse.ArgumentParser(prog='python -m npam_ros.vortex_fit', description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('--reference-dir', default=str(DATA))
+    p.add_argument('--offgrid-dir', default=str(DATA / 'offgrid'))
+    p.add_argument('--out', default='docs/vortex_results.md')
+    p.add_argument('--img', default='docs/img/vortex')
+    p.add_argument('--cache', default='out/vortex_runs.npz',
+                   help='simulations are stored (and resumed) here')
+    p.add_argument('--jobs', type=int, default=2)
+    p.add_argument('--calibration', default=str(DATA / 'calibration' / 'steady-a0.csv'),
+                   help='run at rest at zero incidence that sets the friction factor')
+    p.add_argument('--write-constants', action='store_true',
+                   help=f'store the chosen parameters in {DEFAULT_CONSTANTS}')
+    a = p.parse_args(argv)
+    cases = load_reference_cases(a.reference_dir)
+    off = load_reference_cases(a.offgrid_dir, names=()) if os.path.isdir(a.offgrid_dir) else []
+    os.makedirs(os.path.dirname(a.cache) or '.', exist_ok=True)
+    params, note = VortexParams(), ''
+    if os.path.exists(a.calibration):
+        factor, drag = measured_friction(a.calibration, params.reynolds)
+        params = replace(params, friction=factor)
+        note = (f'measured: the airfoil at rest at zero incidence has mean F̂x = {drag:.4f}, '
+                f'{factor:.3f} × Blasius, {os.path.basename(a.calibration)}')
+    head = write_report(cases, off, a.out, a.img, params, jobs=a.jobs, cache=a.cache,
+                        constants_path=DEFAULT_CONSTANTS if a.write_constants else None,
+                        friction_note=note)
+    print(json.dumps(head, indent=1))
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,149 @@
+"""``model = vortex`` in the estimator core: the background table and the per-sample sum."""
+
+from concurrent.futures import Future
+import json
+import math
+
+import numpy as np
+import pytest
+
+from npam_ros.estimator_core import compute_update, EstimatorConfig, EstimatorCore, Fault, \
+    to_wing_frame, UpdateApplied
+from npam_ros.vortex_onboard import compute_table, key_kinematics, table_key, VortexSampler
+
+from test_estimator_extended import feed, NOMINAL, SCALE
+
+
+@pytest.fixture(scope='module')
+def fed():
+    core = EstimatorCore(EstimatorConfig(model='vortex', update_worker='inline'))
+    return core, feed(core, 1500)
+
+
+def test_table_key_round_trips_within_its_quanta():
+    kin = NOMINAL.to_hat(SCALE)
+    back, re = key_kinematics(table_key(kin, 1000.0))
+    assert back.k == pytest.approx(kin.k, rel=0.003)
+    assert back.h0 == pytest.approx(kin.h0, rel=0.003)
+    for name in ('theta_m', 'theta0', 'phi'):
+        assert abs(getattr(back, name) - getattr(kin, name)) <= math.radians(0.125) + 1e-12
+    assert re == pytest.approx(1000.0, rel=0.011)
+    assert table_key(back, re) == table_key(kin, 1000.0)
+
+
+def test_inline_core_applies_the_table_from_the_nominal_update_on(fed):
+    core, (stamps, t_hat, forces, events) = fed
+    ups = [e.update for e in events if isinstance(e, UpdateApplied)]
+    assert ups and all(u.vortex.startswith('applied') for u in ups)
+    assert isinstance(core.active.state, VortexSampler)
+    assert core.active.source == 'identified'
+    assert len(core._tables) == 1           # a steady motion computes one table
+    assert dict(core.active.status())['vortex_table'].startswith('applied (125 phases')
+
+
+def test_sample_is_extended_plus_the_table_at_the_plunge_phase(fed):
+    core, _ = fed
+    s = core.active.state
+    kin = core.active.kinematics.to_hat(SCALE)
+    t = np.linspace(0.0, kin.period, 37, endpoint=False)
+    for tt in t:
+        h, hd = s.h_off + kin.h0 * math.sin(kin.k * tt), kin.k * kin.h0 * math.cos(kin.k * tt)
+        assert s.phase(h, hd) == pytest.approx((kin.k * tt) % (2 * math.pi), abs=1e-9)
+        th, thd = kin.pitch(tt), kin.pitch_rate(tt)
+        lag = s.base.state.x1, s.base.state.x2      # the Jones lag is stateful
+        fx, fz = s.force_sample(h, hd, float(th), float(thd))
+        s.base.state.x1, s.base.state.x2 = lag
+        bx, bz = s.base.force_sample(h, hd, float(th), float(thd))
+        x = np.interp(s.phase(h, hd) * s.n / (2 * math.pi), np.arange(s.n + 1),
+                      np.append(s.table.dfx, s.table.dfx[0]))
+        z = np.interp(s.phase(h, hd) * s.n / (2 * math.pi), np.arange(s.n + 1),
+                      np.append(s.table.dfz, s.table.dfz[0]))
+        assert fx - bx == pytest.approx(x, abs=1e-12)
+        assert fz - bz == pytest.approx(z, abs=1e-12)
+
+
+def test_published_force_is_the_vortex_models_periodic_force(fed):
+    """Harmonic motion: the estimate is the vortex model's own period (the extended parts cancel).
+
+    Within 3 % of Cz's peak-to-peak: the table is computed at the quantised
+    kinematics (≤ 0.25°, 0.5 %) and the onboard lag is Jones' causal filter.
+    """
+    core, (stamps, t_hat, forces, events) = fed
+    tab = core.active.state.table
+    unit = SCALE.force_unit
+    kin = core.active.kinematics.to_hat(SCALE)
+    late = stamps[-500:]
+    got = np.array([forces[int(s)] for s in late])
+    ph = (kin.k * t_hat[-500:]) % (2 * math.pi)
+    grid = np.arange(tab.n + 1) * 2 * math.pi / tab.n
+    fx = np.interp(ph, grid, np.append(tab.fx, tab.fx[0]))
+    fz = np.interp(ph, grid, np.append(tab.fz, tab.fz[0]))
+    want = np.array([to_wing_frame(a * unit, b * unit) for a, b in zip(fx, fz)])
+    p2p = np.ptp(want[:, 2])
+    assert np.abs(got[:, 2] - want[:, 2]).max() < 0.03 * p2p
+    assert np.abs(got[:, 0] - want[:, 0]).max() < 0.03 * p2p
+
+
+def test_a_slow_table_never_blocks_and_applies_at_a_later_stroke_end():
+    pending = []
+
+    def table_submit(fn, *args):
+        fut = Future()
+        pending.append((fut, fn, args))
+        return fut
+
+    core = EstimatorCore(EstimatorConfig(model='vortex', update_worker='inline'),
+                         table_submit=table_submit)
+    assert core.update.vortex.startswith('pending') and len(pending) == 1
+    stamps, _, forces, events = feed(core, 600)
+    assert len(pending) == 1                # the same key is not requested again
+    assert not isinstance(core.active.state, VortexSampler)  # extended alone meanwhile
+    fut, fn, args = pending[0]
+    fut.set_result(fn(*args))
+    stamps2, _, forces2, events2 = feed(core, 900)
+    applied = [e for e in events2 if isinstance(e, UpdateApplied)
+               and e.update.vortex.startswith('applied')]
+    assert applied and isinstance(core.active.state, VortexSampler)
+
+
+def test_a_failed_table_is_a_fault_and_the_extended_model_stays():
+    def table_submit(fn, *args):
+        fut = Future()
+        fut.set_exception(RuntimeError('worker died'))
+        return fut
+
+    core = EstimatorCore(EstimatorConfig(model='vortex', update_worker='inline'),
+                         table_submit=table_submit)
+    faults = [e for e in core.startup_events if isinstance(e, Fault)]
+    assert faults and faults[0].key == 'model.vortex' and 'worker died' in faults[0].message
+    assert core.update.vortex.startswith('failed')
+    _, _, forces, _ = feed(core, 400)
+    assert forces and all(np.isfinite(f).all() for f in forces.values())
+
+
+def test_bad_vortex_file_and_viscosity_are_rejected_naming_the_field(tmp_path):
+    bad = tmp_path / 'v.json'
+    bad.write_text(json.dumps({'params': {'lesp_crit': -1.0}}))
+    with pytest.raises(ValueError, match='vortex_file.*lesp_crit'):
+        EstimatorConfig(model='vortex', vortex_file=str(bad)).validate()
+    bad.write_text(json.dumps({'params': {'lesp': 0.2}}))
+    with pytest.raises(ValueError, match=r"vortex_file.*\['lesp'\]"):
+        EstimatorConfig(model='vortex', vortex_file=str(bad)).validate()
+    with pytest.raises(ValueError, match='vortex_file.*No such file'):
+        EstimatorConfig(model='vortex', vortex_file=str(tmp_path / 'none.json')).validate()
+    with pytest.raises(ValueError, match='kinematic_viscosity'):
+        EstimatorConfig().with_values({'kinematic_viscosity': 0.0})
+
+
+def test_reynolds_number_of_the_table_is_the_wings():
+    upd = compute_update(EstimatorConfig(model='vortex', kinematic_viscosity=3e-5), NOMINAL)
+    _, re = key_kinematics(upd.table[0])
+    assert re == pytest.approx(0.5 * 0.03 / 3e-5, rel=0.011)
+    assert compute_update(EstimatorConfig(model='extended'), NOMINAL).table is None
+
+
+def test_equal_keys_give_the_same_table():
+    upd = compute_update(EstimatorConfig(model='vortex'), NOMINAL)
+    a = compute_table(*upd.table)
+    b = compute_table(*upd.table)
+    assert a is b and np.isfinite(a.dfx).all() and a.n == 125

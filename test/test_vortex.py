@@ -1,0 +1,144 @@
+"""The discrete-vortex model (npam_ros.vortex) against closed forms and linear theory."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy import integrate
+
+from npam_ros.kinematics import Kinematics
+from npam_ros.unsteady import theodorsen_garrick, wagner_jones
+from npam_ros.vortex import (blob_velocity, bound_circulation, bound_impulse,
+                             fourier_coefficients, friction_force, node_circulations,
+                             periodic_forces, simulate, VortexParams, XI)
+
+INVISCID_ATTACHED = dict(lesp_crit=math.inf, friction=0.0)
+
+
+def test_uniform_through_flow_is_the_flat_plate_at_incidence():
+    """W = sin α: A0 = sin α, A1..3 = 0, Γ = π sin α (Cl = 2π sin α)."""
+    a = fourier_coefficients(np.full(XI.size, math.sin(0.1)))
+    assert a[0] == pytest.approx(math.sin(0.1), rel=1e-12)
+    assert np.abs(a[1:]).max() < 1e-12
+    assert bound_circulation(a) == pytest.approx(math.pi * math.sin(0.1), rel=1e-12)
+
+
+@pytest.mark.parametrize('pivot', [0.0, 0.25, 0.5])
+def test_pitch_rate_gives_the_kramer_circulation(pivot):
+    """W = (ξ − x_p) θ̇: Γ = π θ̇ (3/4 − x_p) (Sane & Dickinson 2002)."""
+    a = fourier_coefficients((XI - pivot) * 0.7)
+    assert a[0] == pytest.approx((0.5 - pivot) * 0.7, abs=1e-12)
+    assert a[1] == pytest.approx(0.35, rel=1e-9)
+    assert bound_circulation(a) == pytest.approx(math.pi * 0.7 * (0.75 - pivot), rel=1e-9)
+
+
+def _gamma_xi(a, xi):
+    th = np.arccos(1.0 - 2.0 * xi)
+    return 2.0 * (a[0] * (1 + np.cos(th)) / np.sin(th)
+                  + sum(a[n] * np.sin(n * th) for n in (1, 2, 3)))
+
+
+def test_bound_sheet_circulation_and_moment_by_quadrature():
+    """Γ_b and the first moment of the sheet equal direct quadratures of γ(ξ)."""
+    a = np.array([0.3, -0.2, 0.15, 0.05])
+    gam = integrate.quad(lambda x: _gamma_xi(a, x), 0, 1, limit=200)[0]
+    mom = integrate.quad(lambda x: _gamma_xi(a, x) * x, 0, 1, limit=200)[0]
+    assert bound_circulation(a) == pytest.approx(gam, rel=1e-6)
+    # the impulse of the sheet at the origin along +x is (Γ z, −Γ x) summed: (0, −M1)
+    imp = bound_impulse(a, np.zeros(2), np.array([1.0, 0.0]))
+    assert imp[0] == pytest.approx(0.0, abs=1e-15)
+    assert -imp[1] == pytest.approx(mom, rel=1e-6)
+    assert node_circulations(a).sum() == pytest.approx(gam, rel=1e-3)
+
+
+def test_blob_far_field_is_a_clockwise_point_vortex_and_the_core_is_regular():
+    v = blob_velocity(np.array([0.0 + 2.0j, 3.0 + 0.0j, 0.0j]), np.array([0.0j]),
+                      np.array([2.0]), 0.01)
+    # above a clockwise vortex the air moves downstream (+x), to its right it moves down
+    assert v[0] == pytest.approx(2.0 / (2 * math.pi * 2.0), rel=1e-6)
+    assert v[1] == pytest.approx(-2.0j / (2 * math.pi * 3.0), rel=1e-6)
+    assert v[2] == 0.0
+
+
+def test_blasius_friction_closed_form():
+    f = friction_force(np.array([1.0, -4.0]), np.array([[1.0, 0.0], [0.0, 1.0]]),
+                       VortexParams(reynolds=1000.0))
+    cf1 = 2 * 1.328 / math.sqrt(1000.0)
+    assert f[0] == pytest.approx([0.5 * cf1, 0.0], rel=1e-12)
+    assert f[1, 1] == pytest.approx(-0.5 * 2 * 1.328 / math.sqrt(4000.0) * 16.0, rel=1e-12)
+
+
+@pytest.fixture(scope='module')
+def impulsive_start():
+    """A plate at 5° started impulsively (no plunge, no pitch motion), inviscid, attached."""
+    kin = Kinematics(h0=1e-9, k=0.2, theta_m=math.radians(5.0), theta0=0.0)
+    prm = VortexParams(steps_per_period=1000, periods=2, **INVISCID_ATTACHED)
+    return kin, simulate(kin, prm)
+
+
+def test_impulsive_start_follows_wagner(impulsive_start):
+    """Lift / steady lift follows Wagner's function (Jones' fit) over s = 2t̂ = 2…40.
+
+    The first semichords are within 0.04: the lumped starting vortex converges
+    slowly there (0.70 at Δt̂ = T̂/1000, 0.69 at T̂/2000 against 0.666 at s = 2).
+    """
+    kin, r = impulsive_start
+    steady = math.pi * math.sin(kin.theta_m)     # F̂z = Γ, Cz = 2π sin α
+    for s, tol in ((2.0, 0.04), (4.0, 0.02), (8.0, 0.02), (16.0, 0.02), (40.0, 0.02)):
+        i = int(np.argmin(np.abs(2.0 * r.t - s)))
+        assert r.fz[i] / steady == pytest.approx(float(wagner_jones(2.0 * r.t[i])), abs=tol)
+
+
+def test_impulsive_start_settles_on_kutta_joukowski(impulsive_start):
+    """Far from the start: F̂z = π sin α, and no force along the stream (d'Alembert)."""
+    kin, r = impulsive_start
+    late = r.t > 45.0
+    steady = math.pi * math.sin(kin.theta_m)
+    assert r.fz[late].mean() == pytest.approx(steady, rel=0.01)
+    assert abs(r.fx[late].mean()) < 0.005 * steady
+    assert not r.lev.any()
+
+
+@pytest.mark.parametrize('motion', ['heave', 'pitch'])
+def test_small_amplitude_converges_to_theodorsen_garrick(motion):
+    """Small harmonic motion: Theodorsen's lift and Garrick's thrust, closer as Δt̂ → 0.
+
+    First harmonic of Cz against Theodorsen (1935): amplitude ratio 1.09,
+    1.07, 1.05 and phase 4.0°, 2.7°, 1.9° at 125, 250, 500 steps per period
+    (the discrete near wake); mean Ct against Garrick (1936) within 5 %.
+    """
+    if motion == 'heave':
+        kin = Kinematics(h0=0.02, k=1.0, theta_m=0.0, theta0=0.0)
+    else:
+        kin = Kinematics(h0=1e-9, k=1.0, theta_m=0.0, theta0=math.radians(1.0))
+    errors = []
+    for steps in (250, 500):
+        prm = VortexParams(steps_per_period=steps, periods=4, far_wake=60.0, **INVISCID_ATTACHED)
+        t, fx, fz = periodic_forces(kin, prm, pivot=0.25)
+        lin = theodorsen_garrick(kin, t, 0.25)
+        ratio = np.fft.rfft(2 * fz)[1] / np.fft.rfft(lin.cz)[1]
+        errors.append((abs(abs(ratio) - 1.0), abs(math.degrees(np.angle(ratio)))))
+        assert (-2 * fx).mean() == pytest.approx(lin.ct.mean(), rel=0.05)
+        assert abs((2 * fz).mean()) < 0.01 * np.abs(lin.cz).max()
+    assert errors[1][0] < errors[0][0] and errors[1][1] < errors[0][1]
+    assert errors[1][0] < 0.05 and errors[1][1] < 2.5
+
+
+def test_leading_edge_shedding_caps_the_lesp():
+    kin = Kinematics.from_degrees(theta_m_deg=10.0, phi_deg=90.0)
+    r = simulate(kin, VortexParams(lesp_crit=0.2, steps_per_period=125, periods=2))
+    assert r.lev.any() and not r.lev.all()
+    assert np.abs(r.a0).max() <= 0.2 + 1e-12
+    free = simulate(kin, VortexParams(lesp_crit=math.inf, steps_per_period=125, periods=2))
+    assert np.abs(free.a0).max() > 0.4
+    assert not free.lev.any()
+
+
+@pytest.mark.parametrize('field,value', [('lesp_crit', 0.0), ('lesp_crit', float('nan')),
+                                         ('friction', -1.0), ('reynolds', 0.0),
+                                         ('steps_per_period', 10), ('steps_per_period', 100.5),
+                                         ('periods', 1), ('average_from', 4),
+                                         ('core', 0.0), ('far_wake', -1.0)])
+def test_bad_parameters_name_the_field(field, value):
+    with pytest.raises(ValueError, match=field):
+        VortexParams(**{field: value})
