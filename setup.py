@@ -17,7 +17,7 @@ setup(
     version='0.1.0',
     packages=find_packages(exclude=['test', 'test.*']),
     package_data={'npam_ros': ['data/*.csv', 'data/*.json', 'data/reference/*',
-                               'data/reference/offgrid/*']},
+                               'data/reference/offgrid/*', 'data/reference/calibration/*']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),

@@ -253,6 +253,21 @@ def _extended_prediction(args, kin: Kinematics, means) -> Tuple[object, dict, st
     return r, d, f'extended model ({ext.label})'
 
 
+def _vortex_prediction(args, kin: Kinematics) -> Tuple[object, dict, str]:
+    """The vortex model (shipped or ``--vortex-file`` parameters) at ``kin``, pivot c/4."""
+    from types import SimpleNamespace
+    from .vortex import periodic_forces
+    from .vortex_fit import DEFAULT_CONSTANTS, load_constants
+    params = load_constants(args.vortex_file)
+    t, fx, fz = periodic_forces(kin, params, 0.25)
+    r = SimpleNamespace(t=t, fx=fx, fz=fz, ct=-2.0 * fx, cz=2.0 * fz)
+    d = {'model': 'vortex (LDVM)', 'vortex_file': str(args.vortex_file or DEFAULT_CONSTANTS),
+         'lesp_crit': params.lesp_crit, 'friction': params.friction,
+         'reynolds': params.reynolds, 'vortex_mean_ct': float(r.ct.mean()),
+         'vortex_mean_cz': float(r.cz.mean())}
+    return r, d, f'vortex model (LESP_c {params.lesp_crit:g})'
+
+
 def cmd_predict(args) -> int:
     """``npam predict``: NPAM (or the extended model), reported and compared with a reference."""
     ref = _load_reference(args.reference)
@@ -265,6 +280,11 @@ def cmd_predict(args) -> int:
         out.update(extra)
         series[label] = (ext.t, ext.ct, ext.cz)
         r = ext                     # compared, written and plotted from here on
+    elif args.model == 'vortex':
+        vor, extra, label = _vortex_prediction(args, kin)
+        out.update(extra)
+        series[label] = (vor.t, vor.ct, vor.cz)
+        r = vor
     comp = None
     if ref is not None:
         for w in check_reference(ref, kin, f'reference {args.reference}', r.fx, r.fz):
@@ -274,10 +294,11 @@ def cmd_predict(args) -> int:
         out['comparison'] = comp.as_dict()
         series['reference'] = (ref1.t_hat, -2.0 * ref1.fx_hat, 2.0 * ref1.fz_hat)
     title = (f'Case {name}: NPAM Option {args.option}, E {args.e_model}'
-             + (' and the extended model' if args.model == 'extended' else ''))
+             + {'extended': ' and the extended model',
+                'vortex': ' and the vortex model'}.get(args.model, ''))
     if args.csv:
         from .force_history import write_force_history
-        meta = {'case': name, 'source': 'npam_ros ' + (out['model'] if args.model == 'extended'
+        meta = {'case': name, 'source': 'npam_ros ' + (out['model'] if args.model != 'npam'
                                                        else f'NPAM option {args.option} E '
                                                        f'{args.e_model}')}
         write_force_history(args.csv, ForceHistory(r.t, r.fx, r.fz, kin.plunge(r.t),
@@ -530,10 +551,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser('predict', help='run NPAM (or the extended model) on a case or '
                        'explicit inputs')
     _add_model_args(p)
-    p.add_argument('--model', choices=('npam', 'extended'), default='npam',
-                   help='npam (default) or the extended model (docs/extended_model.md); '
-                        'the statistics, --csv and the plot follow it')
+    p.add_argument('--model', choices=('npam', 'extended', 'vortex'), default='npam',
+                   help='npam (default), the extended model (docs/extended_model.md) or the '
+                        'vortex model (docs/vortex_model.md, ~4 s); the statistics, --csv '
+                        'and the plot follow it')
     p.add_argument('--extended-file', help="extended-model JSON (default: the shipped one)")
+    p.add_argument('--vortex-file', help='vortex-model JSON (default: the shipped one)')
     p.add_argument('--reference', help='reference force history (CSV) or bag to compare')
     p.add_argument('--csv', help='write the predicted force history to this CSV')
     _add_output_args(p)

@@ -946,6 +946,22 @@ class EstimatorCore:
             self._tables.pop(next(iter(self._tables)))
         return out
 
+    def wait_for_table(self, timeout: float) -> List[Event]:
+        """Wait up to ``timeout`` s for the requested vortex table and apply it (start-up).
+
+        The node calls this once before it subscribes, so that the nominal
+        kinematics' table is in use from the first sample; later tables are
+        never waited for (:meth:`_poll_table`).
+        """
+        if self._table_pending is None:
+            return []
+        try:
+            self._table_pending[1].result(timeout=timeout)
+        except Exception:  # noqa: B902 - timeout, or a failure _store_table reports
+            pass
+        stamp = self.history[-1][0] if self.history else 0
+        return self._poll_table(stamp)
+
     def _poll_table(self, stamp_ns: int) -> List[Event]:
         """At a stroke end: apply a table finished since (never waits for one)."""
         if self._table_pending is None or not self._table_pending[1].done():

@@ -41,7 +41,11 @@ Equations (each is the function named beside it):
   it holds the added mass, the leading-edge suction and the vortex lift;
 * skin friction along the chord, laminar Blasius on both faces,
   ``C_f = 2 · 1.328/√(Re |V_t|)``, times a factor ``friction`` (1 = theory)
-  (friction_force).
+  (friction_force);
+* leading-edge suction realised: potential flow puts ``Ŝ = π A0²`` on the
+  leading edge (Garrick 1936; Katz & Plotkin 2001 §5.3); a viscous section
+  realises a fraction ``suction`` of it, the rest acts along ``e_t``:
+  ``F̂_lost = (1 − suction) π A0² e_t``                     (suction_loss).
 
 The hot loop runs over time steps (each vectorised over all vortices); the
 default four periods of 125 steps (up to ~900 vortices) take about 4 s.  It is an
@@ -83,6 +87,8 @@ class VortexParams:
         at which the leading edge sheds; ``inf`` = attached flow, no LEV).
     friction: factor on the laminar Blasius skin friction (1 = theory,
         0 = inviscid).
+    suction: fraction of the potential-flow leading-edge suction the
+        section realises, in [0, 1] (1 = potential flow).
     reynolds: chord Reynolds number ``U∞ c/ν`` of the friction (> 0).
     steps_per_period: time steps per period (≥ 32).
     periods: periods simulated (≥ 2).
@@ -94,6 +100,7 @@ class VortexParams:
 
     lesp_crit: float = 0.2
     friction: float = 1.0
+    suction: float = 1.0
     reynolds: float = 1000.0
     steps_per_period: int = 125
     periods: int = 4
@@ -107,6 +114,8 @@ class VortexParams:
             check_positive('lesp_crit (critical LESP; inf = no leading-edge shedding)',
                            self.lesp_crit)
         check_range('friction (factor on Blasius)', self.friction, 0.0, None)
+        check_range('suction (realised fraction of the leading-edge suction)', self.suction,
+                    0.0, 1.0)
         check_positive('reynolds (chord Reynolds number)', self.reynolds)
         for name, low, high in (('steps_per_period', 32, 100_000), ('periods', 2, 1000)):
             value = getattr(self, name)
@@ -124,8 +133,10 @@ class VortexParams:
 class VortexResult:
     """A simulated history (arrays over time steps, nondimensional).
 
-    ``t`` [c/U∞]; ``fx, fz`` force on the airfoil F̂ (impulse + friction);
-    ``fx_friction, fz_friction`` the friction part; ``a0`` the LESP (A0);
+    ``t`` [c/U∞]; ``fx, fz`` force on the airfoil F̂ (impulse + friction +
+    lost suction); ``fx_friction, fz_friction`` the friction part;
+    ``sx, sz`` the full potential suction ``π A0² e_t`` (the lost part is
+    ``(1 − suction)`` of it); ``a0`` the LESP (A0);
     ``lev`` whether a leading-edge vortex was shed at the step;
     ``n_vortices`` free vortices inducing velocity after the step;
     ``wake`` (complex ``x + i z``) and ``wake_gamma`` the free vortices
@@ -138,6 +149,8 @@ class VortexResult:
     fz: np.ndarray
     fx_friction: np.ndarray
     fz_friction: np.ndarray
+    sx: np.ndarray
+    sz: np.ndarray
     a0: np.ndarray
     lev: np.ndarray
     n_vortices: np.ndarray
@@ -309,10 +322,23 @@ def simulate(kin: Kinematics, params: VortexParams = VortexParams(),
         count[n] = nv
     force = np.gradient(imp, dt, axis=0)
     fr = chord_friction(kin, t, params, pivot)
+    sb = suction_loss(a0, et)
+    lost = (1.0 - params.suction) * sb
     sl = slice(0, nstep)
-    return VortexResult(t[sl], force[sl, 0] + fr[sl, 0], force[sl, 1] + fr[sl, 1],
-                        fr[sl, 0], fr[sl, 1], a0[sl], lev[sl], count[sl],
+    return VortexResult(t[sl], force[sl, 0] + fr[sl, 0] + lost[sl, 0],
+                        force[sl, 1] + fr[sl, 1] + lost[sl, 1],
+                        fr[sl, 0], fr[sl, 1], sb[sl, 0], sb[sl, 1], a0[sl], lev[sl], count[sl],
                         pos[:nv].copy(), gam[:nv].copy(), from_le[:nv].copy())
+
+
+def suction_loss(a0: np.ndarray, e_t: np.ndarray) -> np.ndarray:
+    """``π A0² e_t`` (rows ``(F̂x, F̂z)``): the potential suction, turned to the trailing edge.
+
+    ``e_t`` complex (``cos θ − i sin θ``).  ``(1 − suction)`` of it is the
+    force the section loses to viscosity at its leading edge.
+    """
+    s = math.pi * np.asarray(a0, dtype=float) ** 2
+    return np.column_stack([s * e_t.real, s * e_t.imag])
 
 
 def chord_friction(kin: Kinematics, t, params: VortexParams = VortexParams(),
@@ -334,7 +360,7 @@ def chord_friction(kin: Kinematics, t, params: VortexParams = VortexParams(),
 
 
 def phase_average(result: VortexResult, params: VortexParams) -> Tuple[np.ndarray, ...]:
-    """Phase average of ``(fx, fz, fx_friction, fz_friction)`` over periods ``average_from…``.
+    """Phase average of ``(fx, fz, fx_friction, fz_friction, sx, sz)`` from ``average_from``.
 
     Each output has ``steps_per_period`` samples at ``t̂ = j T̂/n``.
     """
@@ -345,7 +371,7 @@ def phase_average(result: VortexResult, params: VortexParams) -> Tuple[np.ndarra
         return y[i0:].reshape(-1, n).mean(axis=0)
 
     return (avg(result.fx), avg(result.fz), avg(result.fx_friction),
-            avg(result.fz_friction))
+            avg(result.fz_friction), avg(result.sx), avg(result.sz))
 
 
 def periodic_forces(kin: Kinematics, params: VortexParams = VortexParams(),
@@ -354,5 +380,5 @@ def periodic_forces(kin: Kinematics, params: VortexParams = VortexParams(),
 
     ``t̂ = j T̂/n``, ``n = steps_per_period``, as ``kin.period_samples(n)``.
     """
-    fx, fz, _, _ = phase_average(simulate(kin, params, pivot), params)
+    fx, fz, *_ = phase_average(simulate(kin, params, pivot), params)
     return kin.period_samples(params.steps_per_period), fx, fz

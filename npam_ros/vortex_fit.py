@@ -35,7 +35,7 @@ import numpy as np
 
 from .extended_fit import (CaseScore, GOALS, load_reference_cases, ReferenceCase, score)
 from .force_history import read_force_history
-from .vortex import BLASIUS, chord_friction, periodic_forces, VortexParams
+from .vortex import BLASIUS, chord_friction, phase_average, simulate, VortexParams
 
 LESP_GRID = (0.1, 0.125, 0.15, 0.175, 0.2, 0.225, 0.25, 0.3, 0.4)
 """Candidate critical LESP values (Ramesh et al. 2014 report 0.05–0.3 for their airfoils)."""
@@ -45,6 +45,8 @@ DATA = Path(__file__).with_name('data') / 'reference'
 
 Run = Tuple[np.ndarray, np.ndarray, np.ndarray]
 """``(t̂, F̂x, F̂z)`` of one period."""
+Stored = Tuple[np.ndarray, ...]
+"""``(t̂, F̂x, F̂z, Ŝx, Ŝz)``: an inviscid, full-suction run and its suction ``π A0² e_t``."""
 
 
 def run_key(name: str, params: VortexParams) -> str:
@@ -52,35 +54,40 @@ def run_key(name: str, params: VortexParams) -> str:
     return name + '|' + json.dumps(asdict(params), sort_keys=True)
 
 
-def _simulate(job) -> Tuple[str, Run]:
+def _simulate(job) -> Tuple[str, Stored]:
     key, case, params = job
-    return key, periodic_forces(case.kin, params, case.pivot)
+    fx, fz, _, _, sx, sz = phase_average(simulate(case.kin, params, case.pivot), params)
+    return key, (case.kin.period_samples(params.steps_per_period), fx, fz, sx, sz)
 
 
-def load_cache(path) -> Dict[str, Run]:
+def load_cache(path) -> Dict[str, Stored]:
     """Runs stored by :func:`simulate_grid` (empty if ``path`` is None or missing)."""
     if path is None or not os.path.exists(path):
         return {}
     with np.load(path, allow_pickle=False) as z:
         keys = [str(k) for k in z['keys']]
-        return {k: (z[f't{i}'], z[f'x{i}'], z[f'z{i}']) for i, k in enumerate(keys)}
+        return {k: tuple(z[f'{c}{i}'] for c in 'txzuv') for i, k in enumerate(keys)}
 
 
-def save_cache(path, runs: Dict[str, Run]) -> None:
+def save_cache(path, runs: Dict[str, Stored]) -> None:
     """Write ``runs`` atomically (a crash leaves the previous file)."""
     arrays = {'keys': np.array(list(runs))}
-    for i, (t, fx, fz) in enumerate(runs.values()):
-        arrays.update({f't{i}': t, f'x{i}': fx, f'z{i}': fz})
+    for i, run in enumerate(runs.values()):
+        arrays.update({f'{c}{i}': a for c, a in zip('txzuv', run)})
     tmp = f'{path}.tmp.npz'
     np.savez_compressed(tmp, **arrays)
     os.replace(tmp, path)
 
 
-def add_friction(run: Run, case: ReferenceCase, params: VortexParams) -> Run:
-    """An inviscid run plus the skin friction of ``params`` (it does not change the wake)."""
-    t, fx, fz = run
+def add_viscous(run: Stored, case: ReferenceCase, params: VortexParams) -> Run:
+    """An inviscid run plus the friction and the lost suction of ``params``.
+
+    Neither changes the wake, so both add to the stored forces exactly.
+    """
+    t, fx, fz, sx, sz = run
     fr = chord_friction(case.kin, t, params, case.pivot)
-    return t, fx + fr[:, 0], fz + fr[:, 1]
+    lost = 1.0 - params.suction
+    return t, fx + fr[:, 0] + lost * sx, fz + fr[:, 1] + lost * sz
 
 
 def simulate_grid(cases: Sequence[ReferenceCase], lesps: Sequence[float],
@@ -88,13 +95,14 @@ def simulate_grid(cases: Sequence[ReferenceCase], lesps: Sequence[float],
                   cache=None, progress: bool = False) -> Dict[Tuple[str, float], Run]:
     """Every case at every ``LESP_c`` of ``lesps``: ``{(case, lesp): (t̂, F̂x, F̂z)}``.
 
-    The vortex dynamics are simulated inviscid and the friction of
-    ``params`` added (:func:`add_friction`).  Runs already in ``cache`` (an
-    ``.npz`` path) are read, the others simulated on ``jobs`` processes and
-    added to it after each one (checkpoint), with a progress bar if ``progress``.
+    The vortex dynamics are simulated inviscid with the whole suction and
+    the friction and lost suction of ``params`` added (:func:`add_viscous`).
+    Runs already in ``cache`` (an ``.npz`` path) are read, the others
+    simulated on ``jobs`` processes and added to it after each one
+    (checkpoint), with a progress bar if ``progress``.
     """
     stored = load_cache(cache)
-    inviscid = replace(params, friction=0.0)
+    inviscid = replace(params, friction=0.0, suction=1.0)
     want = {(c.name, float(v)): (run_key(c.name, replace(inviscid, lesp_crit=float(v))), c,
                                  replace(inviscid, lesp_crit=float(v)))
             for c in cases for v in lesps}
@@ -121,7 +129,7 @@ def simulate_grid(cases: Sequence[ReferenceCase], lesps: Sequence[float],
                 pool.terminate()
             if bar is not None:
                 bar.close()
-    return {k: add_friction(stored[job[0]], job[1], params) for k, job in want.items()}
+    return {k: add_viscous(stored[job[0]], job[1], params) for k, job in want.items()}
 
 
 def measured_friction(path, reynolds: float = 1000.0) -> Tuple[float, float]:
@@ -187,6 +195,36 @@ def mean_stats(scores: Sequence[CaseScore]) -> Dict[str, float]:
             out[f'{coef}_{stat}'] = float(np.mean([getattr(getattr(s, coef), stat)
                                                    for s in scores]))
     return out
+
+
+def measured_suction(path, params: VortexParams, pivot: float = 0.25
+                     ) -> Tuple[float, Dict[str, float]]:
+    """``(suction, numbers)`` from a run of the airfoil at rest at a small incidence.
+
+    The model of that run (same kinematics, time origin and length as the
+    history at ``path``, e.g. ``reference/calibration/steady-a5.csv``) is
+    attached (``|A0| = sin α`` below LESP_c), so its drag is the friction plus
+    ``(1 − suction)`` of the potential suction: with the last-period means
+    ``F̂x_DNS = F̂x(suction = 1) + (1 − suction) Ŝx``, solved for ``suction``
+    (clipped to [0, 1]).  ``numbers`` has the means used.
+    """
+    hist = read_force_history(path)
+    kin = hist.kinematics
+    if kin is None:
+        raise ValueError(f'calibration run {str(path)!r} is invalid: allowed a force history '
+                         'with kinematics metadata')
+    periods = max(2, int(round(float(hist.t_hat[-1]) / kin.period)))
+    prm = replace(params, periods=periods, suction=1.0)
+    r = simulate(kin, prm, pivot)
+    last = r.t >= (periods - 1) * kin.period - 1e-9
+    t_last = hist.t_hat >= hist.t_hat[-1] - kin.period
+    dns = float(np.mean(hist.fx_hat[t_last]))
+    full = float(np.mean(r.fx[last]))
+    sx = float(np.mean(r.sx[last]))
+    suction = 1.0 - (dns - full) / sx if sx > 0.0 else 1.0
+    return min(1.0, max(0.0, suction)), {
+        'dns_fx': dns, 'dns_fz': float(np.mean(hist.fz_hat[t_last])), 'model_fx_full': full,
+        'model_fz': float(np.mean(r.fz[last])), 'suction_x': sx, 'raw': suction}
 
 
 # ---------------------------------------------------------------------------
@@ -279,11 +317,44 @@ def plot_cases(cases: Sequence[ReferenceCase], series: Dict[str, Dict[str, Run]]
     return paths
 
 
+def plot_wake(case: ReferenceCase, params: VortexParams, path) -> str:
+    """The wake at the end of a simulation: vortices by sign and origin, and the airfoil."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    from .vortex import simulate
+    r = simulate(case.kin, params, case.pivot)
+    t = r.t[-1] + case.kin.period / params.steps_per_period
+    th, h = float(case.kin.pitch(t)), float(case.kin.plunge(t))
+    fig, ax = plt.subplots(figsize=(10, 3.6))
+    size = 4.0 + 400.0 * np.abs(r.wake_gamma)
+    for lev, marker, name in ((False, 'o', 'trailing edge'), (True, '^', 'leading edge')):
+        m = r.wake_lev == lev
+        for sign, color in ((1, 'tab:red'), (-1, 'tab:blue')):
+            k = m & (np.sign(r.wake_gamma) == sign)
+            ax.scatter(r.wake.real[k], r.wake.imag[k], s=size[k], c=color, marker=marker,
+                       alpha=0.5, linewidths=0,
+                       label=f'{name}, {"clockwise" if sign > 0 else "counter-clockwise"}')
+    x = np.array([-case.pivot, 1.0 - case.pivot])
+    ax.plot(x * math.cos(th), h - x * math.sin(th), 'k-', lw=3, label='airfoil')
+    ax.set_aspect('equal')
+    ax.set_xlabel('x/c (free stream →)')
+    ax.set_ylabel('z/c')
+    ax.set_title(f'Case {case.name}: wake of the vortex model after {params.periods} periods '
+                 f'(LESP_c {params.lesp_crit:g})')
+    ax.legend(fontsize=7, loc='upper right', ncol=3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return str(path)
+
+
 def write_report(cases: Sequence[ReferenceCase], offgrid: Sequence[ReferenceCase],
                  out_md, img_dir, params: VortexParams = VortexParams(),
                  lesps: Sequence[float] = LESP_GRID, jobs: int = 1, cache=None,
                  constants_path=None, progress: bool = True,
-                 friction_note: str = '') -> Dict[str, float]:
+                 friction_note: str = '', sensitivity: bool = True,
+                 suction_runs: Sequence[float] = ()) -> Dict[str, float]:
     """Simulate, choose, score and write the Markdown report; return the headline numbers."""
     names = [c.name for c in cases]
     runs = simulate_grid(cases, lesps, params, jobs, cache, progress)
@@ -335,6 +406,32 @@ def write_report(cases: Sequence[ReferenceCase], offgrid: Sequence[ReferenceCase
         m = mean_stats([grid[v][n] for n in names])
         lines.append(f'| {v:g} | {m["ct_eps_avg"]:.3f} | {m["cz_eps_avg"]:.3f} | '
                      f'{selection(grid[v], names):.3f} |')
+    if suction_runs:
+        lines += ['', '## Leading-edge suction realised (a study; shipped only if it lowers the '
+                  'LOCO score)', '',
+                  '| suction | LESP_c chosen | LOCO ε_avg Ct | LOCO ε_avg Cz | LOCO score |',
+                  '|---|---|---|---|---|']
+        for su in suction_runs:
+            p_su = replace(params, suction=su)
+            g_su = score_grid(cases, simulate_grid(cases, lesps, p_su, jobs, cache, progress))
+            lo_su = leave_one_out(g_su, names)
+            m = mean_stats([s for _, s in lo_su.values()])
+            lines.append(f'| {su:.3f} | {choose_lesp(g_su, names):g} | {m["ct_eps_avg"]:.3f} | '
+                         f'{m["cz_eps_avg"]:.3f} | '
+                         f'{m["ct_eps_avg"] / GOALS[0] + m["cz_eps_avg"] / GOALS[1]:.3f} |')
+    if sensitivity:
+        lines += ['', f'## Numerical sensitivity (LESP_c = {chosen:g}, 18-case means, '
+                  'in-sample)', '', '| numerics | ε_avg Ct | ε_avg Cz |', '|---|---|---|']
+        m = mean_stats([grid[chosen][n] for n in names])
+        lines.append(f'| shipped ({params.steps_per_period} steps, {params.periods} periods, '
+                     f'far wake {params.far_wake:g} c) | {m["ct_eps_avg"]:.3f} | '
+                     f'{m["cz_eps_avg"]:.3f} |')
+        for label, p_var in (('250 steps per period', replace(best, steps_per_period=250)),
+                             ('6 periods, average of periods 2–6', replace(best, periods=6)),
+                             ('far wake cut at 12 c', replace(best, far_wake=12.0))):
+            r_var = simulate_grid(cases, [chosen], p_var, jobs, cache, progress)
+            m = mean_stats(list(score_grid(cases, r_var)[chosen].values()))
+            lines.append(f'| {label} | {m["ct_eps_avg"]:.3f} | {m["cz_eps_avg"]:.3f} |')
     lines += ['', '## Per case, leave one case out', '']
     lines += _header('case', ' LESP_c chosen | extended LOCO ε_avg Ct / Cz |')
     for n in names:
@@ -362,6 +459,19 @@ def write_report(cases: Sequence[ReferenceCase], offgrid: Sequence[ReferenceCase
             t = (runs[(n, chosen)][0] if label.startswith('vortex') else by[n].t)
             timed[label][n] = (t, ct, cz)
     figs = plot_cases(cases, timed, img_dir, ('0002', '1003', '2000'))
+    terms = {f'vortex (LESP_c {chosen:g})': timed[f'vortex (LESP_c {chosen:g})']}
+    for label, r in abl_runs.items():
+        terms[label] = {n: (t, -2.0 * fx, 2.0 * fz) for (n, _), (t, fx, fz) in r.items()}
+    for c in cases:
+        if c.name == '1003':
+            s = {'DNS (OpenFOAM)': (c.t, c.ct, c.cz)}
+            s.update({label: per[c.name] for label, per in terms.items()})
+            from .plotting import plot_ct_cz
+            figs.append(plot_ct_cz(c.t, c.kin.period, s, h_hat=c.kin.plunge(c.t),
+                                   path=os.path.join(img_dir, 'vortex_terms_1003.png'),
+                                   title='Case 1003: what each part of the vortex model '
+                                         'contributes', reference_label='DNS (OpenFOAM)'))
+            figs.append(plot_wake(c, best, os.path.join(img_dir, 'vortex_wake_1003.png')))
     lines += ['', '## Figures', '']
     rel = os.path.relpath(img_dir, os.path.dirname(os.path.abspath(out_md)))
     lines += [f'![{os.path.basename(p)}]({rel}/{os.path.basename(p)})' for p in figs]
@@ -398,6 +508,11 @@ def main(argv=None) -> int:
     p.add_argument('--jobs', type=int, default=2)
     p.add_argument('--calibration', default=str(DATA / 'calibration' / 'steady-a0.csv'),
                    help='run at rest at zero incidence that sets the friction factor')
+    p.add_argument('--suction-study', default=str(DATA / 'calibration' / 'steady-a5.csv'),
+                   help='run at rest at a small incidence that measures the realised suction '
+                        '(scored LOCO beside the potential-flow suction)')
+    p.add_argument('--no-sensitivity', action='store_true',
+                   help='skip the numerical-sensitivity runs (~5 min)')
     p.add_argument('--write-constants', action='store_true',
                    help=f'store the chosen parameters in {DEFAULT_CONSTANTS}')
     a = p.parse_args(argv)
@@ -410,9 +525,19 @@ def main(argv=None) -> int:
         params = replace(params, friction=factor)
         note = (f'measured: the airfoil at rest at zero incidence has mean F̂x = {drag:.4f}, '
                 f'{factor:.3f} × Blasius, {os.path.basename(a.calibration)}')
+    studied = []
+    if a.suction_study and os.path.exists(a.suction_study):
+        suction, nums = measured_suction(a.suction_study, params)
+        studied = [1.0, suction]
+        note += (f'; the suction study measures {suction:.3f} of the leading-edge suction '
+                 f'realised at rest at 5° (F̂x {nums["dns_fx"]:.4f} resolved, '
+                 f'{nums["model_fx_full"]:.4f} modelled with the whole suction Ŝx = '
+                 f'{nums["suction_x"]:.4f}; lift {nums["dns_fz"]:.3f} resolved, '
+                 f'{nums["model_fz"]:.3f} modelled)')
     head = write_report(cases, off, a.out, a.img, params, jobs=a.jobs, cache=a.cache,
                         constants_path=DEFAULT_CONSTANTS if a.write_constants else None,
-                        friction_note=note)
+                        friction_note=note, sensitivity=not a.no_sensitivity,
+                        suction_runs=studied)
     print(json.dumps(head, indent=1))
     return 0
 

@@ -342,9 +342,16 @@ def test_off_grid_cases_keep_the_time_step_and_land_in_offgrid(name, tmp_path, m
 
 
 def test_unknown_case_names_the_allowed_ones():
-    with pytest.raises(ValueError, match=r"case = 'x' is invalid: allowed \['0000'.* or an "
-                       r"off-grid case \['1003-a20'"):
+    with pytest.raises(ValueError, match=r"case = 'x' is invalid: allowed \['0000'.*, an "
+                       r"off-grid case \['1003-a20'.* or a calibration case \['steady-a0'"):
         C.case_kinematics('x')
+
+
+def test_calibration_runs_are_at_rest_and_written_apart_from_the_validation_runs():
+    kin = C.case_kinematics('steady-a5')
+    assert kin.theta0 == 0.0 and kin.h0 == 1e-3 and math.degrees(kin.theta_m) == 5.0
+    cfg = C.CaseConfig('steady-a0')
+    assert Q.output_stem(cfg).endswith(os.path.join('reference', 'calibration', 'steady-a0'))
 
 
 def _finished_synthetic_run(name, periods=2):

@@ -156,3 +156,23 @@ def test_predict_extended_model_matches_the_library_and_its_own_forces(capsys, t
     code, _, err = run(capsys, 'predict', '--case', '2000', '--model', 'extended',
                        '--extended-file', str(tmp_path / 'missing.json'))
     assert code == 2 and "extended model file = " in err and 'missing.json' in err
+
+
+def test_predict_vortex_model_is_the_library_and_scores_against_the_dns(capsys, tmp_path):
+    from npam_ros.vortex import periodic_forces
+    from npam_ros.vortex_fit import load_constants
+    kin = thesis_case('1003').kinematics
+    t, fx, fz = periodic_forces(kin, load_constants(), 0.25)
+    from npam_ros.cases import reference_path
+    ref = str(reference_path('1003'))
+    code, out, _ = run(capsys, 'predict', '--case', '1003', '--model', 'vortex', '--json',
+                       '--reference', ref)
+    assert code == 0
+    d = json.loads(out)
+    assert d['model'] == 'vortex (LDVM)'
+    assert d['vortex_mean_cz'] == pytest.approx(2 * fz.mean(), rel=1e-12)
+    assert d['vortex_mean_ct'] == pytest.approx(-2 * fx.mean(), rel=1e-12)
+    assert d['comparison']['ct']['eps_avg'] < 0.25 and d['comparison']['cz']['eps_avg'] < 0.6
+    code, _, err = run(capsys, 'predict', '--case', '1003', '--model', 'vortex',
+                       '--vortex-file', str(tmp_path / 'missing.json'))
+    assert code == 2 and 'vortex constants file' in err and 'missing.json' in err

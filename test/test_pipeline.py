@@ -123,6 +123,34 @@ def test_replay_test_with_the_extended_model_equals_its_offline_run(tmp_path):
     assert values.get('model') == 'extended'
 
 
+def test_replay_test_with_the_vortex_model_equals_its_offline_run(tmp_path):
+    """``model:=vortex`` through real DDS: the table is ready at start-up, every wrench is offline's.
+
+    The node waits for the nominal motion's table before it subscribes; the
+    bag's identified kinematics quantise to the same table, so every wrench
+    equals the core's inline run.
+    """
+    p = npam('replay-test', str(REPO / 'bags' / 'case_1003.mcap'), '--param', 'model:=vortex',
+             '--out', str(tmp_path), '--json', domain=67)
+    assert p.returncode == 0, p.stdout + p.stderr
+    d = json.loads(p.stdout)
+    assert d['dropped'] == 0 and d['wrench_messages'] == 1605
+    bag = BagReader(REPO / 'bags' / 'case_1003.mcap')
+    samples = [(m.topic.strip('/').split('_')[0], _stamp(m.msg), m.msg.position[0],
+                m.msg.velocity[0]) for m in bag.messages(['/plunge_state', '/pitch_state'])]
+    offline = run_offline(EstimatorConfig(model='vortex'), samples)
+    extended = run_offline(EstimatorConfig(model='extended'), samples)
+    rec = {_stamp(m.msg): m.msg.wrench.force
+           for m in BagReader(tmp_path / 'recorded.mcap').messages(['/wrench'])}
+    got = np.array([[rec[s].x, rec[s].y, rec[s].z] for s in offline.stamps_ns])
+    np.testing.assert_allclose(got, offline.forces, rtol=1e-9, atol=1e-15)
+    assert np.max(np.abs(offline.forces - extended.forces)) > 1e-4  # the table is in use
+    diag = [m.msg for m in BagReader(tmp_path / 'recorded.mcap').messages(['/diagnostics'])]
+    values = {kv.key: kv.value for m in diag for s in m.status for kv in s.values}
+    assert values.get('model') == 'vortex'
+    assert values.get('vortex_table', '').startswith('applied')
+
+
 def test_settled_leaves_out_the_first_periods_and_names_the_allowed_range():
     from npam_ros.pipeline import settled
     period = 2.0

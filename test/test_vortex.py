@@ -142,3 +142,17 @@ def test_leading_edge_shedding_caps_the_lesp():
 def test_bad_parameters_name_the_field(field, value):
     with pytest.raises(ValueError, match=field):
         VortexParams(**{field: value})
+
+
+def test_suction_basis_is_garricks_leading_edge_suction(impulsive_start):
+    """Attached steady plate: ``π A0² e_t`` with ``A0 = sin α`` (Garrick 1936 suction)."""
+    kin, r = impulsive_start
+    late = r.t > 45.0
+    a = kin.theta_m
+    s = math.pi * math.sin(a) ** 2
+    assert r.sx[late].mean() == pytest.approx(s * math.cos(a), rel=0.01)
+    assert r.sz[late].mean() == pytest.approx(-s * math.sin(a), rel=0.01)
+    # suction 0 turns it into drag: the force then lies along the chord, F̂x = F̂z tan α
+    full = simulate(kin, VortexParams(steps_per_period=1000, periods=2, friction=0.0,
+                                      lesp_crit=math.inf, suction=0.0))
+    assert full.fx[late].mean() == pytest.approx(full.fz[late].mean() * math.tan(a), rel=0.01)

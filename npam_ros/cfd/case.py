@@ -55,9 +55,12 @@ OFF_GRID: Dict[str, Tuple[float, float, float, float, float]] = {
 
 #: Calibration runs (not flapping): name -> (h0/c, k, θm, θ0, φ [deg]).  ``steady-a0``
 #: is the airfoil at rest at zero incidence (a 0.001 c plunge): its drag is the
-#: viscous chordwise force the vortex model's friction term stands for.
+#: viscous chordwise force the vortex model's friction term stands for;
+#: ``steady-a5`` at 5° measures how much of the potential-flow leading-edge
+#: suction the section realises at this Reynolds number.
 CALIBRATION: Dict[str, Tuple[float, float, float, float, float]] = {
     'steady-a0': (1e-3, 1.41, 0.0, 0.0, 90.0),
+    'steady-a5': (1e-3, 1.41, 5.0, 0.0, 90.0),
 }
 
 

@@ -81,6 +81,10 @@ FAULT_REPEAT = 1.0
 """Seconds between two diagnostics of the same fault key (all are counted)."""
 
 
+TABLE_STARTUP_TIMEOUT = 60.0
+"""Seconds the node waits at start-up for the nominal vortex table (``model = vortex``)."""
+
+
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     """ParameterDescriptor with range and description for a :class:`ParamSpec`."""
     unit = f' [{spec.unit}]' if spec.unit else ''
@@ -302,6 +306,9 @@ class EstimatorNode(Node):
         self.core = EstimatorCore(config, self._pool.submit,
                                   table_submit=self._submit_table) if self._pool else \
             EstimatorCore(config)
+        # model vortex: the nominal motion's table is ready before anything is subscribed
+        table_events = (self.core.wait_for_table(TABLE_STARTUP_TIMEOUT)
+                        if config.model == 'vortex' else [])
         self._fault_counts = {}
         self._fault_last = {}
         self._pending_config: Optional[EstimatorConfig] = None
@@ -335,7 +342,7 @@ class EstimatorNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._after_set_parameters)
         self.create_timer(config.diagnostics_period, self._heartbeat)
-        self._handle(self.core.startup_events)
+        self._handle(self.core.startup_events + table_events)
         self._pump.start()
         for reason in self.startup_rejected:
             self._publish_fault(Fault('parameter.' + reason.split(' ', 1)[0],

@@ -1,0 +1,102 @@
+"""Choosing the vortex model's constant, the calibrations and the shipped file (vortex_fit)."""
+
+from dataclasses import replace
+import json
+import math
+
+import numpy as np
+import pytest
+
+from npam_ros.extended_fit import CaseScore, load_reference_cases
+from npam_ros.force_history import ForceHistory, write_force_history
+from npam_ros.kinematics import Kinematics
+from npam_ros.statistics import ErrorStats
+from npam_ros.vortex import BLASIUS, periodic_forces, simulate, VortexParams
+from npam_ros.vortex_fit import (add_viscous, choose_lesp, DATA, DEFAULT_CONSTANTS,
+                                 leave_one_out, load_cache, load_constants, measured_friction,
+                                 measured_suction, save_cache, selection, simulate_grid)
+
+
+def _score(ct, cz):
+    e = np.zeros(1)
+    return CaseScore(ErrorStats(ct, ct, 0.0, 1), ErrorStats(cz, cz, 0.0, 1), e, e)
+
+
+def test_choice_and_leave_one_out_follow_the_selection_rule():
+    # case c prefers 0.3; a and b prefer 0.2: held out, each case gets the others' choice
+    grid = {0.2: {'a': _score(0.2, 0.5), 'b': _score(0.2, 0.5), 'c': _score(0.9, 0.9)},
+            0.3: {'a': _score(0.3, 0.6), 'b': _score(0.3, 0.6), 'c': _score(0.1, 0.1)}}
+    assert selection(grid[0.2], ['a', 'b']) == pytest.approx(0.2 / 0.3 + 0.5 / 0.7)
+    assert choose_lesp(grid, ['a', 'b', 'c']) == 0.3    # (0.7/3)/0.3+(1.2/3)/0.7 < ...
+    loco = leave_one_out(grid, ['a', 'b', 'c'])
+    assert loco['c'][0] == 0.2 and loco['c'][1].ct.eps_avg == 0.9   # c never picks itself
+    assert loco['a'][0] == 0.3 and loco['b'][0] == 0.3
+    with pytest.raises(ValueError, match='leave-one-out'):
+        leave_one_out(grid, ['a'])
+    with pytest.raises(ValueError, match='names'):
+        choose_lesp(grid, [])
+
+
+def test_friction_factor_from_a_run_at_rest(tmp_path):
+    t = np.linspace(0.0, 10.0, 500)
+    kin = Kinematics(h0=1e-3, theta0=0.0)
+    path = tmp_path / 'rest.csv'
+    write_force_history(path, ForceHistory(t, np.full(t.size, 0.0616), np.zeros(t.size),
+                                           kinematics=kin))
+    factor, drag = measured_friction(path, 1000.0)
+    assert drag == pytest.approx(0.0616)
+    assert factor == pytest.approx(0.0616 / (BLASIUS / math.sqrt(1000.0)), rel=1e-12)
+
+
+def test_suction_calibration_recovers_the_suction_of_a_model_run(tmp_path):
+    """Round trip: a 'resolved' run made by the model with suction 0.6 gives back 0.6."""
+    kin = Kinematics(h0=1e-3, k=1.41, theta_m=math.radians(5.0), theta0=0.0)
+    prm = VortexParams(friction=1.4, suction=0.6, periods=4)
+    r = simulate(kin, prm)
+    path = tmp_path / 'a5.csv'
+    write_force_history(path, ForceHistory(r.t, r.fx, r.fz, kinematics=kin))
+    suction, nums = measured_suction(path, replace(prm, suction=1.0))
+    assert suction == pytest.approx(0.6, abs=1e-3)
+    assert nums['suction_x'] == pytest.approx(math.pi * math.sin(0.0873) ** 2, rel=0.1)
+
+
+def test_viscous_parts_add_to_an_inviscid_run_exactly(tmp_path):
+    """add_viscous(inviscid run) = a run simulated with friction and suction loss."""
+    case = next(c for c in load_reference_cases(DATA) if c.name == '1003')
+    base = VortexParams(steps_per_period=64, periods=2, lesp_crit=0.2)
+    cache = tmp_path / 'runs.npz'
+    prm = replace(base, friction=1.5, suction=0.7)
+    got = simulate_grid([case], [0.2], prm, cache=cache)[('1003', 0.2)]
+    t, fx, fz = periodic_forces(case.kin, prm, case.pivot)
+    np.testing.assert_allclose(got[0], t)
+    np.testing.assert_allclose(got[1], fx, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(got[2], fz, rtol=1e-10, atol=1e-12)
+    stored = load_cache(cache)
+    assert len(stored) == 1 and '"friction": 0.0' in next(iter(stored))
+    save_cache(cache, stored)                        # a round trip keeps every array
+    again = load_cache(cache)
+    for a, b in zip(next(iter(again.values())), next(iter(stored.values()))):
+        np.testing.assert_array_equal(a, b)
+    assert add_viscous(next(iter(stored.values())), case, prm)[1] == pytest.approx(got[1])
+
+
+def test_shipped_constants_load_and_say_how_they_were_chosen():
+    prm = load_constants()
+    doc = json.loads(DEFAULT_CONSTANTS.read_text())
+    assert doc['provenance']['fitted_on'] == [c.name for c in load_reference_cases(DATA)]
+    assert prm.lesp_crit in doc['provenance']['chosen_from']
+    assert prm.friction == pytest.approx(measured_friction(
+        DATA / 'calibration' / 'steady-a0.csv', prm.reynolds)[0], rel=1e-9)
+
+
+def test_bad_constants_files_name_the_problem(tmp_path):
+    p = tmp_path / 'x.json'
+    p.write_text('{')
+    with pytest.raises(ValueError, match='x.json'):
+        load_constants(p)
+    p.write_text(json.dumps({'params': {'steps_per_period': 10}}))
+    with pytest.raises(ValueError, match='steps_per_period'):
+        load_constants(p)
+    p.write_text(json.dumps([1, 2]))
+    with pytest.raises(ValueError, match="'params'"):
+        load_constants(p)
