@@ -406,32 +406,48 @@ def write_report(cases: Sequence[ReferenceCase], offgrid: Sequence[ReferenceCase
         m = mean_stats([grid[v][n] for n in names])
         lines.append(f'| {v:g} | {m["ct_eps_avg"]:.3f} | {m["cz_eps_avg"]:.3f} | '
                      f'{selection(grid[v], names):.3f} |')
+    spread = 0.0
+    if sensitivity:
+        lines += ['', f'## Numerical sensitivity (LESP_c = {chosen:g}, 18-case means, '
+                  'in-sample)', '', '| numerics | ε_avg Ct | ε_avg Cz | selection score |',
+                  '|---|---|---|---|']
+        m = mean_stats([grid[chosen][n] for n in names])
+        ref = selection(grid[chosen], names)
+        lines.append(f'| shipped ({params.steps_per_period} steps, {params.periods} periods, '
+                     f'far wake {params.far_wake:g} c) | {m["ct_eps_avg"]:.3f} | '
+                     f'{m["cz_eps_avg"]:.3f} | {ref:.3f} |')
+        for label, p_var in (('250 steps per period', replace(best, steps_per_period=250)),
+                             ('6 periods, average of periods 2–6', replace(best, periods=6)),
+                             ('far wake cut at 12 c', replace(best, far_wake=12.0))):
+            g_var = score_grid(cases, simulate_grid(cases, [chosen], p_var, jobs, cache,
+                                                    progress))[chosen]
+            m = mean_stats(list(g_var.values()))
+            sc = selection(g_var, names)
+            spread = max(spread, abs(sc - ref))
+            lines.append(f'| {label} | {m["ct_eps_avg"]:.3f} | {m["cz_eps_avg"]:.3f} | '
+                         f'{sc:.3f} |')
+        lines += ['', f'The numerics move the selection score by up to {spread:.3f}: a '
+                  'difference smaller than that is not a difference of the model.']
     if suction_runs:
-        lines += ['', '## Leading-edge suction realised (a study; shipped only if it lowers the '
-                  'LOCO score)', '',
+        lines += ['', '## Leading-edge suction realised (a study)', '',
+                  'Adopted only if it lowers the LOCO selection score by more than the '
+                  'numerical spread above.', '',
                   '| suction | LESP_c chosen | LOCO ε_avg Ct | LOCO ε_avg Cz | LOCO score |',
                   '|---|---|---|---|---|']
+        base_score = None
         for su in suction_runs:
             p_su = replace(params, suction=su)
             g_su = score_grid(cases, simulate_grid(cases, lesps, p_su, jobs, cache, progress))
             lo_su = leave_one_out(g_su, names)
             m = mean_stats([s for _, s in lo_su.values()])
+            sc = m["ct_eps_avg"] / GOALS[0] + m["cz_eps_avg"] / GOALS[1]
+            base_score = sc if base_score is None else base_score
             lines.append(f'| {su:.3f} | {choose_lesp(g_su, names):g} | {m["ct_eps_avg"]:.3f} | '
-                         f'{m["cz_eps_avg"]:.3f} | '
-                         f'{m["ct_eps_avg"] / GOALS[0] + m["cz_eps_avg"] / GOALS[1]:.3f} |')
-    if sensitivity:
-        lines += ['', f'## Numerical sensitivity (LESP_c = {chosen:g}, 18-case means, '
-                  'in-sample)', '', '| numerics | ε_avg Ct | ε_avg Cz |', '|---|---|---|']
-        m = mean_stats([grid[chosen][n] for n in names])
-        lines.append(f'| shipped ({params.steps_per_period} steps, {params.periods} periods, '
-                     f'far wake {params.far_wake:g} c) | {m["ct_eps_avg"]:.3f} | '
-                     f'{m["cz_eps_avg"]:.3f} |')
-        for label, p_var in (('250 steps per period', replace(best, steps_per_period=250)),
-                             ('6 periods, average of periods 2–6', replace(best, periods=6)),
-                             ('far wake cut at 12 c', replace(best, far_wake=12.0))):
-            r_var = simulate_grid(cases, [chosen], p_var, jobs, cache, progress)
-            m = mean_stats(list(score_grid(cases, r_var)[chosen].values()))
-            lines.append(f'| {label} | {m["ct_eps_avg"]:.3f} | {m["cz_eps_avg"]:.3f} |')
+                         f'{m["cz_eps_avg"]:.3f} | {sc:.3f} |')
+        gain = base_score - sc
+        lines += ['', f'Gain of the measured suction: {gain:.3f} '
+                  f'({"adopted" if gain > spread else "not adopted: within the numerical spread"}'
+                  f' of {spread:.3f}).']
     lines += ['', '## Per case, leave one case out', '']
     lines += _header('case', ' LESP_c chosen | extended LOCO ε_avg Ct / Cz |')
     for n in names:
