@@ -124,7 +124,7 @@ def test_replay_test_with_the_extended_model_equals_its_offline_run(tmp_path):
 
 
 def test_replay_test_with_the_vortex_model_equals_its_offline_run(tmp_path):
-    """``model:=vortex`` through real DDS: the table is ready at start-up, every wrench is offline's.
+    """``model:=vortex`` through real DDS: table ready at start-up, every wrench as offline.
 
     The node waits for the nominal motion's table before it subscribes; the
     bag's identified kinematics quantise to the same table, so every wrench

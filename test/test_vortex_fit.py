@@ -100,3 +100,26 @@ def test_bad_constants_files_name_the_problem(tmp_path):
     p.write_text(json.dumps([1, 2]))
     with pytest.raises(ValueError, match="'params'"):
         load_constants(p)
+
+
+def test_shipped_vortex_model_off_the_grid_beats_the_shipped_extended_model():
+    """Real data no choice has seen: each off-grid run within the goals, mean below extended.
+
+    Measured: 0.169–0.288 / 0.590–0.636 per run, mean 0.236 / 0.606 against
+    the extended model's 0.268 / 0.658 (docs/vortex_model.md).
+    """
+    from npam_ros.extended_defaults import load_extended
+    from npam_ros.extended_fit import score
+    cases = load_reference_cases(DATA / 'offgrid', names=())
+    prm = load_constants()
+    ext = load_extended().model
+    ours, theirs = [], []
+    for c in cases:
+        t, fx, fz = periodic_forces(c.kin, prm, c.pivot)
+        s = score(c, t, -2 * fx, 2 * fz)
+        assert s.ct.eps_avg <= 0.30 and s.cz.eps_avg <= 0.70, c.name
+        ours.append((s.ct.eps_avg, s.cz.eps_avg))
+        r = ext.predict(c.kin, c.n)
+        e = score(c, r.t, r.ct, r.cz)
+        theirs.append((e.ct.eps_avg, e.cz.eps_avg))
+    assert np.all(np.mean(ours, axis=0) < np.mean(theirs, axis=0))
