@@ -58,7 +58,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 import math
-from typing import Tuple
+from typing import Optional, Tuple
 
 import numpy as np
 
@@ -157,6 +157,7 @@ class VortexResult:
     wake: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=complex))
     wake_gamma: np.ndarray = field(default_factory=lambda: np.zeros(0))
     wake_lev: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    probe_velocity: Optional[np.ndarray] = None
 
 
 def fourier_coefficients(w: np.ndarray) -> np.ndarray:
@@ -229,12 +230,14 @@ def friction_force(vt: np.ndarray, e_t: np.ndarray, params: VortexParams) -> np.
 
 
 def simulate(kin: Kinematics, params: VortexParams = VortexParams(),
-             pivot: float = 0.25) -> VortexResult:
+             pivot: float = 0.25, probes: Optional[np.ndarray] = None) -> VortexResult:
     """March the vortex model through ``params.periods`` periods of ``kin``.
 
     Returns the history at ``t̂_n = n Δt̂`` for ``n = 0 … N−1``
     (``Δt̂ = T̂/steps_per_period``); the force is the central difference of
-    the impulse (one-sided at the ends).
+    the impulse (one-sided at the ends).  ``probes`` (complex ``x + i z``,
+    fixed in the ground frame): the velocity all vorticity (free and bound)
+    induces there is recorded each step in ``VortexResult.probe_velocity``.
     """
     n_per = int(params.steps_per_period)
     dt = kin.period / n_per
@@ -261,6 +264,8 @@ def simulate(kin: Kinematics, params: VortexParams = VortexParams(),
     lev = np.zeros(nstep + 1, dtype=bool)
     count = np.zeros(nstep + 1, dtype=int)
     last_tev = last_lev = None
+    probes = None if probes is None else np.asarray(probes, dtype=complex)
+    probe_v = None if probes is None else np.zeros((nstep + 1, probes.size), dtype=complex)
     for n in range(nstep + 1):
         e_t, e_n = et[n], en[n]
         nodes = r_le[n] + XI * e_t
@@ -303,6 +308,9 @@ def simulate(kin: Kinematics, params: VortexParams = VortexParams(),
         imp[n] = (bound_impulse(a, np.array([r_le[n].real, r_le[n].imag]),
                                 np.array([e_t.real, e_t.imag]))
                   + [float(g @ p.imag), -float(g @ p.real)] + frozen_imp)
+        if probes is not None:
+            probe_v[n] = blob_velocity(probes, np.concatenate([p, nodes]),
+                                       np.concatenate([g, node_circulations(a)]), delta)
         if n == nstep:
             break
         # convect with the free stream, the free vortices and the bound sheet
@@ -328,7 +336,8 @@ def simulate(kin: Kinematics, params: VortexParams = VortexParams(),
     return VortexResult(t[sl], force[sl, 0] + fr[sl, 0] + lost[sl, 0],
                         force[sl, 1] + fr[sl, 1] + lost[sl, 1],
                         fr[sl, 0], fr[sl, 1], sb[sl, 0], sb[sl, 1], a0[sl], lev[sl], count[sl],
-                        pos[:nv].copy(), gam[:nv].copy(), from_le[:nv].copy())
+                        pos[:nv].copy(), gam[:nv].copy(), from_le[:nv].copy(),
+                        None if probe_v is None else probe_v[sl])
 
 
 def suction_loss(a0: np.ndarray, e_t: np.ndarray) -> np.ndarray:

@@ -227,6 +227,32 @@ def measured_suction(path, params: VortexParams, pivot: float = 0.25
         'model_fz': float(np.mean(r.fz[last])), 'suction_x': sx, 'raw': suction}
 
 
+def disc_velocity(case: ReferenceCase, params: VortexParams, n_probe: int = 41
+                  ) -> Dict[str, float]:
+    """Mean induced velocity on NPAM's actuator disc: the resolved wake against eq. 2.76.
+
+    The disc is the plunge line through the pivot, ``x = 0``,
+    ``z ∈ [−h0, h0]`` (thesis §2.4).  ``u_wake, w_wake``: the velocity all
+    vorticity induces there, averaged over the line and the averaged
+    periods; ``u_mt, w_mt``: momentum theory's ``v_i`` from the same run's
+    mean forces (:func:`npam_ros.momentum.induced_velocity`; NaN where no
+    momentum solution exists).
+    """
+    from .momentum import induced_velocity, MomentumDomainError
+    z = np.linspace(-case.kin.h0, case.kin.h0, int(n_probe))
+    r = simulate(case.kin, params, case.pivot, probes=1j * z)
+    i0 = int(params.average_from) * int(params.steps_per_period)
+    v = complex(r.probe_velocity[i0:].mean())
+    fx, fz = float(r.fx[i0:].mean()), float(r.fz[i0:].mean())
+    try:
+        iv = induced_velocity(fx, fz, case.kin.h0)
+        u_mt, w_mt = iv.u, iv.w
+    except MomentumDomainError:
+        u_mt = w_mt = math.nan
+    return {'u_wake': v.real, 'w_wake': v.imag, 'u_mt': u_mt, 'w_mt': w_mt,
+            'fx': fx, 'fz': fz}
+
+
 # ---------------------------------------------------------------------------
 # Shipped constants
 
@@ -354,7 +380,7 @@ def write_report(cases: Sequence[ReferenceCase], offgrid: Sequence[ReferenceCase
                  lesps: Sequence[float] = LESP_GRID, jobs: int = 1, cache=None,
                  constants_path=None, progress: bool = True,
                  friction_note: str = '', sensitivity: bool = True,
-                 suction_runs: Sequence[float] = ()) -> Dict[str, float]:
+                 suction_runs: Sequence[float] = (), disc: bool = True) -> Dict[str, float]:
     """Simulate, choose, score and write the Markdown report; return the headline numbers."""
     names = [c.name for c in cases]
     runs = simulate_grid(cases, lesps, params, jobs, cache, progress)
@@ -448,6 +474,17 @@ def write_report(cases: Sequence[ReferenceCase], offgrid: Sequence[ReferenceCase
         lines += ['', f'Gain of the measured suction: {gain:.3f} '
                   f'({"adopted" if gain > spread else "not adopted: within the numerical spread"}'
                   f' of {spread:.3f}).']
+    if disc:
+        lines += ['', '## NPAM\'s momentum core against the resolved wake', '',
+                  'Mean induced velocity on the actuator disc (the plunge line through the '
+                  'pivot, z ∈ [−h0, h0]) over the averaged periods: the vortices\' against '
+                  'momentum theory (eq. 2.76) from the same run\'s mean forces.', '',
+                  '| case | F̄x | F̄z | u, wake | u, momentum | w, wake | w, momentum |',
+                  '|---|---|---|---|---|---|---|']
+        for c in cases:
+            d = disc_velocity(c, best)
+            lines.append(f'| {c.name} | {d["fx"]:.3f} | {d["fz"]:.3f} | {d["u_wake"]:.3f} | '
+                         f'{d["u_mt"]:.3f} | {d["w_wake"]:.3f} | {d["w_mt"]:.3f} |')
     lines += ['', '## Per case, leave one case out', '']
     lines += _header('case', ' LESP_c chosen | extended LOCO ε_avg Ct / Cz |')
     for n in names:

@@ -12,7 +12,7 @@ from npam_ros.force_history import ForceHistory, write_force_history
 from npam_ros.kinematics import Kinematics
 from npam_ros.statistics import ErrorStats
 from npam_ros.vortex import BLASIUS, periodic_forces, simulate, VortexParams
-from npam_ros.vortex_fit import (add_viscous, choose_lesp, DATA, DEFAULT_CONSTANTS,
+from npam_ros.vortex_fit import (add_viscous, choose_lesp, DATA, DEFAULT_CONSTANTS, disc_velocity,
                                  leave_one_out, load_cache, load_constants, measured_friction,
                                  measured_suction, save_cache, selection, simulate_grid)
 
@@ -123,3 +123,18 @@ def test_shipped_vortex_model_off_the_grid_beats_the_shipped_extended_model():
         e = score(c, r.t, r.ct, r.cz)
         theirs.append((e.ct.eps_avg, e.cz.eps_avg))
     assert np.all(np.mean(ours, axis=0) < np.mean(theirs, axis=0))
+
+
+def test_disc_velocity_of_a_thrusting_symmetric_case_is_a_jet_like_momentum_theory():
+    """Case 0002 (θm = 0): mean thrust, so both the resolved wake and eq. 2.76 push air aft.
+
+    The symmetric motion has no mean lift, so the disc's mean downwash is
+    zero in both (the wake's to 0.01).  Measured: u 0.126 (wake) against
+    0.114 (momentum theory).
+    """
+    from npam_ros.extended_fit import load_reference_cases as load
+    case = next(c for c in load(DATA) if c.name == '0002')
+    d = disc_velocity(case, load_constants())
+    assert d['fx'] < 0.0 and d['u_wake'] > 0.0 and d['u_mt'] > 0.0
+    assert d['u_wake'] == pytest.approx(d['u_mt'], rel=0.3)
+    assert abs(d['w_wake']) < 0.01 and abs(d['w_mt']) < 0.01
