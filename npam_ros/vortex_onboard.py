@@ -6,7 +6,8 @@ estimator (``model = vortex``) splits it:
 
 * **per update, in the background** (:func:`compute_table`): the periodic
   vortex force of the identified harmonic kinematics, minus the periodic
-  force of the extended model for the same kinematics, on
+  force the extended model's sampler settles to for the same kinematics
+  (:func:`onboard_equivalent`), on
   ``steps_per_period`` phases: the table ``ΔF̂(φ)``.  Kinematics are
   quantised first (:func:`table_key`: 0.5 % in k and h0/c, 0.25° in the
   angles, 2 % in Re), so a steady flapping motion computes one table and
@@ -97,13 +98,28 @@ def compute_table(key: Key, extended: ExtendedModel, params: VortexParams,
     return _table(key, extended, params, mean_forces)
 
 
+def onboard_equivalent(extended: ExtendedModel) -> ExtendedModel:
+    """The extended model whose periodic force is what the per-sample sampler settles to.
+
+    Onboard, a ``'theodorsen'`` lag runs as Jones' causal filter
+    (:class:`~npam_ros.unsteady.ExtendedState`), whose periodic response is
+    Jones' transfer function, not C(k): subtracting the C(k) period would
+    leave their difference (mean |ΔCt|, |ΔCz| ≈ 0.04 on case 0002) in the
+    estimate; with Jones' it is 0.005.
+    """
+    if extended.terms.wagner == 'theodorsen':
+        return replace(extended, terms=replace(extended.terms, wagner='jones'))
+    return extended
+
+
 @lru_cache(maxsize=16)
 def _table(key, extended, params, mean_forces) -> VortexTable:
     t0 = time.perf_counter()
     kin, re = key_kinematics(key)
     prm = replace(params, reynolds=re)
     t, fx, fz = periodic_forces(kin, prm, extended.pivot)
-    ext = extended.predict(kin, n=prm.steps_per_period, mean_forces=mean_forces)
+    ext = onboard_equivalent(extended).predict(kin, n=prm.steps_per_period,
+                                               mean_forces=mean_forces)
     return VortexTable(key, fx - ext.fx, fz - ext.fz, fx, fz, time.perf_counter() - t0)
 
 

@@ -65,8 +65,9 @@ def test_sample_is_extended_plus_the_table_at_the_plunge_phase(fed):
 def test_published_force_is_the_vortex_models_periodic_force(fed):
     """Harmonic motion: the estimate is the vortex model's own period (the extended parts cancel).
 
-    Within 3 % of Cz's peak-to-peak: the table is computed at the quantised
-    kinematics (≤ 0.25°, 0.5 %) and the onboard lag is Jones' causal filter.
+    Within 0.5 % of Cz's peak-to-peak (measured 0.27 %): the table subtracts
+    the period the causal Jones lag settles to (``onboard_equivalent``); with
+    Theodorsen's C(k) instead the two extended parts differ by ≈ 0.04 in Ct, Cz.
     """
     core, (stamps, t_hat, forces, events) = fed
     tab = core.active.state.table
@@ -80,8 +81,8 @@ def test_published_force_is_the_vortex_models_periodic_force(fed):
     fz = np.interp(ph, grid, np.append(tab.fz, tab.fz[0]))
     want = np.array([to_wing_frame(a * unit, b * unit) for a, b in zip(fx, fz)])
     p2p = np.ptp(want[:, 2])
-    assert np.abs(got[:, 2] - want[:, 2]).max() < 0.03 * p2p
-    assert np.abs(got[:, 0] - want[:, 0]).max() < 0.03 * p2p
+    assert np.abs(got[:, 2] - want[:, 2]).max() < 0.005 * p2p
+    assert np.abs(got[:, 0] - want[:, 0]).max() < 0.005 * p2p
 
 
 def test_a_slow_table_never_blocks_and_applies_at_a_later_stroke_end():
