@@ -21,11 +21,11 @@ from the leading to the trailing edge, ``e_n = (sin θ, cos θ)``.
 Equations (each is the function named beside it):
 
 * thin-airfoil vortex sheet (Katz & Plotkin 2001 §5.2, §13.8; Ramesh et al.
-  2014 eqs. 2.1–2.4), with ``ξ = (1 − cos ϑ)/2``::
+  2014 §2), with ``ξ = (1 − cos ϑ)/2``::
 
       γ(ϑ) = 2 [A0 (1 + cos ϑ)/sin ϑ + Σ An sin nϑ]
       A0 = (1/π) ∫ W dϑ,  An = −(2/π) ∫ W cos nϑ dϑ       (fourier_coefficients)
-      W(ξ) = sin θ − ḣ cos(θ − β) + (ξ − x_p) θ̇ + u_ind·e_n   (through_flow)
+      W(ξ) = sin θ − ḣ cos(θ − β) + (ξ − x_p) θ̇ + u_ind·e_n   (simulate)
 
   ``W`` is the flow through the plate (relative to it, along ``e_n``) that
   the sheet must cancel; steady flat plate: ``A0 = sin α``, ``Cl = 2π sin α``;
@@ -33,9 +33,9 @@ Equations (each is the function named beside it):
   ``∫ γ ξ dξ = (π/4)(A0 + A1 − A2/2)``                     (bound_impulse);
 * Kelvin: ``Γ_b + Σ Γ_v = 0`` fixes the new trailing-edge vortex; when
   ``|A0| > LESP_c`` a leading-edge vortex is shed too, with strength making
-  ``|A0| = LESP_c`` (Ramesh et al. 2014 §2.3)                (step);
+  ``|A0| = LESP_c`` (Ramesh et al. 2014 §2)            (simulate);
 * blob velocity with a Vatistas (n = 2) core of radius ``δ = 1.3 Δt̂``
-  (Ramesh et al. 2014 §2.2)                                 (blob_velocity);
+  (Ramesh et al. 2014 §2)                                 (blob_velocity);
 * force on the plate from the fluid impulse of all vorticity (Wu 1981;
   Saffman 1992 §3.2), ``F̂ = d/dt̂ Σ Γ (z, −x)`` (clockwise Γ)  (simulate);
   it holds the added mass, the leading-edge suction and the vortex lift;
