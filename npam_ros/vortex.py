@@ -73,6 +73,8 @@ XI = 0.5 * (1.0 - np.cos(_TH))
 """Chord positions of the nodes, ξ = x/c from the leading edge."""
 _COS = np.cos(np.outer(np.arange(4), _TH))
 _SIN = np.sin(np.outer(np.arange(1, 4), _TH))
+LAMB_OSEEN = 4.0 * 1.25643
+"""Lamb–Oseen vortex: its radius of peak swirl grows as ``r² = 4 · 1.25643 ν t``."""
 BLASIUS = 1.328
 """Laminar flat-plate skin-friction constant, ``C_f = 1.328/√Re_x`` per face (Blasius 1908)."""
 
@@ -96,6 +98,9 @@ class VortexParams:
     core: vortex-core radius over the time step (δ = core · Δt̂).
     far_wake: chords downstream beyond which vortices no longer induce
         velocity (they keep their circulation and impulse).
+    diffusion: factor on the viscous growth of the free vortices' cores
+        (Lamb–Oseen at ``reynolds``: ``δ² = δ0² + 5.03 diffusion · age/Re``;
+        0 = cores keep ``δ0``).
     """
 
     lesp_crit: float = 0.2
@@ -107,6 +112,7 @@ class VortexParams:
     average_from: int = 1
     core: float = 1.3
     far_wake: float = 20.0
+    diffusion: float = 0.0
 
     def __post_init__(self):
         """Validate every field; raise ValueError naming it."""
@@ -127,6 +133,7 @@ class VortexParams:
                     self.periods - 1)
         check_positive('core (vortex core / time step)', self.core)
         check_positive('far_wake (chords)', self.far_wake)
+        check_range('diffusion (factor on the viscous core growth)', self.diffusion, 0.0, None)
 
 
 @dataclass(frozen=True)
@@ -192,11 +199,12 @@ def node_circulations(a: np.ndarray) -> np.ndarray:
 
 
 def blob_velocity(targets: np.ndarray, sources: np.ndarray, gamma: np.ndarray,
-                  delta: float) -> np.ndarray:
+                  delta) -> np.ndarray:
     """Velocity (complex ``u + i w``) at ``targets`` of clockwise blobs at ``sources``.
 
     Positions are complex ``x + i z``; ``gamma`` is ``(m,)`` or ``(m, r)``
-    (r sets of strengths).  Vatistas (n = 2) core of radius δ:
+    (r sets of strengths); ``delta`` one core radius or one per source.
+    Vatistas (n = 2) core of radius δ:
     ``u + i w = Σ Γ (d_z − i d_x) / (2π √(|d|⁴ + δ⁴))``, ``d = target − source``
     (a point vortex for ``|d| ≫ δ``).
     """
@@ -208,7 +216,7 @@ def blob_velocity(targets: np.ndarray, sources: np.ndarray, gamma: np.ndarray,
     den = dx * dx
     den += dz * dz
     np.square(den, out=den)
-    den += delta ** 4
+    den += np.asarray(delta, dtype=float) ** 4
     np.sqrt(den, out=den)
     np.reciprocal(den, out=den)
     den *= 0.5 / math.pi
@@ -243,6 +251,7 @@ def simulate(kin: Kinematics, params: VortexParams = VortexParams(),
     dt = kin.period / n_per
     nstep = n_per * int(params.periods)
     delta = params.core * dt
+    grow = LAMB_OSEEN * params.diffusion / params.reynolds    # δ² per unit age
     t = np.arange(nstep + 1) * dt
     h, hd = kin.plunge(t), kin.plunge_rate(t)
     th, thd = kin.pitch(t), kin.pitch_rate(t)
@@ -257,6 +266,7 @@ def simulate(kin: Kinematics, params: VortexParams = VortexParams(),
     pos = np.zeros(cap, dtype=complex)
     gam = np.zeros(cap)
     from_le = np.zeros(cap, dtype=bool)
+    born = np.zeros(cap)
     nv = 0
     frozen_g, frozen_imp = 0.0, np.zeros(2)
     imp = np.zeros((nstep + 1, 2))
@@ -276,7 +286,8 @@ def simulate(kin: Kinematics, params: VortexParams = VortexParams(),
                  else r_te[n] + (last_tev - r_te[n]) / 3.0)
         p_lev = (r_le[n] + 0.5 * dt * v_le if last_lev is None
                  else r_le[n] + (last_lev - r_le[n]) / 3.0)
-        u = blob_velocity(nodes, pos[:nv], gam[:nv], delta)
+        cores = np.sqrt(delta * delta + grow * (t[n] - born[:nv])) if grow else delta
+        u = blob_velocity(nodes, pos[:nv], gam[:nv], cores)
         unit = blob_velocity(nodes, np.array([p_tev, p_lev]), np.eye(2), delta)
         proj = np.column_stack([(u * e_n.conjugate()).real + w_kin[n],
                                 (unit * e_n.conjugate()).real])
@@ -294,28 +305,30 @@ def simulate(kin: Kinematics, params: VortexParams = VortexParams(),
             g_tev, g_lev = np.linalg.solve(m, [target - a_base[0], -(kb + g_free)])
             a = a_base + g_tev * a_t + g_lev * a_l
         a0[n] = a[0]
-        pos[nv], gam[nv], from_le[nv] = p_tev, g_tev, False
+        pos[nv], gam[nv], from_le[nv], born[nv] = p_tev, g_tev, False, t[n]
         nv += 1
         last_tev = p_tev
         if g_lev != 0.0:
-            pos[nv], gam[nv], from_le[nv] = p_lev, g_lev, True
+            pos[nv], gam[nv], from_le[nv], born[nv] = p_lev, g_lev, True, t[n]
             nv += 1
             last_lev = p_lev
             lev[n] = True
         else:
             last_lev = None                       # a new LEV sheet starts at the edge
         p, g = pos[:nv], gam[:nv]
+        cores = (np.concatenate([np.sqrt(delta * delta + grow * (t[n] - born[:nv])),
+                                 np.full(N_THETA, delta)]) if grow else delta)
         imp[n] = (bound_impulse(a, np.array([r_le[n].real, r_le[n].imag]),
                                 np.array([e_t.real, e_t.imag]))
                   + [float(g @ p.imag), -float(g @ p.real)] + frozen_imp)
         if probes is not None:
             probe_v[n] = blob_velocity(probes, np.concatenate([p, nodes]),
-                                       np.concatenate([g, node_circulations(a)]), delta)
+                                       np.concatenate([g, node_circulations(a)]), cores)
         if n == nstep:
             break
         # convect with the free stream, the free vortices and the bound sheet
         vel = 1.0 + blob_velocity(p, np.concatenate([p, nodes]),
-                                  np.concatenate([g, node_circulations(a)]), delta)
+                                  np.concatenate([g, node_circulations(a)]), cores)
         pos[:nv] = p + dt * vel
         frozen_imp[1] -= frozen_g * dt              # far vortices move with U∞
         far = pos[:nv].real > params.far_wake
@@ -326,6 +339,7 @@ def simulate(kin: Kinematics, params: VortexParams = VortexParams(),
             frozen_imp += [float(gf @ pf.imag), -float(gf @ pf.real)]
             k = int(keep.sum())
             pos[:k], gam[:k], from_le[:k] = pos[:nv][keep], gam[:nv][keep], from_le[:nv][keep]
+            born[:k] = born[:nv][keep]
             nv = k
         count[n] = nv
     force = np.gradient(imp, dt, axis=0)

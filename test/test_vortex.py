@@ -138,7 +138,7 @@ def test_leading_edge_shedding_caps_the_lesp():
                                          ('friction', -1.0), ('reynolds', 0.0),
                                          ('steps_per_period', 10), ('steps_per_period', 100.5),
                                          ('periods', 1), ('average_from', 4),
-                                         ('core', 0.0), ('far_wake', -1.0)])
+                                         ('core', 0.0), ('far_wake', -1.0), ('diffusion', -1.0)])
 def test_bad_parameters_name_the_field(field, value):
     with pytest.raises(ValueError, match=field):
         VortexParams(**{field: value})
@@ -156,3 +156,22 @@ def test_suction_basis_is_garricks_leading_edge_suction(impulsive_start):
     full = simulate(kin, VortexParams(steps_per_period=1000, periods=2, friction=0.0,
                                       lesp_crit=math.inf, suction=0.0))
     assert full.fx[late].mean() == pytest.approx(full.fz[late].mean() * math.tan(a), rel=0.01)
+
+
+def test_viscous_core_growth_keeps_kutta_joukowski_and_slows_near_wake_swirl():
+    """Lamb–Oseen growth of the free cores (``diffusion``) smooths the wake, not the lift.
+
+    Far from the impulsive start the plate's lift is still π sin α (the
+    starting vortex is far away); the core radius after an age τ is
+    ``√(δ0² + 5.03 τ/Re)``, so a vortex near the plate induces less swirl.
+    """
+    kin = Kinematics(h0=1e-9, k=0.2, theta_m=math.radians(5.0), theta0=0.0)
+    prm = VortexParams(steps_per_period=400, periods=2, diffusion=1.0, reynolds=100.0,
+                       **INVISCID_ATTACHED)
+    r = simulate(kin, prm)
+    late = r.t > 45.0
+    assert r.fz[late].mean() == pytest.approx(math.pi * math.sin(kin.theta_m), rel=0.01)
+    grown = blob_velocity(np.array([0.05 + 0.0j]), np.array([0.0j]), np.array([1.0]),
+                          math.sqrt(0.01 ** 2 + 5.026 * 10.0 / 100.0))
+    fresh = blob_velocity(np.array([0.05 + 0.0j]), np.array([0.0j]), np.array([1.0]), 0.01)
+    assert abs(grown[0]) < 0.2 * abs(fresh[0])
