@@ -70,12 +70,33 @@ def _quartic(s: float, c2: float, n_x: float, u_inf: float):
     return p, dp
 
 
+def _bracketed_root(c2: float, n_x: float, u_inf: float, lo: float, hi: float) -> float:
+    """Root of the quartic in ``[lo, hi]`` where it rises monotonically (Newton + bisection)."""
+    s = hi
+    for _ in range(200):
+        p, dp = _quartic(s, c2, n_x, u_inf)
+        if p > 0.0:
+            hi = s
+        else:
+            lo = s
+        step = s - p / dp if dp > 0.0 else 0.5 * (lo + hi)
+        new = step if lo < step < hi else 0.5 * (lo + hi)
+        if abs(new - s) <= 1e-15 * max(new, 1e-300):
+            return new
+        s = new
+    return s
+
+
 def _speed_root(c2: float, n_x: float, u_inf: float, guess: float = 0.0) -> float:
     """Smallest non-negative root ``s`` of ``s⁴ − 2 n_x U s³ + U² s² − c² = 0``.
 
-    Where ``p`` rises monotonically (``n_x <= √(8/9)``) a bracketed Newton
-    iteration finds the unique positive root; otherwise the companion-matrix
-    roots are searched for the smallest positive one.
+    The quartic is ``g(s)² − c²`` with ``g = s |U e_x − s n|``.  Where ``g``
+    rises monotonically (``n_x <= √(8/9)``) a bracketed Newton iteration
+    finds the unique positive root.  Otherwise ``g`` rises up to its local
+    maximum at ``s_max`` (the turbulent-wake limit): a root there is found
+    the same way on ``[0, s_max]`` (exact for any small force, where the
+    companion-matrix roots lose it to rounding); beyond the limit the
+    companion-matrix roots give the far root (which the caller rejects).
     """
     if c2 == 0.0:
         return 0.0
@@ -84,19 +105,10 @@ def _speed_root(c2: float, n_x: float, u_inf: float, guess: float = 0.0) -> floa
         lo, hi = 0.0, guess if guess > 0.0 else c / math.sqrt(u_inf * u_inf + c)
         while _quartic(hi, c2, n_x, u_inf)[0] < 0.0:
             lo, hi = hi, 2.0 * hi
-        s = hi
-        for _ in range(100):
-            p, dp = _quartic(s, c2, n_x, u_inf)
-            if p > 0.0:
-                hi = s
-            else:
-                lo = s
-            step = s - p / dp if dp > 0.0 else 0.5 * (lo + hi)
-            new = step if lo < step < hi else 0.5 * (lo + hi)
-            if abs(new - s) <= 1e-15 * max(new, 1e-300):
-                return new
-            s = new
-        return s
+        return _bracketed_root(c2, n_x, u_inf, lo, hi)
+    s_max = (3.0 * n_x - math.sqrt(9.0 * n_x * n_x - 8.0)) * u_inf / 4.0
+    if _quartic(s_max, c2, n_x, u_inf)[0] >= 0.0:    # a root on the rising branch
+        return _bracketed_root(c2, n_x, u_inf, 0.0, s_max)
     roots = np.roots([1.0, -2.0 * n_x * u_inf, u_inf * u_inf, 0.0, -c2])
     real = roots[np.abs(roots.imag) <= 1e-7 * max(1.0, float(np.max(np.abs(roots))))].real
     s = float(np.min(real[real > 0.0]))

@@ -64,6 +64,18 @@ def test_smallest_root_is_continuous_from_zero():
     assert speeds[-1] < 0.5  # far wake 1 - 2 s stays downstream
 
 
+@pytest.mark.parametrize('scale', [1e-8, 1e-20, 1e-53, 1e-150])
+def test_tiny_drag_is_the_linear_limit(scale):
+    """|F| → 0 along the stream: ``v̂ = −F̂/(4 h0/c)`` (eq. 2.76 linearised), however small.
+
+    The companion-matrix roots lose this root to rounding below ~1e-8 (a
+    hypothesis example found it at 5e-53); the rising branch is solved directly.
+    """
+    v = induced_velocity(5.0 * scale, 0.0027 * scale, 2.0)
+    assert v.u == pytest.approx(-5.0 * scale / 8.0, rel=1e-6)
+    assert v.w == pytest.approx(-0.0027 * scale / 8.0, rel=1e-6)
+
+
 def test_drag_beyond_turbulent_wake_limit_raises():
     # axial drag: F_hat <= 4 (h0/c) * max s(1 - s) = h0/c
     induced_velocity(0.999, 0.0, 1.0)

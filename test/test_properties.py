@@ -27,6 +27,7 @@ forces = st.floats(-5.0, 5.0)
 @settings(max_examples=300, deadline=None)
 @given(forces, forces, st.floats(0.05, 5.0))
 @example(3.0, 5.960464477539063e-08, 3.0)  # the turbulent-wake limit: a double root
+@example(5.01062451101867e-53, 2.7375565234330037e-56, 1.0)  # a tiny drag (found by CI)
 def test_induced_velocity_satisfies_momentum_equations(fx, fz, h0):
     try:
         v = induced_velocity(fx, fz, h0)
