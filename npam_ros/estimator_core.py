@@ -353,32 +353,28 @@ class EstimatorConfig:
                             self.cd_neg)
 
 
+def _load_fresh(load: Callable[[Optional[str]], Any], path: str, default) -> Any:
+    """``load(path or None)`` ('' = the shipped ``default``), re-read when the file changes."""
+    try:
+        stamp = os.stat(path or default).st_mtime_ns
+    except OSError:
+        stamp = -1                  # load raises the error naming the file
+    return _load_cached(load, path, stamp)
+
+
+@lru_cache(maxsize=16)
+def _load_cached(load, path: str, mtime_ns: int):
+    return load(path or None)
+
+
 def _load_vortex(path: str) -> VortexParams:
     """The vortex parameters at ``path`` ('' = shipped), re-read when the file changes."""
-    try:
-        stamp = os.stat(path or DEFAULT_VORTEX).st_mtime_ns
-    except OSError:
-        stamp = -1                  # load_constants raises the error naming the file
-    return _load_vortex_cached(path, stamp)
-
-
-@lru_cache(maxsize=8)
-def _load_vortex_cached(path: str, mtime_ns: int) -> VortexParams:
-    return load_vortex_constants(path or None)
+    return _load_fresh(load_vortex_constants, path, DEFAULT_VORTEX)
 
 
 def _load_extended(path: str):
     """The extended-model file at ``path`` ('' = shipped), re-read when it changes on disk."""
-    try:
-        stamp = os.stat(path or DEFAULT_EXTENDED).st_mtime_ns
-    except OSError:
-        stamp = -1                  # load_extended raises the error naming the file
-    return _load_extended_cached(path, stamp)
-
-
-@lru_cache(maxsize=8)
-def _load_extended_cached(path: str, mtime_ns: int):
-    return load_extended(path or None)
+    return _load_fresh(load_extended, path, DEFAULT_EXTENDED)
 
 
 def to_wing_frame(fx_model: float, fz_model: float) -> Tuple[float, float, float]:
@@ -602,9 +598,10 @@ def compute_update(config: EstimatorConfig, kin: KinematicsSI, source: str = 'no
             cl0 = None
             if config.model == 'vortex':
                 label = 'vortex:' + (config.vortex_file or 'shipped') + '+' + label
-                model = replace(config.extended_model(), pivot=config.pivot)
                 re = scale.u_inf * scale.chord / config.kinematic_viscosity
-                table = (table_key(kin_hat, re), model, config.vortex_params(), means)
+                # the sampler's own model (this wing's pivot)
+                table = (table_key(kin_hat, re), state.state.model, config.vortex_params(),
+                         means)
         else:
             coeffs, label = select_coefficients(config, kin)
             res = predict(kin_hat, coeffs, option=config.option, e_model=config.e_model,

@@ -131,7 +131,7 @@ class VortexSampler:
     ``h_off`` the identified plunge that defines the phase.
     """
 
-    __slots__ = ('base', 'table', 'k', 'h0', 'h_off', 'dfx', 'dfz', 'n', 'scale', '_base_force')
+    __slots__ = ('base', 'table', 'k', 'h0', 'h_off', 'dfx', 'dfz', 'n', 'scale')
 
     def __init__(self, base, table: VortexTable, k: float, h0: float, h_off: float):
         """Wrap ``base`` with ``table`` for a plunge ``ĥ = h_off + h0 sin(k t̂)``."""
@@ -145,7 +145,6 @@ class VortexSampler:
         self.dfz = np.append(table.dfz, table.dfz[0]).tolist()
         self.n = table.n
         self.scale = table.n / (2.0 * math.pi)
-        self._base_force = base.force_sample
 
     def phase(self, h: float, hdot: float) -> float:
         """Plunge phase ``k t̂ ∈ [0, 2π)`` of a state (ĥ, ḣ in model units)."""
@@ -155,9 +154,8 @@ class VortexSampler:
     def force_sample(self, h: float, hdot: float, theta: float,
                      thetadot: float) -> Tuple[float, float]:
         """``(F̂x, F̂z)`` of one sample (model frame, nondimensional)."""
-        fx, fz = self._base_force(h, hdot, theta, thetadot)
-        p = math.atan2((h - self.h_off) * self.k, hdot)       # = self.phase, inlined
-        x = (p + 2.0 * math.pi if p < 0.0 else p) * self.scale
+        fx, fz = self.base.force_sample(h, hdot, theta, thetadot)
+        x = self.phase(h, hdot) * self.scale
         j = int(x)
         if j >= self.n:
             j, x = self.n - 1, float(self.n)

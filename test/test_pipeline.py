@@ -101,25 +101,35 @@ def test_replay_test_passes_and_compare_reads_the_recording(tmp_path):
     assert np.isfinite(d['comparison']['cz']['sigma'])
 
 
-def test_replay_test_with_the_extended_model_equals_its_offline_run(tmp_path):
-    """``model:=extended`` through real DDS: every wrench is the core's offline value."""
-    p = npam('replay-test', str(REPO / 'bags' / 'case_1003.mcap'), '--param', 'model:=extended',
-             '--out', str(tmp_path), '--json', domain=65)
+def _replay_equals_offline(tmp_path, model, domain):
+    """Replay case 1003 through DDS with ``model``; assert every wrench is the core's offline one.
+
+    Returns the offline run, the bag's state samples and the last value of
+    each diagnostics key.
+    """
+    p = npam('replay-test', str(REPO / 'bags' / 'case_1003.mcap'), '--param', f'model:={model}',
+             '--out', str(tmp_path), '--json', domain=domain)
     assert p.returncode == 0, p.stdout + p.stderr
     d = json.loads(p.stdout)
     assert d['dropped'] == 0 and d['wrench_messages'] == 1605
     bag = BagReader(REPO / 'bags' / 'case_1003.mcap')
     samples = [(m.topic.strip('/').split('_')[0], _stamp(m.msg), m.msg.position[0],
                 m.msg.velocity[0]) for m in bag.messages(['/plunge_state', '/pitch_state'])]
-    offline = run_offline(EstimatorConfig(model='extended'), samples)
-    npam_run = run_offline(EstimatorConfig(), samples)
+    offline = run_offline(EstimatorConfig(model=model), samples)
     rec = {_stamp(m.msg): m.msg.wrench.force
            for m in BagReader(tmp_path / 'recorded.mcap').messages(['/wrench'])}
     got = np.array([[rec[s].x, rec[s].y, rec[s].z] for s in offline.stamps_ns])
     np.testing.assert_allclose(got, offline.forces, rtol=1e-9, atol=1e-15)
-    assert np.max(np.abs(offline.forces - npam_run.forces)) > 1e-4  # a different model
     diag = [m.msg for m in BagReader(tmp_path / 'recorded.mcap').messages(['/diagnostics'])]
     values = {kv.key: kv.value for m in diag for s in m.status for kv in s.values}
+    return offline, samples, values
+
+
+def test_replay_test_with_the_extended_model_equals_its_offline_run(tmp_path):
+    """``model:=extended`` through real DDS: every wrench is the core's offline value."""
+    offline, samples, values = _replay_equals_offline(tmp_path, 'extended', 65)
+    npam_run = run_offline(EstimatorConfig(), samples)
+    assert np.max(np.abs(offline.forces - npam_run.forces)) > 1e-4  # a different model
     assert values.get('model') == 'extended'
 
 
@@ -130,23 +140,9 @@ def test_replay_test_with_the_vortex_model_equals_its_offline_run(tmp_path):
     bag's identified kinematics quantise to the same table, so every wrench
     equals the core's inline run.
     """
-    p = npam('replay-test', str(REPO / 'bags' / 'case_1003.mcap'), '--param', 'model:=vortex',
-             '--out', str(tmp_path), '--json', domain=67)
-    assert p.returncode == 0, p.stdout + p.stderr
-    d = json.loads(p.stdout)
-    assert d['dropped'] == 0 and d['wrench_messages'] == 1605
-    bag = BagReader(REPO / 'bags' / 'case_1003.mcap')
-    samples = [(m.topic.strip('/').split('_')[0], _stamp(m.msg), m.msg.position[0],
-                m.msg.velocity[0]) for m in bag.messages(['/plunge_state', '/pitch_state'])]
-    offline = run_offline(EstimatorConfig(model='vortex'), samples)
+    offline, samples, values = _replay_equals_offline(tmp_path, 'vortex', 67)
     extended = run_offline(EstimatorConfig(model='extended'), samples)
-    rec = {_stamp(m.msg): m.msg.wrench.force
-           for m in BagReader(tmp_path / 'recorded.mcap').messages(['/wrench'])}
-    got = np.array([[rec[s].x, rec[s].y, rec[s].z] for s in offline.stamps_ns])
-    np.testing.assert_allclose(got, offline.forces, rtol=1e-9, atol=1e-15)
     assert np.max(np.abs(offline.forces - extended.forces)) > 1e-4  # the table is in use
-    diag = [m.msg for m in BagReader(tmp_path / 'recorded.mcap').messages(['/diagnostics'])]
-    values = {kv.key: kv.value for m in diag for s in m.status for kv in s.values}
     assert values.get('model') == 'vortex'
     assert values.get('vortex_table', '').startswith('applied')
 
