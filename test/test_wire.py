@@ -45,7 +45,8 @@ def test_empty_position_before_velocity():
 
 @settings(max_examples=200, deadline=None)
 @given(ns=st.integers(0, (2 ** 31 - 1) * 1_000_000_000),
-       frame=st.text(st.characters(blacklist_characters='\x00'), max_size=20),
+       frame=st.text(st.characters(blacklist_characters='\x00', blacklist_categories=('Cs',)),
+                     max_size=20),  # ROS strings are UTF-8: no lone surrogates
        f=st.tuples(finite, finite, finite), t=st.tuples(finite, finite, finite))
 def test_wrench_stamped_decodes_with_rclpy(ns, frame, f, t):
     msg = deserialize_message(wrench_stamped(ns, frame, f, t), WrenchStamped)
