@@ -3,7 +3,7 @@
 
 Three processes on loopback DDS (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``):
 
-* the estimator (``python -m npam_ros.nodes.estimator``, default configuration);
+* the estimator (``python -m npam_ros.ros.estimator``, default configuration);
 * a bare echo node (this script with ``--echo``): subscribes ``pitch_state``
   with the estimator's QoS and republishes each message unchanged on ``echo``
   — the floor of one hop through rclpy and DDS.  Like the estimator it takes
@@ -51,7 +51,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 
-from npam_ros.nodes.estimator import StateCallbackGroup, SubscriptionPump
+from npam_ros.ros.estimator import StateCallbackGroup, SubscriptionPump
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 STATE_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT)
@@ -173,7 +173,7 @@ def main() -> int:
         fifo_jitter = timer_jitter_ms(5.0)
     env = dict(os.environ, PYTHONUNBUFFERED='1')
     chrt = ['chrt', '-f', str(args.fifo)] if args.fifo else []
-    est = chrt + [sys.executable, '-m', 'npam_ros.nodes.estimator']
+    est = chrt + [sys.executable, '-m', 'npam_ros.ros.estimator']
     if args.estimator_arg:
         est += ['--ros-args'] + args.estimator_arg
     procs = [subprocess.Popen(est, env=env, cwd=REPO, stdout=subprocess.DEVNULL),

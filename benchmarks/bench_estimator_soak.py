@@ -2,7 +2,7 @@
 """Estimator soak test: 1 kHz state streams for a long time (default 10 min).
 
 Two processes on loopback DDS (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``):
-the estimator (``python -m npam_ros.nodes.estimator``, default configuration:
+the estimator (``python -m npam_ros.ros.estimator``, default configuration:
 best-effort state subscriptions, update worker process) and this driver,
 which publishes ``plunge_state`` and ``pitch_state`` (thesis case 1003's
 motion, 3.74 Hz) paced at the rate, each sample serialised as it is sent, and
@@ -89,10 +89,10 @@ def main() -> int:
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import WrenchStamped
     from sensor_msgs.msg import JointState
-    from npam_ros.nodes.estimator import StateCallbackGroup, SubscriptionPump
+    from npam_ros.ros.estimator import StateCallbackGroup, SubscriptionPump
 
     env = dict(os.environ, PYTHONUNBUFFERED='1')
-    cmd = [sys.executable, '-m', 'npam_ros.nodes.estimator']
+    cmd = [sys.executable, '-m', 'npam_ros.ros.estimator']
     if args.estimator_arg:
         cmd += ['--ros-args'] + args.estimator_arg
     log_path = os.path.join('/tmp', f'npam_soak_estimator_{os.getpid()}.log')

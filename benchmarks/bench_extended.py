@@ -26,9 +26,9 @@ import math
 import statistics
 import time
 
-from npam_ros.cases import thesis_case
-from npam_ros.force_model import option2
-from npam_ros.unsteady import ExtendedConstants, ExtendedModel, Motion, Terms
+from npam_ros.models.cases import thesis_case
+from npam_ros.models.npam import option2
+from npam_ros.models.unsteady import ExtendedConstants, ExtendedModel, Motion, Terms
 
 
 def best_us(fn, repeat: int, number: int = 1) -> float:
@@ -112,11 +112,11 @@ def estimator_path() -> None:
     The model call is ``WingState.force_scalar`` against
     ``ExtendedSampler.force_sample`` (which also derives ḧ, θ̈ from the
     identified harmonic kinematics); the whole core is ``add_plunge`` +
-    ``add_pitch`` of :class:`npam_ros.estimator_core.EstimatorCore` (pairing,
+    ``add_pitch`` of :class:`npam_ros.estimator.core.EstimatorCore` (pairing,
     stream checks, force, stroke tracking) over 0.2 s of 1 kHz samples with
     no stroke end, the shipped model file, SI in and N out.
     """
-    from npam_ros.estimator_core import compute_update, EstimatorConfig, EstimatorCore
+    from npam_ros.estimator import compute_update, EstimatorConfig, EstimatorCore
     cfg = EstimatorConfig()
     npam = compute_update(cfg, cfg.nominal_kinematics).state
     ext = compute_update(EstimatorConfig(model='extended'), cfg.nominal_kinematics).state

@@ -14,8 +14,8 @@ import argparse
 import statistics
 import time
 
-from npam_ros.cases import CASE_NAMES, thesis_case
-from npam_ros.force_model import option1, option2
+from npam_ros.models.cases import CASE_NAMES, thesis_case
+from npam_ros.models.npam import option1, option2
 
 
 def best_us(fn, repeat: int, number: int = 1) -> float:

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Recorder throughput in msg/s: the MCAP writer alone, and the recorder node through DDS.
 
-1. **Writer alone**: :class:`npam_ros.mcap_io.BagWriter` writing pre-serialised
+1. **Writer alone**: :class:`npam_ros.io.bag.BagWriter` writing pre-serialised
    ``sensor_msgs/JointState`` (76 B CDR) for each chunk compression.
 2. **Through DDS, take + write**: a recorder node in this process; a
    publisher process fills its reader queue (batches of 4000, acknowledged),
@@ -11,7 +11,7 @@
    raw JointState bytes in another (loopback, reliable), both pinned to one
    CPU (or a core each with ``--pub-cpu``), as fast as possible and paced,
    first with Fast DDS defaults, then with the high-rate profile of
-   :mod:`npam_ros.dds_profile` in both processes (the recorder installs it
+   :mod:`npam_ros.ros.dds_profile` in both processes (the recorder installs it
    for itself; publishers need it too — ``npam fastdds-profile``).
    Reported: the end-to-end rate (messages recorded over the span of their
    log times), the drops (published − recorded) and the recorder process's
@@ -100,7 +100,7 @@ def bench_writer(count: int, tmp: Path) -> None:
     """Print BagWriter msg/s for each compression."""
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
-    from npam_ros.mcap_io import BagWriter
+    from npam_ros.io.bag import BagWriter
     data = serialize_message(JointState(name=['plunge'], position=[0.01], velocity=[0.7]))
     for compression in ('zstd', 'lz4', 'none'):
         path = tmp / f'writer_{compression}'
@@ -120,12 +120,12 @@ def bench_dds(count: int, rate: float, cpu: int, tmp: Path,
               pub_cpu: Optional[int] = None, profile: bool = True) -> dict:
     """Recorder node ← publisher over loopback DDS, pinned to ``cpu`` (and ``pub_cpu``).
 
-    ``profile``: both processes use npam_ros.dds_profile's high-rate Fast DDS
+    ``profile``: both processes use npam_ros.ros.dds_profile's high-rate Fast DDS
     profile (what ``npam fastdds-profile`` writes for your publishers);
     otherwise Fast DDS defaults for both (the recorder's own is disabled).
     """
     from npam_ros import dds_profile
-    from npam_ros.mcap_io import BagReader
+    from npam_ros.io.bag import BagReader
     bag = tmp / f'dds_{int(rate)}'
     log = tmp / f'recorder_{int(rate)}.log'
     env = dict(os.environ)
@@ -141,7 +141,7 @@ def bench_dds(count: int, rate: float, cpu: int, tmp: Path,
 
     with open(log, 'w') as out:
         rec = subprocess.Popen(
-            [sys.executable, '-m', 'npam_ros.nodes.recorder', '--ros-args',
+            [sys.executable, '-m', 'npam_ros.ros.recorder', '--ros-args',
              '-p', 'topics:=[bench_state]', '-p', f'output:={bag}',
              '-p', f'qos_depth:={min(count + 1000, 1000000)}', '-p', 'discovery_period:=0.1'],
             cwd=REPO, stdout=out, stderr=subprocess.STDOUT, preexec_fn=pin, env=env)
@@ -228,7 +228,7 @@ def bench_drain(count: int, cpu: int, tmp: Path) -> None:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
-    from npam_ros.nodes.recorder import Recorder
+    from npam_ros.ros.recorder import Recorder
     bag = tmp / 'drain'
     rclpy.init(args=['bench', '--ros-args', '-p', 'topics:=[bench_burst]', '-p',
                      f'output:={bag}', '-p', f'qos_depth:={count + 1000}',

@@ -6,7 +6,7 @@ DDS, without DDS or a second process: :class:`EstimatorCore` fed the 1 kHz
 plunge and pitch samples of thesis case 1003's motion at the bundled bags'
 scale (3.74 Hz), paced in real time, with the stroke updates in the same
 spawned worker process the node uses (``update_worker = process``), and the
-wire decode/encode of :mod:`npam_ros.wire` around each call.  Reported:
+wire decode/encode of :mod:`npam_ros.io.cdr` around each call.  Reported:
 p50 / p99 / p99.9 / max of the per-message time overall, and separately for
 the messages that end a stroke (stroke mean, update hand-off and install),
 plus the timer jitter of this process as the floor of the machine.
@@ -33,8 +33,8 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
-from npam_ros.estimator_core import EstimatorConfig, EstimatorCore, SampleForce
-from npam_ros.nodes.estimator import make_pool
+from npam_ros.estimator import EstimatorConfig, EstimatorCore, SampleForce
+from npam_ros.ros.estimator import make_pool
 from npam_ros import wire
 
 FREQ, H0, THETA_M, THETA0, PHI, PSI = 3.74, 0.03, math.radians(10), math.radians(30), \

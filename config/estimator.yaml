@@ -7,57 +7,114 @@
 #
 # Units: lengths m, speeds m/s, angles rad, times s, forces N.  The node loads
 # this file when started without --params-file (installed copy:
-# share/npam_ros/config/estimator.yaml); every value equals the built-in default
-# (npam_ros/estimator_core.py: PARAMETERS).  "/**" matches any node name.
+# share/npam_ros/config/estimator.yaml).  Generated from the parameter table
+# (npam_ros/estimator/parameters.py: PARAMETERS) by `npam params-file`: every
+# value is the built-in default.  "/**" matches any node name.
 /**:
   ros__parameters:
-    # geometry and flow
-    chord: 0.03                     # airfoil chord c [m]
-    span: 0.1                       # span b the force is reported for [m]
-    pivot: 0.25                     # pitch axis, fraction of chord from the LE (extended model only)
-    rho: 1.2                        # fluid density [kg/m^3]
-    u_inf: 0.5                      # free-stream speed [m/s]
-    u_inf_source: parameter         # parameter | topic (std_msgs/Float64 on u_inf)
-    u_inf_timeout: 1.0              # topic value older than this -> use u_inf [s]
-    # model
-    model: npam                     # npam (thesis NPAM) | extended (docs/extended_model.md) | vortex (docs/vortex_model.md)
-    option: 2                       # induced velocity: 1 (mean forces in) | 2 (iterate)
-    extended_file: ''               # extended-model JSON; '' = shipped fit (model extended, vortex)
-    vortex_file: ''                 # vortex-model JSON; '' = shipped choice (model vortex)
-    kinematic_viscosity: 1.5e-5     # nu [m^2/s]: Re = U_inf c / nu (model vortex; air: 1.5e-5)
-    e_model: constant               # constant | parabolic
-    coefficient_source: case        # case | explicit | table
-    case: '1003'                    # thesis case for coefficient_source = case
-    cl_pos: 1.5176                  # explicit constants (defaults: case 1003)
+    # airfoil chord c [m]
+    chord: 0.03
+    # span b the force is reported for [m]
+    span: 0.1
+    # pitch axis (fraction of chord from the leading edge); NPAM forces do not depend on it,
+    #   the extended model's added-mass and rotational terms do; torque is reported as zero
+    pivot: 0.25
+    # fluid density [kg/m^3]
+    rho: 1.2
+    # free-stream speed used when u_inf_source is parameter, and as fallback when the u_inf
+    #   topic is silent [m/s]
+    u_inf: 0.5
+    # where U_inf comes from: parameter | topic (std_msgs/Float64 on u_inf)
+    u_inf_source: parameter
+    # a u_inf topic value older than this is stale; the parameter is used instead [s]
+    u_inf_timeout: 1.0
+    # force model: npam (thesis NPAM, constants per coefficient_source) | extended (NPAM
+    #   momentum core + added mass, rotational circulation, Wagner lag; global constants from
+    #   extended_file) | vortex (extended model plus the periodic correction of the discrete-
+    #   vortex model of vortex_file, computed in the background per identified motion)
+    model: npam
+    # induced velocity from: 1 (the mean_force_* inputs) or 2 (the self-consistent iteration);
+    #   NPAM Option 1/2 with model npam
+    option: 2
+    # extended-model file (JSON, npam_ros.models.constants); '' = the shipped fit on our
+    #   OpenFOAM cases
+    extended_file: ''
+    # vortex-model parameters (JSON, npam_ros.analysis.vortex_fit); '' = the shipped choice on
+    #   our OpenFOAM cases (model vortex)
+    vortex_file: ''
+    # kinematic viscosity nu of the fluid: the vortex model's skin friction uses Re = U_inf c /
+    #   nu [m^2/s]
+    kinematic_viscosity: 1.5e-05
+    # efficiency model: constant | parabolic
+    e_model: constant
+    # constants from: case (named thesis case) | explicit (cl_pos..cd_neg) | table (thesis case
+    #   nearest the identified theta_m, phi)
+    coefficient_source: case
+    # thesis case name for coefficient_source = case
+    case: '1003'
+    # explicit Cl for alpha_eff > 0
+    cl_pos: 1.5176
+    # explicit Cl for alpha_eff < 0
     cl_neg: -0.4222
+    # explicit parabolic drag K1
     k1: 0.0788
+    # explicit parabolic drag K2 (alpha in rad)
     k2: 3.064
+    # explicit mean Cd for alpha_eff > 0
     cd_pos: 0.8595
+    # explicit mean Cd for alpha_eff < 0
     cd_neg: 0.2307
-    tolerance: 1.0e-8               # Option 2 tolerance on the mean forces (nondimensional)
-    max_iterations: 200             # Option 2 iteration limit
-    # Option 1 input mean forces [N], wing frame (x forward: thrust > 0; z up).
-    # Default: the Option 2 self-consistent means of the nominal case at this scale.
+    # Option 2 fixed-point tolerance on the mean forces (nondimensional)
+    tolerance: 1.0e-08
+    # Option 2 iteration limit
+    max_iterations: 200
+    # Option 1 input mean force along wing x (forward, thrust > 0); default: the Option 2 self-
+    #   consistent mean of the nominal case 1003 at the default scale [N]
     mean_force_x: 0.00017911564
+    # Option 1 input mean force along wing z (up); default as mean_force_x [N]
     mean_force_z: 0.00048661142
-    # nominal kinematics, used before the first complete period
-    nominal_h0: 0.03                # [m]
-    nominal_frequency: 3.740        # [Hz]
-    nominal_theta_m: 0.17453292519943295   # 10 deg [rad]
-    nominal_theta0: 0.5235987755982988     # 30 deg [rad]
-    nominal_phi: 1.5707963267948966        # 90 deg [rad]
-    beta: 0.0                       # stroke-plane tilt [rad]
-    # stream handling
-    pairing_tolerance: 0.002        # pitch neighbour within this of the plunge stamp [s]
-    reversal_hysteresis: 0.01       # plunge-velocity band of a reversal [m/s]
-    update_delay: 0.05              # stroke-end update applies this much later (stamp) [s]
-    max_rel_rms: 0.1                # validity threshold of the identification fit
-    frame_id: wing                  # REP-103: x forward, y left, z up
-    # start-up only (read-only)
+    # nominal plunge amplitude, used before the first complete period [m]
+    nominal_h0: 0.03
+    # nominal flapping frequency [Hz]
+    nominal_frequency: 3.74
+    # nominal mean pitch [rad]
+    nominal_theta_m: 0.17453292519943295
+    # nominal pitch amplitude [rad]
+    nominal_theta0: 0.5235987755982988
+    # nominal pitch phase ahead of plunge [rad]
+    nominal_phi: 1.5707963267948966
+    # stroke-plane tilt from vertical toward downstream [rad]
+    beta: 0.0
+    # largest stamp distance of a pitch sample used to interpolate the pitch at a plunge stamp
+    #   [s]
+    pairing_tolerance: 0.002
+    # plunge-velocity band a reversal must cross (noise rejection) [m/s]
+    reversal_hysteresis: 0.01
+    # when a stroke-end update takes effect: next_stroke (at the following stroke end: the
+    #   update has a whole stroke to run) | delay (update_delay after its stroke end);
+    #   deterministic either way
+    update_at: next_stroke
+    # with update_at = delay: stamp delay after a stroke end at which the new update is applied
+    #   [s]
+    update_delay: 0.05
+    # largest normalised residual RMS of a valid identification
+    max_rel_rms: 0.1
+    # frame_id of the published wrenches (REP-103: x forward, y left, z up)
+    frame_id: wing
+    # joint name of the plunge (prismatic, up +) in JointState (start-up only)
     plunge_joint: plunge
+    # joint name of the pitch (nose up +) in JointState (start-up only)
     pitch_joint: pitch
-    use_joint_states: false         # true: both joints on joint_states
-    qos_depth: 1000                 # state subscriptions: 1 s at 1 kHz
-    qos_reliability: best_effort    # best_effort (matches any publisher) | reliable
-    update_worker: process          # stroke updates in: process | thread | inline
-    diagnostics_period: 1.0         # heartbeat period [s]
+    # take both joints from one joint_states topic instead of plunge_state and pitch_state
+    #   (start-up only)
+    use_joint_states: false
+    # depth of the state subscriptions (1 s at 1 kHz) (start-up only)
+    qos_depth: 1000
+    # state subscriptions: best_effort (sensor data; matches any publisher) | reliable (start-
+    #   up only)
+    qos_reliability: best_effort
+    # where stroke updates run: process (a worker process: no GIL shared with the sample path)
+    #   | thread | inline (start-up only)
+    update_worker: process
+    # period of the heartbeat diagnostics [s] (start-up only)
+    diagnostics_period: 1.0

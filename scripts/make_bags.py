@@ -18,7 +18,7 @@ Scale: chord c = 0.03 m, U∞ = 0.5 m/s, air ν = 1.5e-5 m²/s → Re = 1000,
 ρ = 1.2 kg/m³, span b = 0.1 m; k = 1.41 is f = k U∞ / (2π c) ≈ 3.74 Hz.
 The kinematics are the reference file's when it states them (always for
 the off-grid runs, e.g. ``1003-k0.8``: f ≈ 2.12 Hz), else the case's
-(npam_ros.cases, table 3.1 of the thesis).
+(npam_ros.models.cases, table 3.1 of the thesis).
 
 Stamps (header and MCAP log/publish time) are ``2025-01-01T00:00:00Z + t``
 with ``t = t̂ c / U∞``: t̂ = 0 is the kinematics' time origin (mid-stroke
@@ -44,11 +44,11 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from npam_ros import mcap_io  # noqa: E402
-from npam_ros.cases import reference_path, thesis_case  # noqa: E402
-from npam_ros.dimensional import Scale  # noqa: E402
-from npam_ros.force_history import read_force_history, whole_periods  # noqa: E402
-from npam_ros.kinematics import Kinematics  # noqa: E402
+from npam_ros.ros import rosbag as mcap_io  # noqa: E402
+from npam_ros.models.cases import reference_path, thesis_case  # noqa: E402
+from npam_ros.core.units import Scale  # noqa: E402
+from npam_ros.io.force_history import read_force_history, whole_periods  # noqa: E402
+from npam_ros.core.kinematics import Kinematics  # noqa: E402
 
 DEFAULT_CASES = ('0002', '1003', '2000', '1003-k0.8', '1003-a20')
 """The three grid cases of issue 6's figures and two off-grid runs (k = 0.8; θ0 = 20°)."""

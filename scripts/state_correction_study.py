@@ -33,9 +33,9 @@ from typing import Callable, Dict, List, Sequence, Tuple
 
 import numpy as np
 
-from npam_ros.extended_defaults import load_extended
-from npam_ros.extended_fit import load_reference_cases, ReferenceCase
-from npam_ros.unsteady import circulation_basis, Motion
+from npam_ros.models.constants import load_extended
+from npam_ros.analysis.extended_fit import load_reference_cases, ReferenceCase
+from npam_ros.models.unsteady import circulation_basis, Motion
 
 REF = Path(__file__).resolve().parent.parent / 'npam_ros' / 'data' / 'reference'
 

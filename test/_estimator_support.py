@@ -33,7 +33,7 @@ def start_process(cmd: List[str], domain: int, log_path: str) -> subprocess.Pope
 def start_estimator(domain: int, log_path: str, extra: Optional[List[str]] = None,
                     exe: Optional[List[str]] = None) -> subprocess.Popen:
     """Start the estimator with ``--ros-args --params-file config/estimator.yaml``."""
-    exe = exe or [sys.executable, '-m', 'npam_ros.nodes.estimator']
+    exe = exe or [sys.executable, '-m', 'npam_ros.ros.estimator']
     return start_process(exe + ['--ros-args', '--params-file', CONFIG] + (extra or []),
                          domain, log_path)
 

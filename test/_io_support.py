@@ -130,7 +130,7 @@ def _subscribe(opts) -> int:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     sys.path.insert(0, REPO)
-    from npam_ros import mcap_io
+    from npam_ros.ros import rosbag as mcap_io
     rclpy.init()
     node = rclpy.create_node('io_test_subscriber')
     qos = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)

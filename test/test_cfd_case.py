@@ -13,9 +13,15 @@ import pytest
 from npam_ros.cfd import case as C
 from npam_ros.cfd import postprocess as pp
 from npam_ros.cfd import queue as Q
-from npam_ros.force_history import read_force_history
+from npam_ros.cli.main import main as npam
+from npam_ros.io.force_history import read_force_history
 
 T_PERIOD = 2 * math.pi / 1.41
+
+
+def queue_main(argv):
+    """``npam study cfd ARGV`` (the queue's command line)."""
+    return npam(['study', 'cfd', *argv])
 
 
 def _theta_deg(case, t):
@@ -297,7 +303,7 @@ def test_report_section(tmp_path, monkeypatch):
     from npam_ros.cfd import report as R
     ref = tmp_path / 'pkg' / 'data' / 'reference'
     ref.mkdir(parents=True)
-    th = R.thesis_constants()       # the embedded tables 3.3/3.5 (npam_ros.cases)
+    th = R.thesis_constants()       # the embedded tables 3.3/3.5 (npam_ros.models.cases)
     assert th['1003']['cl_pos'] == 1.5176 and th['1003']['k1'] == 0.0788 and len(th) == 18
     info = {'case': '1003', 'mesh_cells': 21504, 'dt': 7.4269e-4, 'periods': 6,
             'wall_time_per_period_s': 570.0, 'rel_change_mean_fx': [0.1, 0.004],
@@ -394,8 +400,8 @@ def test_queue_jobs_locks_and_failures(tmp_path, monkeypatch, capsys):
     monkeypatch.setenv('NPAM_RUNS', str(tmp_path / 'runs'))
     monkeypatch.setattr(Q, 'reference_dir', lambda: str(tmp_path / 'ref'))
     done = [_finished_synthetic_run(n) for n in ('0002', '1003', '2000')]
-    assert Q.main(['--cases', '0002', '1003', '2000', '--periods', '2', '--jobs', '2',
-                   '--no-progress']) == 0
+    assert queue_main(['--cases', '0002', '1003', '2000', '--periods', '2', '--jobs', '2',
+                       '--no-progress']) == 0
     for cfg in done:
         assert os.path.isfile(tmp_path / 'ref' / f'{cfg.case}.csv')
     out = capsys.readouterr().out
@@ -412,12 +418,12 @@ def test_queue_jobs_locks_and_failures(tmp_path, monkeypatch, capsys):
     def boom(cfg, progress=True, position=0):
         raise RuntimeError('pimpleFoam failed (rc 1), see log')
     monkeypatch.setattr(Q, 'run_case', boom)
-    assert Q.main(['--cases', '0003', '0002', '--periods', '2', '--no-progress']) == 1
+    assert queue_main(['--cases', '0003', '0002', '--periods', '2', '--no-progress']) == 1
     out = capsys.readouterr().out
     assert '[queue] failed L0/0003: pimpleFoam failed (rc 1)' in out
     assert '[queue] finished L0/0002' in out
     with pytest.raises(SystemExit):
-        Q.main(['--cases', '0002', '--jobs', '0'])
+        queue_main(['--cases', '0002', '--jobs', '0'])
 
 
 def test_pitching_moment_is_taken_about_the_moving_pivot_nose_up_positive():
@@ -439,7 +445,7 @@ def test_pitching_moment_is_taken_about_the_moving_pivot_nose_up_positive():
 def test_reference_moment_has_the_centre_of_pressure_behind_the_quarter_chord():
     """Shipped 1003 data: M̂ ≈ −x_cp F̂n with x_cp ≈ 0.1 c aft of the c/4 pivot (positive
     lift, nose-down moment), as a separated airfoil at these angles has."""
-    from npam_ros.cases import reference_path
+    from npam_ros.models.cases import reference_path
     path = reference_path('1003')
     hist = read_force_history(path)
     assert hist.m_hat is not None, f'{path} has no m_hat column (re-run the post-processing)'

@@ -6,6 +6,7 @@ import os
 import numpy as np
 import pytest
 
+from npam_ros.core import section
 from npam_ros.cfd import mesh as M
 
 
@@ -108,7 +109,7 @@ def test_airfoil_surface_is_naca0012():
     assert y.max() == pytest.approx(0.06, abs=2e-4)
     assert x[np.argmax(y)] == pytest.approx(0.30, abs=0.02)
     # The classical (open trailing edge) formula differs only by < 0.0021 x^4 * 0.6.
-    yt_open = M.naca_thickness(x, coeffs=M.NACA_COEFFS_OPEN)
+    yt_open = section.naca_thickness(x, coeffs=section.NACA_COEFFS_OPEN)
     assert np.max(np.abs(yt_open - np.abs(y))) <= 0.6 * 0.0021 + 1e-12
 
 

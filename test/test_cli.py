@@ -5,12 +5,12 @@ import json
 import numpy as np
 import pytest
 
-from npam_ros.cases import thesis_case
-from npam_ros.cli import main
-from npam_ros.fitting import forces_from_lift_drag
-from npam_ros.force_history import ForceHistory, write_force_history
-from npam_ros.force_model import option1, option2
-from npam_ros.kinematics import Kinematics
+from npam_ros.models.cases import thesis_case
+from npam_ros.cli.main import main
+from npam_ros.analysis.fitting import forces_from_lift_drag
+from npam_ros.io.force_history import ForceHistory, write_force_history
+from npam_ros.models.npam import option1, option2
+from npam_ros.core.kinematics import Kinematics
 
 
 def run(capsys, *argv):
@@ -129,7 +129,7 @@ def test_malformed_reference_file(capsys, tmp_path):
 
 
 def test_predict_extended_model_matches_the_library_and_its_own_forces(capsys, tmp_path):
-    from npam_ros.extended_defaults import load_extended
+    from npam_ros.models.constants import load_extended
     ext = load_extended()
     kin = thesis_case('2000').kinematics
     lib = ext.model.predict(kin, 2000)
@@ -146,7 +146,7 @@ def test_predict_extended_model_matches_the_library_and_its_own_forces(capsys, t
     d = json.loads(out)
     assert d['comparison']['ct']['eps_max'] < 1e-9 and d['comparison']['cz']['eps_max'] < 1e-9
     # Option 1: the induced velocity from the given means (eq. 2.76)
-    from npam_ros.momentum import induced_velocity
+    from npam_ros.models.momentum import induced_velocity
     code, out, _ = run(capsys, 'predict', '--case', '2000', '--model', 'extended', '--option',
                        '1', '--mean-fx', '0.3', '--mean-fz', '0.5', '--json')
     d = json.loads(out)
@@ -159,11 +159,11 @@ def test_predict_extended_model_matches_the_library_and_its_own_forces(capsys, t
 
 
 def test_predict_vortex_model_is_the_library_and_scores_against_the_dns(capsys, tmp_path):
-    from npam_ros.vortex import periodic_forces
-    from npam_ros.vortex_fit import load_constants
+    from npam_ros.models.vortex import periodic_forces
+    from npam_ros.models.constants import load_vortex as load_constants
     kin = thesis_case('1003').kinematics
     t, fx, fz = periodic_forces(kin, load_constants(), 0.25)
-    from npam_ros.cases import reference_path
+    from npam_ros.models.cases import reference_path
     ref = str(reference_path('1003'))
     code, out, _ = run(capsys, 'predict', '--case', '1003', '--model', 'vortex', '--json',
                        '--reference', ref)

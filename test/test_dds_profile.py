@@ -1,4 +1,4 @@
-"""The high-rate Fast DDS profile of the recorder and replay (npam_ros.dds_profile)."""
+"""The high-rate Fast DDS profile of the recorder and replay (npam_ros.ros.dds_profile)."""
 
 import os
 import subprocess
@@ -9,7 +9,7 @@ import xml.etree.ElementTree as ET
 import pytest
 
 from npam_ros import dds_profile
-from npam_ros.cli import main
+from npam_ros.cli.main import main
 
 NS = '{http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles}'
 
@@ -108,7 +108,7 @@ def _recorder_sockets(tmp_path, profile: bool):
     env.pop('FASTRTPS_DEFAULT_PROFILES_FILE', None)
     log = tmp_path / f'rec_{profile}.log'
     with open(log, 'w') as out:
-        proc = subprocess.Popen([sys.executable, '-m', 'npam_ros.nodes.recorder', '--ros-args',
+        proc = subprocess.Popen([sys.executable, '-m', 'npam_ros.ros.recorder', '--ros-args',
                                  '-p', f'output:={tmp_path / f"bag_{profile}"}',
                                  '-p', 'topics:=[x]'],
                                 env=env, stdout=out, stderr=subprocess.STDOUT)

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from npam_ros.cases import thesis_case
-from npam_ros.cli import main
-from npam_ros.dns_report import analyse_case, thesis_statistics, write_report
-from npam_ros.fitting import forces_from_lift_drag
-from npam_ros.force_history import ForceHistory, write_force_history
+from npam_ros.models.cases import thesis_case
+from npam_ros.cli.main import main
+from npam_ros.analysis.dns_report import analyse_case, thesis_statistics, write_report
+from npam_ros.analysis.fitting import forces_from_lift_drag
+from npam_ros.io.force_history import ForceHistory, write_force_history
 
 
 def synthetic_reference(name, periods=6, per_period=400):
@@ -66,7 +66,7 @@ def test_report_written_with_figures(tmp_path, capsys):
 
 def test_period_to_period_scatter_and_agreement_counts():
     """Periodic input: every single-period fit equals the thesis; alternating Cl−: known std."""
-    from npam_ros.dns_report import agreement
+    from npam_ros.analysis.dns_report import agreement
     a = analyse_case('1003', synthetic_reference('1003'))
     assert len(a.per_period) == 5
     for attr in ('k1_alpha2', 'k2_alpha2', 'cl_pos', 'cl_neg'):
@@ -107,7 +107,7 @@ def test_periodicity_is_relative_to_the_force_when_the_mean_is_zero():
 
 
 def test_drag_conditioning_matches_a_direct_least_squares_covariance():
-    from npam_ros.dns_report import drag_conditioning
+    from npam_ros.analysis.dns_report import drag_conditioning
     a = analyse_case('1003', synthetic_reference('1003'))
     corr, ours, theirs = drag_conditioning(a)
     kin = a.one_period.kinematics

@@ -6,12 +6,13 @@ import math
 import numpy as np
 import pytest
 
-from npam_ros.cases import nearest_case, thesis_case
-from npam_ros.dimensional import KinematicsSI, Scale
-from npam_ros.estimator_core import check_parameter, compute_update, EstimatorConfig, \
-    EstimatorCore, Fault, joint_values, PARAMETERS, run_offline, SampleForce, StrokeMean, \
-    to_wing_frame, UpdateApplied
-from npam_ros.force_model import predict
+from npam_ros.models.cases import nearest_case, thesis_case
+from npam_ros.core.units import KinematicsSI, Scale
+from npam_ros.core.conventions import to_wing_frame
+from npam_ros.estimator import (check_parameter, compute_update, EstimatorConfig, EstimatorCore,
+                                Fault, joint_values, PARAMETERS, run_offline, SampleForce,
+                                StrokeMean, UpdateApplied)
+from npam_ros.models.npam import predict
 
 W = 2 * math.pi * 3.74
 T0_NS = 1_765_000_000_000_000_000  # an epoch-like origin
@@ -299,7 +300,7 @@ def test_no_plunge_motion_keeps_the_nominal_update():
 def test_docs_parameter_table_is_the_declared_parameters():
     """docs/ros_interface.md embeds :func:`parameter_table` verbatim (no drift)."""
     from pathlib import Path
-    from npam_ros.estimator_core import parameter_table
+    from npam_ros.estimator import parameter_table
     doc = (Path(__file__).resolve().parent.parent / 'docs' / 'ros_interface.md').read_text()
     table = parameter_table()
     assert len(table) == len(PARAMETERS) + 2
@@ -308,7 +309,7 @@ def test_docs_parameter_table_is_the_declared_parameters():
 
 def test_stroke_window_keeps_every_nanosecond_of_the_stamps():
     """Absolute stamps (~1.7e18 ns) exceed a float's 53-bit mantissa; relative ones do not."""
-    from npam_ros.estimator_core import stroke_window
+    from npam_ros.estimator import stroke_window
     t0 = 1_700_000_000_123_456_789
     rows = [(t0 + 1_000_001 * i + (i % 3), 0.01 * i, -0.2 * i, 0.3 + i, 0.4 - i)
             for i in range(540)]

@@ -7,15 +7,15 @@ import math
 import numpy as np
 import pytest
 
-from npam_ros.dimensional import KinematicsSI, Scale
-from npam_ros.estimator_core import compute_update, EstimatorConfig, EstimatorCore, \
-    ExtendedSampler, SampleForce
-from npam_ros.extended_defaults import DEFAULT_PATH, load_extended, model_from_dict, \
+from npam_ros.core.units import KinematicsSI, Scale
+from npam_ros.estimator import (compute_update, EstimatorConfig, EstimatorCore, ExtendedSampler,
+                                SampleForce)
+from npam_ros.models.constants import DEFAULT_PATH, load_extended, model_from_dict, \
     model_to_dict, save_extended
-from npam_ros.momentum import induced_velocity
-from npam_ros.unsteady import ExtendedConstants, harmonic_accelerations, Motion, \
+from npam_ros.models.momentum import induced_velocity
+from npam_ros.models.unsteady import ExtendedConstants, harmonic_accelerations, Motion, \
     motion_basis, Terms
-from npam_ros.cases import reference_path
+from npam_ros.models.cases import reference_path
 
 SCALE = Scale(0.03, 0.1, 1.2, 0.5, 0.25)
 NOMINAL = KinematicsSI(0.03, 3.74, math.radians(10), math.radians(30), math.radians(90))

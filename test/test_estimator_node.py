@@ -13,11 +13,11 @@ from rcl_interfaces.srv import GetParameters, SetParameters
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from npam_ros.cases import thesis_case
-from npam_ros.dimensional import KinematicsSI, Scale
-from npam_ros.estimator_core import EstimatorConfig, EstimatorCore, SampleForce, StrokeMean, \
-    UpdateApplied
-from npam_ros.force_model import predict
+from npam_ros.models.cases import thesis_case
+from npam_ros.core.units import KinematicsSI, Scale
+from npam_ros.estimator import (EstimatorConfig, EstimatorCore, SampleForce, StrokeMean,
+                                UpdateApplied)
+from npam_ros.models.npam import predict
 
 from _estimator_support import config_params, diag_values, Driver, motion, start_estimator, \
     stop, wait_until
@@ -339,8 +339,8 @@ def test_joint_states_mode_and_bad_samples(driver, tmp_path):
 
 def test_default_params_file_and_descriptors():
     # pure helpers of the node module (no DDS)
-    from npam_ros.estimator_core import SPECS
-    from npam_ros.nodes.estimator import default_params_file, descriptor, with_default_params
+    from npam_ros.estimator import SPECS
+    from npam_ros.ros.estimator import default_params_file, descriptor, with_default_params
     path = default_params_file()
     assert path is not None and path.endswith('config/estimator.yaml')
     assert with_default_params(['estimator']) == ['estimator', '--ros-args', '--params-file',
@@ -364,7 +364,7 @@ def test_the_update_worker_leaves_a_real_time_policy_inherited_from_the_node():
     """``chrt -f`` on the estimator must not put its ~4 ms stroke updates at that priority."""
     import subprocess
     import sys
-    code = ('import os; from npam_ros.nodes.estimator import drop_realtime as d; '
+    code = ('import os; from npam_ros.ros.estimator import drop_realtime as d; '
             'before = os.sched_getscheduler(0); changed = d(); '
             'print(before == os.SCHED_FIFO, changed, os.sched_getscheduler(0) == os.SCHED_OTHER,'
             ' d())')

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from npam_ros.estimator_core import compute_update, EstimatorConfig, EstimatorCore, Fault, \
-    to_wing_frame, UpdateApplied
-from npam_ros.vortex_onboard import compute_table, key_kinematics, table_key, VortexSampler
+from npam_ros.core.conventions import to_wing_frame
+from npam_ros.estimator import compute_update, EstimatorConfig, EstimatorCore, Fault, UpdateApplied
+from npam_ros.models.vortex_table import compute_table, key_kinematics, table_key, VortexSampler
 
 from test_estimator_extended import feed, NOMINAL, SCALE
 

@@ -6,12 +6,13 @@ import math
 import numpy as np
 import pytest
 
-from npam_ros.extended_fit import (case_induced, compare, fit_constants, GRID_TAG, in_sample,
-                                   leave_one_out, markdown_tables, ModelSpec, off_grid,
-                                   off_grid_table, reference_case, ReferenceCase, write_report)
-from npam_ros.force_history import ForceHistory
-from npam_ros.kinematics import Kinematics
-from npam_ros.unsteady import ExtendedConstants, ExtendedModel, Terms
+from npam_ros.analysis.extended_fit import (case_induced, compare, fit_constants, GRID_TAG,
+                                            in_sample, leave_one_out, markdown_tables, ModelSpec,
+                                            off_grid, off_grid_table, reference_case,
+                                            ReferenceCase, write_report)
+from npam_ros.io.force_history import ForceHistory
+from npam_ros.core.kinematics import Kinematics
+from npam_ros.models.unsteady import ExtendedConstants, ExtendedModel, Terms
 
 ALL_CHORD = Terms(formulation='chord', added_mass=True, rotational=True, wagner='theodorsen',
                   sine_lift=True, lev=True)
@@ -151,8 +152,11 @@ def test_model_spec_parameter_names():
 
 
 def test_command_line_on_a_reference_directory(tmp_path, capsys):
-    from npam_ros.extended_fit import main
-    from npam_ros.force_history import write_force_history
+    from npam_ros.cli.main import main as npam
+
+    def main(argv):
+        return npam(['study', 'extended', *argv])
+    from npam_ros.io.force_history import write_force_history
     ref = tmp_path / 'reference'
     ref.mkdir()
     for name, (tm, ph) in (('1003', (10, 90)), ('0002', (0, 70))):
@@ -187,7 +191,7 @@ def test_fit_rms_is_the_case_averaged_rms_of_the_force_error():
 
 
 def test_tied_constants_round_trip_and_recommended_spec():
-    from npam_ros.extended_fit import recommended_spec
+    from npam_ros.analysis.extended_fit import recommended_spec
     star = recommended_spec()
     true = replace(TRUE, cl_neg=TRUE.cl_pos, g_am=1.0, g_rot=1.0)
     cases = synthetic(star.terms, true)
@@ -200,7 +204,7 @@ def test_tied_constants_round_trip_and_recommended_spec():
 
 
 def test_prediction_outside_momentum_theory_falls_back_to_no_induced_velocity():
-    from npam_ros.extended_fit import FitOutcome, predict_case
+    from npam_ros.analysis.extended_fit import FitOutcome, predict_case
     kin = Kinematics.from_degrees(1.0, 1.41, 20, 30, 30)
     heavy = ExtendedConstants(cd0=6.0, cd2=0.0)
     r0 = ExtendedModel(heavy, Terms(induced=False)).predict(kin, n=240)
@@ -215,7 +219,7 @@ def test_prediction_outside_momentum_theory_falls_back_to_no_induced_velocity():
 
 
 def test_tied_and_theta_m_linear_together():
-    from npam_ros.extended_fit import recommended_spec
+    from npam_ros.analysis.extended_fit import recommended_spec
     star = replace(recommended_spec(), theta_m_linear=('cl_pos',))
     true = replace(TRUE, g_am=1.0, g_rot=1.0)
     cases = []
@@ -246,7 +250,7 @@ def test_prior_pulls_a_constant_towards_its_value():
 def test_selection_rule_weighs_each_coefficient_by_its_goal():
     """select(): lowest mean LOCO ε_avg(Ct)/0.30 + ε_avg(Cz)/0.70 among the candidates."""
     from types import SimpleNamespace
-    from npam_ros.extended_fit import CANDIDATES, Comparison, select, selection_score
+    from npam_ros.analysis.extended_fit import CANDIDATES, Comparison, select, selection_score
 
     def sc(ct, cz):
         return SimpleNamespace(ct=SimpleNamespace(eps_avg=ct), cz=SimpleNamespace(eps_avg=cz))
@@ -302,8 +306,8 @@ def test_shipped_off_grid_cases_and_the_shipped_model_on_them():
     Theodorsen–Garrick (0.570 / 0.681) in both.
     """
     from pathlib import Path
-    from npam_ros.extended_defaults import load_extended
-    from npam_ros.extended_fit import load_reference_cases, score, theodorsen_score
+    from npam_ros.models.constants import load_extended
+    from npam_ros.analysis.extended_fit import load_reference_cases, score, theodorsen_score
     ref = Path(__file__).parent.parent / 'npam_ros' / 'data' / 'reference' / 'offgrid'
     cases = {c.name: c for c in load_reference_cases(ref, names=())}
     assert sorted(cases) == ['1003-a20', '1003-h0.5', '1003-k0.8']

@@ -2,7 +2,7 @@
 
 Each node test runs a real estimator process (domain 90) and plays a scripted
 stream of faults into it; the same stream goes through
-:class:`~npam_ros.estimator_core.EstimatorCore` offline, and every ``wrench``
+:class:`~npam_ros.estimator.core.EstimatorCore` offline, and every ``wrench``
 and ``stroke_wrench`` the node publishes must equal the offline one (stamps
 exact, forces to 1e-9) — so the node stayed up, lost nothing and resumed
 correct estimates once the input was sane again.  The fault diagnostics must
@@ -24,12 +24,12 @@ from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, Paramet
 from rcl_interfaces.srv import SetParametersAtomically
 from sensor_msgs.msg import JointState
 
-from npam_ros.cases import thesis_case
-from npam_ros.coefficients import Coefficients
-from npam_ros.dimensional import KinematicsSI, Scale
-from npam_ros.estimator_core import check_parameter, EstimatorConfig, EstimatorCore, Fault, \
-    joint_values, run_offline, SampleForce, StrokeMean, UpdateApplied
-from npam_ros.force_model import predict
+from npam_ros.models.cases import thesis_case
+from npam_ros.models.coefficients import Coefficients
+from npam_ros.core.units import KinematicsSI, Scale
+from npam_ros.estimator import (check_parameter, EstimatorConfig, EstimatorCore, Fault,
+                                joint_values, run_offline, SampleForce, StrokeMean, UpdateApplied)
+from npam_ros.models.npam import predict
 
 from _estimator_support import config_params, diag_values, Driver, motion, PERIOD_NS, \
     start_estimator, stop, T0_NS, wait_until

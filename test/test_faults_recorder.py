@@ -22,7 +22,7 @@ import sys
 import pytest
 import yaml
 
-from npam_ros import mcap_io
+from npam_ros.ros import rosbag as mcap_io
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from _io_support import finish, start, wait_for_line  # noqa: E402

@@ -24,11 +24,11 @@ import pytest
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from npam_ros import mcap_io
-from npam_ros.cases import thesis_case
-from npam_ros.estimator_core import EstimatorConfig, run_offline
-from npam_ros.force_history import ForceHistory, write_force_history
-from npam_ros.force_model import predict
+from npam_ros.ros import rosbag as mcap_io
+from npam_ros.models.cases import thesis_case
+from npam_ros.estimator import EstimatorConfig, run_offline
+from npam_ros.io.force_history import ForceHistory, write_force_history
+from npam_ros.models.npam import predict
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from _estimator_support import motion  # noqa: E402
@@ -36,7 +36,7 @@ from _io_support import _fields, finish, REPO, ros_env, start, wait_for_line  # 
 
 DOMAIN = 92
 SUPPORT = os.path.join(os.path.dirname(os.path.abspath(__file__)), '_io_support.py')
-REPLAY = [sys.executable, '-m', 'npam_ros.nodes.replay']
+REPLAY = [sys.executable, '-m', 'npam_ros.ros.replay']
 N = 1605  # 6 periods at 3.74 Hz, as the bundled bags
 
 
@@ -100,7 +100,7 @@ def make_reference(path: Path, t_scale: float = 1.0, f_scale: float = 1.0,
 
 def npam(*args: str) -> subprocess.CompletedProcess:
     """``npam ARGS`` as the user runs it (loopback, domain 92)."""
-    return subprocess.run([sys.executable, '-m', 'npam_ros.cli', *args], env=ros_env(DOMAIN),
+    return subprocess.run([sys.executable, '-m', 'npam_ros.cli.main', *args], env=ros_env(DOMAIN),
                           cwd=REPO, capture_output=True, text=True, timeout=120)
 
 

@@ -1,4 +1,4 @@
-"""Tests of npam_ros.fitting (thesis chapter 3, §3.2)."""
+"""Tests of npam_ros.analysis.fitting (thesis chapter 3, §3.2)."""
 
 import math
 
@@ -6,12 +6,13 @@ from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
 
-from npam_ros.fitting import (CdParabolicModel, cutoff_drag, efficiency_constant,
-                              efficiency_from_coefficients, efficiency_parabolic, fit_all,
-                              fit_cd_alpha2, fit_cd_cl2, fit_cl_constant, fit_cl_linear,
-                              forces_from_lift_drag, lift_drag_from_forces, mean_cd_by_sign)
-from npam_ros.force_history import ForceHistory
-from npam_ros.kinematics import Kinematics
+from npam_ros.analysis.fitting import (CdParabolicModel, cutoff_drag, efficiency_constant,
+                                       efficiency_from_coefficients, efficiency_parabolic, fit_all,
+                                       fit_cd_alpha2, fit_cd_cl2, fit_cl_constant, fit_cl_linear,
+                                       forces_from_lift_drag, lift_drag_from_forces,
+                                       mean_cd_by_sign)
+from npam_ros.io.force_history import ForceHistory
+from npam_ros.core.kinematics import Kinematics
 
 # Independent expectations typed from the thesis text (E. Morales Tirado).
 # Table 3.5: C_l for alpha_eff > 0 and < 0 (C_l = constant model).

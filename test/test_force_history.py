@@ -1,4 +1,4 @@
-"""Tests of npam_ros.force_history: the CSV format and the period helpers."""
+"""Tests of npam_ros.io.force_history: the CSV format and the period helpers."""
 
 import math
 import re
@@ -6,11 +6,11 @@ import re
 import numpy as np
 import pytest
 
-from npam_ros.fitting import fit_all, forces_from_lift_drag
-from npam_ros.force_history import (ForceHistory, last_periods, phase_average,
-                                    read_force_history, resample_period, whole_periods,
-                                    write_force_history)
-from npam_ros.kinematics import Kinematics
+from npam_ros.analysis.fitting import fit_all, forces_from_lift_drag
+from npam_ros.io.force_history import (ForceHistory, last_periods, phase_average,
+                                       read_force_history, resample_period, whole_periods,
+                                       write_force_history)
+from npam_ros.core.kinematics import Kinematics
 
 GOOD = """# npam-force-history v1
 # case: 1003

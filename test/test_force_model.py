@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from npam_ros.cases import CASE_NAMES, thesis_case
-from npam_ros.coefficients import Coefficients, ForceLaw
-from npam_ros.dimensional import KinematicsSI, Scale
-from npam_ros.force_model import (ConvergenceError, option1, option2, period_mean, predict,
+from npam_ros.models.cases import CASE_NAMES, thesis_case
+from npam_ros.models.coefficients import Coefficients, ForceLaw
+from npam_ros.core.units import KinematicsSI, Scale
+from npam_ros.models.npam import (ConvergenceError, option1, option2, period_mean, predict,
                                   WingState)
-from npam_ros.kinematics import Kinematics
-from npam_ros.momentum import InducedVelocity, MomentumDomainError
+from npam_ros.core.kinematics import Kinematics
+from npam_ros.models.momentum import InducedVelocity, MomentumDomainError
 
 E_MODELS = ('constant', 'parabolic')
 SYMMETRIC = Coefficients(cl_pos=1.1, cl_neg=-1.1, k1=0.15, k2=2.0, cd_pos=0.5, cd_neg=0.5)

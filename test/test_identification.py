@@ -6,9 +6,10 @@ from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
 
-from npam_ros.dimensional import Scale
-from npam_ros.identification import identify_period, initial_omega, interpolate_pitch, \
-    Pairer, reversal_indices, reversal_times, StrokeDetector, wrap_angle
+from npam_ros.core.units import Scale
+from npam_ros.estimator.identification import identify_period, initial_omega, wrap_angle
+from npam_ros.estimator.streams import interpolate_pitch, Pairer, reversal_indices, \
+    reversal_times, StrokeDetector
 
 SCALE = Scale(chord=0.03, span=0.1, rho=1.2, u_inf=0.5)
 RATE = 1000.0  # Hz
@@ -251,7 +252,7 @@ def test_pairer_rejects_out_of_order_stamps():
     pairer.add_pitch(10, 0.0, 0.0)
     assert pairer.add_pitch(10, 0.0, 0.0) == []
     assert pairer.rejected == 1 and 'pitch stamp = 10 ns is invalid: allowed > 10 ns' in \
-        pairer.last_reject
+        pairer.last_reject.message
     assert len(pairer.add_plunge(10, 0.0, 0.0)) == 1
     assert pairer.add_plunge(5, 0.0, 0.0) == [] and pairer.rejected == 2
 
@@ -264,7 +265,7 @@ def test_pairer_backward_jump_restarts_the_streams():
             t = 10_000_000_000 + i * 1_000_000
             out += pairer.add_plunge(t, float(rep), 0.0) + pairer.add_pitch(t, 0.0, 0.0)
     assert len(out) == 4000 and pairer.resets == 1 and pairer.rejected == 0
-    assert 'jumped back by 1.999 s' in pairer.last_reset
+    assert 'jumped back by 1.999 s' in pairer.last_reset.message
     assert [s.h for s in out[1999:2001]] == [0.0, 1.0]
     # a small step back is a reject, not a restart
     assert pairer.add_plunge(11_000_000_000, 0.0, 0.0) == [] and pairer.rejected == 1

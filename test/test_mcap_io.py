@@ -19,7 +19,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 import yaml
 
-from npam_ros import mcap_io
+from npam_ros.ros import rosbag as mcap_io
 
 REPO = Path(__file__).resolve().parent.parent
 T0 = 1_765_000_000_000_000_000
@@ -316,7 +316,7 @@ def test_full_disk_keeps_messages_and_writes_them_when_space_returns(tmp_path):
     script = textwrap.dedent(f'''
         import resource, signal, sys
         sys.path.insert(0, {str(REPO)!r})
-        from npam_ros import mcap_io
+        from npam_ros.ros import rosbag as mcap_io
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
         soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
         resource.setrlimit(resource.RLIMIT_FSIZE, (200_000, hard))
@@ -342,7 +342,7 @@ def test_bundled_bags_scale_and_readers():
     from mcap_ros2.reader import read_ros2_messages
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import get_typestore, Stores
-    from npam_ros.cases import thesis_case
+    from npam_ros.models.cases import thesis_case
     c, u = 0.03, 0.5
     for case in ('0002', '1003', '2000'):
         path = REPO / 'bags' / f'case_{case}.mcap'
@@ -379,7 +379,7 @@ def test_bundled_bags_scale_and_readers():
 def test_make_bags_with_reference_history(tmp_path):
     sys.path.insert(0, str(REPO / 'scripts'))
     import make_bags
-    from npam_ros.cases import thesis_case
+    from npam_ros.models.cases import thesis_case
     kin = thesis_case('1003').kinematics
     t = np.arange(0.0, 8 * kin.period, 7.4e-3)
     fx, fz = 0.1 * np.sin(kin.k * t), 0.5 + 0.3 * np.cos(kin.k * t)

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from npam_ros.momentum import (axial_induced_velocity, hover_induced_speed, induced_velocity,
-                               MomentumDomainError, residual, solve_disc)
+from npam_ros.models.momentum import (axial_induced_velocity, hover_induced_speed,
+                                      induced_velocity, MomentumDomainError, residual, solve_disc)
 
 
 def test_zero_force_gives_zero_induced_velocity():

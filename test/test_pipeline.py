@@ -9,13 +9,13 @@ import sys
 import numpy as np
 import pytest
 
-from npam_ros.cases import thesis_case
-from npam_ros.dimensional import Scale
-from npam_ros.estimator_core import EstimatorConfig, run_offline
-from npam_ros.force_history import ForceHistory, write_force_history
-from npam_ros.force_model import option2
-from npam_ros.mcap_io import BagReader
-from npam_ros.statistics import error_stats
+from npam_ros.models.cases import thesis_case
+from npam_ros.core.units import Scale
+from npam_ros.estimator import EstimatorConfig, run_offline
+from npam_ros.io.force_history import ForceHistory, write_force_history
+from npam_ros.models.npam import option2
+from npam_ros.ros.rosbag import BagReader
+from npam_ros.analysis.statistics import error_stats
 
 REPO = Path(__file__).resolve().parent.parent
 CASE_0002 = ('--param', "case:='0002'", '--param', 'nominal_theta_m:=0.0', '--param',
@@ -148,7 +148,7 @@ def test_replay_test_with_the_vortex_model_equals_its_offline_run(tmp_path):
 
 
 def test_settled_leaves_out_the_first_periods_and_names_the_allowed_range():
-    from npam_ros.pipeline import settled
+    from npam_ros.analysis.replay import settled
     period = 2.0
     t = np.arange(0.0, 6 * period + 1e-9, 0.01) + 10.0
     hist = ForceHistory(t, np.sin(t), np.cos(t))

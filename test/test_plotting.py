@@ -1,13 +1,13 @@
-"""Tests of npam_ros.plotting: the figures are written as valid, non-trivial PNGs."""
+"""Tests of npam_ros.analysis.plotting: the figures are written as valid, non-trivial PNGs."""
 
 import struct
 
 import numpy as np
 import pytest
 
-from npam_ros.force_history import ForceHistory
-from npam_ros.kinematics import Kinematics
-from npam_ros.plotting import plot_ct_cz, plot_forces_periods
+from npam_ros.io.force_history import ForceHistory
+from npam_ros.core.kinematics import Kinematics
+from npam_ros.analysis.plotting import plot_ct_cz, plot_forces_periods
 
 PNG_MAGIC = b'\x89PNG\r\n\x1a\n'
 

@@ -5,10 +5,10 @@ import math
 from hypothesis import assume, example, given, settings, strategies as st
 import numpy as np
 
-from npam_ros.coefficients import Coefficients
-from npam_ros.force_model import ConvergenceError, option1, option2
-from npam_ros.kinematics import Kinematics
-from npam_ros.momentum import induced_velocity, MomentumDomainError, residual
+from npam_ros.models.coefficients import Coefficients
+from npam_ros.models.npam import ConvergenceError, option1, option2
+from npam_ros.core.kinematics import Kinematics
+from npam_ros.models.momentum import induced_velocity, MomentumDomainError, residual
 
 kinematics = st.builds(
     Kinematics,

@@ -10,7 +10,7 @@ import sys
 
 import pytest
 
-from npam_ros import mcap_io
+from npam_ros.ros import rosbag as mcap_io
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from _io_support import finish, start, wait_for_line  # noqa: E402
@@ -26,10 +26,10 @@ def recorder_cmd(output: Path, topics: str = '[plunge_state,wrench]',
     args = ['--ros-args', '-p', f'topics:={topics}', '-p', f'output:={output}',
             '-p', 'discovery_period:=0.1', '-p', 'retry_period:=0.2'] + list(extra)
     if prelude:
-        code = (f'import sys; {prelude}; from npam_ros.nodes.recorder import main; '
+        code = (f'import sys; {prelude}; from npam_ros.ros.recorder import main; '
                 'sys.exit(main())')
         return [sys.executable, '-c', code] + args
-    return [sys.executable, '-m', 'npam_ros.nodes.recorder'] + args
+    return [sys.executable, '-m', 'npam_ros.ros.recorder'] + args
 
 
 def publisher_cmd(count: int, rate: float = 2000.0, extra=()) -> list:
@@ -205,7 +205,7 @@ def test_invalid_parameters_exit_2_with_one_clear_line(tmp_path):
              (['-p', f'output:={tmp_path / "exists"}'], 'already exists')]
     for extra, text in cases:
         args = ['-p', f'output:={tmp_path / "new"}'] + extra
-        proc = subprocess.run([sys.executable, '-m', 'npam_ros.nodes.recorder', '--ros-args']
+        proc = subprocess.run([sys.executable, '-m', 'npam_ros.ros.recorder', '--ros-args']
                               + args, env=ros_env(DOMAIN), capture_output=True, text=True,
                               timeout=30, cwd=os.path.dirname(HERE))
         assert proc.returncode == 2, (extra, proc.stderr)

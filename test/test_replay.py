@@ -12,7 +12,7 @@ from geometry_msgs.msg import WrenchStamped
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from npam_ros import mcap_io
+from npam_ros.ros import rosbag as mcap_io
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from _io_support import _fields, finish, REPO, ros_env, start, wait_for_line  # noqa: E402
@@ -20,7 +20,7 @@ from _io_support import _fields, finish, REPO, ros_env, start, wait_for_line  # 
 DOMAIN = 26
 SUPPORT = os.path.join(os.path.dirname(os.path.abspath(__file__)), '_io_support.py')
 T0 = 1_765_000_000_000_000_000
-REPLAY = [sys.executable, '-m', 'npam_ros.nodes.replay']
+REPLAY = [sys.executable, '-m', 'npam_ros.ros.replay']
 
 
 def make_bag(path: Path, n: int) -> Path:
@@ -145,7 +145,7 @@ def test_replay_into_recorder_round_trip(tmp_path):
     """Bundled bag → npam-replay → npam-recorder: the new bag holds the same messages."""
     source = Path(REPO) / 'bags' / 'case_0002.mcap'
     out = tmp_path / 'rerecorded'
-    rec = start([sys.executable, '-m', 'npam_ros.nodes.recorder', '--ros-args', '-p',
+    rec = start([sys.executable, '-m', 'npam_ros.ros.recorder', '--ros-args', '-p',
                  'topics:=[plunge_state,pitch_state]', '-p', f'output:={out}', '-p',
                  'discovery_period:=0.1'], DOMAIN, str(tmp_path / 'rec.log'))
     rep = start(REPLAY + [str(source), '--rate', '4', '--wait-for-subscribers', '1',

@@ -1,14 +1,14 @@
-"""Tests of npam_ros.statistics: ε_avg, ε_max, σ and model-vs-reference comparison."""
+"""Tests of npam_ros.analysis.statistics: ε_avg, ε_max, σ and model-vs-reference comparison."""
 
 import math
 
 import numpy as np
 import pytest
 
-from npam_ros.kinematics import Kinematics
-from npam_ros.statistics import (compare_coefficients, compare_forces, error_stats,
-                                 interpolate_onto, stroke_segments, thrust_coefficient,
-                                 vertical_coefficient)
+from npam_ros.core.kinematics import Kinematics
+from npam_ros.analysis.statistics import (compare_coefficients, compare_forces, error_stats,
+                                          interpolate_onto, stroke_segments, thrust_coefficient,
+                                          vertical_coefficient)
 
 
 def test_hand_worked_example():

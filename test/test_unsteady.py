@@ -1,4 +1,4 @@
-"""Closed-form checks of the unsteady terms and of the extended model (npam_ros.unsteady)."""
+"""Closed-form checks of the unsteady terms and the extended model (npam_ros.models.unsteady)."""
 
 import math
 
@@ -6,14 +6,15 @@ import numpy as np
 import pytest
 from scipy import special
 
-from npam_ros.kinematics import Kinematics
-from npam_ros.momentum import induced_velocity, InducedVelocity, residual
-from npam_ros.unsteady import (ADDED_MASS, added_mass_force, CausalDerivative,
-                               harmonic_accelerations, ExtendedConstants, ExtendedModel,
-                               garrick_heave_mean_thrust, jones_transfer, Motion,
-                               motion_basis, normal_velocity, periodic_filter,
-                               rotational_circulation, Terms, theodorsen, theodorsen_garrick,
-                               theodorsen_noncirculatory_lift, wagner_jones, WagnerFilter)
+from npam_ros.core.kinematics import Kinematics
+from npam_ros.models.momentum import induced_velocity, InducedVelocity, residual
+from npam_ros.models.unsteady import (ADDED_MASS, added_mass_force, CausalDerivative,
+                                      harmonic_accelerations, ExtendedConstants, ExtendedModel,
+                                      garrick_heave_mean_thrust, jones_transfer, Motion,
+                                      motion_basis, normal_velocity, periodic_filter,
+                                      rotational_circulation, Terms, theodorsen,
+                                      theodorsen_garrick, theodorsen_noncirculatory_lift,
+                                      wagner_jones, WagnerFilter)
 
 K = 1.41
 
@@ -339,7 +340,7 @@ def test_garrick_suction_quasi_steady_limit_is_glauert_a0_at_mid_chord():
 
 def test_travel_clock_lag_matches_jones_at_unit_speed_and_an_ode_solution():
     from scipy.integrate import solve_ivp
-    from npam_ros.unsteady import JONES_A, JONES_B, periodic_jones_travel
+    from npam_ros.models.unsteady import JONES_A, JONES_B, periodic_jones_travel
     k, n = K, 1000
     t = Kinematics(k=k).period_samples(n)
     y = np.array([0.3 + np.cos(k * t) + 0.4 * np.sin(2 * k * t), np.sin(k * t)])
@@ -398,7 +399,7 @@ def test_extended_model_with_theory_constants_reduces_to_theodorsen_at_small_amp
 
 
 def test_added_mass_moment_energy_balance_and_theodorsen_limit():
-    from npam_ros.unsteady import ADDED_INERTIA, added_mass_moment
+    from npam_ros.models.unsteady import ADDED_INERTIA, added_mass_moment
     kin = Kinematics.from_degrees(h0=0.8, k=1.2, theta_m_deg=10, theta0_deg=35, phi_deg=80,
                                   beta_deg=15)
     pivot = 0.3

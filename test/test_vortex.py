@@ -1,4 +1,4 @@
-"""The discrete-vortex model (npam_ros.vortex) against closed forms and linear theory."""
+"""The discrete-vortex model (npam_ros.models.vortex) against closed forms and linear theory."""
 
 import math
 
@@ -6,12 +6,13 @@ import numpy as np
 import pytest
 from scipy import integrate
 
-from npam_ros.kinematics import Kinematics
-from npam_ros.unsteady import theodorsen_garrick, wagner_jones
-from npam_ros.vortex import (blob_velocity, bound_circulation, bound_impulse,
-                             fourier_coefficients, friction_force, naca_thickness_slope,
-                             node_circulations, periodic_forces, relaxed_sheet, simulate,
-                             thickness_force, VortexParams, XI)
+from npam_ros.core.kinematics import Kinematics
+from npam_ros.models.unsteady import theodorsen_garrick, wagner_jones
+from npam_ros.core.section import naca_thickness_slope
+from npam_ros.models.vortex import (blob_velocity, bound_circulation, bound_impulse,
+                                    fourier_coefficients, friction_force, node_circulations,
+                                    periodic_forces, relaxed_sheet, simulate, thickness_force,
+                                    VortexParams, XI)
 
 INVISCID_ATTACHED = dict(lesp_crit=math.inf, friction=0.0)
 

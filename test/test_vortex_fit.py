@@ -7,17 +7,21 @@ import math
 import numpy as np
 import pytest
 
-from npam_ros.extended_fit import CaseScore, load_reference_cases
-from npam_ros.force_history import ForceHistory, write_force_history
-from npam_ros.kinematics import Kinematics
-from npam_ros.statistics import ErrorStats
-from npam_ros.vortex import BLASIUS, periodic_forces, simulate, VortexParams
-from npam_ros.vortex_fit import (add_viscous, adopted, choose_lesp, chord_frame, DATA,
-                                 DEFAULT_CONSTANTS, disc_velocity, from_chord_frame,
-                                 leave_one_out, load_cache, load_constants, measured_friction,
-                                 measured_kutta, measured_studies, measured_suction, save_cache,
-                                 SECTION_THICKNESS, selection, simulate_grid, Study,
-                                 StudyResult, viscous_cases, viscous_file, where_the_error_is)
+from npam_ros.analysis.extended_fit import CaseScore, load_reference_cases
+from npam_ros.io.force_history import ForceHistory, write_force_history
+from npam_ros.core.kinematics import Kinematics
+from npam_ros.analysis.statistics import ErrorStats
+from npam_ros.models.vortex import BLASIUS, periodic_forces, simulate, VortexParams
+from npam_ros.analysis.vortex_fit import (add_viscous, adopted, choose_lesp, chord_frame, DATA,
+                                          disc_velocity, from_chord_frame, leave_one_out,
+                                          load_cache, measured_friction, measured_kutta,
+                                          measured_studies, measured_suction, save_cache,
+                                          selection, simulate_grid, Study, StudyResult,
+                                          viscous_cases, where_the_error_is)
+from npam_ros.core.section import SECTION_THICKNESS
+from npam_ros.io.force_history import viscous_file
+from npam_ros.models.constants import DEFAULT_VORTEX as DEFAULT_CONSTANTS, \
+    load_vortex as load_constants
 
 
 def _score(ct, cz):
@@ -112,8 +116,8 @@ def test_shipped_vortex_model_off_the_grid_beats_the_shipped_extended_model():
     Measured: 0.141–0.251 / 0.432–0.638 per run, mean 0.205 / 0.556 against
     the extended model's 0.268 / 0.658 (docs/vortex_model.md).
     """
-    from npam_ros.extended_defaults import load_extended
-    from npam_ros.extended_fit import score
+    from npam_ros.models.constants import load_extended
+    from npam_ros.analysis.extended_fit import score
     cases = load_reference_cases(DATA / 'offgrid', names=())
     prm = load_constants()
     ext = load_extended().model
@@ -136,7 +140,7 @@ def test_disc_velocity_of_a_thrusting_symmetric_case_is_a_jet_like_momentum_theo
     zero in both (the wake's to 0.01).  Measured: u 0.126 (wake) against
     0.114 (momentum theory).
     """
-    from npam_ros.extended_fit import load_reference_cases as load
+    from npam_ros.analysis.extended_fit import load_reference_cases as load
     case = next(c for c in load(DATA) if c.name == '0002')
     d = disc_velocity(case, load_constants())
     assert d['fx'] < 0.0 and d['u_wake'] > 0.0 and d['u_mt'] > 0.0
@@ -242,7 +246,7 @@ def test_thickness_force_accounts_for_the_resolved_chordwise_pressure_force():
     (0005), 0.332 → 0.181 (2002); correlation of the term with the flat plate's error
     0.83, 0.97, 0.83.
     """
-    from npam_ros.statistics import interpolate_onto
+    from npam_ros.analysis.statistics import interpolate_onto
     prm = load_constants()
     cases = [c for c in load_reference_cases(DATA) if c.name in ('0000', '0005', '2002')]
     visc = viscous_cases(DATA / 'viscous', cases)
@@ -271,7 +275,7 @@ def test_thickness_force_accounts_for_the_resolved_chordwise_pressure_force():
 def test_cache_keys_name_the_thickness_revision_and_keep_flat_plate_keys():
     """A flat-plate key is the parameters alone (runs stored before the term keep theirs);
     a key with a thickness names the term's revision, so a code change cannot reuse it."""
-    from npam_ros.vortex_fit import run_key, THICKNESS_REVISION
+    from npam_ros.analysis.vortex_fit import run_key, THICKNESS_REVISION
     flat = json.loads(run_key('1003', VortexParams()).split('|', 1)[1])
     assert 'thickness' not in flat and 'thickness_revision' not in flat
     thick = json.loads(run_key('1003', VortexParams(thickness=0.12)).split('|', 1)[1])

@@ -8,7 +8,7 @@ import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
-from npam_ros.wire import parse_joint_state, wrench_stamped
+from npam_ros.io.cdr import parse_joint_state, wrench_stamped
 
 finite = st.floats(allow_nan=False, allow_infinity=False)
 any_float = st.floats(allow_nan=True, allow_infinity=True)

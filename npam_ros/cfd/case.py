@@ -2,7 +2,7 @@
 
 Frames and signs
 ----------------
-* Our frame: x downstream, z up, pitch θ nose-up positive (npam_ros.kinematics).
+* Our frame: x downstream, z up, pitch θ nose-up positive (npam_ros.core.kinematics).
 * Simulation plane: OpenFOAM x = our x, OpenFOAM y = our z (up); OpenFOAM z is
   the empty (span) direction.  So ``F̂z = F_y(OpenFOAM) / (ρ U² c span)``.
 * A nose-up pitch raises the leading edge (at x = 0) and lowers the trailing
@@ -27,8 +27,8 @@ from typing import Dict, Optional, Tuple
 
 import numpy as np
 
-from ..kinematics import Kinematics
-from .mesh import LEVELS, MeshLevel, build_polymesh, write_polymesh
+from npam_ros.core.kinematics import Kinematics
+from npam_ros.cfd.mesh import LEVELS, MeshLevel, build_polymesh, write_polymesh
 
 #: The 18 cases of the thesis's table 3.1: name -> (θm [deg], φ [deg]).
 CASES: Dict[str, Tuple[float, float]] = {

@@ -28,10 +28,7 @@ from typing import Dict, List, Tuple
 
 import numpy as np
 
-#: NACA 4-digit thickness coefficients (open trailing edge, the classical set).
-NACA_COEFFS_OPEN = (0.2969, -0.1260, -0.3516, 0.2843, -0.1015)
-#: Closed trailing edge variant (last coefficient -0.1036), used by the mesh.
-NACA_COEFFS_CLOSED = (0.2969, -0.1260, -0.3516, 0.2843, -0.1036)
+from npam_ros.core.section import naca_thickness
 
 
 @dataclass(frozen=True)
@@ -72,17 +69,6 @@ LEVELS: Dict[str, MeshLevel] = {
     'L1': MeshLevel('L1', 256, 84, 1.0e-3, steps_per_period=6000),
     'L2': MeshLevel('L2', 360, 120, 7.0e-4, steps_per_period=9000),
 }
-
-
-def naca_thickness(x: np.ndarray, t: float = 0.12,
-                   coeffs: Tuple[float, ...] = NACA_COEFFS_CLOSED) -> np.ndarray:
-    """Half thickness ``y_t(x)`` of a symmetric NACA 4-digit section [c].
-
-    ``y_t = 5 t (a0 sqrt(x) + a1 x + a2 x^2 + a3 x^3 + a4 x^4)``, ``0 <= x <= 1``.
-    """
-    x = np.clip(np.asarray(x, dtype=float), 0.0, 1.0)
-    a0, a1, a2, a3, a4 = coeffs
-    return 5.0 * t * (a0 * np.sqrt(x) + x * (a1 + x * (a2 + x * (a3 + x * a4))))
 
 
 def _naca_loop(beta: np.ndarray) -> np.ndarray:

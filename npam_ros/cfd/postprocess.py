@@ -17,7 +17,9 @@ from typing import Dict, Iterable, List, Optional, Tuple
 
 import numpy as np
 
-from ..kinematics import Kinematics
+from npam_ros.analysis.fitting import fit_cd_alpha2, fit_cl_constant, lift_drag_from_forces
+from npam_ros.core.kinematics import Kinematics
+from npam_ros.io.force_history import COMPACT_FORMAT, ForceHistory, write_force_history as write
 
 
 def parse_force_dat(text: str) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -67,12 +69,6 @@ def merge_segments(segments: Iterable[Tuple[float, np.ndarray, np.ndarray]]
 
 PARTS = ('total', 'pressure', 'viscous')
 """Parts of an OpenFOAM force: their sum, the pressure and the viscous (wall shear) part."""
-
-
-def viscous_file(csv_path) -> str:
-    """Where the wall-shear part of a run's CSV is: ``<dir>/viscous/<name>.csv``."""
-    return os.path.join(os.path.dirname(os.fspath(csv_path)), 'viscous',
-                        os.path.basename(os.fspath(csv_path)))
 
 
 def _read_run_dat(run_dir: str, stem: str, part: str = 'total') -> Tuple[np.ndarray, np.ndarray]:
@@ -138,10 +134,9 @@ def write_force_history(path: str, t: np.ndarray, fx: np.ndarray, fz: np.ndarray
                         m: Optional[np.ndarray] = None) -> str:
     """Write a run's forces as the library's compact ``npam-force-history v1`` CSV.
 
-    :func:`npam_ros.force_history.write_force_history` with
-    :data:`~npam_ros.force_history.COMPACT_FORMAT` (docs/force_history_format.md).
+    :func:`npam_ros.io.force_history.write_force_history` with
+    :data:`~npam_ros.io.force_history.COMPACT_FORMAT` (docs/force_history_format.md).
     """
-    from ..force_history import COMPACT_FORMAT, ForceHistory, write_force_history as write
     hist = ForceHistory(np.asarray(t, float), np.asarray(fx, float), np.asarray(fz, float),
                         None if h is None else np.asarray(h, float),
                         None if theta is None else np.asarray(theta, float),
@@ -175,9 +170,8 @@ def thesis_constants(t: np.ndarray, fx: np.ndarray, fz: np.ndarray,
     """Cl±, K1, K2 of thesis eqs. 3.3-3.6 over the given samples (quick check).
 
     Cl± are the means of Cl where α_eff ≷ 0 and ``Cd ≈ K1 + K2 α_eff²`` by
-    least squares — the library's :mod:`npam_ros.fitting`, applied to a slice.
+    least squares — the library's :mod:`npam_ros.analysis.fitting`, applied to a slice.
     """
-    from ..fitting import fit_cd_alpha2, fit_cl_constant, lift_drag_from_forces
     ld = lift_drag_from_forces(t, fx, fz, kin)
     cl = fit_cl_constant(ld.alpha_eff, ld.cl)
     cd = fit_cd_alpha2(ld.alpha_eff, ld.cd)

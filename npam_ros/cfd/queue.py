@@ -2,9 +2,9 @@
 
 Usage::
 
-    python -m npam_ros.cfd.queue --cases all --periods 6 --jobs 2
-    python -m npam_ros.cfd.queue --cases 1003 2000 --periods 6 --level L1
-    python -m npam_ros.cfd.queue --status --cases all
+    npam study cfd --cases all --periods 6 --jobs 2
+    npam study cfd --cases 1003 2000 --periods 6 --level L1
+    npam study cfd --status --cases all
 
 ``--jobs N`` runs N cases at once (one pimpleFoam, one core, each); every
 case is run under a lock in its run directory, so queues started with
@@ -22,7 +22,6 @@ quarter-chord pivot, default Δt) or ``npam_ros/data/reference/studies/
 
 from __future__ import annotations
 
-import argparse
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 import fcntl
@@ -35,14 +34,15 @@ import subprocess
 import sys
 import threading
 import time
-from typing import Dict, Iterator, List, Optional
+from typing import Dict, Iterator, List
 
 import numpy as np
 
-from .case import (CALIBRATION, CASES, CaseConfig, OFF_GRID, checkpoint_interval,
-                   every_whole,
-                   write_case, write_control)
-from . import postprocess as pp
+from npam_ros.cfd.case import (CALIBRATION, CaseConfig, OFF_GRID, checkpoint_interval,
+                               every_whole, write_case, write_control)
+from npam_ros.cfd import postprocess as pp
+from npam_ros.core.resources import REFERENCE_DIR
+from npam_ros.io.force_history import viscous_file
 
 #: Base (production) configuration whose results go to ``reference/<case>.*``.
 BASE_LEVEL = 'L0'
@@ -65,8 +65,7 @@ def run_dir(cfg: CaseConfig) -> str:
 
 def reference_dir() -> str:
     """``npam_ros/data/reference`` inside the package."""
-    return os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
-                        'data', 'reference')
+    return str(REFERENCE_DIR)
 
 
 def output_stem(cfg: CaseConfig) -> str:
@@ -366,7 +365,7 @@ def write_viscous_part(cdir: str, cfg: CaseConfig, stem: str, mask: np.ndarray,
     t, fv = t[sel], fv[sel]
     fx, fz = pp.nondimensional(fv, cfg.span)
     ts = t[mask]
-    path = pp.viscous_file(stem + '.csv')
+    path = viscous_file(stem + '.csv')
     os.makedirs(os.path.dirname(path), exist_ok=True)
     kin = cfg.kinematics
     return pp.write_force_history(path, ts, fx[mask], fz[mask], kin.plunge(ts), kin.pitch(ts),
@@ -374,46 +373,23 @@ def write_viscous_part(cdir: str, cfg: CaseConfig, stem: str, mask: np.ndarray,
                                    'part': 'viscous (wall shear) only; pressure = total - this'})
 
 
-def main(argv: Optional[List[str]] = None) -> int:
-    """Command-line entry point."""
-    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    ap.add_argument('--cases', nargs='+', default=['1003'],
-                    help='case names from table 3.1, or "all"')
-    ap.add_argument('--periods', type=int, default=6)
-    ap.add_argument('--level', default=BASE_LEVEL)
-    ap.add_argument('--pivot', type=float, default=BASE_PIVOT, help='pitch axis x/c')
-    ap.add_argument('--steps-per-period', type=int, default=None)
-    ap.add_argument('--samples', type=int, default=SAMPLES_PER_PERIOD,
-                    help='CSV samples per period (>= 200)')
-    ap.add_argument('--status', action='store_true', help='print status and exit')
-    ap.add_argument('--postprocess-only', action='store_true',
-                    help='rewrite CSV/JSON of finished runs without running')
-    ap.add_argument('--no-progress', action='store_true')
-    ap.add_argument('--jobs', type=int, default=1,
-                    help='cases run at once, one pimpleFoam (one core) each (default 1)')
-    args = ap.parse_args(argv)
-    if args.jobs < 1:
-        ap.error(f'--jobs = {args.jobs} is invalid: allowed >= 1')
-    names = sorted(CASES) if args.cases == ['all'] else args.cases
-    cfgs = [CaseConfig(c, args.level, args.periods, args.pivot, args.steps_per_period)
-            for c in names]
-    if args.status:
-        for cfg in cfgs:
-            print(status_line(cfg))
-        return 0
+def run_queue(cfgs: List[CaseConfig], jobs: int = 1, samples: int = SAMPLES_PER_PERIOD,
+              postprocess_only: bool = False, progress: bool = True) -> int:
+    """Run ``cfgs``, ``jobs`` at once (one pimpleFoam, one core, each); 1 if any failed."""
+    if jobs < 1:
+        raise ValueError(f'--jobs = {jobs} is invalid: allowed >= 1')
     slots = queue.Queue()
-    for i in range(args.jobs):
+    for i in range(jobs):
         slots.put(i)
 
     def one(cfg: CaseConfig) -> str:
         slot = slots.get()
         try:
-            return process_case(cfg, args.samples, args.postprocess_only,
-                                not args.no_progress, slot)
+            return process_case(cfg, samples, postprocess_only, progress, slot)
         finally:
             slots.put(slot)
     results: List[str] = []
-    with ThreadPoolExecutor(args.jobs) as pool:
+    with ThreadPoolExecutor(jobs) as pool:
         futures = [pool.submit(one, cfg) for cfg in cfgs]
         try:
             for fut in futures:
@@ -455,8 +431,3 @@ def process_case(cfg: CaseConfig, samples: int = SAMPLES_PER_PERIOD,
             return 'finished'
         print(f'[queue] not finished: {status_line(cfg)}', flush=True)
         return 'unfinished'
-
-
-if __name__ == '__main__':
-    np.seterr(all='ignore')
-    sys.exit(main())

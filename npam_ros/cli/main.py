@@ -1,0 +1,536 @@
+"""The ``npam`` command: predict, fit and compare from the shell.
+
+Sub-commands (``npam <cmd> --help`` for all options):
+
+* ``npam predict --case 1003 --option 2 --e-model constant`` — run NPAM on
+  a thesis case (or explicit kinematics/coefficients); prints a table, and
+  with ``--plot out.png`` draws Ct and Cz over a period (thesis figs.
+  4.1–4.12), with ``--reference REF`` against a reference force history.
+* ``npam fit FORCES`` — chapter-3 constants and statistics of a force
+  history (docs/force_history_format.md).
+* ``npam compare --reference REF`` — ε_avg, ε_max, σ of Ct and Cz of a model
+  (NPAM run, ``--model`` force history, or ``--bag`` recording) against a
+  reference, overall and per stroke.
+
+Every sub-command takes ``--json`` for machine-readable output.  Bad input
+prints one line ``npam: error: …`` and exits with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+from pathlib import Path
+from typing import List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from npam_ros.analysis.comparison import compare_to_reference, fold_one_period, \
+    reference_period
+from npam_ros.analysis.fitting import fit_all
+from npam_ros.analysis.plotting import plot_ct_cz, plot_forces_periods
+from npam_ros.analysis.dns_report import default_reference_dir, write_report
+from npam_ros.cli import study
+from npam_ros.cli.common import CliError, stats_rows, stroke_rows, table
+from npam_ros.cli.replay import cmd_demo, cmd_replay_test
+from npam_ros.core.conventions import fx_from_thrust, fz_from_vertical, thrust_coefficient, \
+    vertical_coefficient
+from npam_ros.core.kinematics import Kinematics
+from npam_ros.io.bag_forces import bag_provenance, check_bag_period, \
+    kinematics_from_provenance, model_from_bag, reference_from_bag
+from npam_ros.io.force_history import (check_reference, ForceHistory, last_periods,
+                                       read_force_history, write_force_history)
+from npam_ros.models import cases
+from npam_ros.models.coefficients import Coefficients
+from npam_ros.models.constants import DEFAULT_VORTEX, load_extended, load_vortex
+from npam_ros.models.npam import DEFAULT_SAMPLES, NpamResult, predict
+from npam_ros.models.results import PeriodForces
+from npam_ros.models.vortex import periodic_forces
+from npam_ros.estimator.parameters import params_yaml
+from npam_ros.ros import dds_profile
+
+DEFAULT_CASE = '1003'
+KIN_FLAGS = ('k', 'h0', 'theta_m_deg', 'theta0_deg', 'phi_deg', 'beta_deg')
+COEFF_FLAGS = ('cl_pos', 'cl_neg', 'k1', 'k2', 'cd_pos', 'cd_neg')
+
+
+# ---------------------------------------------------------------------------
+# argument helpers
+
+def _add_model_args(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group('model', 'a thesis case, optionally overridden field by field')
+    g.add_argument('--case', default=None,
+                   help=f'thesis case {cases.CASE_NAMES[0]}…{cases.CASE_NAMES[-1]} '
+                        f'(default {DEFAULT_CASE}, or the reference file\'s case)')
+    g.add_argument('--option', type=int, choices=(1, 2), default=2,
+                   help='NPAM option: 1 = mean forces in, 2 = iterate (default 2)')
+    g.add_argument('--e-model', choices=('constant', 'parabolic'), default='constant',
+                   help='efficiency model (default constant)')
+    g.add_argument('--mean-fx', type=float, help='Option 1 input mean Fx_hat')
+    g.add_argument('--mean-fz', type=float, help='Option 1 input mean Fz_hat')
+    g.add_argument('--samples', type=int, default=DEFAULT_SAMPLES,
+                   help='samples per period (default 2000)')
+    g.add_argument('--tol', type=float, default=1e-8, help='Option 2 tolerance')
+    k = p.add_argument_group('explicit kinematics (override the case)')
+    k.add_argument('--k', type=float, help='reduced frequency k = 2 pi f c / U')
+    k.add_argument('--h0', type=float, help='plunge amplitude h0/c')
+    k.add_argument('--theta-m-deg', type=float, help='mean pitch [deg]')
+    k.add_argument('--theta0-deg', type=float, help='pitch amplitude [deg]')
+    k.add_argument('--phi-deg', type=float, help='pitch phase ahead of plunge [deg]')
+    k.add_argument('--beta-deg', type=float, help='stroke-plane tilt [deg]')
+    c = p.add_argument_group('explicit coefficients (override the case)')
+    c.add_argument('--cl-pos', type=float, help='Cl for alpha_eff > 0 (table 3.5)')
+    c.add_argument('--cl-neg', type=float, help='Cl for alpha_eff < 0 (table 3.5)')
+    c.add_argument('--k1', type=float, help='Cd = K1 + K2 alpha^2: K1 (table 3.3)')
+    c.add_argument('--k2', type=float, help='Cd = K1 + K2 alpha^2: K2 [1/rad^2]')
+    c.add_argument('--cd-pos', type=float, help='mean Cd for alpha_eff > 0 (table 3.11)')
+    c.add_argument('--cd-neg', type=float, help='mean Cd for alpha_eff < 0 (table 3.11)')
+
+
+def _add_output_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument('--json', action='store_true', help='print JSON instead of a table')
+    p.add_argument('--plot', metavar='PNG', help='write a figure to this PNG file')
+
+
+def model_from_args(args, reference: Optional[ForceHistory] = None
+                    ) -> Tuple[str, Kinematics, Coefficients]:
+    """Resolve case, kinematics and coefficients from the flags (flags override)."""
+    name = args.case
+    if name is None and reference is not None:
+        name = reference.metadata.get('case')
+    name = name or DEFAULT_CASE
+    case = cases.thesis_case(name)
+    base = case.kinematics
+    if reference is not None and reference.kinematics is not None and args.case is None:
+        base = reference.kinematics
+    kin_vals = {'k': base.k, 'h0': base.h0, 'theta_m_deg': math.degrees(base.theta_m),
+                'theta0_deg': math.degrees(base.theta0), 'phi_deg': math.degrees(base.phi),
+                'beta_deg': math.degrees(base.beta)}
+    kin_vals.update({f: getattr(args, f) for f in KIN_FLAGS if getattr(args, f) is not None})
+    kin = Kinematics.from_degrees(**kin_vals)
+    coeff_vals = {f: getattr(case.coefficients, f) for f in COEFF_FLAGS}
+    coeff_vals.update({f: getattr(args, f) for f in COEFF_FLAGS
+                       if getattr(args, f) is not None})
+    return name, kin, Coefficients(**coeff_vals)
+
+
+def _reference_means(ref: ForceHistory, kin: Kinematics) -> Tuple[float, float, str]:
+    """Mean forces of the reference over its last (up to 5) periods (section 3.2.1)."""
+    one = reference_period(ref, kin)
+    n = one.metadata.get('phase_averaged_periods')
+    what = f'reference, mean of last {n} period(s)' if n else 'reference, all samples'
+    return float(np.mean(one.fx_hat)), float(np.mean(one.fz_hat)), what
+
+
+def run_model(args, kin: Kinematics, coeffs: Coefficients, name: str,
+              reference: Optional[ForceHistory]) -> Tuple[NpamResult, str]:
+    """Run NPAM; for Option 1 pick the input mean forces and say where they came from."""
+    source = ''
+    means = None
+    if args.mean_fx is not None or args.mean_fz is not None:
+        if args.mean_fx is None or args.mean_fz is None:
+            raise CliError('--mean-fx and --mean-fz go together: give both or neither')
+        means, source = (args.mean_fx, args.mean_fz), 'command line'
+    elif args.option == 1:
+        ref = reference if reference is not None else _bundled(name)
+        if ref is not None:
+            mfx, mfz, source = _reference_means(ref, kin)
+            means = (mfx, mfz)
+        else:
+            r2 = predict(kin, coeffs, 2, args.e_model, None, args.samples, args.tol)
+            means = (r2.mean_fx, r2.mean_fz)
+            source = 'Option 2 fixed point (no reference data for this case)'
+    result = predict(kin, coeffs, args.option, args.e_model, means, args.samples, args.tol)
+    return result, source
+
+
+def _bundled(name: str) -> Optional[ForceHistory]:
+    path = cases.reference_path(name)
+    return read_force_history(path) if path is not None else None
+
+
+def _load_reference(path: Optional[str]) -> Optional[ForceHistory]:
+    if path is None:
+        return None
+    p = Path(path)
+    if p.suffix == '.mcap' or p.is_dir():
+        return reference_from_bag(p)
+    return read_force_history(p)
+
+
+# ---------------------------------------------------------------------------
+# output helpers
+
+def _deg(rad: float) -> float:
+    return round(math.degrees(rad), 10)
+
+
+def _result_dict(name, r: NpamResult, source: str) -> dict:
+    kin = r.kinematics
+    return {
+        'case': name, 'option': r.option, 'e_model': r.e_model,
+        'kinematics': {'k': kin.k, 'h0': kin.h0, 'theta_m_deg': _deg(kin.theta_m),
+                       'theta0_deg': _deg(kin.theta0),
+                       'phi_deg': _deg(kin.phi), 'beta_deg': _deg(kin.beta)},
+        'converged': r.converged, 'iterations': r.iterations,
+        'mean_fx_in': r.mean_fx_in, 'mean_fz_in': r.mean_fz_in,
+        'mean_fx': r.mean_fx, 'mean_fz': r.mean_fz,
+        'mean_ct': thrust_coefficient(r.mean_fx), 'mean_cz': vertical_coefficient(r.mean_fz),
+        'u_i': r.induced.u, 'w_i': r.induced.w, 'cl0': r.cl0,
+        'mean_force_source': source or None,
+        'samples': int(r.t.size),
+    }
+
+
+def _result_rows(d: dict) -> List[Tuple[str, str]]:
+    k = d['kinematics']
+    rows = [('case', f"{d['case']}  (k {k['k']:.4g}, h0/c {k['h0']:.4g}, theta_m "
+                     f"{k['theta_m_deg']:.4g} deg, theta0 {k['theta0_deg']:.4g} deg, "
+                     f"phi {k['phi_deg']:.4g} deg)"),
+            ('model', f"NPAM Option {d['option']}, E model {d['e_model']}"),
+            ('converged', f"{d['converged']} in {d['iterations']} iteration(s)"),
+            ('mean Fx_hat, Fz_hat', f"{d['mean_fx']:+.6f}  {d['mean_fz']:+.6f}"),
+            ('mean Ct, Cz', f"{d['mean_ct']:+.6f}  {d['mean_cz']:+.6f}"),
+            ('induced u_i, w_i', f"{d['u_i']:+.6f}  {d['w_i']:+.6f}  (units of U_inf)")]
+    if d['cl0'] is not None:
+        rows.append(('C_L0 (eq. 2.43)', f"{d['cl0']:.6f}"))
+    if d['mean_force_source']:
+        rows.append(('input mean forces', f"{d['mean_fx_in']:+.6f}  {d['mean_fz_in']:+.6f}  "
+                                          f"({d['mean_force_source']})"))
+    return rows
+
+
+def _plot(path, title, kin, series, reference_label=None):
+    t = kin.period_samples(DEFAULT_SAMPLES)
+    return plot_ct_cz(t, kin.period, series, h_hat=kin.plunge(t), path=path, title=title,
+                      reference_label=reference_label)
+
+
+# ---------------------------------------------------------------------------
+# sub-commands
+
+def _extended_prediction(args, kin: Kinematics, means) -> Tuple[object, dict, str]:
+    """The shipped (or ``--extended-file``) extended model at ``kin``; Option 1: v_i from means."""
+    ext = load_extended(args.extended_file)
+    r = ext.model.predict(kin, args.samples, means if args.option == 1 else None)
+    d = {'model': f'extended ({ext.label})', 'extended_file': ext.path,
+         'fitted_on': list(ext.fitted_on), 'converged': r.converged,
+         'iterations': r.iterations, 'ext_mean_fx': r.mean_fx, 'ext_mean_fz': r.mean_fz,
+         'ext_mean_ct': thrust_coefficient(r.mean_fx),
+         'ext_mean_cz': vertical_coefficient(r.mean_fz),
+         'ext_u_i': r.induced.u, 'ext_w_i': r.induced.w}
+    return r, d, f'extended model ({ext.label})'
+
+
+def _vortex_prediction(args, kin: Kinematics) -> Tuple[object, dict, str]:
+    """The vortex model (shipped or ``--vortex-file`` parameters) at ``kin``, pivot c/4."""
+    params = load_vortex(args.vortex_file)
+    r = PeriodForces(*periodic_forces(kin, params, 0.25))
+    d = {'model': 'vortex (LDVM)', 'vortex_file': str(args.vortex_file or DEFAULT_VORTEX),
+         'lesp_crit': params.lesp_crit, 'friction': params.friction,
+         'reynolds': params.reynolds, 'vortex_mean_ct': float(r.ct.mean()),
+         'vortex_mean_cz': float(r.cz.mean())}
+    return r, d, f'vortex model (LESP_c {params.lesp_crit:g})'
+
+
+def cmd_predict(args) -> int:
+    """``npam predict``: NPAM (or the extended model), reported and compared with a reference."""
+    ref = _load_reference(args.reference)
+    name, kin, coeffs = model_from_args(args, ref)
+    r, source = run_model(args, kin, coeffs, name, ref)
+    out = _result_dict(name, r, source)
+    series = {f'NPAM option {r.option} ({r.e_model})': (r.t, r.ct, r.cz)}
+    if args.model == 'extended':   # NPAM above chose the Option 1 means; the extended model
+        ext, extra, label = _extended_prediction(args, kin, (r.mean_fx_in, r.mean_fz_in))
+        out.update(extra)
+        series[label] = (ext.t, ext.ct, ext.cz)
+        r = ext                     # compared, written and plotted from here on
+    elif args.model == 'vortex':
+        vor, extra, label = _vortex_prediction(args, kin)
+        out.update(extra)
+        series[label] = (vor.t, vor.ct, vor.cz)
+        r = vor
+    comp = None
+    if ref is not None:
+        for w in check_reference(ref, kin, f'reference {args.reference}', r.fx, r.fz):
+            print(f'npam: warning: {w}', file=sys.stderr)
+        ref1 = reference_period(ref, kin)
+        comp = compare_to_reference(r.t, r.ct, r.cz, ref1, kin)
+        out['comparison'] = comp.as_dict()
+        series['reference'] = (ref1.t_hat, ref1.ct, ref1.cz)
+    title = (f'Case {name}: NPAM Option {args.option}, E {args.e_model}'
+             + {'extended': ' and the extended model',
+                'vortex': ' and the vortex model'}.get(args.model, ''))
+    if args.csv:
+        meta = {'case': name, 'source': 'npam_ros ' + (out['model'] if args.model != 'npam'
+                                                       else f'NPAM option {args.option} E '
+                                                       f'{args.e_model}')}
+        write_force_history(args.csv, ForceHistory(r.t, r.fx, r.fz, kin.plunge(r.t),
+                                                   kin.pitch(r.t), metadata=meta,
+                                                   kinematics=kin))
+        out['csv'] = str(args.csv)
+    if args.plot:
+        out['plot'] = _plot(args.plot, title, kin, series, 'reference')
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    rows = _result_rows(out)
+    if args.model == 'extended':
+        rows += [('extended model', f"{out['model']}, fitted on {len(out['fitted_on'])} case(s)"),
+                 ('  converged', f"{out['converged']} in {out['iterations']} iteration(s)"),
+                 ('  mean Ct, Cz', f"{out['ext_mean_ct']:+.6f}  {out['ext_mean_cz']:+.6f}"),
+                 ('  induced u_i, w_i', f"{out['ext_u_i']:+.6f}  {out['ext_w_i']:+.6f}")]
+    if comp is not None:
+        rows += [('vs reference', args.reference)] + stats_rows(comp)
+    if args.csv:
+        rows.append(('forces written to', str(args.csv)))
+    if args.plot:
+        rows.append(('plot written to', out['plot']))
+    print(table(rows))
+    return 0
+
+
+def cmd_fit(args) -> int:
+    """``npam fit``: chapter-3 constants and statistics of a force history."""
+    hist = read_force_history(args.forces)
+    kin = hist.kinematics
+    if kin is None:
+        kin = model_from_args(args)[1]
+    data = hist
+    if args.periods is not None:
+        data = last_periods(hist, kin.period, args.periods)
+    fit = fit_all(data, kin)
+    out = fit.as_dict()
+    name = hist.metadata.get('case')
+    thesis = cases.thesis_case(name) if name in cases.CASE_NAMES else None
+    if args.plot:
+        out['plot'] = plot_forces_periods(hist, kin.period, path=args.plot,
+                                          title=f'{name or args.forces}: F_hat over periods')
+    if args.json:
+        out['case'] = name
+        print(json.dumps(out, indent=2, default=float))
+        return 0
+    rows = [('file', f'{args.forces} ({fit.n_samples} samples, {fit.n_pos} with '
+                     f'alpha_eff > 0)')]
+    pairs = [('Cl+ (table 3.5)', fit.cl_pos, 'cl_pos'), ('Cl- (table 3.5)', fit.cl_neg, 'cl_neg'),
+             ('K1 (table 3.3)', fit.k1_alpha2, 'k1'), ('K2 (table 3.3)', fit.k2_alpha2, 'k2'),
+             ('Cd+ (table 3.11)', fit.cd_cut_pos, 'cd_pos'),
+             ('Cd- (table 3.11)', fit.cd_cut_neg, 'cd_neg'),
+             ('E+ (table 3.12)', fit.e_pos, 'e_pos'), ('E- (table 3.12)', fit.e_neg, 'e_neg')]
+    for label, value, key in pairs:
+        extra = f'   thesis {thesis.extras[key]:+.4f}' if thesis is not None else ''
+        rows.append((label, f'{value:+.4f}{extra}'))
+    for label, st in (('Cl = 2 pi alpha (3.2)', fit.stats_cl_linear),
+                      ('Cd = K1+K2 alpha^2 (3.4)', fit.stats_cd_alpha2),
+                      ('Cl constant (3.6)', fit.stats_cl_constant),
+                      ('Cd = K1+K2 Cl^2 (3.9)', fit.stats_cd_cl2),
+                      ('E constant (3.13)', fit.stats_e_constant),
+                      ('E = Cl/Cd(alpha^2) (3.14)', fit.stats_e_parabolic)):
+        rows.append((label, f'eps_avg {st.eps_avg:.4f}  eps_max {st.eps_max:.4f}  '
+                            f'sigma {st.sigma:.4f}'))
+    if args.plot:
+        rows.append(('plot written to', out['plot']))
+    print(table(rows))
+    return 0
+
+
+def cmd_compare(args) -> int:
+    """``npam compare``: model (NPAM, --model file, or --bag) against a reference."""
+    ref = _load_reference(args.reference)
+    name, kin, coeffs = model_from_args(args, ref)
+    out = {'reference': args.reference}
+    if args.bag:
+        prov = bag_provenance(Path(args.bag))
+        bag_kin = kinematics_from_provenance(prov) or (
+            cases.thesis_case(prov['case']).kinematics if prov.get('case') in cases.CASE_NAMES
+            else None)
+        if bag_kin is not None and args.case is None and \
+                all(getattr(args, f) is None for f in KIN_FLAGS):
+            kin = bag_kin  # the bag's own motion: the reference must match it
+        check_bag_period(Path(args.bag), kin)
+        model = model_from_bag(Path(args.bag), kin)
+        t, ct, cz, label = model.t_hat, model.ct, model.cz, 'recorded'
+        ref_c = ref
+    elif args.model:
+        model = read_force_history(args.model)
+        check_reference(model, kin, f'model {args.model}')
+        t, ct, cz, label = model.t_hat, model.ct, model.cz, args.model
+        ref_c = ref
+    else:
+        r, source = run_model(args, kin, coeffs, name, ref)
+        out.update(_result_dict(name, r, source))
+        t, ct, cz, label = r.t, r.ct, r.cz, f'NPAM option {r.option} ({r.e_model})'
+        ref_c = reference_period(ref, kin)
+    warnings = check_reference(ref, kin, f'reference {args.reference}', fx_from_thrust(ct),
+                               fz_from_vertical(cz))
+    for w in warnings:
+        print(f'npam: warning: {w}', file=sys.stderr)
+    if warnings:
+        out['warnings'] = warnings
+    comp = compare_to_reference(t, ct, cz, ref_c, kin)
+    out['comparison'] = comp.as_dict()
+    if args.plot:
+        ref1 = reference_period(ref, kin)
+        out['plot'] = _plot(args.plot, f'Case {name}: {label} vs reference', kin,
+                            {label: (t, ct, cz) if not args.bag else
+                             fold_one_period(t, ct, cz, kin),
+                             'reference': (ref1.t_hat, ref1.ct, ref1.cz)},
+                            'reference')
+    if args.json:
+        print(json.dumps(out, indent=2))
+    else:
+        rows = [('model', label), ('reference', args.reference)] + stats_rows(comp)
+        rows += stroke_rows(comp)
+        if args.plot:
+            rows.append(('plot written to', out['plot']))
+        print(table(rows))
+    failed = []
+    if args.max_eps_ct is not None and comp.ct.eps_avg > args.max_eps_ct:
+        failed.append(f'Ct eps_avg {comp.ct.eps_avg:.4f} > {args.max_eps_ct}')
+    if args.max_eps_cz is not None and comp.cz.eps_avg > args.max_eps_cz:
+        failed.append(f'Cz eps_avg {comp.cz.eps_avg:.4f} > {args.max_eps_cz}')
+    if failed:
+        print('npam: FAIL: ' + '; '.join(failed), file=sys.stderr)
+        return 1
+    return 0
+
+
+def cmd_report(args) -> int:
+    """``npam report``: the thesis's tables and figures on our reference data."""
+    ref_dir = args.reference_dir or default_reference_dir()
+    analyses = write_report(ref_dir, args.out, args.img_dir)
+    if args.json:
+        def models(a):
+            return {f'option{o}_{e}': ({'ct': m['ct'].as_dict(), 'cz': m['cz'].as_dict()}
+                                       if 'ct' in m else m) for (o, e), m in a.models.items()}
+        print(json.dumps({a.name: {'fit': a.fit.as_dict(), 'models': models(a)}
+                          for a in analyses}, indent=2, default=float))
+    else:
+        print(f'report on {len(analyses)} case(s) written to {args.out} '
+              f'(figures in {args.img_dir})')
+    return 0
+
+
+# ---------------------------------------------------------------------------
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``npam`` argument parser."""
+    parser = argparse.ArgumentParser(prog='npam', description=__doc__.split('\n')[0])
+    sub = parser.add_subparsers(dest='command', required=True)
+    p = sub.add_parser('predict', help='run NPAM (or the extended model) on a case or '
+                       'explicit inputs')
+    _add_model_args(p)
+    p.add_argument('--model', choices=('npam', 'extended', 'vortex'), default='npam',
+                   help='npam (default), the extended model (docs/extended_model.md) or the '
+                        'vortex model (docs/vortex_model.md, ~4 s); the statistics, --csv '
+                        'and the plot follow it')
+    p.add_argument('--extended-file', help="extended-model JSON (default: the shipped one)")
+    p.add_argument('--vortex-file', help='vortex-model JSON (default: the shipped one)')
+    p.add_argument('--reference', help='reference force history (CSV) or bag to compare')
+    p.add_argument('--csv', help='write the predicted force history to this CSV')
+    _add_output_args(p)
+    p.set_defaults(func=cmd_predict)
+    p = sub.add_parser('fit', help='fit chapter-3 constants to a force history')
+    p.add_argument('forces', help='force-history CSV (docs/force_history_format.md)')
+    p.add_argument('--periods', type=int, help='use only the last N whole periods')
+    _add_model_args(p)
+    _add_output_args(p)
+    p.set_defaults(func=cmd_fit)
+    p = sub.add_parser('compare', help='model against a reference: eps_avg, eps_max, sigma')
+    p.add_argument('--reference', required=True, help='reference force history or bag')
+    p.add_argument('--model', help='model force history (default: run NPAM)')
+    p.add_argument('--bag', help='recorded bag whose `wrench` is the model')
+    p.add_argument('--max-eps-ct', type=float, help='exit 1 if Ct eps_avg exceeds this')
+    p.add_argument('--max-eps-cz', type=float, help='exit 1 if Cz eps_avg exceeds this')
+    _add_model_args(p)
+    _add_output_args(p)
+    p.set_defaults(func=cmd_compare)
+    for name, helptext in (('demo', 'replay a bundled bag through estimator and recorder, '
+                                    'compare and plot (the main job)'),
+                           ('replay-test', 'replay BAG through a fresh estimator; exit 1 on '
+                                           'drops or past the thresholds')):
+        p = sub.add_parser(name, help=helptext)
+        if name == 'demo':
+            p.add_argument('--bag', help='bag to replay (default bags/case_1003.mcap)')
+        else:
+            p.add_argument('bag', help='MCAP bag with plunge_state and pitch_state')
+            p.add_argument('--reference', help='reference force history or bag (default: the '
+                                               "bag's dns/wrench or its case's bundled data)")
+            p.add_argument('--max-eps-ct', type=float, help='Ct eps_avg threshold')
+            p.add_argument('--max-eps-cz', type=float, help='Cz eps_avg threshold')
+            p.add_argument('--settle-periods', type=float, default=0.0, metavar='N',
+                           help='leave the first N periods of the recording out of the '
+                                'comparison (the estimator runs on nominal kinematics until '
+                                'its first identification)')
+        p.add_argument('--params-file', help='estimator parameters (default '
+                                             'config/estimator.yaml)')
+        p.add_argument('--param', action='append', metavar='NAME:=VALUE',
+                       help="estimator parameter override, e.g. --param \"case:='0002'\"")
+        p.add_argument('--rate', type=float, default=1.0, help='replay rate factor')
+        p.add_argument('--domain-id', type=int, help='ROS_DOMAIN_ID for the run')
+        p.add_argument('--out', default=f'out/{name}', help='output directory')
+        p.add_argument('--strokes', action='store_true', help='per-stroke statistics too')
+        p.add_argument('--json', action='store_true', help='print JSON instead of a table')
+        p.set_defaults(func=cmd_demo if name == 'demo' else cmd_replay_test)
+    p = sub.add_parser('report', help="the thesis's tables on our Navier-Stokes data")
+    p.add_argument('--reference-dir', help='directory of <case>.csv reference histories '
+                                           '(default: the bundled ones)')
+    p.add_argument('--out', default='docs/dns_report.md', help='Markdown report path')
+    p.add_argument('--img-dir', default='docs/img/dns', help='directory for the figures')
+    p.add_argument('--json', action='store_true', help='also print the numbers as JSON')
+    p.set_defaults(func=cmd_report)
+    study.add_parser(sub)
+    p = sub.add_parser('params-file', help="the estimator's parameters with their defaults, as "
+                       'a ROS 2 parameters file (config/estimator.yaml)')
+    p.add_argument('--out', help='file to write (default: print it)')
+    p.set_defaults(func=cmd_params_file)
+    p = sub.add_parser('fastdds-profile', help='write the high-rate Fast DDS profile for your '
+                       'publishers (export FASTRTPS_DEFAULT_PROFILES_FILE=FILE)')
+    p.add_argument('--out', help='file to write (default: print it)')
+    p.set_defaults(func=cmd_fastdds_profile)
+    return parser
+
+
+def cmd_params_file(args) -> int:
+    """``npam params-file``: every estimator parameter and its default, as YAML."""
+    text = params_yaml()
+    if not args.out:
+        sys.stdout.write(text)
+        return 0
+    Path(args.out).write_text(text, encoding='utf-8')
+    print(f'wrote {args.out}: start the estimator with --ros-args --params-file {args.out}')
+    return 0
+
+
+def cmd_fastdds_profile(args) -> int:
+    """``npam fastdds-profile``: the profile npam-recorder and npam-replay use for themselves."""
+    xml = dds_profile.profile_xml(dds_profile.localhost_only(os.environ))
+    if not args.out:
+        sys.stdout.write(xml)
+        return 0
+    Path(args.out).write_text(xml, encoding='utf-8')
+    print(f'wrote {args.out}: export FASTRTPS_DEFAULT_PROFILES_FILE={os.path.abspath(args.out)} '
+          'in the processes that publish at high rates'
+          + (' (UDP on 127.0.0.1 only, as ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST)'
+             if dds_profile.localhost_only(os.environ) else ''))
+    return 0
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Entry point of the ``npam`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except (ValueError, OSError, CliError, RuntimeError) as exc:
+        print(f'npam: error: {exc}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,199 @@
+"""``npam study …``: the research jobs behind the shipped constants, reports and reference data.
+
+* ``npam study extended --out MD --img DIR [--write-constants JSON]`` — fit
+  and select the extended model (:mod:`npam_ros.analysis.extended_fit`);
+* ``npam study vortex --out MD --img DIR [--write-constants JSON]`` — choose
+  the vortex model's LESP criterion and score it
+  (:mod:`npam_ros.analysis.vortex_fit`);
+* ``npam study cfd --cases … [--jobs N]`` — run and post-process OpenFOAM
+  reference cases (:mod:`npam_ros.cfd.queue`);
+* ``npam study cfd-status [--update-doc MD]`` — the status table of the runs
+  (:mod:`npam_ros.cfd.report`).
+
+Every output path is given on the command line: nothing is written into the
+working directory's ``docs/`` or the installed package unless asked for.
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import replace
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from npam_ros.analysis import extended_fit as xf
+from npam_ros.analysis import vortex_fit as vf
+from npam_ros.cfd import queue as cq
+from npam_ros.cfd.case import CASES
+from npam_ros.cfd import report as cr
+from npam_ros.core.resources import CALIBRATION_DIR, OFFGRID_DIR, REFERENCE_DIR
+from npam_ros.core.section import SECTION_THICKNESS
+from npam_ros.io.force_history import viscous_file
+from npam_ros.models.vortex import VortexParams
+
+
+def _extended(a) -> int:
+    cases = xf.load_reference_cases(a.reference_dir)
+    if not cases:
+        print(f'no reference cases in {a.reference_dir}')
+        return 1
+    if a.no_report:
+        comp, best = None, xf.RECOMMENDED
+        if a.write_constants is not None and len(cases) >= 2:
+            comp = xf.compare(cases, [xf.spec_by_label(c) for c in xf.CANDIDATES])
+            best = xf.select(comp)
+    else:
+        if not (a.out and a.img):
+            raise ValueError('--out and --img are invalid when missing: allowed a report path '
+                             'and a figure directory (or --no-report)')
+        offgrid = (xf.load_reference_cases(a.offgrid_dir, names=())
+                   if os.path.isdir(a.offgrid_dir) else [])
+        comp = xf.write_report(cases, a.out, a.img, offgrid=offgrid)
+        best = xf.select(comp)
+    if a.write_constants is not None:
+        path = xf.write_constants(cases, a.write_constants, xf.spec_by_label(best))
+        print(f'wrote {path}: {best!r} fitted on {len(cases)} cases')
+    if comp is None:
+        return 0
+    if a.json:
+        Path(a.json).write_text(json.dumps(
+            {label: dict(zip(('ct_eps_avg', 'cz_eps_avg', 'cases'), comp.mean(label)))
+             for label in comp.scores}, indent=1))
+    for label in comp.scores:
+        ct, cz, n = comp.mean(label)
+        print(f'{label:45s} Ct eps_avg {ct:.3f}  Cz eps_avg {cz:.3f}  ({n} cases)')
+    return 0
+
+
+def _vortex(a) -> int:
+    cases = xf.load_reference_cases(a.reference_dir)
+    off = (xf.load_reference_cases(a.offgrid_dir, names=()) if os.path.isdir(a.offgrid_dir)
+           else [])
+    os.makedirs(os.path.dirname(a.cache) or '.', exist_ok=True)
+    params, note = VortexParams(thickness=a.thickness, lesp_local=a.lesp_local), ''
+    if os.path.exists(a.calibration):
+        factor, drag = vf.measured_friction(a.calibration, params.reynolds)
+        params = replace(params, friction=factor)
+        note = (f'measured: the airfoil at rest at zero incidence has mean F̂x = {drag:.4f}, '
+                f'{factor:.3f} × Blasius, {os.path.basename(a.calibration)}')
+        if os.path.exists(viscous_file(a.calibration)):
+            _, shear = vf.measured_friction(viscous_file(a.calibration), params.reynolds)
+            note += (f'; of it {shear:.4f} is wall shear and {drag - shear:.4f} pressure '
+                     '(form) drag, so the factor stands for both')
+    if a.realised_suction and os.path.exists(a.suction_study):
+        su, _ = vf.measured_suction(a.suction_study, params)
+        params = replace(params, suction=su)
+        note += (f'; leading-edge suction realised {su:.3f} (measured at rest, '
+                 f'{os.path.basename(a.suction_study)})')
+    studies = vf.measured_studies(params, a.suction_study, a.calibration)
+    head = vf.write_report(cases, off, a.out, a.img, params, vf.lesp_grid(params),
+                           jobs=a.jobs, cache=a.cache, constants_path=a.write_constants,
+                           friction_note=note, sensitivity=not a.no_sensitivity,
+                           studies=studies, viscous_dir=Path(a.reference_dir) / 'viscous')
+    print(json.dumps(head, indent=1))
+    return 0
+
+
+def _cfd(a) -> int:
+    np.seterr(all='ignore')
+    names = sorted(CASES) if a.cases == ['all'] else a.cases
+    cfgs = [cq.CaseConfig(c, a.level, a.periods, a.pivot, a.steps_per_period) for c in names]
+    if a.status:
+        for cfg in cfgs:
+            print(cq.status_line(cfg))
+        return 0
+    return cq.run_queue(cfgs, a.jobs, a.samples, a.postprocess_only, not a.no_progress)
+
+
+def _cfd_status(a) -> int:
+    text = cr.status_markdown()
+    if a.update_doc:
+        cr.update_doc(a.update_doc, text)
+    else:
+        print(text)
+    return 0
+
+
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f'{value} is invalid: allowed >= 1')
+    return value
+
+
+def add_parser(sub) -> None:
+    """Add ``study`` and its sub-commands to the ``npam`` sub-parsers ``sub``."""
+    study = sub.add_parser('study', help='research jobs: model fits and studies, CFD runs',
+                           description=__doc__.split('\n')[0])
+    jobs = study.add_subparsers(dest='study', required=True)
+
+    p = jobs.add_parser('extended', help='fit and select the extended model, write its report')
+    p.add_argument('--reference-dir', default=str(REFERENCE_DIR))
+    p.add_argument('--offgrid-dir', default=str(OFFGRID_DIR),
+                   help='off-grid validation cases (every *.csv; none: skipped)')
+    p.add_argument('--out', help='Markdown report to write (e.g. docs/extended_results.md)')
+    p.add_argument('--img', help='directory of the figures (e.g. docs/img/extended)')
+    p.add_argument('--json', default=None, help='also write the mean table as JSON')
+    p.add_argument('--write-constants', metavar='JSON',
+                   help="fit the selected model on every case and write the estimator's "
+                        'extended-model file here (the shipped one: '
+                        'npam_ros/data/extended_constants.json)')
+    p.add_argument('--no-report', action='store_true', help='skip the tables and figures')
+    p.set_defaults(func=_extended)
+
+    p = jobs.add_parser('vortex', help="choose the vortex model's constant, write its report")
+    p.add_argument('--reference-dir', default=str(REFERENCE_DIR))
+    p.add_argument('--offgrid-dir', default=str(OFFGRID_DIR))
+    p.add_argument('--out', required=True,
+                   help='Markdown report to write (e.g. docs/vortex_results.md)')
+    p.add_argument('--img', required=True, help='directory of the figures (docs/img/vortex)')
+    p.add_argument('--cache', default='out/vortex_runs.npz',
+                   help='simulations are stored (and resumed) here')
+    p.add_argument('--jobs', type=int, default=2)
+    p.add_argument('--calibration', default=str(CALIBRATION_DIR / 'steady-a0.csv'),
+                   help='run at rest at zero incidence that sets the friction factor')
+    p.add_argument('--suction-study', default=str(CALIBRATION_DIR / 'steady-a5.csv'),
+                   help='run at rest at a small incidence that measures the realised suction '
+                        '(scored LOCO beside the potential-flow suction)')
+    p.add_argument('--thickness', type=float, default=SECTION_THICKNESS,
+                   help='t/c of the section whose slopes carry the chordwise pressure force '
+                        '(0 = flat plate; default: the NACA 0012 of the database)')
+    p.add_argument('--freestream-lesp', dest='lesp_local', action='store_false',
+                   help="shed when |A0| > LESP_c instead of LESP_c times the leading edge's "
+                        'air speed (the local-speed criterion, shipped)')
+    p.add_argument('--potential-suction', dest='realised_suction', action='store_false',
+                   help='ship the whole potential-flow suction instead of the fraction the '
+                        'section realises at rest (--suction-study)')
+    p.add_argument('--no-sensitivity', action='store_true',
+                   help='skip the numerical-sensitivity runs (~5 min)')
+    p.add_argument('--write-constants', metavar='JSON',
+                   help='store the chosen parameters here (the shipped file: '
+                        'npam_ros/data/vortex_constants.json)')
+    p.set_defaults(func=_vortex)
+
+    p = jobs.add_parser('cfd', help='run and post-process OpenFOAM reference cases',
+                        description=cq.__doc__.split('\n')[0],
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('--cases', nargs='+', default=['1003'],
+                   help='case names from table 3.1 (or off-grid / calibration names), or "all"')
+    p.add_argument('--periods', type=int, default=6)
+    p.add_argument('--level', default=cq.BASE_LEVEL)
+    p.add_argument('--pivot', type=float, default=cq.BASE_PIVOT, help='pitch axis x/c')
+    p.add_argument('--steps-per-period', type=int, default=None)
+    p.add_argument('--samples', type=int, default=cq.SAMPLES_PER_PERIOD,
+                   help='CSV samples per period (>= 200)')
+    p.add_argument('--status', action='store_true', help='print status and exit')
+    p.add_argument('--postprocess-only', action='store_true',
+                   help='rewrite CSV/JSON of finished runs without running')
+    p.add_argument('--no-progress', action='store_true')
+    p.add_argument('--jobs', type=_positive_int, default=1,
+                   help='cases run at once, one pimpleFoam (one core) each (default 1)')
+    p.set_defaults(func=_cfd)
+
+    p = jobs.add_parser('cfd-status', help='status table of the CFD reference runs')
+    p.add_argument('--update-doc', default=None,
+                   help='Markdown file whose cfd-status section to rewrite (e.g. docs/cfd.md)')
+    p.set_defaults(func=_cfd_status)

@@ -1,0 +1,83 @@
+"""Where the package's files are: bundled data, the default configuration, the bags.
+
+One locator for every file the package ships, whether it runs from the
+source tree, from a ``pip install`` (the data files then live under
+``sys.prefix/share/npam_ros``) or from a colcon install (the ament index).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+import sys
+from typing import List, Optional
+
+PACKAGE = 'npam_ros'
+PACKAGE_DIR = Path(__file__).resolve().parent.parent
+"""The ``npam_ros`` Python package directory."""
+DATA_DIR = PACKAGE_DIR / 'data'
+"""Bundled data: the thesis's tables, shipped constants, our reference force histories."""
+REFERENCE_DIR = DATA_DIR / 'reference'
+"""Our OpenFOAM reference force histories (``<case>.csv`` + provenance ``.json``)."""
+OFFGRID_DIR = REFERENCE_DIR / 'offgrid'
+"""Validation runs off the thesis's grid."""
+CALIBRATION_DIR = REFERENCE_DIR / 'calibration'
+"""Runs of the airfoil at rest that the vortex model's viscous constants come from."""
+SOURCE_TREE = PACKAGE_DIR.parent
+"""The repository root when running from a source checkout."""
+
+
+def data_file(name: str) -> Path:
+    """A file of :data:`DATA_DIR` (e.g. ``'extended_constants.json'``)."""
+    return DATA_DIR / name
+
+
+def share_dirs() -> List[Path]:
+    """Candidate ``share/npam_ros`` directories, most specific first.
+
+    The ament index (a colcon install; ``AMENT_PREFIX_PATH``), then the
+    interpreter's prefix (``pip install`` puts the data files there), then
+    the source tree.
+    """
+    out: List[Path] = []
+    for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
+        if prefix:
+            out.append(Path(prefix) / 'share' / PACKAGE)
+    out.append(Path(sys.prefix) / 'share' / PACKAGE)
+    return out
+
+
+def _find(relative: str) -> Optional[Path]:
+    here = SOURCE_TREE / relative
+    if here.is_file():
+        return here
+    for share in share_dirs():
+        path = share / relative
+        if path.is_file():
+            return path
+    return None
+
+
+def config_file(name: str = 'estimator.yaml') -> Optional[Path]:
+    """The estimator's default parameters file: the source tree's, else the installed one."""
+    return _find(f'config/{name}')
+
+
+def bundled_bag(name: str = 'case_1003.mcap') -> Path:
+    """A bag of ``bags/``: from the source tree, else the installed share directory.
+
+    Raises FileNotFoundError naming the places looked in.
+    """
+    path = _find(f'bags/{name}')
+    if path is None:
+        places = [str(SOURCE_TREE / 'bags')] + [str(s / 'bags') for s in share_dirs()]
+        raise FileNotFoundError(f'bundled bag {name} not found in {", ".join(places)}')
+    return path
+
+
+def interface_share_dirs() -> List[Path]:
+    """``share`` directories that may hold ROS interface files (``pkg/msg/Type.msg``)."""
+    dirs = [Path(p) / 'share' for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep)
+            if p]
+    dirs.append(Path(sys.prefix) / 'share')
+    return dirs

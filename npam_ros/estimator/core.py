@@ -1,0 +1,527 @@
+"""The estimator's logic without ROS: streams in, wrenches, stroke means and faults out.
+
+:mod:`npam_ros.ros.estimator` is a thin adapter around :class:`EstimatorCore`:
+it turns messages into calls and the returned events
+(:mod:`npam_ros.estimator.events`) into messages.  All of the behaviour the
+node promises is here and testable without DDS.  :class:`EstimatorCore`
+pairs the streams, evaluates the force of every paired sample with the
+current update (:mod:`npam_ros.estimator.updates`), detects strokes,
+accumulates the stroke mean, identifies the kinematics of the last full
+period at each stroke end and schedules the next update.
+
+Frames.  The model works in the thesis frame (x downstream, z up, θ nose up).
+The published frame ``wing`` follows REP-103 (x forward, y left, z up):
+:func:`npam_ros.core.conventions.to_wing_frame`.  Option 1's input means are
+given in that frame too.
+
+Update timing (deterministic).  An update requested at the stroke end with
+stamp ``t_e`` takes effect at the next stroke end (``update_at =
+next_stroke``, the default: the worker has a whole stroke to compute it), or
+at the first paired sample with stamp ``≥ t_e + update_delay``
+(``update_at = delay``); never at the stroke-end sample itself.  If it is
+not computed by then, the core waits for it (counted in ``late_updates``).
+So the force of every sample is a function of the sample stream and the
+configuration only, whether updates run inline or in a worker thread or
+process, and an offline run reproduces it exactly.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from concurrent.futures import Future
+from dataclasses import dataclass, replace
+import math
+import time
+from typing import Callable, Deque, Dict, List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+
+from npam_ros.core.conventions import to_wing_frame
+from npam_ros.core.validation import interval, InvalidValue
+from npam_ros.estimator.events import Event, Fault, SampleForce, StrokeMean, UpdateApplied
+from npam_ros.estimator.parameters import EstimatorConfig, SPECS
+from npam_ros.estimator.streams import Pairer, PairedSample, StrokeDetector
+from npam_ros.estimator.updates import compute_update, ExtendedSampler, \
+    extrapolation_message, identify_and_update, ModelUpdate, TableState
+from npam_ros.models.vortex_table import compute_requested, VortexSampler, VortexTable
+
+_NEVER = 2 ** 63 - 1
+MAX_GAP_NS = 1_000_000_000
+"""A gap longer than this between paired samples restarts the strokes (1 s)."""
+MAX_STROKE_SAMPLES = 200_000
+"""A stroke longer than this (200 s at 1 kHz) is abandoned (no reversal)."""
+NO_REVERSAL_PERIODS = 5.0
+"""A stroke longer than this many nominal periods gives a WARN (no plunge reversal)."""
+DROPOUT_FACTOR = 1.5
+"""A stamp gap beyond this many sample periods of a stream counts as lost samples."""
+PERIOD_AVERAGING = 64
+"""Samples over which a stream's sample period is averaged (exponentially)."""
+SILENT_STREAM_NS = 250_000_000
+"""A stream whose newest stamp is this far behind the other stream's is silent (0.25 s)."""
+
+
+def _done(value) -> Future:
+    fut: Future = Future()
+    fut.set_result(value)
+    return fut
+
+
+def _call_inline(fn: Callable, *args) -> Future:
+    return _done(fn(*args))
+
+
+class EstimatorCore:
+    """Stream-to-estimate pipeline of the estimator node (no ROS).
+
+    Feed samples with :meth:`add_plunge`, :meth:`add_pitch` (or
+    :meth:`add_joints`); each returns the list of events to publish, in order.
+    ``submit(fn, *args) -> Future`` runs stroke updates (default inline; the
+    node passes a thread pool's ``submit``).  ``history`` keeps the last
+    updates with the stamp they took effect at.
+    """
+
+    def __init__(self, config: EstimatorConfig = EstimatorConfig(),
+                 submit: Callable[..., Future] = _call_inline,
+                 clock: Callable[[], float] = time.monotonic,
+                 table_submit: Optional[Callable[..., Future]] = None):
+        """Validate ``config`` and compute the nominal update.
+
+        ``table_submit`` runs the vortex model's tables (``model = vortex``;
+        default: ``submit``); the node gives them a worker of their own.
+        """
+        self.config = config.validate()
+        self._submit = submit
+        self._table_submit = table_submit or submit
+        self._tables: Dict[tuple, Union[VortexTable, str]] = {}
+        self._table_pending: Optional[Tuple[tuple, Future]] = None
+        self._clock = clock
+        self.pairer = Pairer(int(round(config.pairing_tolerance * 1e9)))
+        self.detector = StrokeDetector(config.reversal_hysteresis)
+        self._strokes: Deque[List[Tuple[int, float, float, float, float]]] = deque(maxlen=2)
+        self._current: List[Tuple[int, float, float, float, float]] = []
+        self._sum = [0.0, 0.0]
+        self.strokes = 0
+        self.late_updates = 0
+        self._last_stamp: Optional[int] = None
+        self._prev_stamp: Dict[str, Optional[int]] = {'plunge': None, 'pitch': None}
+        self._sample_dt: Dict[str, Optional[float]] = {'plunge': None, 'pitch': None}
+        self.lost: Dict[str, int] = {'plunge': 0, 'pitch': 0}
+        self._silent: Dict[str, bool] = {'plunge': False, 'pitch': False}
+        self._stroke_forces = 0
+        self._no_reversal_warned = False
+        self._unpaired_seen = 0
+        self.u_inf_topic: Optional[Tuple[float, float]] = None  # (value, receipt time)
+        self._pending: Optional[Tuple[int, Future]] = None
+        self.update = compute_update(self.config, self.config.nominal_kinematics, 'nominal')
+        early: List[Event] = []
+        if self.update.state is not None and self.update.table is not None:
+            self.update = self._with_table(self.update, 0, early)
+        self._active = self.update if self.update.state is not None else None
+        self.history: Deque[Tuple[int, ModelUpdate]] = deque([(0, self.update)], maxlen=1000)
+        self.startup_events: List[Event] = [UpdateApplied(0, self.update)] + early
+        if self._active is None:
+            self.startup_events.append(
+                Fault('model', f'nominal update failed: {self.update.error}', 'ERROR'))
+
+    # ------------------------------------------------------------------ configuration
+    @property
+    def active(self) -> Optional[ModelUpdate]:
+        """The update in use for per-sample forces (``None`` before any succeeded)."""
+        return self._active
+
+    def set_config(self, config: EstimatorConfig) -> List[Event]:
+        """Adopt a validated configuration; recompute the update at once."""
+        config = config.validate()
+        old = self.config
+        self.config = config
+        if config.pairing_tolerance != old.pairing_tolerance:
+            self.pairer.tolerance_ns = int(round(config.pairing_tolerance * 1e9))
+        self.detector.hysteresis = config.reversal_hysteresis
+        if self._active is not None and self._active.source != 'nominal':
+            kin, source = self._active.kinematics, 'reconfigured'
+        else:
+            kin, source = config.nominal_kinematics, 'nominal'
+        upd = compute_update(config, kin, source, self.current_u_inf()[0])
+        return self._install(upd, self.history[-1][0] if self.history else 0)
+
+    def set_u_inf(self, value: float) -> List[Event]:
+        """A U∞ reading from the topic [m/s]; rejected (Fault) unless finite and > 0."""
+        spec = SPECS['u_inf']
+        if not (isinstance(value, float) and math.isfinite(value) and value >= spec.low):
+            return [Fault('u_inf', f'u_inf (topic) = {value!r} m/s is invalid: allowed '
+                          f'{interval(spec.low, None)} m/s; keeping the previous value')]
+        self.u_inf_topic = (value, self._clock())
+        return []
+
+    def current_u_inf(self) -> Tuple[float, str]:
+        """U∞ [m/s] to use for the next update and where it came from."""
+        cfg = self.config
+        if cfg.u_inf_source == 'topic':
+            if self.u_inf_topic is not None and \
+                    self._clock() - self.u_inf_topic[1] <= cfg.u_inf_timeout:
+                return self.u_inf_topic[0], 'topic'
+            return cfg.u_inf, 'parameter (u_inf topic silent)'
+        return cfg.u_inf, 'parameter'
+
+    # ------------------------------------------------------------------ inputs
+    def _check(self, joint: str, position, velocity) -> Optional[Fault]:
+        for fname, v in (('position', position), ('velocity', velocity)):
+            if not math.isfinite(v):
+                return Fault(f'{joint}.{fname}', f'{joint}.{fname} = {v!r} is invalid: '
+                             'allowed a finite number; sample dropped')
+        return None
+
+    def add_plunge(self, stamp_ns: int, h: float, hdot: float) -> List[Event]:
+        """A plunge sample: stamp [ns], h [m] (up +), ḣ [m/s]."""
+        bad = self._check(self.config.plunge_joint, h, hdot)
+        if bad:
+            return [bad]
+        return self._paired(self.pairer.add_plunge(stamp_ns, h, hdot), 'plunge', stamp_ns)
+
+    def add_pitch(self, stamp_ns: int, theta: float, thetadot: float) -> List[Event]:
+        """A pitch sample: stamp [ns], θ [rad] (nose up +), θ̇ [rad/s]."""
+        bad = self._check(self.config.pitch_joint, theta, thetadot)
+        if bad:
+            return [bad]
+        return self._paired(self.pairer.add_pitch(stamp_ns, theta, thetadot), 'pitch', stamp_ns)
+
+    def add_joints(self, stamp_ns: int, h: float, hdot: float, theta: float,
+                   thetadot: float) -> List[Event]:
+        """Both joints at one stamp (a ``joint_states`` message)."""
+        bad = (self._check(self.config.plunge_joint, h, hdot)
+               or self._check(self.config.pitch_joint, theta, thetadot))
+        if bad:
+            return [bad]
+        out = self._paired(self.pairer.add_pitch(stamp_ns, theta, thetadot), 'pitch', stamp_ns)
+        return out + self._paired(self.pairer.add_plunge(stamp_ns, h, hdot), 'plunge', stamp_ns)
+
+    def _paired(self, samples: List[PairedSample], stream: str, stamp_ns: int) -> List[Event]:
+        out: List[Event] = []
+        if self.pairer.last_reset is not None:
+            out.append(Fault('stamp.reset', self.pairer.last_reset.message))
+            self.pairer.last_reset = None
+            if self._pending is not None:  # its apply stamp may never come again
+                fut, self._pending = self._pending[1], None
+                out.extend(self._collect(fut, samples[0].stamp_ns if samples else 0))
+            self._reset_strokes()
+            self._prev_stamp = {'plunge': None, 'pitch': None}
+            self._silent = {'plunge': False, 'pitch': False}
+        if self.pairer.last_reject is not None:
+            out.append(Fault(f'{stream}.stamp', self.pairer.last_reject.message
+                             + '; sample dropped'))
+            self.pairer.last_reject = None
+        else:
+            out.extend(self._track(stream, stamp_ns))
+        for s in samples:
+            out.extend(self._sample(s))
+        return out
+
+    def _track(self, stream: str, stamp_ns: int) -> List[Event]:
+        """Stamp-based stream health: lost samples (gaps) and a silent other stream."""
+        out: List[Event] = []
+        prev, self._prev_stamp[stream] = self._prev_stamp[stream], stamp_ns
+        if prev is not None and stamp_ns > prev:
+            dt, period = stamp_ns - prev, self._sample_dt[stream]
+            if period is None:
+                self._sample_dt[stream] = float(dt)
+            elif dt <= DROPOUT_FACTOR * period:  # the sample period, robust to stamp jitter
+                self._sample_dt[stream] = period + (dt - period) / PERIOD_AVERAGING
+            elif dt <= MAX_GAP_NS:
+                n = max(int(round(dt / period)) - 1, 1)
+                self.lost[stream] += n
+                out.append(Fault(f'{stream}.dropout', f'{stream} stamp gap = {dt * 1e-6:.6g} ms '
+                                 f'is invalid: allowed <= {DROPOUT_FACTOR:g} x the sample period '
+                                 f'{period * 1e-6:.6g} ms; {n} sample(s) lost (total '
+                                 f'{self.lost[stream]})'))
+        self._silent[stream] = False
+        other = 'pitch' if stream == 'plunge' else 'plunge'
+        last = self._prev_stamp[other]
+        steady = prev is not None and 0 < stamp_ns - prev <= SILENT_STREAM_NS  # not a pause
+        if steady and last is not None and stamp_ns - last > SILENT_STREAM_NS and \
+                not self._silent[other]:
+            self._silent[other] = True
+            out.append(Fault(f'{other}.silent', f'{other} stream silent: its newest stamp is '
+                             f'{(stamp_ns - last) * 1e-9:.6g} s behind the {stream} stamp = '
+                             f'{stamp_ns} ns: allowed <= {SILENT_STREAM_NS * 1e-9:g} s; '
+                             + ('plunge samples go unpaired' if other == 'pitch' else
+                                'no paired samples, no estimates')))
+        if self.pairer.unpaired > self._unpaired_seen:
+            n = self.pairer.unpaired - self._unpaired_seen
+            out.append(Fault('pairing', f'{n} plunge sample(s) unpaired (total '
+                             f'{self.pairer.unpaired}): no pitch sample within pairing_tolerance '
+                             f'= {self.config.pairing_tolerance:g} s of their stamps, allowed '
+                             f'|pitch stamp - plunge stamp| <= {self.config.pairing_tolerance:g} '
+                             's; dropped'))
+        self._unpaired_seen = self.pairer.unpaired
+        return out
+
+    # ------------------------------------------------------------------ per sample
+    def _install(self, upd: ModelUpdate, stamp_ns: int) -> List[Event]:
+        events: List[Event] = []
+        if upd.state is not None and upd.table is not None:
+            upd = self._with_table(upd, stamp_ns, events)
+        self.update = upd
+        self.history.append((stamp_ns, upd))
+        events.insert(0, UpdateApplied(stamp_ns, upd))
+        if upd.state is not None:
+            if isinstance(upd.state, (ExtendedSampler, VortexSampler)) and \
+                    self._active is not None:
+                upd.state.inherit(getattr(self._active.state, 'base', self._active.state))
+            self._active = upd
+        if upd.error:
+            level = 'ERROR' if upd.state is None else 'WARN'
+            keep = ('' if upd.state is not None else '; keeping the previous update'
+                    if self._active is not None else
+                    '; no update in use: no estimates until one succeeds')
+            events.append(Fault(upd.error_key or 'model', upd.error + keep, level))
+        if upd.state is not None and not upd.near_thesis_kinematics:
+            events.append(Fault('kinematics.extrapolated', extrapolation_message(upd)))
+        return events
+
+    # ------------------------------------------------------------------ vortex tables
+    def _with_table(self, upd: ModelUpdate, stamp_ns: int, events: List[Event]) -> ModelUpdate:
+        """``upd`` with its vortex table if known, else with the table requested."""
+        key = upd.table[0]
+        if key not in self._tables and (self._table_pending is None
+                                        or self._table_pending[0] != key):
+            self._table_pending = (key, self._table_submit(compute_requested, upd.table))
+        if self._table_pending is not None and self._table_pending[0] == key and \
+                self._table_pending[1].done():    # inline: at once
+            events.extend(self._store_table())
+        table = self._tables.get(key)
+        if isinstance(table, VortexTable):
+            sc = upd.scale
+            state = VortexSampler(upd.state, table, upd.k, upd.kinematics.h0 / sc.chord,
+                                  upd.state.h_off)
+            return replace(upd, state=state, table=None,
+                           vortex=TableState.APPLIED,
+                           vortex_detail=f' ({table.n} phases, computed in '
+                                         f'{table.seconds:.3g} s)')
+        if isinstance(table, str):
+            return replace(upd, vortex=TableState.FAILED,
+                           vortex_detail=': ' + table + '; extended model alone')
+        return replace(upd, vortex=TableState.PENDING,
+                       vortex_detail=': extended model alone until it is computed')
+
+    def _store_table(self) -> List[Event]:
+        """Move the finished table request into the cache; a failure is a Fault."""
+        key, fut = self._table_pending
+        self._table_pending = None
+        try:
+            self._tables[key] = fut.result()
+            out: List[Event] = []
+        except Exception as exc:  # noqa: B902 - e.g. a broken worker process
+            self._tables[key] = f'{type(exc).__name__}: {exc}'
+            out = [Fault('model.vortex', f'vortex table failed: {self._tables[key]}; '
+                         'using the extended model alone for these kinematics', 'ERROR')]
+        while len(self._tables) > 16:
+            self._tables.pop(next(iter(self._tables)))
+        return out
+
+    def wait_for_table(self, timeout: float) -> List[Event]:
+        """Wait up to ``timeout`` s for the requested vortex table and apply it (start-up).
+
+        The node calls this once before it subscribes, so that the nominal
+        kinematics' table is in use from the first sample; later tables are
+        never waited for (:meth:`_poll_table`).
+        """
+        if self._table_pending is None:
+            return []
+        try:
+            self._table_pending[1].result(timeout=timeout)
+        except Exception:  # noqa: B902 - timeout, or a failure _store_table reports
+            pass
+        stamp = self.history[-1][0] if self.history else 0
+        return self._poll_table(stamp)
+
+    def _poll_table(self, stamp_ns: int) -> List[Event]:
+        """At a stroke end: apply a table finished since (never waits for one)."""
+        if self._table_pending is None or not self._table_pending[1].done():
+            return []
+        events = self._store_table()
+        act = self._active
+        if act is not None and act.table is not None:  # waiting for this or a newer table
+            events += self._install(act, stamp_ns)
+        return events
+
+    def _collect(self, fut: Future, stamp_ns: int) -> List[Event]:
+        """Install the result of a submitted update; a crash of it is a Fault."""
+        try:
+            upd = fut.result()
+        except Exception as exc:  # noqa: B902 - e.g. a broken worker process
+            return [Fault('model', f'update failed: {type(exc).__name__}: {exc}; keeping the '
+                          'previous update', 'ERROR')]
+        return self._install(upd, stamp_ns)
+
+    def _sample(self, s: PairedSample) -> List[Event]:
+        events: List[Event] = []
+        if self._pending is not None and s.stamp_ns >= self._pending[0]:
+            fut = self._pending[1]
+            self._pending = None
+            if not fut.done():  # the sample path waits for it: worth knowing
+                self.late_updates += 1
+            events.extend(self._collect(fut, s.stamp_ns))
+        last, self._last_stamp = self._last_stamp, s.stamp_ns
+        if last is not None and s.stamp_ns - last > MAX_GAP_NS and self._current:
+            events.append(Fault('stamp.gap', f'paired stamp = {s.stamp_ns} ns jumped forward by '
+                                f'{(s.stamp_ns - last) * 1e-9:.6g} s: allowed <= '
+                                f'{MAX_GAP_NS * 1e-9:g} s between samples; strokes restarted '
+                                '(pause or dropout)'))
+            self._reset_strokes()
+        act = self._active
+        if act is not None:
+            sc = act.scale
+            if act.model != 'npam':
+                fx_hat, fz_hat = act.state.force_sample(s.h / sc.chord, s.hdot / sc.u_inf,
+                                                        s.theta, s.thetadot * sc.time_unit)
+            else:
+                fx_hat, fz_hat = act.state.force_scalar(s.hdot / sc.u_inf, s.theta)
+            unit = sc.force_unit
+            force = to_wing_frame(fx_hat * unit, fz_hat * unit)
+            events.append(SampleForce(s.stamp_ns, force))
+            self._sum[0] += force[0]
+            self._sum[1] += force[2]
+            self._stroke_forces += 1
+        # strokes are tracked (and identified) even without an update in use: one may succeed
+        self._current.append((s.stamp_ns, s.h, s.hdot, s.theta, s.thetadot))
+        if self.detector.update(s.hdot):
+            events.extend(self._stroke_end(s.stamp_ns))
+        elif len(self._current) > MAX_STROKE_SAMPLES:
+            events.append(Fault('stroke', f'stroke length = {len(self._current)} samples is '
+                                f'invalid: allowed [1, {MAX_STROKE_SAMPLES}] (no plunge '
+                                'reversal); stroke discarded'))
+            self._reset_strokes()
+        elif not self._no_reversal_warned:
+            limit = NO_REVERSAL_PERIODS / self.config.nominal_frequency
+            length = (s.stamp_ns - self._current[0][0]) * 1e-9
+            if length > limit:
+                self._no_reversal_warned = True
+                events.append(Fault('stroke.no_reversal', (
+                    f'stroke duration = {length:.6g} s without a plunge reversal is invalid: '
+                    f'allowed <= {limit:.6g} s ({NO_REVERSAL_PERIODS:g} nominal periods; '
+                    f'|hdot| must cross reversal_hysteresis = '
+                    f'{self.config.reversal_hysteresis:g} m/s): no plunge motion (h0 -> 0) or '
+                    f'a stroke that never reverses; keeping the current update')))
+        return events
+
+    def _reset_strokes(self) -> None:
+        self._strokes.clear()
+        self._current = []
+        self._sum = [0.0, 0.0]
+        self._stroke_forces = 0
+        self._no_reversal_warned = False
+        self.detector.reset()
+        self.strokes = 0
+
+    def _stroke_end(self, stamp_ns: int) -> List[Event]:
+        events: List[Event] = self._poll_table(stamp_ns)
+        stroke, n = self._current, len(self._current)
+        self.strokes += 1
+        if self.strokes > 1:  # the first "stroke" starts mid-way: not a complete one
+            if self._stroke_forces == n:  # a mean only over a stroke estimated throughout
+                events.append(StrokeMean(stamp_ns, (self._sum[0] / n, 0.0, self._sum[1] / n),
+                                         n, self.strokes - 1))
+            self._strokes.append(stroke)
+        self._current = []
+        self._sum = [0.0, 0.0]
+        self._stroke_forces = 0
+        self._no_reversal_warned = False
+        if len(self._strokes) == 2:
+            if self._pending is not None:  # the previous stroke's update takes effect now
+                if not self._pending[1].done():
+                    self.late_updates += 1
+                events.extend(self._collect(self._pending[1], stamp_ns))
+                self._pending = None
+            window = stroke_window(self._strokes[0] + self._strokes[1])
+            fallback = (self._active.kinematics if self._active is not None
+                        else self.config.nominal_kinematics)
+            fut = self._submit(identify_and_update, self.config, window, stamp_ns,
+                               self.current_u_inf()[0] if self.config.u_inf_source == 'topic'
+                               else None, fallback)
+            if self.config.update_at == 'delay':
+                delay = max(int(round(self.config.update_delay * 1e9)), 1)
+                self._pending = (stamp_ns + delay, fut)
+            else:                          # at the next stroke end (above), never per sample
+                self._pending = (_NEVER, fut)
+        return events
+
+
+def stroke_window(rows: Sequence[Tuple[int, float, float, float, float]]) -> np.ndarray:
+    """Rows ``(stamp_ns, h, ḣ, θ, θ̇)`` as an ``(n, 5)`` float array, stamps from the first.
+
+    The stamps are made relative in int64 before the conversion to float, so
+    no nanosecond is lost to the float's 53-bit mantissa (absolute stamps are
+    ~1.7e18 ns).  Column by column: half the time of ``np.array(rows)`` on the
+    sample thread at a stroke end (≈ 60 against 110 µs for 540 rows).
+    """
+    stamps, h, hdot, theta, thetadot = zip(*rows)
+    window = np.empty((len(rows), 5))
+    window[:, 0] = np.array(stamps, dtype=np.int64) - stamps[0]
+    window[:, 1] = h
+    window[:, 2] = hdot
+    window[:, 3] = theta
+    window[:, 4] = thetadot
+    return window
+
+
+def joint_values(names, positions, velocities, joint: str, topic: str) -> Tuple[float, float]:
+    """``(position, velocity)`` of ``joint`` in a JointState's arrays.
+
+    Raises ValueError naming the topic, field, value and what is allowed when
+    the joint is missing or ``position`` / ``velocity`` do not have one entry
+    per name.
+    """
+    try:
+        i = list(names).index(joint)
+    except ValueError:
+        raise InvalidValue(f'{topic}.name', f'{topic}.name = {list(names)!r} is invalid: '
+                           f'allowed a list containing {joint!r} (the configured joint '
+                           'name)') from None
+    for fname, arr in (('position', positions), ('velocity', velocities)):
+        if len(arr) != len(names):  # sensor_msgs/JointState: one entry per name
+            raise InvalidValue(f'{topic}.{fname}', f'{topic}.{fname} length = {len(arr)} is '
+                               f'invalid: allowed len(name) = {len(names)} entries (joint '
+                               f'{joint!r} at {i})')
+    return float(positions[i]), float(velocities[i])
+
+
+@dataclass(frozen=True)
+class OfflineRun:
+    """What the estimator node would publish for a sample stream (see :func:`run_offline`).
+
+    ``stamps_ns`` / ``forces`` [N, wing frame, one row per ``wrench``],
+    ``strokes`` (``stroke_wrench``), ``updates`` (each applied update), and
+    ``faults`` — in publication order.
+    """
+
+    stamps_ns: np.ndarray
+    forces: np.ndarray
+    strokes: List[StrokeMean]
+    updates: List[UpdateApplied]
+    faults: List[Fault]
+
+
+def run_offline(config: EstimatorConfig, samples) -> OfflineRun:
+    """Feed ``samples`` through an :class:`EstimatorCore` as the node would.
+
+    ``samples`` yields ``(joint, stamp_ns, position, velocity)`` in arrival
+    order, ``joint`` being ``'plunge'`` or ``'pitch'`` — e.g. the state
+    messages of a bag in log order.  With the node's parameters this is the
+    exact offline reference of its ``wrench`` output (updates are applied at
+    stamps, not wall-clock times), e.g. for bag-replay tests.
+    """
+    core = EstimatorCore(config)
+    events: List[Event] = list(core.startup_events)
+    add = {'plunge': core.add_plunge, 'pitch': core.add_pitch}
+    for joint, stamp, pos, vel in samples:
+        try:
+            events += add[joint](int(stamp), float(pos), float(vel))
+        except KeyError:
+            raise ValueError(f"joint = {joint!r} is invalid: allowed 'plunge' or "
+                             "'pitch'") from None
+    forces = [e for e in events if isinstance(e, SampleForce)]
+    return OfflineRun(np.array([e.stamp_ns for e in forces], dtype=np.int64),
+                      np.array([e.force for e in forces], dtype=float).reshape(-1, 3),
+                      [e for e in events if isinstance(e, StrokeMean)],
+                      [e for e in events if isinstance(e, UpdateApplied)],
+                      [e for e in events if isinstance(e, Fault)])

@@ -1,0 +1,73 @@
+"""What the estimator core hands its adapter to publish: typed events, in order.
+
+:class:`SampleForce` (one ``wrench``), :class:`StrokeMean` (one
+``stroke_wrench``), :class:`UpdateApplied` (a model update took effect) and
+:class:`Fault` (a rejected input or a failed step, keyed by what failed).
+Forces in N, wing frame (REP-103, :mod:`npam_ros.core.conventions`); stamps in
+integer nanoseconds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Tuple, TYPE_CHECKING, Union
+
+if TYPE_CHECKING:
+    from npam_ros.estimator.updates import ModelUpdate
+
+
+@dataclass(frozen=True)
+class SampleForce:
+    """The wrench of one paired sample, wing frame, N."""
+
+    stamp_ns: int
+    force: Tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class StrokeMean:
+    """Mean wing-frame force [N] over one complete stroke ending at ``stamp_ns``."""
+
+    stamp_ns: int
+    force: Tuple[float, float, float]
+    samples: int
+    index: int
+
+
+@dataclass(frozen=True)
+class UpdateApplied:
+    """A model update took effect at the sample with stamp ``stamp_ns``."""
+
+    stamp_ns: int
+    update: 'ModelUpdate'
+
+
+@dataclass(frozen=True)
+class Fault:
+    """A rejected input or a failed step.
+
+    ``key`` says what failed (``<input or step>.<what>``, e.g.
+    ``plunge.dropout``, ``parameter.u_inf``, ``model.ConvergenceError``): faults
+    are counted and rate-limited per key, so kinds do not mask each other.
+    ``message`` names field, value and allowed range; ``level`` is ``WARN`` or
+    ``ERROR``.
+    """
+
+    key: str
+    message: str
+    level: str = 'WARN'
+
+    @classmethod
+    def of(cls, error: Exception, suffix: str = '', level: str = 'WARN',
+           prefix: str = '') -> 'Fault':
+        """The fault of a validation error: keyed by its ``field`` (``prefix + field``).
+
+        ``error`` is an :class:`~npam_ros.core.validation.InvalidValue` (its
+        ``field`` names the input); any other error is keyed
+        ``prefix + 'internal'``.
+        """
+        name = getattr(error, 'field', None) or 'internal'
+        return cls(prefix + name, f'{error}{suffix}', level)
+
+
+Event = Union[SampleForce, StrokeMean, UpdateApplied, Fault]

@@ -1,0 +1,270 @@
+"""Stream pairing and stroke detection: the estimator's view of two stamped state streams.
+
+* :class:`Pairer` / :func:`interpolate_pitch`: pairs the plunge and pitch
+  streams by stamp, interpolating the pitch to the plunge stamp when both
+  neighbouring pitch samples lie within a tolerance.  A stamp it cannot take
+  is reported as a typed :class:`StampRejected` or :class:`StreamsRestarted`.
+* :class:`StrokeDetector` / :func:`reversal_indices` / :func:`reversal_times`:
+  a stroke ends at each sign reversal of the plunge velocity (thesis section
+  2.1: one period is a downstroke plus an upstroke), with a hysteresis band so
+  that noise around ``ḣ = 0`` does not produce spurious strokes.
+
+Stamps are integers in nanoseconds (message stamps).
+"""
+
+from __future__ import annotations
+
+from bisect import bisect_left
+from collections import deque
+from dataclasses import dataclass
+from typing import Deque, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from npam_ros.core.validation import check_range
+
+
+@dataclass(frozen=True)
+class StampRejected:
+    """A sample whose stamp is not newer than its stream's previous one (it is dropped)."""
+
+    stream: str
+    stamp_ns: int
+    last_ns: int
+
+    @property
+    def message(self) -> str:
+        """One line naming the stream, the stamp and what was allowed."""
+        return (f'{self.stream} stamp = {self.stamp_ns} ns is invalid: allowed > '
+                f'{self.last_ns} ns (the previous stamp of that stream)')
+
+
+@dataclass(frozen=True)
+class StreamsRestarted:
+    """A stamp far older than its stream's previous one: both streams start again."""
+
+    stream: str
+    stamp_ns: int
+    last_ns: int
+
+    @property
+    def message(self) -> str:
+        """One line naming the stream, the jump and what it was taken for."""
+        return (f'{self.stream} stamp = {self.stamp_ns} ns jumped back by '
+                f'{(self.last_ns - self.stamp_ns) * 1e-9:.6g} s: allowed > {self.last_ns} ns; '
+                'taken as a restart of the streams (bag loop or clock reset)')
+
+
+# --------------------------------------------------------------------------- pairing
+
+
+@dataclass(frozen=True)
+class PairedSample:
+    """One plunge sample with the pitch at its stamp (SI, stamp in ns)."""
+
+    stamp_ns: int
+    h: float
+    hdot: float
+    theta: float
+    thetadot: float
+
+
+def interpolate_pitch(stamp_ns: int, before: Optional[Tuple[int, float, float]],
+                      after: Optional[Tuple[int, float, float]],
+                      tolerance_ns: int) -> Optional[Tuple[float, float]]:
+    """Pitch ``(θ, θ̇)`` at ``stamp_ns`` from its neighbouring pitch samples.
+
+    ``before``/``after`` are ``(stamp_ns, θ, θ̇)`` with ``before ≤ stamp ≤
+    after``.  A sample exactly at the stamp is used as is; otherwise the pair
+    is linearly interpolated when both neighbours lie within ``tolerance_ns``
+    of the stamp.  Returns ``None`` when the sample cannot be paired.
+    """
+    if before is not None and before[0] == stamp_ns:
+        return before[1], before[2]
+    if after is not None and after[0] == stamp_ns:
+        return after[1], after[2]
+    if before is None or after is None:
+        return None
+    if stamp_ns - before[0] > tolerance_ns or after[0] - stamp_ns > tolerance_ns:
+        return None
+    w = (stamp_ns - before[0]) / (after[0] - before[0])
+    return (before[1] + w * (after[1] - before[1]), before[2] + w * (after[2] - before[2]))
+
+
+class Pairer:
+    """Pair a plunge stream and a pitch stream by stamp.
+
+    Plunge samples wait until a pitch sample at or after their stamp arrives
+    (or until the plunge stream has run ``max_wait_ns`` past them); they are
+    then paired by :func:`interpolate_pitch` or dropped as unpaired.  Both
+    streams must be in stamp order; a sample whose stamp is not newer than the
+    previous one of its stream is rejected (``rejected`` counts them and
+    ``last_reject`` says why).  Memory is bounded: the pitch buffer keeps only
+    what pending plunge samples may still need.
+    """
+
+    def __init__(self, tolerance_ns: int, max_wait_ns: int = 500_000_000,
+                 reset_ns: int = 1_000_000_000):
+        """``tolerance_ns`` > 0: largest stamp distance of an interpolating neighbour.
+
+        A stamp more than ``reset_ns`` older than its stream's previous one is
+        a restart (bag loop, clock reset): both streams are reset and the
+        sample is accepted (``resets`` counts them, ``last_reset`` says so).
+        """
+        self.tolerance_ns = int(check_range('pairing_tolerance [ns]', tolerance_ns, 0.0, None,
+                                            low_open=True))
+        self.max_wait_ns = int(max_wait_ns)
+        self._pitch: Deque[Tuple[int, float, float]] = deque(maxlen=4096)
+        self._plunge: Deque[Tuple[int, float, float]] = deque()
+        self._last_plunge: Optional[int] = None
+        self.paired = 0
+        self.unpaired = 0
+        self.rejected = 0
+        self.last_reject: Optional[StampRejected] = None
+        self.reset_ns = int(reset_ns)
+        self.resets = 0
+        self.last_reset: Optional[StreamsRestarted] = None
+
+    def reset(self) -> None:
+        """Forget both streams (pending plunge samples are dropped as unpaired)."""
+        self.unpaired += len(self._plunge)
+        self._plunge.clear()
+        self._pitch.clear()
+        self._last_plunge = None
+
+    def _restart(self, stream: str, stamp_ns: int, last: int) -> bool:
+        if stamp_ns >= last - self.reset_ns:
+            return False
+        self.reset()
+        self.resets += 1
+        self.last_reset = StreamsRestarted(stream, stamp_ns, last)
+        return True
+
+    def _reject(self, stream: str, stamp_ns: int, last: int) -> List[PairedSample]:
+        self.rejected += 1
+        self.last_reject = StampRejected(stream, stamp_ns, last)
+        return []
+
+    def add_plunge(self, stamp_ns: int, h: float, hdot: float) -> List[PairedSample]:
+        """Add a plunge sample; return the samples that became paired, in order."""
+        if self._last_plunge is not None and stamp_ns <= self._last_plunge and \
+                not self._restart('plunge', stamp_ns, self._last_plunge):
+            return self._reject('plunge', stamp_ns, self._last_plunge)
+        self._last_plunge = stamp_ns
+        self._plunge.append((stamp_ns, h, hdot))
+        return self._resolve()
+
+    def add_pitch(self, stamp_ns: int, theta: float, thetadot: float) -> List[PairedSample]:
+        """Add a pitch sample; return the samples that became paired, in order."""
+        if self._pitch and stamp_ns <= self._pitch[-1][0] and \
+                not self._restart('pitch', stamp_ns, self._pitch[-1][0]):
+            return self._reject('pitch', stamp_ns, self._pitch[-1][0])
+        self._pitch.append((stamp_ns, theta, thetadot))
+        return self._resolve()
+
+    def _resolve(self) -> List[PairedSample]:
+        out = []
+        pitch = self._pitch
+        while self._plunge:
+            stamp, h, hdot = self._plunge[0]
+            if pitch and pitch[-1][0] >= stamp:
+                stamps = [p[0] for p in pitch] if len(pitch) > 8 else None
+                i = bisect_left(stamps, stamp) if stamps is not None else next(
+                    j for j, p in enumerate(pitch) if p[0] >= stamp)
+                after = pitch[i]
+                before = pitch[i - 1] if i > 0 else None
+                res = interpolate_pitch(stamp, before, after, self.tolerance_ns)
+            elif self._last_plunge - stamp > self.max_wait_ns:
+                res = None
+            else:
+                break
+            self._plunge.popleft()
+            if res is None:
+                self.unpaired += 1
+            else:
+                self.paired += 1
+                out.append(PairedSample(stamp, h, hdot, res[0], res[1]))
+            while len(pitch) > 1 and pitch[1][0] <= stamp:
+                pitch.popleft()
+        # pitch samples older than every pending plunge stamp minus the tolerance are useless
+        horizon = (self._plunge[0][0] if self._plunge else
+                   (self._last_plunge if self._last_plunge is not None else None))
+        while horizon is not None and len(pitch) > 1 and pitch[1][0] <= horizon:
+            pitch.popleft()
+        return out
+
+    @property
+    def pending(self) -> int:
+        """Plunge samples waiting for pitch."""
+        return len(self._plunge)
+
+
+# --------------------------------------------------------------------------- strokes
+
+
+class StrokeDetector:
+    """Detect plunge-velocity reversals with hysteresis, one sample at a time.
+
+    The sign of ``ḣ`` is latched once ``|ḣ| > hysteresis``; a reversal is
+    declared at the first sample whose ``ḣ`` lies beyond ``hysteresis`` on the
+    opposite side.  With ``hysteresis = 0`` it is a plain strict sign change
+    (``ḣ = 0`` never reverses).  Noise of amplitude below the band cannot make
+    a reversal; a reversal is declared up to ``hysteresis / |ḧ|`` late.
+    """
+
+    def __init__(self, hysteresis: float = 0.0):
+        """``hysteresis`` [same unit as ḣ, e.g. m/s], ≥ 0."""
+        self.hysteresis = check_range('hysteresis [m/s]', hysteresis, 0.0, None)
+        self.sign = 0
+        self.count = 0
+
+    def reset(self) -> None:
+        """Forget the latched sign (e.g. after a stream gap)."""
+        self.sign = 0
+
+    def update(self, hdot: float) -> bool:
+        """Feed one ``ḣ``; return True when it completes a reversal (a stroke end)."""
+        hyst = self.hysteresis
+        if hdot > hyst:
+            new = 1
+        elif hdot < -hyst:
+            new = -1
+        else:
+            return False
+        if self.sign == 0:
+            self.sign = new
+            return False
+        if new != self.sign:
+            self.sign = new
+            self.count += 1
+            return True
+        return False
+
+
+def reversal_indices(hdot: Sequence[float], hysteresis: float = 0.0) -> np.ndarray:
+    """Indices of the samples at which :class:`StrokeDetector` declares a reversal."""
+    det = StrokeDetector(hysteresis)
+    return np.array([i for i, v in enumerate(np.asarray(hdot, dtype=float)) if det.update(v)],
+                    dtype=int)
+
+
+def reversal_times(t: Sequence[float], hdot: Sequence[float],
+                   hysteresis: float = 0.0) -> np.ndarray:
+    """Times of the plunge-velocity zero crossings behind each detected reversal.
+
+    For each reversal declared at sample ``i`` the zero crossing is the last
+    sign change of ``ḣ`` before ``i``, located by linear interpolation.
+    """
+    t = np.asarray(t, dtype=float)
+    hd = np.asarray(hdot, dtype=float)
+    out = []
+    for i in reversal_indices(hd, hysteresis):
+        j = i
+        while j > 0 and np.sign(hd[j - 1]) == np.sign(hd[i]):
+            j -= 1
+        if j == 0:
+            out.append(t[i])
+            continue
+        a, b = hd[j - 1], hd[j]
+        out.append(t[j - 1] + (t[j] - t[j - 1]) * (a / (a - b) if a != b else 0.5))
+    return np.array(out)

@@ -1,0 +1,311 @@
+"""Model updates: the identified kinematics turned into the per-sample force model.
+
+:func:`compute_update` — one update (thesis figs. 3.1 / 3.2): SI kinematics →
+nondimensional (eq. 2.30) → coefficients (named case, explicit constants, or
+the thesis table nearest the identified θm, φ) →
+:func:`npam_ros.models.npam.predict` (induced velocity eq. 2.76, then ``C_L0``
+eq. 2.43 for Option 1 or the Option 2 fixed point), or the extended model
+(:meth:`npam_ros.models.unsteady.ExtendedModel.predict`) and, for the vortex
+model, the request of its periodic correction table
+(:class:`~npam_ros.models.vortex_table.TableRequest`).
+:func:`identify_and_update` first identifies the kinematics of a stroke window
+(:func:`npam_ros.estimator.identification.identify_period`).
+
+An update never raises for a model failure: its ``error`` says what failed
+and its ``error_key`` (the fault key) says which kind, so nothing parses the
+text.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from enum import Enum
+import math
+import time
+from typing import List, Optional, Tuple, Union
+
+import numpy as np
+
+from npam_ros.core.conventions import to_wing_frame
+from npam_ros.core.units import KinematicsSI, Scale
+from npam_ros.estimator.identification import identify_period, Identification
+from npam_ros.estimator.parameters import EstimatorConfig
+from npam_ros.models.cases import in_validity_envelope, nearest_case, THESIS_H0, THESIS_K, \
+    THESIS_THETA0_DEG, thesis_case
+from npam_ros.models.coefficients import Coefficients
+from npam_ros.models.npam import predict, WingState
+from npam_ros.models.unsteady import ExtendedState
+from npam_ros.models.vortex_table import table_key, TableRequest
+
+NOMINAL_SAMPLE_DT = 1e-3
+"""Sample interval [s] assumed by the extended model's lag before the first identification."""
+EXTRAPOLATION = 0.1
+"""k, h0/c and θ0 further than this (relative) from the thesis's database give a WARN."""
+
+
+class TableState(str, Enum):
+    """Where the vortex model's correction table of an update stands (``model = vortex``)."""
+
+    NONE = ''
+    """Not the vortex model."""
+    PENDING = 'pending'
+    """Requested; the extended model alone until it is computed."""
+    APPLIED = 'applied'
+    """In use."""
+    FAILED = 'failed'
+    """Its computation failed; the extended model alone for these kinematics."""
+
+
+@dataclass(frozen=True)
+class ModelUpdate:
+    """One NPAM update and what produced it (diagnostics are built from it).
+
+    ``state`` evaluates the nondimensional force of a sample; ``scale`` turns
+    the sample into model units and the force into N.  ``state is None``
+    when the update failed (``error`` says why); the previous one stays in use.
+    """
+
+    source: str
+    kinematics: KinematicsSI
+    scale: Scale
+    state: Optional[Union[WingState, 'ExtendedSampler']]
+    case: str
+    option: int
+    e_model: str
+    converged: bool
+    iterations: int
+    mean_force_x: float
+    mean_force_z: float
+    in_envelope: bool
+    processing_time: float
+    identification: Optional[Identification] = None
+    stamp_ns: int = 0
+    error: str = ''
+    cl0: Optional[float] = None
+    model: str = 'npam'
+    table: Optional[TableRequest] = None
+    """``model = vortex``: the table still to apply (``None`` once applied)."""
+    vortex: TableState = TableState.NONE
+    """``model = vortex``: the correction table's state."""
+    vortex_detail: str = ''
+    """What :attr:`vortex` adds for diagnostics (table size and cost, or the failure)."""
+    error_key: str = ''
+    """The fault key of :attr:`error`: ``model.<Exception>`` or ``identification.<quantity>``."""
+
+    @property
+    def k(self) -> float:
+        """Reduced frequency ``k = 2π f c / U∞`` (eq. 2.30)."""
+        return 2.0 * math.pi * self.kinematics.frequency * self.scale.time_unit
+
+    @property
+    def near_thesis_kinematics(self) -> bool:
+        """k, h0/c and θ0 within 10 % of the thesis's database (1.41, 1, 30°).
+
+        :attr:`in_envelope` checks θm and φ (section 5.1); the thesis's
+        conclusions hold for its k, h0/c and θ0 only, hence this second flag.
+        """
+        kin = self.kinematics
+        return (abs(self.k / THESIS_K - 1.0) <= 0.1
+                and abs(kin.h0 / self.scale.chord / THESIS_H0 - 1.0) <= 0.1
+                and abs(kin.theta0 / math.radians(THESIS_THETA0_DEG) - 1.0) <= 0.1)
+
+    def status(self) -> List[Tuple[str, str]]:
+        """Key/value pairs for the diagnostics message."""
+        kin = self.kinematics
+        kv = [('model', self.model),
+              ('kinematics_source', self.source), ('converged', str(self.converged).lower()),
+              ('iterations', str(self.iterations)), ('option', str(self.option)),
+              ('e_model', self.e_model), ('coefficients', self.case),
+              ('k', repr(self.k)), ('h0_over_c', repr(kin.h0 / self.scale.chord)),
+              ('h0_m', repr(kin.h0)), ('frequency_hz', repr(kin.frequency)),
+              ('theta_m_rad', repr(kin.theta_m)), ('theta0_rad', repr(kin.theta0)),
+              ('phi_rad', repr(kin.phi)), ('u_inf_mps', repr(self.scale.u_inf)),
+              ('in_envelope', str(self.in_envelope).lower()),
+              ('near_thesis_kinematics', str(self.near_thesis_kinematics).lower()),
+              ('mean_force_x_n', repr(self.mean_force_x)),
+              ('mean_force_z_n', repr(self.mean_force_z)),
+              ('processing_time_ms', f'{self.processing_time * 1e3:.3f}'),
+              ('stamp_ns', str(self.stamp_ns))]
+        if self.cl0 is not None:
+            kv.append(('cl0', repr(self.cl0)))
+        if self.vortex is not TableState.NONE:
+            kv.append(('vortex_table', self.vortex.value + self.vortex_detail))
+        if self.identification is not None:
+            ident = self.identification
+            kv += [('identification_valid', str(ident.valid).lower()),
+                   ('identification_rms', repr(ident.residual_rms)),
+                   ('identification_samples', str(ident.n_samples))]
+        if self.error:
+            kv.append(('error', self.error))
+        return kv
+
+
+def extrapolation_message(upd: ModelUpdate) -> str:
+    """Which of k, h0/c, θ0 of ``upd`` lie outside the thesis's database, with the range."""
+    kin, lo, hi = upd.kinematics, 1.0 - EXTRAPOLATION, 1.0 + EXTRAPOLATION
+    parts = []
+    for name, value, ref in (('k', upd.k, THESIS_K),
+                             ('h0/c', kin.h0 / upd.scale.chord, THESIS_H0),
+                             ('theta0', kin.theta0, math.radians(THESIS_THETA0_DEG))):
+        if not lo <= value / ref <= hi:
+            parts.append(f'{name} = {value:.6g} is outside the thesis database: allowed '
+                         f'[{lo * ref:.6g}, {hi * ref:.6g}]')
+    return '; '.join(parts) + f' ({upd.source} kinematics): NPAM extrapolates, estimate untested'
+
+
+def select_coefficients(config: EstimatorConfig,
+                        kin: KinematicsSI) -> Tuple[Coefficients, str]:
+    """Coefficients per ``coefficient_source`` and a label naming them."""
+    if config.coefficient_source == 'explicit':
+        return config.explicit_coefficients(), 'explicit'
+    if config.coefficient_source == 'table':
+        case = nearest_case(kin.theta_m, kin.phi)
+        return case.coefficients, f'table:{case.name}'
+    return thesis_case(config.case).coefficients, f'case:{config.case}'
+
+
+EXTENDED_GRID = 256
+"""Samples per period of the extended model's induced-velocity iteration in an update."""
+
+
+class ExtendedSampler:
+    """Per-sample force of the extended model (the hot path of ``model = extended``).
+
+    Inputs per sample in model units: ``ĥ = h/c``, ``ḣ/U∞``, θ [rad],
+    ``θ̇ c/U∞``.  The accelerations the added-mass force needs come from the
+    identified harmonic kinematics, ``ḧ = −k²(ĥ − ĥ_off)`` and
+    ``θ̈ = −k²(θ − θm)`` (:func:`npam_ros.models.unsteady.harmonic_accelerations`,
+    inlined): no delay and no differentiation noise; exact for the
+    thesis's motion (eqs. 2.32, 3.1), wrong in proportion to any other
+    harmonic in the motion.  The Wagner lag (Jones' filter) runs at the
+    identified sample interval and carries over from one update to the next
+    (:meth:`inherit`); the first one starts on the period-mean circulation
+    (:meth:`~npam_ros.models.unsteady.ExtendedModel.mean_circulation`), so its slow
+    pole (≈ 2.5 periods) has no start-up transient of the mean.
+    """
+
+    __slots__ = ('state', 'k2', 'h_off', 'theta_m')
+
+    def __init__(self, state: ExtendedState, k: float, h_off: float, theta_m: float,
+                 circulation: float = 0.0):
+        """``k`` reduced frequency [t̂ units], ``h_off`` = ĥ offset, ``theta_m`` [rad];
+        the lag starts on ``circulation`` (Γ̂)."""
+        self.state = state
+        self.k2 = k * k
+        self.h_off = h_off
+        self.theta_m = theta_m
+        state.reset(circulation)
+
+    def force_sample(self, h: float, hdot: float, theta: float,
+                     thetadot: float) -> Tuple[float, float]:
+        """``(F̂x, F̂z)`` of one sample (model frame, nondimensional)."""
+        k2 = self.k2
+        return self.state.force_scalar(hdot, -k2 * (h - self.h_off), theta, thetadot,
+                                       -k2 * (theta - self.theta_m))
+
+    def inherit(self, other) -> None:
+        """Continue the Wagner-lag states of the previous update's sampler."""
+        if isinstance(other, ExtendedSampler):
+            self.state.x1, self.state.x2 = other.state.x1, other.state.x2
+
+
+def _extended(config: EstimatorConfig, kin_hat, means, identification, scale: Scale,
+              sample_dt: float):
+    """The extended model's update: induced velocity (eq. 2.76) and the sampler."""
+    model = replace(config.extended_model(), pivot=config.pivot)  # this wing's pitch axis
+    res = model.predict(kin_hat, n=EXTENDED_GRID, mean_forces=means, tol=config.tolerance,
+                        max_iter=config.max_iterations)
+    h_off = (identification.h_offset / scale.chord
+             if identification is not None and identification.valid else 0.0)
+    state = model.state(res.induced, sample_dt / scale.time_unit, kin_hat.beta)
+    # the lag starts on its settled mean, not a transient
+    gamma = (model.mean_circulation(kin_hat, res.induced) if model.terms.wagner != 'none'
+             else 0.0)
+    return res, ExtendedSampler(state, kin_hat.k, h_off, kin_hat.theta_m, gamma)
+
+
+def compute_update(config: EstimatorConfig, kin: KinematicsSI, source: str = 'nominal',
+                   u_inf: Optional[float] = None,
+                   identification: Optional[Identification] = None,
+                   stamp_ns: int = 0, sample_dt: float = NOMINAL_SAMPLE_DT) -> ModelUpdate:
+    """Run one model update; never raises for model failures (``error`` is set instead).
+
+    ``u_inf`` overrides the parameter U∞ (e.g. from the topic).  Option 1's
+    input means are the ``mean_force_*`` parameters [N, wing frame], made
+    nondimensional with ``ρ U∞² c b`` and turned to the model frame.
+    ``model = npam``: :func:`npam_ros.models.npam.predict` with the
+    constants of ``coefficient_source``; ``model = extended``: the extended
+    model of ``extended_file`` (:meth:`npam_ros.models.unsteady.ExtendedModel.predict`,
+    Option 1 = induced velocity from the input means, Option 2 = its
+    self-consistent fixed point) whose Wagner lag runs at ``sample_dt`` [s].
+    """
+    t_start = time.perf_counter()
+    scale = config.scale if u_inf is None else replace(config.scale, u_inf=u_inf)
+    coeffs, label = config.explicit_coefficients(), 'explicit'
+    common = dict(source=source, kinematics=kin, scale=scale, option=config.option,
+                  e_model=config.e_model, in_envelope=in_validity_envelope(kin.theta_m,
+                                                                           kin.phi),
+                  identification=identification, stamp_ns=stamp_ns, model=config.model)
+    try:
+        kin_hat = kin.to_hat(scale)
+        means = None
+        if config.option == 1:
+            means = (-config.mean_force_x / scale.force_unit,
+                     config.mean_force_z / scale.force_unit)
+        table = None
+        if config.model in ('extended', 'vortex'):
+            label = 'extended:' + (config.extended_file or 'shipped')
+            res, state = _extended(config, kin_hat, means, identification, scale, sample_dt)
+            cl0 = None
+            if config.model == 'vortex':
+                label = 'vortex:' + (config.vortex_file or 'shipped') + '+' + label
+                re = scale.u_inf * scale.chord / config.kinematic_viscosity
+                # the sampler's own model (this wing's pivot)
+                table = TableRequest(table_key(kin_hat, re), state.state.model,
+                                     config.vortex_params(), means)
+        else:
+            coeffs, label = select_coefficients(config, kin)
+            res = predict(kin_hat, coeffs, option=config.option, e_model=config.e_model,
+                          mean_forces=means, n=64, tol=config.tolerance,
+                          max_iter=config.max_iterations)
+            state, cl0 = res.state, res.cl0
+    except ValueError as exc:
+        return ModelUpdate(state=None, case=label, converged=False, iterations=0,
+                           mean_force_x=math.nan, mean_force_z=math.nan,
+                           processing_time=time.perf_counter() - t_start,
+                           error=f'{type(exc).__name__}: {exc}',
+                           error_key=f'model.{type(exc).__name__}', **common)
+    fx, _, fz = to_wing_frame(res.mean_fx * scale.force_unit, res.mean_fz * scale.force_unit)
+    return ModelUpdate(state=state, case=label, converged=res.converged,
+                       iterations=res.iterations, mean_force_x=fx, mean_force_z=fz,
+                       processing_time=time.perf_counter() - t_start, cl0=cl0, table=table,
+                       vortex=TableState.PENDING if table else TableState.NONE, **common)
+
+
+def identify_and_update(config: EstimatorConfig, window: np.ndarray, stamp_ns: int,
+                        u_inf: Optional[float], fallback: KinematicsSI) -> ModelUpdate:
+    """Identify the kinematics of ``window`` (rows t_ns, h, ḣ, θ, θ̇) and update.
+
+    An invalid identification keeps ``fallback`` kinematics (source
+    ``'previous'``) and records the reason as the update's error.
+    """
+    t_start = time.perf_counter()
+    t = (window[:, 0] - window[0, 0]) * 1e-9
+    sample_dt = float(np.median(np.diff(t))) if t.size > 1 else NOMINAL_SAMPLE_DT
+    sample_dt = sample_dt if sample_dt > 0.0 else NOMINAL_SAMPLE_DT
+    reason, quantity = '', ''
+    try:
+        ident = identify_period(t, window[:, 1], window[:, 2], window[:, 3], window[:, 4],
+                                beta=config.beta, max_rel_rms=config.max_rel_rms)
+    except ValueError as exc:
+        ident, reason, quantity = None, str(exc), getattr(exc, 'field', 'error')
+    if ident is not None and ident.valid:
+        upd = compute_update(config, ident.kinematics, 'identified', u_inf, ident, stamp_ns,
+                             sample_dt)
+    else:
+        reason, quantity = reason or ident.reason, quantity or ident.quantity
+        upd = compute_update(config, fallback, 'previous', u_inf, ident, stamp_ns, sample_dt)
+        upd = replace(upd, error=('identification: ' + reason + (
+            '; ' + upd.error if upd.error else '')),
+            error_key=upd.error_key if upd.state is None else f'identification.{quantity}')
+    return replace(upd, processing_time=time.perf_counter() - t_start)

@@ -1,0 +1,169 @@
+"""The models' shipped constants: loaders and writers of the extended and vortex files.
+
+``npam_ros/data/extended_constants.json`` holds the recommended extended
+model (:func:`npam_ros.analysis.extended_fit.recommended_spec`) with its
+constants fitted on every reference case in ``npam_ros/data/reference`` (our
+OpenFOAM runs, docs/cfd.md), written by ``npam study extended``.  The
+estimator's ``model = extended`` loads it (:func:`load_extended`).  File
+layout (JSON object)::
+
+    {"label": str, "terms": {Terms fields}, "constants": {ExtendedConstants fields},
+     "pivot": x_p/c, "fitted_on": [case names], "provenance": {...}}
+
+``npam_ros/data/vortex_constants.json`` holds the vortex model's parameters
+(:class:`~npam_ros.models.vortex.VortexParams`) as chosen by ``npam study
+vortex`` (:mod:`npam_ros.analysis.vortex_fit`)::
+
+    {"model": "vortex (LDVM)", "params": {VortexParams fields}, "provenance": {...}}
+
+All constants are nondimensional (docs/conventions.md); the files are
+validated on load and every error names the field and what is allowed.
+:func:`load_extended_fresh` and :func:`load_vortex_fresh` re-read a file only
+when it changed on disk (the estimator calls them per update).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+from functools import lru_cache
+import json
+import os
+from pathlib import Path
+from typing import Any, Callable, Dict, Optional, Tuple, Union
+
+from npam_ros.core.resources import data_file
+from npam_ros.models.unsteady import ExtendedConstants, ExtendedModel, Terms
+from npam_ros.models.vortex import VortexParams
+
+DEFAULT_PATH = str(data_file('extended_constants.json'))
+"""The shipped extended-model file."""
+DEFAULT_VORTEX = data_file('vortex_constants.json')
+"""The shipped vortex-model file."""
+
+
+@dataclass(frozen=True)
+class ExtendedDefaults:
+    """A loaded extended-model file."""
+
+    label: str
+    model: ExtendedModel
+    fitted_on: Tuple[str, ...]
+    provenance: Dict[str, Any]
+    path: str = ''
+
+
+def _fields(cls, raw: Any, where: str) -> Dict[str, Any]:
+    if not isinstance(raw, dict):
+        raise ValueError(f'{where} = {raw!r} is invalid: allowed a JSON object')
+    names = {f.name for f in fields(cls)}
+    unknown = sorted(set(raw) - names)
+    if unknown:
+        raise ValueError(f'{where}.{unknown[0]} is invalid: allowed keys '
+                         f'{", ".join(sorted(names))}')
+    return raw
+
+
+def model_from_dict(d: Dict[str, Any], where: str = 'extended model') -> ExtendedDefaults:
+    """Build :class:`ExtendedDefaults` from the file's JSON object (ValueError naming the key)."""
+    if not isinstance(d, dict):
+        raise ValueError(f'{where} = {type(d).__name__} is invalid: allowed a JSON object')
+    for key in ('terms', 'constants'):
+        if key not in d:
+            raise ValueError(f'{where}.{key} is missing: allowed an object of '
+                             f'{"Terms" if key == "terms" else "ExtendedConstants"} fields')
+    try:
+        terms = Terms(**_fields(Terms, d['terms'], f'{where}.terms'))
+        consts = {k: float(v) for k, v in _fields(ExtendedConstants, d['constants'],
+                                                  f'{where}.constants').items()}
+        model = ExtendedModel(ExtendedConstants(**consts), terms, float(d.get('pivot', 0.25)))
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f'{where}: {exc}') from None
+    return ExtendedDefaults(str(d.get('label', 'extended')), model,
+                            tuple(str(c) for c in d.get('fitted_on', ())),
+                            dict(d.get('provenance', {})))
+
+
+def model_to_dict(label: str, model: ExtendedModel, fitted_on, provenance) -> Dict[str, Any]:
+    """The JSON object of an extended-model file (inverse of :func:`model_from_dict`)."""
+    return {'label': label, 'terms': asdict(model.terms), 'constants': asdict(model.constants),
+            'pivot': model.pivot, 'fitted_on': list(fitted_on), 'provenance': dict(provenance)}
+
+
+def load_extended(path: Optional[str] = None) -> ExtendedDefaults:
+    """Load an extended-model file (default: the shipped one)."""
+    path = path or DEFAULT_PATH
+    try:
+        with open(path, encoding='utf-8') as fh:
+            raw = json.load(fh)
+    except OSError as exc:
+        raise ValueError(f'extended model file = {path!r} is invalid: {exc.strerror}') from None
+    except json.JSONDecodeError as exc:
+        raise ValueError(f'extended model file = {path!r} is invalid: not JSON ({exc})') from None
+    out = model_from_dict(raw, f'extended model file {os.path.basename(path)}')
+    return ExtendedDefaults(out.label, out.model, out.fitted_on, out.provenance, path)
+
+
+def save_extended(path: str, label: str, model: ExtendedModel, fitted_on,
+                  provenance) -> str:
+    """Write an extended-model file; returns its path."""
+    with open(path, 'w', encoding='utf-8') as fh:
+        json.dump(model_to_dict(label, model, fitted_on, provenance), fh, indent=1)
+        fh.write('\n')
+    return path
+
+
+def save_vortex(path: Union[str, Path], params: VortexParams, provenance: dict) -> None:
+    """Store vortex-model parameters with how they were chosen (JSON)."""
+    with open(path, 'w', encoding='utf-8') as f:
+        json.dump({'model': 'vortex (LDVM)', 'params': asdict(params),
+                   'provenance': provenance}, f, indent=1, ensure_ascii=False)
+        f.write('\n')
+
+
+def load_vortex(path: Optional[Union[str, Path]] = None) -> VortexParams:
+    """The vortex parameters of ``path`` (default: the shipped file); ValueError naming a field."""
+    path = path or DEFAULT_VORTEX
+    try:
+        with open(path, encoding='utf-8') as f:
+            doc = json.load(f)
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f'vortex constants file {str(path)!r} is invalid: {exc}') from None
+    raw = doc.get('params') if isinstance(doc, dict) else None
+    if not isinstance(raw, dict):
+        raise ValueError(f"vortex constants file {str(path)!r} is invalid: allowed a JSON "
+                         "object with a 'params' object")
+    known = set(VortexParams.__dataclass_fields__)
+    unknown = sorted(set(raw) - known)
+    if unknown:
+        raise ValueError(f'vortex constants file {str(path)!r}: params {unknown} are invalid: '
+                         f'allowed {sorted(known)}')
+    return VortexParams(**raw)
+
+
+def _load_fresh(load: Callable[[Optional[str]], Any], path: str, default) -> Any:
+    """``load(path or None)`` ('' = the shipped ``default``), re-read when the file changes."""
+    try:
+        stamp = os.stat(path or default).st_mtime_ns
+    except OSError:
+        stamp = -1                  # load raises the error naming the file
+    return _load_cached(load, path, stamp)
+
+
+@lru_cache(maxsize=16)
+def _load_cached(load, path: str, mtime_ns: int):
+    return load(path or None)
+
+
+def load_vortex_fresh(path: str) -> VortexParams:
+    """The vortex parameters at ``path`` ('' = shipped), re-read when the file changes."""
+    return _load_fresh(load_vortex, path, DEFAULT_VORTEX)
+
+
+def load_extended_fresh(path: str) -> ExtendedDefaults:
+    """The extended-model file at ``path`` ('' = shipped), re-read when it changes on disk."""
+    return _load_fresh(load_extended, path, DEFAULT_PATH)
+
+
+__all__ = ['DEFAULT_PATH', 'DEFAULT_VORTEX', 'ExtendedDefaults', 'load_extended',
+           'load_extended_fresh', 'load_vortex', 'load_vortex_fresh', 'model_from_dict',
+           'model_to_dict', 'save_extended', 'save_vortex']

@@ -1,1 +1,0 @@
-"""ROS 2 nodes of npam_ros (thin adapters over the ROS-free library)."""

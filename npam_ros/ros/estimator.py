@@ -1,0 +1,498 @@
+"""NPAM force estimator node: joint states in, aerodynamic wrench out.
+
+A thin adapter over :class:`npam_ros.estimator.core.EstimatorCore`
+(parameters → library call → message); see ``docs/ros_interface.md``.
+
+Subscriptions (sensor-data QoS: best effort, keep last ``qos_depth`` = 1000,
+volatile — best effort matches both best-effort and reliable publishers, and
+1000 deep holds a full second at 1 kHz so a burst is not lost to the queue):
+
+* ``plunge_state``, ``pitch_state`` (``sensor_msgs/JointState``; joints
+  ``plunge_joint`` [m, m/s, up +] and ``pitch_joint`` [rad, rad/s, nose up +]),
+  or both on ``joint_states`` when ``use_joint_states`` is true;
+* ``u_inf`` (``std_msgs/Float64`` [m/s]), used when ``u_inf_source = topic``.
+
+Publications (reliable, so every subscriber kind can match):
+
+* ``wrench`` (``geometry_msgs/WrenchStamped``): one per paired sample, stamp =
+  the sample's stamp, force [N] for the configured span in frame
+  ``frame_id`` = ``wing`` (REP-103: x forward = −x of the thesis, so thrust
+  is +x; y left; z up).  Torque is zero: NPAM has no pitching moment.
+* ``stroke_wrench`` (same type): mean force over each complete stroke,
+  stamped with the stroke-end sample.
+* ``diagnostics`` (``diagnostic_msgs/DiagnosticArray``): each model update
+  (converged, iterations, identified kinematics, in-envelope flag, processing
+  time, coefficient source), each rejected input or parameter (field, value,
+  allowed range), and a heartbeat every ``diagnostics_period``.
+
+Hot path: the state subscriptions are served by :class:`SubscriptionPump`
+(own thread and wait set, not the executor) and their messages are decoded,
+and each ``wrench`` encoded, by :mod:`npam_ros.io.cdr`.
+
+Run: ``ros2 run npam_ros estimator`` or ``npam-estimator``; without
+``--params-file`` the installed ``share/npam_ros/config/estimator.yaml`` (or the
+source tree's ``config/estimator.yaml``) is loaded.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
+import gc
+import multiprocessing
+import os
+import signal
+import sys
+import threading
+import time
+from typing import List, Optional, Sequence, Tuple
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import WrenchStamped
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, \
+    SetParametersResult
+import rclpy
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException, \
+    ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from rclpy.signals import SignalHandlerOptions
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from npam_ros.core.resources import config_file, PACKAGE_DIR
+from npam_ros.estimator.core import EstimatorCore, joint_values
+from npam_ros.estimator.events import Fault, SampleForce, StrokeMean, UpdateApplied
+from npam_ros.estimator.parameters import check_parameter, EstimatorConfig, PARAMETERS, \
+    ParameterError, ParamSpec, SPECS
+from npam_ros.io.cdr import parse_joint_state, wrench_stamped
+from npam_ros.ros.pump import parameter_override, StateCallbackGroup, SubscriptionPump
+
+NODE_NAME = 'estimator'
+LEVELS = {'OK': DiagnosticStatus.OK, 'WARN': DiagnosticStatus.WARN,
+          'ERROR': DiagnosticStatus.ERROR}
+SWITCH_INTERVAL = 2e-4
+"""GIL switch interval [s] while an update runs in the worker thread (default 5 ms)."""
+FAULT_REPEAT = 1.0
+"""Seconds between two diagnostics of the same fault key (all are counted)."""
+
+
+TABLE_STARTUP_TIMEOUT = 60.0
+"""Seconds the node waits at start-up for the nominal vortex table (``model = vortex``)."""
+
+
+def descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    """ParameterDescriptor with range and description for a :class:`ParamSpec`."""
+    unit = f' [{spec.unit}]' if spec.unit else ''
+    text = spec.description + unit
+    if spec.choices:
+        text += ' (one of: ' + ', '.join(spec.choices) + ')'
+    d = ParameterDescriptor(description=text, read_only=spec.read_only,
+                            dynamic_typing=spec.name == 'case')
+    if spec.low is not None and isinstance(spec.default, float):
+        d.floating_point_range = [FloatingPointRange(from_value=float(spec.low),
+                                                     to_value=float(spec.high), step=0.0)]
+    elif spec.low is not None and isinstance(spec.default, int) and \
+            not isinstance(spec.default, bool):
+        d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high),
+                                        step=1)]
+    return d
+
+
+def default_params_file() -> Optional[str]:
+    """``config/estimator.yaml``: the source tree's, else the installed share directory's."""
+    path = config_file('estimator.yaml')
+    return str(path) if path is not None else None
+
+
+def with_default_params(argv: Sequence[str]) -> List[str]:
+    """``argv`` with ``--params-file <default>`` added when none is given.
+
+    It is inserted right after the first ``--ros-args`` so that any ``-p``
+    given by the user still overrides it.
+    """
+    argv = list(argv)
+    if '--params-file' in argv:
+        return argv
+    path = default_params_file()
+    if path is None:
+        return argv
+    if '--ros-args' in argv:
+        i = argv.index('--ros-args') + 1
+        return argv[:i] + ['--params-file', path] + argv[i:]
+    return argv + ['--ros-args', '--params-file', path]
+
+
+def drop_realtime() -> bool:
+    """Leave a real-time policy inherited from the node (``SCHED_FIFO``/``RR`` → ``OTHER``).
+
+    A node run at real-time priority (``chrt -f``) hands it to the update
+    worker it spawns; the stroke updates (≈ 4 ms each) would then compete
+    with the sample path at the same priority.  Dropping it needs no
+    privilege.  True when the policy was changed.
+    """
+    rt = {getattr(os, n) for n in ('SCHED_FIFO', 'SCHED_RR') if hasattr(os, n)}
+    if not hasattr(os, 'sched_getscheduler') or os.sched_getscheduler(0) not in rt:
+        return False
+    os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    return True
+
+
+def _worker_init() -> None:
+    """Update worker process: Ctrl-C goes to the node, which stops the worker; no RT policy."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    drop_realtime()
+
+
+def make_pool(kind: str):
+    """The executor of stroke updates for ``update_worker`` (``None`` = inline).
+
+    ``process``: one spawned worker process, so an update never holds the GIL
+    the sample path needs (the results are the same floats: same code, same
+    inputs); ``thread``: a worker thread; ``inline``: in the sample path.
+    """
+    if kind == 'process':
+        try:
+            pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context('spawn'),
+                                       initializer=_worker_init)
+            pool.submit(int).result(timeout=60)  # start it now, not at the first stroke end
+            return pool
+        except Exception:  # noqa: B902 - e.g. no /dev/shm for semaphores: use a thread
+            kind = 'thread'
+    if kind == 'thread':
+        return ThreadPoolExecutor(1, thread_name_prefix='npam_update')
+    return None
+
+
+def stamp_ns(stamp) -> int:
+    """``builtin_interfaces/Time`` → integer nanoseconds."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+class EstimatorNode(Node):
+    """ROS adapter of :class:`EstimatorCore`."""
+
+    def __init__(self, params_source: str = ''):
+        """Declare parameters, build the core, create the endpoints.
+
+        ``params_source`` only goes to the start-up log line.
+        """
+        super().__init__(NODE_NAME)
+        self.startup_rejected: List[Tuple[str, str]] = []
+        """``(parameter, reason)`` of every value rejected at start-up."""
+        values = {spec.name: self._declare(spec) for spec in PARAMETERS}
+        config = EstimatorConfig()
+        for name, value in values.items():  # cross-field checks, one field at a time
+            try:
+                config = config.with_values({name: value})
+            except ValueError as exc:
+                self._reject_startup(name, str(exc))
+                self.set_parameters([Parameter(name, value=SPECS[name].default)])
+        self.config = config
+        self._pool = make_pool(config.update_worker)
+        if config.update_worker == 'process' and isinstance(self._pool, ThreadPoolExecutor):
+            self.get_logger().warning('update_worker = process unavailable here (no worker '
+                                      'process could start): using a thread')
+        self._table_pool = None
+        self.core = EstimatorCore(config, self._pool.submit,
+                                  table_submit=self._submit_table) if self._pool else \
+            EstimatorCore(config)
+        # model vortex: the nominal motion's table is ready before anything is subscribed
+        table_events = (self.core.wait_for_table(TABLE_STARTUP_TIMEOUT)
+                        if config.model == 'vortex' else [])
+        self._fault_counts = {}
+        self._fault_last = {}
+        self._pending_config: Optional[EstimatorConfig] = None
+
+        reliability = (ReliabilityPolicy.BEST_EFFORT if config.qos_reliability == 'best_effort'
+                       else ReliabilityPolicy.RELIABLE)
+        state_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=config.qos_depth,
+                               reliability=reliability, durability=DurabilityPolicy.VOLATILE)
+        out_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                             reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.VOLATILE)
+        self.pub_wrench = self.create_publisher(WrenchStamped, 'wrench', out_qos)
+        self.pub_stroke = self.create_publisher(WrenchStamped, 'stroke_wrench', out_qos)
+        self.pub_diag = self.create_publisher(DiagnosticArray, 'diagnostics', 100)
+        hidden = StateCallbackGroup()
+        if config.use_joint_states:
+            subs = [(self.create_subscription(JointState, 'joint_states', self._joint_states,
+                                              state_qos, callback_group=hidden, raw=True),
+                     self._joint_states)]
+        else:
+            subs = [(self.create_subscription(JointState, 'plunge_state', self._plunge,
+                                              state_qos, callback_group=hidden, raw=True),
+                     self._plunge),
+                    (self.create_subscription(JointState, 'pitch_state', self._pitch,
+                                              state_qos, callback_group=hidden, raw=True),
+                     self._pitch)]
+        self._lock = threading.Lock()
+        self._pump = SubscriptionPump(self, subs, self._lock)
+        u_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+        self.create_subscription(Float64, 'u_inf', self._on_u_inf, u_qos)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._after_set_parameters)
+        self.create_timer(config.diagnostics_period, self._heartbeat)
+        self._handle(self.core.startup_events + table_events)
+        self._pump.start()
+        for name, reason in self.startup_rejected:
+            self._publish_fault(Fault('parameter.' + name, 'rejected at start-up: ' + reason,
+                                      'ERROR'))
+        self.get_logger().info(
+            f'estimator ready: model {config.model}, option {config.option}, '
+            f'e_model {config.e_model}, '
+            f'coefficients {self.core.update.case}, U_inf {config.u_inf} m/s, '
+            f'frame {config.frame_id!r}, inputs '
+            f'{"joint_states" if config.use_joint_states else "plunge_state + pitch_state"}'
+            f'; npam_ros from {PACKAGE_DIR}'
+            + (f'; {params_source}' if params_source else ''))
+
+    # ------------------------------------------------------------------ parameters
+    def _declare(self, spec: ParamSpec):
+        desc = descriptor(spec)
+        try:
+            return self.declare_parameter(spec.name, spec.default, desc).value
+        except (InvalidParameterValueException, InvalidParameterTypeException,
+                ParameterException) as exc:
+            value = parameter_override(self, spec.name)
+            reason = check_parameter(spec.name, value) or str(exc)
+            self._reject_startup(spec.name, reason)
+            return self.declare_parameter(spec.name, spec.default, desc,
+                                          ignore_override=True).value
+
+    def _reject_startup(self, name: str, reason: str) -> None:
+        self.startup_rejected.append(
+            (name, f'{reason}; using the default {SPECS[name].default!r}'))
+
+    def _on_set_parameters(self, params: List[Parameter]) -> SetParametersResult:
+        """Validate a runtime change as a whole; reject it with the reason."""
+        try:
+            values = {p.name: p.value for p in params}
+            for name, value in values.items():
+                reason = check_parameter(name, value)
+                if reason:
+                    raise ParameterError(name, reason)
+                if SPECS[name].read_only and value != getattr(self.config, name):
+                    raise ParameterError(name, f'{name} is read-only: allowed only at start-up')
+            self._pending_config = self.config.with_values(values)
+        except Exception as exc:  # noqa: B902 - ValueError, or TypeError from odd values
+            self._pending_config = None
+            self._publish_fault(Fault.of(exc, '; change rejected', prefix='parameter.'))
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _after_set_parameters(self, params: List[Parameter]) -> None:
+        cfg, self._pending_config = self._pending_config, None
+        if cfg is None or not hasattr(self, 'core'):
+            return
+        try:
+            with self._lock:
+                self.config = cfg
+                self._handle(self.core.set_config(cfg))
+        except Exception as exc:  # noqa: B902 - never let a callback raise
+            self._publish_fault(Fault('parameter', f'applying parameters failed: {exc}',
+                                      'ERROR'))
+
+    # ------------------------------------------------------------------ inputs
+    @staticmethod
+    def _decode(buf: bytes):
+        """``(stamp_ns, name, position, velocity)`` of a serialised JointState.
+
+        The fast path is :func:`npam_ros.io.cdr.parse_joint_state`; anything it
+        does not handle (another encapsulation) goes through rclpy.
+        """
+        try:
+            return parse_joint_state(buf)
+        except ValueError as exc:
+            try:
+                msg = deserialize_message(buf, JointState)
+            except Exception:  # noqa: B902 - rclpy raises its own error types
+                raise exc from None
+            return stamp_ns(msg.header.stamp), msg.name, msg.position, msg.velocity
+
+    def _plunge(self, buf: bytes) -> None:
+        self._on_joint(buf, 'plunge_state', self.config.plunge_joint, self.core.add_plunge)
+
+    def _pitch(self, buf: bytes) -> None:
+        self._on_joint(buf, 'pitch_state', self.config.pitch_joint, self.core.add_pitch)
+
+    def _on_joint(self, buf, topic, joint, add) -> None:
+        try:
+            stamp, names, position, velocity = self._decode(buf)
+            pos, vel = joint_values(names, position, velocity, joint, topic)
+            self._handle(add(stamp, pos, vel))
+        except ValueError as exc:  # keyed by the field: "plunge_state.name" ...
+            self._publish_fault(Fault.of(exc, '; message dropped'))
+        except Exception as exc:  # noqa: B902 - never let a callback raise
+            self._publish_fault(Fault(f'{topic}.internal', f'{type(exc).__name__}: {exc}',
+                                      'ERROR'))
+
+    def _joint_states(self, buf: bytes) -> None:
+        try:
+            cfg = self.config
+            stamp, names, position, velocity = self._decode(buf)
+            h, hd = joint_values(names, position, velocity, cfg.plunge_joint, 'joint_states')
+            th, thd = joint_values(names, position, velocity, cfg.pitch_joint, 'joint_states')
+            self._handle(self.core.add_joints(stamp, h, hd, th, thd))
+        except ValueError as exc:
+            self._publish_fault(Fault.of(exc, '; message dropped'))
+        except Exception as exc:  # noqa: B902 - never let a callback raise
+            self._publish_fault(Fault('joint_states.internal',
+                                      f'{type(exc).__name__}: {exc}', 'ERROR'))
+
+    def _on_u_inf(self, msg: Float64) -> None:
+        try:
+            with self._lock:
+                self._handle(self.core.set_u_inf(msg.data))
+        except Exception as exc:  # noqa: B902 - never let a callback raise
+            self._publish_fault(Fault('u_inf.internal', f'{type(exc).__name__}: {exc}',
+                                      'ERROR'))
+
+    # ------------------------------------------------------------------ outputs
+    def _handle(self, events) -> None:
+        frame = self.config.frame_id
+        for ev in events:
+            if isinstance(ev, SampleForce):  # the hot path: serialised by npam_ros.io.cdr
+                self.pub_wrench.publish(wrench_stamped(ev.stamp_ns, frame, ev.force))
+            elif isinstance(ev, StrokeMean):
+                self.pub_stroke.publish(self._wrench(ev.stamp_ns, ev.force, frame))
+            elif isinstance(ev, UpdateApplied):
+                self._publish_update(ev)
+            elif isinstance(ev, Fault):
+                self._publish_fault(ev)
+
+    @staticmethod
+    def _wrench(ns: int, force, frame: str) -> WrenchStamped:
+        msg = WrenchStamped()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+        msg.header.frame_id = frame
+        f = msg.wrench.force
+        f.x, f.y, f.z = force
+        return msg
+
+    def _status(self, name: str, level: str, message: str, kv) -> DiagnosticStatus:
+        return DiagnosticStatus(level=LEVELS[level], name=f'{NODE_NAME}: {name}',
+                                message=message, hardware_id=self.config.frame_id,
+                                values=[KeyValue(key=k, value=str(v)) for k, v in kv])
+
+    def _publish(self, statuses) -> None:
+        msg = DiagnosticArray(status=statuses)
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.pub_diag.publish(msg)
+
+    def _counters(self):
+        p = self.core.pairer
+        u, u_src = self.core.current_u_inf()
+        return [('paired', p.paired), ('unpaired', p.unpaired), ('rejected_stamps', p.rejected),
+                ('lost_plunge', self.core.lost['plunge']),
+                ('lost_pitch', self.core.lost['pitch']),
+                ('pending_plunge', p.pending), ('strokes', self.core.strokes),
+                ('late_updates', self.core.late_updates),
+                ('u_inf_now_mps', repr(u)), ('u_inf_source', u_src),
+                ('faults', sum(self._fault_counts.values()))]
+
+    def _update_message(self, upd) -> tuple:
+        if upd.state is None:
+            return 'ERROR', f'update failed: {upd.error}'
+        if upd.source == 'nominal':
+            return 'OK', 'no complete period yet: using the nominal kinematics'
+        if upd.error:
+            return 'WARN', upd.error
+        return 'OK', f'updated from {upd.source} kinematics'
+
+    def _publish_update(self, ev: UpdateApplied) -> None:
+        level, text = self._update_message(ev.update)
+        self._publish([self._status('update', level, text,
+                                    ev.update.status() + [('applied_at_ns', ev.stamp_ns)]
+                                    + self._counters())])
+
+    def _publish_fault(self, fault: Fault) -> None:
+        self._fault_counts[fault.key] = self._fault_counts.get(fault.key, 0) + 1
+        now = time.monotonic()
+        if now - self._fault_last.get(fault.key, -1e9) < FAULT_REPEAT:
+            return
+        self._fault_last[fault.key] = now
+        self.get_logger().warning(fault.message) if fault.level == 'WARN' else \
+            self.get_logger().error(fault.message)
+        self._publish([self._status('fault', fault.level, fault.message,
+                                    [('key', fault.key),
+                                     ('count', self._fault_counts[fault.key])])])
+
+    def _heartbeat(self) -> None:
+        try:
+            with self._lock:
+                upd = self.core.active or self.core.update
+                level, text = self._update_message(upd)
+                kv = upd.status() + self._counters()
+                u_src = self.core.current_u_inf()[1]
+            if self.config.u_inf_source == 'topic' and u_src != 'topic':
+                level = 'ERROR' if level == 'ERROR' else 'WARN'
+                text += (f'; u_inf topic silent for more than u_inf_timeout = '
+                         f'{self.config.u_inf_timeout:g} s: using the parameter u_inf = '
+                         f'{self.config.u_inf:g} m/s')
+            if self.startup_rejected:
+                level = 'ERROR' if level == 'ERROR' else 'WARN'
+                text += '; rejected at start-up: ' + ' | '.join(
+                    reason for _, reason in self.startup_rejected)
+            self._publish([self._status('heartbeat', level, text, kv)])
+        except Exception as exc:  # noqa: B902 - never let a callback raise
+            self.get_logger().error(f'heartbeat failed: {type(exc).__name__}: {exc}')
+
+    def _submit_table(self, fn, *args):
+        """Run a vortex table (seconds) in a worker of its own, started at the first one.
+
+        Stroke updates keep their worker, so a table never makes one late.
+        """
+        if self._table_pool is None:
+            self._table_pool = make_pool(self.config.update_worker)
+        return self._table_pool.submit(fn, *args)
+
+    def destroy_node(self):
+        """Stop the state thread and the update workers, then the node."""
+        self._pump.stop()
+        for pool in (self._pool, self._table_pool):
+            if pool is not None:
+                pool.shutdown(wait=True, cancel_futures=True)
+        return super().destroy_node()
+
+
+def main(args: Optional[Sequence[str]] = None) -> int:
+    """Entry point of ``ros2 run npam_ros estimator`` / ``npam-estimator``."""
+    given = list(sys.argv if args is None else args)
+    argv = with_default_params(given)
+    source = ''
+    if argv != given:
+        source = f'default parameters file {argv[argv.index("--params-file") + 1]}'
+    node = None
+    stop: List[int] = []
+    try:
+        # SIGINT and SIGTERM (systemd, docker, launch) both end the node cleanly, rc 0:
+        # rclpy's own SIGTERM handler would chain to the default action and kill it
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda signum, frame: stop.append(signum))
+        node = EstimatorNode(source)
+        if isinstance(node._pool, ThreadPoolExecutor):  # the pump gets the GIL in 0.2 ms
+            sys.setswitchinterval(SWITCH_INTERVAL)
+        # everything built so far (rclpy, numpy, scipy, the model) lives as long as the
+        # node: keep it out of the collector's scans, whose pauses would hit the sample path
+        gc.collect()
+        gc.freeze()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop and rclpy.ok():  # wakes at least every 0.1 s to see a signal
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

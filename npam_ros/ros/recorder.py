@@ -1,0 +1,407 @@
+"""MCAP recorder node (``ros2 run npam_ros recorder``, console script ``npam-recorder``).
+
+Records the configured topics to a bag directory in rosbag2's MCAP layout
+(:mod:`npam_ros.io.bag`): profile ``ros2``, ``ros2msg`` schemas built from
+the installed ``.msg`` files, ``cdr`` messages, each channel's
+``offered_qos_profiles`` and the ``rosbag2`` metadata record, chunked and
+split by size or duration.
+
+* Topics are subscribed raw (CDR bytes, no Python decoding) as soon as a
+  publisher appears; their type is taken from the graph.
+* Messages are taken in a tight loop after each executor wake-up, so the
+  node records far more than the executor's per-callback rate.
+* SIGINT and SIGTERM stop the node; everything already in the DDS queues is
+  taken, the bag is closed and the counts are logged, so every message the
+  node received is on disk.
+* A topic whose type is not installed gives a WARN (log and
+  ``diagnostics``); the node keeps recording the others.
+* An unwritable destination or a full disk gives an ERROR; messages stay in
+  memory and are written as soon as the destination accepts them again.
+
+Usage::
+
+    ros2 run npam_ros recorder                       # colcon install
+    npam-recorder --ros-args -p output:=run1         # bag directory run1/run1_0.mcap ...
+    npam-recorder --ros-args -p output:=run1.mcap    # one .mcap file (no split)
+    npam-recorder --ros-args -p topics:='[wrench, diagnostics]' -p max_bag_size:=100000000
+
+Parameters (read-only, read at start-up; invalid values exit 2 with one line):
+
+=================  =========================  ==========================================
+name               default                    meaning
+=================  =========================  ==========================================
+topics             plunge_state, pitch_state, topics to record (relative names resolve in
+                   wrench, stroke_wrench,     the node namespace)
+                   diagnostics, dns/wrench
+output             npam_bag_<date-time>       bag directory, or a ``.mcap`` file path
+max_bag_size       0                          split at this many bytes per file (0: never)
+max_bag_duration   0.0                        split at this many seconds per file (0: never)
+compression        zstd                       chunk compression: zstd, lz4, none
+chunk_size         1048576                    uncompressed chunk size [bytes]
+batch_delay        0.001                      s to let messages accumulate after a wake-up
+qos_depth          5000                       subscription queue depth (keep last)
+qos_reliability    auto                       auto (as rosbag2: reliable if every publisher
+                                              offers it), reliable, best_effort
+discovery_period   0.5                        s between looks for topics not seen yet
+retry_period       1.0                        s between retries of a failing destination
+shutdown_timeout   5.0                        s to keep retrying at exit before giving up
+=================  =========================  ==========================================
+
+The log time of a message is its reception time (wall clock, or the ROS
+clock with ``use_sim_time``); its publish time is the DDS source timestamp.
+At exit the node logs ``received N messages, written N to BAG`` and exits 0,
+or 1 when bytes could not reach the destination within ``shutdown_timeout``.
+It publishes its status at 1 Hz on ``diagnostics`` (name ``npam_recorder``:
+OK, WARN for uninstalled types, ERROR while the destination fails).
+"""
+
+from __future__ import annotations
+
+import datetime
+import signal
+import sys
+import time
+from typing import Callable, Dict, List, Optional
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+import rclpy
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType)
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+from rclpy.signals import SignalHandlerOptions
+
+from npam_ros.ros import dds_profile, rosbag
+from npam_ros.ros.pump import RawTaker, SubscriptionWaitSet
+
+DEFAULT_TOPICS = ['plunge_state', 'pitch_state', 'wrench', 'stroke_wrench', 'diagnostics',
+                  'dns/wrench']
+
+
+class Recorder(Node):
+    """Subscribe to the configured topics and write every message to an MCAP bag."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__('npam_recorder', **kwargs)
+        self._declare_parameters()
+        p = self.get_parameter
+        self.topics: List[str] = [self.resolve_topic_name(t)
+                                  for t in p('topics').value if t]
+        output = p('output').value or datetime.datetime.now().strftime(
+            'npam_bag_%Y_%m_%d-%H_%M_%S')
+        self.qos_depth = int(p('qos_depth').value)
+        self.qos_reliability = str(p('qos_reliability').value)
+        self.shutdown_timeout = float(p('shutdown_timeout').value)
+        self.batch_delay = float(p('batch_delay').value)
+        self.writer = rosbag.BagWriter(
+            output, compression=p('compression').value, chunk_size=int(p('chunk_size').value),
+            max_bagfile_size=int(p('max_bag_size').value),
+            max_bagfile_duration=float(p('max_bag_duration').value),
+            retry_period=float(p('retry_period').value))
+        # Log time: wall clock, or the ROS clock (e.g. /clock from npam-replay) with use_sim_time.
+        if self.get_parameter('use_sim_time').value:
+            clock = self.get_clock()
+            self._now_ns: Callable[[], int] = lambda: clock.now().nanoseconds
+        else:
+            self._now_ns = time.time_ns
+        self.received = 0
+        self.received_by_topic: Dict[str, int] = {t: 0 for t in self.topics}
+        self._subs: Dict[str, object] = {}
+        self._unavailable: Dict[str, str] = {}
+        self._disk_error: Optional[str] = None
+        self._diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 100)
+        self._diag_timer = self.create_timer(1.0, self.publish_status)
+        self._discover_timer = self.create_timer(float(p('discovery_period').value),
+                                                 self.discover)
+        self._retry_timer = self.create_timer(float(p('retry_period').value), self.check_disk)
+        self.get_logger().info(
+            f'recording {", ".join(self.topics)} to {self.writer.path} '
+            f'(compression {p("compression").value}, split at '
+            f'{self.writer.max_bagfile_size or "no"} bytes / '
+            f'{p("max_bag_duration").value or "no"} s)')
+        self.discover()
+
+    def _declare_parameters(self) -> None:
+        def desc(text: str, ptype: int, **extra) -> ParameterDescriptor:
+            return ParameterDescriptor(description=text, type=ptype, read_only=True, **extra)
+        self.declare_parameter('topics', DEFAULT_TOPICS, desc(
+            'Topics to record (relative names resolve in the node namespace).',
+            ParameterType.PARAMETER_STRING_ARRAY))
+        self.declare_parameter('output', '', desc(
+            'Bag directory to create; default npam_bag_<date-time> in the working directory.',
+            ParameterType.PARAMETER_STRING))
+        self.declare_parameter('max_bag_size', 0, desc(
+            'Split to a new .mcap file once a file reaches this many bytes (0: never).',
+            ParameterType.PARAMETER_INTEGER,
+            integer_range=[IntegerRange(from_value=0, to_value=2**62, step=1)]))
+        self.declare_parameter('max_bag_duration', 0.0, desc(
+            'Split to a new .mcap file once a file spans this many seconds (0: never).',
+            ParameterType.PARAMETER_DOUBLE,
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=1e9)]))
+        self.declare_parameter('compression', 'zstd', desc(
+            'MCAP chunk compression: zstd, lz4 or none.', ParameterType.PARAMETER_STRING,
+            additional_constraints='one of zstd, lz4, none'))
+        self.declare_parameter('chunk_size', 1024 * 1024, desc(
+            'Uncompressed MCAP chunk size in bytes (data reach the file a chunk at a time).',
+            ParameterType.PARAMETER_INTEGER,
+            integer_range=[IntegerRange(from_value=1024, to_value=2**31, step=1)]))
+        self.declare_parameter('batch_delay', 0.001, desc(
+            'Seconds to let messages accumulate after a wake-up before taking them: fewer '
+            'wake-ups per message at high rates (0: take at once).',
+            ParameterType.PARAMETER_DOUBLE,
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=0.1)]))
+        self.declare_parameter('qos_depth', 5000, desc(
+            'Subscription history depth (keep last), deep enough to absorb bursts; 5000 is '
+            'also the most samples a Fast DDS reader queue holds here.',
+            ParameterType.PARAMETER_INTEGER,
+            integer_range=[IntegerRange(from_value=1, to_value=1000000, step=1)]))
+        self.declare_parameter('qos_reliability', 'auto', desc(
+            'auto (reliable when every publisher offers it, as rosbag2 does), reliable or '
+            'best_effort.', ParameterType.PARAMETER_STRING,
+            additional_constraints='one of auto, reliable, best_effort'))
+        self.declare_parameter('discovery_period', 0.5, desc(
+            'Seconds between looks for configured topics that have not appeared yet.',
+            ParameterType.PARAMETER_DOUBLE,
+            floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0)]))
+        self.declare_parameter('retry_period', 1.0, desc(
+            'Seconds between attempts to write to a failing destination.',
+            ParameterType.PARAMETER_DOUBLE,
+            floating_point_range=[FloatingPointRange(from_value=0.01, to_value=60.0)]))
+        self.declare_parameter('shutdown_timeout', 5.0, desc(
+            'At exit, seconds to keep retrying a failing destination before giving up.',
+            ParameterType.PARAMETER_DOUBLE,
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0)]))
+        reliability = self.get_parameter('qos_reliability').value
+        if reliability not in ('auto', 'reliable', 'best_effort'):
+            raise ValueError(f'qos_reliability = {reliability!r} is invalid: allowed auto, '
+                             'reliable, best_effort')
+
+    # ------------------------------------------------------------------ discovery
+    def _subscription_qos(self, endpoints) -> QoSProfile:
+        profiles = [e.qos_profile for e in endpoints]
+        if self.qos_reliability == 'reliable':
+            reliability = ReliabilityPolicy.RELIABLE
+        elif self.qos_reliability == 'best_effort' or not all(
+                q.reliability == ReliabilityPolicy.RELIABLE for q in profiles):
+            reliability = ReliabilityPolicy.BEST_EFFORT
+        else:
+            reliability = ReliabilityPolicy.RELIABLE
+        durability = (DurabilityPolicy.TRANSIENT_LOCAL if profiles and all(
+            q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in profiles)
+            else DurabilityPolicy.VOLATILE)
+        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.qos_depth,
+                          reliability=reliability, durability=durability)
+
+    def discover(self) -> None:
+        """Subscribe to every configured topic that now has a publisher."""
+        pending = [t for t in self.topics if t not in self._subs]
+        if not pending:
+            self._discover_timer.cancel()
+            return
+        types = dict(self.get_topic_names_and_types())
+        for topic in pending:
+            type_names = types.get(topic)
+            if not type_names:
+                continue
+            type_name = type_names[0]
+            try:
+                msg_class = rosbag.get_message_class(type_name)
+                definition = rosbag.message_definition(type_name)
+            except ValueError as exc:
+                if self._unavailable.get(topic) != type_name:
+                    self._unavailable[topic] = type_name
+                    self.get_logger().warning(
+                        f'not recording {topic}: type {type_name} is not installed ({exc})')
+                    self._publish_diagnostic(DiagnosticStatus.WARN,
+                                             f'{topic}: type {type_name} not installed',
+                                             topic=topic, type=type_name, error=str(exc))
+                continue
+            endpoints = self.get_publishers_info_by_topic(topic)
+            qos = self._subscription_qos(endpoints)
+            self.writer.add_topic(topic, type_name,
+                                  [e.qos_profile for e in endpoints] or None,
+                                  definition=definition)
+            self._subs[topic] = self.create_subscription(
+                msg_class, topic, self._make_callback(topic), qos, raw=True)
+            self._unavailable.pop(topic, None)
+            self.get_logger().info(
+                f'recording {topic} [{type_name}] from {len(endpoints)} publisher(s), '
+                f'{qos.reliability.name.lower()} depth {qos.depth}')
+
+    def _make_callback(self, topic: str) -> Callable[[bytes], None]:
+        def callback(data: bytes) -> None:
+            self._store(topic, data, self._now_ns(), 0)
+        return callback
+
+    # ------------------------------------------------------------------ messages
+    def _store(self, topic: str, data: bytes, log_time: int, publish_time: int) -> None:
+        self.received += 1
+        self.received_by_topic[topic] += 1
+        self.writer.write(topic, data, log_time, publish_time or log_time)
+
+    def drain(self, limit: int = 100000) -> int:
+        """Take every queued message of every subscription (at most ``limit``); return how many.
+
+        This is the recorder's hot path: one ``take`` per message straight
+        from the subscription handle, no executor round, no decoding.
+        """
+        taken = 0
+        write, now_ns = self.writer.write, self._now_ns
+        for topic, sub in self._subs.items():
+            n = 0
+            with RawTaker(sub) as take:
+                while taken + n < limit:
+                    item = take()
+                    if item is None:
+                        break
+                    n += 1
+                    write(topic, item[0], now_ns(),
+                          item[1].get('source_timestamp') or None)
+            self.received += n
+            self.received_by_topic[topic] += n
+            taken += n
+        return taken
+
+    # ------------------------------------------------------------------ faults
+    def _publish_diagnostic(self, level: bytes, message: str, **values: str) -> None:
+        msg = DiagnosticArray()
+        msg.header.stamp = self.get_clock().now().to_msg()
+        status = DiagnosticStatus(level=level, name='npam_recorder', message=message,
+                                  hardware_id=str(self.writer.path))
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        msg.status = [status]
+        self._diag_pub.publish(msg)
+
+    def publish_status(self) -> None:
+        """1 Hz status: ERROR while the disk fails, WARN for uninstalled types, else OK."""
+        values = {'received': self.received, 'written_to_bag': self.writer.message_count,
+                  'pending_bytes': self.writer.pending_bytes,
+                  'recording': ' '.join(self._subs),
+                  'waiting_for': ' '.join(t for t in self.topics if t not in self._subs)}
+        for topic, type_name in self._unavailable.items():
+            values[f'not_installed {topic}'] = type_name
+        if self._disk_error is not None:
+            self._publish_diagnostic(DiagnosticStatus.ERROR, self._disk_error, **values)
+        elif self._unavailable:
+            self._publish_diagnostic(
+                DiagnosticStatus.WARN, 'type not installed: ' + ', '.join(
+                    f'{t} [{ty}]' for t, ty in self._unavailable.items()), **values)
+        else:
+            self._publish_diagnostic(DiagnosticStatus.OK, 'recording', **values)
+
+    def check_disk(self) -> None:
+        """Retry a failing destination; log ERROR while it fails, INFO when it recovers."""
+        ok = self.writer.flush(force=False)
+        err = self.writer.error
+        if not ok and err is not None:
+            text = (f'cannot write bag {self.writer.path}: {err.strerror or err} '
+                    f'({err.filename}); {self.writer.message_count} messages recorded, '
+                    f'{self.writer.pending_bytes} bytes held in memory for the disk, retrying '
+                    f'every {self._retry_timer.timer_period_ns * 1e-9:g} s')
+            self.get_logger().error(text, throttle_duration_sec=10.0)
+            if self._disk_error is None:
+                self._publish_diagnostic(DiagnosticStatus.ERROR, text, path=str(err.filename),
+                                         error=str(err),
+                                         pending_bytes=str(self.writer.pending_bytes))
+            self._disk_error = text
+        elif ok and self._disk_error is not None:
+            self._disk_error = None
+            self.get_logger().info(f'bag {self.writer.path} writable again; backlog written')
+            self._publish_diagnostic(DiagnosticStatus.OK, 'destination writable again')
+
+    def finish(self) -> bool:
+        """Take what is queued, close the bag, log the counts; True when all is on disk."""
+        self.drain(limit=10**9)
+        ok = self.writer.close()
+        deadline = time.monotonic() + self.shutdown_timeout
+        while not ok and time.monotonic() < deadline:
+            time.sleep(min(0.2, self.shutdown_timeout))
+            ok = self.writer.flush()
+        per_topic = ', '.join(f'{t}: {n}' for t, n in self.received_by_topic.items() if n)
+        if ok:
+            self.get_logger().info(
+                f'received {self.received} messages, written {self.writer.message_count} to '
+                f'{self.writer.path} ({len(self.writer.files)} file(s)) [{per_topic}]')
+        else:
+            self.get_logger().error(
+                f'received {self.received} messages, written {self.writer.message_count} but '
+                f'{self.writer.pending_bytes} bytes could not reach {self.writer.path}: '
+                f'{self.writer.error}')
+        return ok
+
+
+def spin(node: Recorder, executor: SingleThreadedExecutor, stop: Callable[[], bool],
+         period: float = 0.1) -> None:
+    """Record until ``stop()``.
+
+    The subscriptions are waited on with a wait set of their own (as
+    :func:`rclpy.wait_for_message` does) and drained in one go after every
+    wake-up, which costs a few microseconds per message instead of one
+    executor round per message; timers, discovery and services still run
+    through ``executor``, polled every ``period`` seconds.
+    """
+    wait_set = None
+    subs: list = []
+    next_poll = 0.0
+    while not stop() and rclpy.ok(context=node.context):
+        now = time.monotonic()
+        if now >= next_poll or not subs:
+            executor.spin_once(timeout_sec=0.0 if subs else period)
+            next_poll = now + period
+        if len(subs) != len(node._subs):
+            subs = list(node._subs.values())
+            wait_set = SubscriptionWaitSet(subs, node.context)
+        if not subs:
+            continue
+        ready = wait_set.wait(int(period * 1e9))
+        if node.batch_delay and ready:
+            time.sleep(node.batch_delay)
+        while node.drain(limit=5000) >= 5000 and not stop():
+            pass
+
+
+def main(args: Optional[List[str]] = None) -> int:
+    """Entry point of ``npam-recorder``: record until SIGINT or SIGTERM."""
+    stop_requested = []
+
+    def request_stop(signum, _frame) -> None:
+        stop_requested.append(signum)
+
+    rc = 0
+    profile = dds_profile.install()  # before rclpy.init: Fast DDS reads it at start-up
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        signal.signal(signal.SIGINT, request_stop)
+        signal.signal(signal.SIGTERM, request_stop)
+        try:
+            node = Recorder()
+        except (ValueError, ParameterException) as exc:
+            print(f'npam-recorder: {exc}', file=sys.stderr)
+            rclpy.try_shutdown()
+            return 2
+        node.get_logger().info(profile)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        try:
+            spin(node, executor, lambda: bool(stop_requested))
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        finally:
+            if stop_requested:
+                node.get_logger().info(
+                    f'{signal.Signals(stop_requested[0]).name} received: closing the bag')
+            rc = 0 if node.finish() else 1
+            executor.remove_node(node)
+            node.destroy_node()
+            rclpy.try_shutdown()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        dds_profile.remove()
+    return rc
+
+
+if __name__ == '__main__':
+    sys.exit(main())
