@@ -43,6 +43,7 @@ setup(
             'pytest',
             'hypothesis',
             'flake8',
+            'flake8-docstrings',
             'mcap-ros2-support',
             'rosbags',
             'colcon-common-extensions',
@@ -55,13 +56,13 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'npam = npam_ros.cli:main',
-            'estimator = npam_ros.nodes.estimator:main',
-            'recorder = npam_ros.nodes.recorder:main',
-            'replay = npam_ros.nodes.replay:main',
-            'npam-estimator = npam_ros.nodes.estimator:main',
-            'npam-recorder = npam_ros.nodes.recorder:main',
-            'npam-replay = npam_ros.nodes.replay:main',
+            'npam = npam_ros.cli.main:main',
+            'estimator = npam_ros.ros.estimator:main',
+            'recorder = npam_ros.ros.recorder:main',
+            'replay = npam_ros.ros.replay:main',
+            'npam-estimator = npam_ros.ros.estimator:main',
+            'npam-recorder = npam_ros.ros.recorder:main',
+            'npam-replay = npam_ros.ros.replay:main',
         ],
     },
 )

@@ -91,6 +91,7 @@ def echo_main() -> int:
 
 
 def stamp_ns(msg) -> int:
+    """The message header's stamp in integer nanoseconds."""
     return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
@@ -143,10 +144,12 @@ def set_fifo(priority: int) -> bool:
 
 
 def percentiles(x: np.ndarray):
+    """p50, p99 and the maximum of ``x``."""
     return np.percentile(x, 50), np.percentile(x, 99), np.max(x)
 
 
 def main() -> int:
+    """Run the benchmark and print its figures."""
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('--duration', type=float, default=60.0, help='seconds of streaming')
     ap.add_argument('--rate', type=float, default=1000.0, help='state rate [Hz]')

@@ -124,7 +124,7 @@ def bench_dds(count: int, rate: float, cpu: int, tmp: Path,
     profile (what ``npam fastdds-profile`` writes for your publishers);
     otherwise Fast DDS defaults for both (the recorder's own is disabled).
     """
-    from npam_ros import dds_profile
+    from npam_ros.ros import dds_profile
     from npam_ros.io.bag import BagReader
     bag = tmp / f'dds_{int(rate)}'
     log = tmp / f'recorder_{int(rate)}.log'

@@ -35,7 +35,7 @@ from std_msgs.msg import Header
 
 from npam_ros.estimator import EstimatorConfig, EstimatorCore, SampleForce
 from npam_ros.ros.estimator import make_pool
-from npam_ros import wire
+from npam_ros.io import cdr as wire
 
 FREQ, H0, THETA_M, THETA0, PHI, PSI = 3.74, 0.03, math.radians(10), math.radians(30), \
     math.radians(90), 0.4

@@ -67,6 +67,7 @@ def tables(text):
 
 
 def main(seed):
+    """Extract the tables from the thesis text at ``seed`` into ``npam_ros/data``."""
     text = Path(seed).read_text(encoding='utf-8')
     constants, stats = {}, []
     for number, rows in tables(text):

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Can a fitted correction close the extended model's gap on the grid, and does it transfer?
+"""Study: can a fitted correction close the extended model's gap on the grid and transfer.
 
 The study behind docs/extended_model.md, "Grid-fitted corrections".  Starting
 from the shipped extended model (npam_ros/data/extended_constants.json, its

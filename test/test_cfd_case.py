@@ -265,6 +265,7 @@ def test_queue_helpers(tmp_path, monkeypatch):
     assert Q.latest_time(str(tmp_path)) == 0.5
 
 
+@pytest.mark.openfoam
 @pytest.mark.skipif(shutil.which('pimpleFoam') is None, reason='pimpleFoam not on PATH')
 def test_pimplefoam_smoke(tmp_path):
     """A few real pimpleFoam steps: finite forces, and the moved mesh follows the kinematics."""

@@ -9,6 +9,8 @@ import pytest
 
 from _estimator_support import diag_values, Driver, REPO, ros_env, stop, wait_until
 
+pytestmark = [pytest.mark.dds, pytest.mark.slow]
+
 DOMAIN = 34
 PY = f'python{sys.version_info.major}.{sys.version_info.minor}'
 

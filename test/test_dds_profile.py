@@ -8,7 +8,7 @@ import xml.etree.ElementTree as ET
 
 import pytest
 
-from npam_ros import dds_profile
+from npam_ros.ros import dds_profile
 from npam_ros.cli.main import main
 
 NS = '{http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles}'
@@ -125,6 +125,7 @@ def _recorder_sockets(tmp_path, profile: bool):
     return addrs, log.read_text()
 
 
+@pytest.mark.dds
 def test_recorder_profile_listens_on_loopback_and_adds_no_outside_socket(tmp_path):
     """LOCALHOST discovery: with the profile the unicast sockets are on 127.0.0.1, and no
     socket on another interface appears that Fast DDS's own LOCALHOST set-up lacks."""

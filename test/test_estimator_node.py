@@ -22,6 +22,8 @@ from npam_ros.models.npam import predict
 from _estimator_support import config_params, diag_values, Driver, motion, start_estimator, \
     stop, wait_until
 
+pytestmark = pytest.mark.dds
+
 DOMAIN = 32
 N_SAMPLES = 1200  # 1.2 s at 1 kHz: 4.5 periods, 8 complete strokes
 

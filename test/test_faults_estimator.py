@@ -195,6 +195,7 @@ def session(driver, tmp_path, request):
 # --------------------------------------------------------------------------- node, items 1-5
 
 
+@pytest.mark.dds
 def test_bad_samples_stamps_missing_streams_and_dropouts_over_dds(session):
     s = session
     s.play(range(0, 900))                                       # clean: identified updates
@@ -299,6 +300,7 @@ def test_bad_samples_stamps_missing_streams_and_dropouts_over_dds(session):
 # --------------------------------------------------------------------------- node, items 6-8
 
 
+@pytest.mark.dds
 def test_kinematics_outside_the_domain_failed_updates_and_bad_parameters_over_dds(session):
     s = session
     s.play(range(0, 900))
@@ -366,6 +368,7 @@ def test_kinematics_outside_the_domain_failed_updates_and_bad_parameters_over_dd
     assert float(last['k']) == pytest.approx(1.41, rel=1e-3)
 
 
+@pytest.mark.dds
 def test_model_switched_at_runtime_and_bad_model_files_over_dds(session, tmp_path):
     """model npam -> extended -> npam while streaming: every wrench is the offline twin's.
 

@@ -29,6 +29,8 @@ from _io_support import finish, start, wait_for_line  # noqa: E402
 from test_recorder import assert_in_order_without_gaps, check_bag, COUNTS, publisher_cmd, \
     recorder_cmd  # noqa: E402
 
+pytestmark = pytest.mark.dds
+
 DOMAIN = 91
 ERROR_LEVEL = b'\x02'
 

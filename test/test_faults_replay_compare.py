@@ -34,6 +34,8 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from _estimator_support import motion  # noqa: E402
 from _io_support import _fields, finish, REPO, ros_env, start, wait_for_line  # noqa: E402
 
+pytestmark = pytest.mark.dds
+
 DOMAIN = 92
 SUPPORT = os.path.join(os.path.dirname(os.path.abspath(__file__)), '_io_support.py')
 REPLAY = [sys.executable, '-m', 'npam_ros.ros.replay']

@@ -17,6 +17,8 @@ from npam_ros.models.npam import option2
 from npam_ros.ros.rosbag import BagReader
 from npam_ros.analysis.statistics import error_stats
 
+pytestmark = pytest.mark.dds
+
 REPO = Path(__file__).resolve().parent.parent
 CASE_0002 = ('--param', "case:='0002'", '--param', 'nominal_theta_m:=0.0', '--param',
              'nominal_phi:=1.2217304763960306')  # estimator configured for case 0002

@@ -15,6 +15,8 @@ from npam_ros.ros import rosbag as mcap_io
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from _io_support import finish, start, wait_for_line  # noqa: E402
 
+pytestmark = pytest.mark.dds
+
 DOMAIN = 25
 HERE = os.path.dirname(os.path.abspath(__file__))
 SUPPORT = os.path.join(HERE, '_io_support.py')

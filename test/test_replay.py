@@ -9,6 +9,7 @@ import subprocess
 import sys
 
 from geometry_msgs.msg import WrenchStamped
+import pytest
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
@@ -16,6 +17,8 @@ from npam_ros.ros import rosbag as mcap_io
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from _io_support import _fields, finish, REPO, ros_env, start, wait_for_line  # noqa: E402
+
+pytestmark = pytest.mark.dds
 
 DOMAIN = 26
 SUPPORT = os.path.join(os.path.dirname(os.path.abspath(__file__)), '_io_support.py')

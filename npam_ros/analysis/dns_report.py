@@ -31,13 +31,14 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from npam_ros.models.cases import CASE_NAMES, thesis_case
-from npam_ros.models.coefficients import Coefficients
 from npam_ros.analysis.fitting import fit_all, FitResult
+from npam_ros.analysis.plotting import plot_ct_cz, plot_forces_periods
+from npam_ros.analysis.statistics import compare_coefficients, ErrorStats
 from npam_ros.io.force_history import (ForceHistory, phase_average, read_force_history,
                                        whole_periods)
+from npam_ros.models.cases import CASE_NAMES, thesis_case
+from npam_ros.models.coefficients import Coefficients
 from npam_ros.models.npam import ConvergenceError, predict
-from npam_ros.analysis.statistics import compare_coefficients, ErrorStats
 
 MODELS = ((1, 'constant', '4.1', '4.2'), (1, 'parabolic', '4.3', '4.4'),
           (2, 'constant', '4.5', '4.6'), (2, 'parabolic', '4.7', '4.8'))
@@ -141,7 +142,7 @@ def analyse_case(name: str, history: ForceHistory, n_bins: Optional[int] = None
     analysis = CaseAnalysis(name, n, _period_means(history, kin.period), one, fit,
                             per_period=per_period_fits(history, kin, n, n_bins))
     means = (float(np.mean(one.fx_hat)), float(np.mean(one.fz_hat)))
-    ct_ref, cz_ref = -2.0 * one.fx_hat, 2.0 * one.fz_hat
+    ct_ref, cz_ref = one.ct, one.cz
     for option, e_model, _, _ in MODELS:
         try:
             r = predict(kin, coeffs, option, e_model, means if option == 1 else None)
@@ -310,7 +311,6 @@ def _stats_table(analyses: List[CaseAnalysis], thesis) -> List[str]:
 
 
 def _figures(a: CaseAnalysis, img_dir: Path, rel_to: Path, history: ForceHistory) -> List[str]:
-    from npam_ros.analysis.plotting import plot_ct_cz, plot_forces_periods
     kin = a.one_period.kinematics
     out = []
     try:
@@ -326,8 +326,7 @@ def _figures(a: CaseAnalysis, img_dir: Path, rel_to: Path, history: ForceHistory
             if 'result' in m:
                 r = m['result']
                 series[f'NPAM option {option}'] = (r.t, r.ct, r.cz)
-        series['OpenFOAM (ours)'] = (a.one_period.t_hat, -2 * a.one_period.fx_hat,
-                                     2 * a.one_period.fz_hat)
+        series['OpenFOAM (ours)'] = (a.one_period.t_hat, a.one_period.ct, a.one_period.cz)
         t = kin.period_samples(1000)
         p = plot_ct_cz(t, kin.period, series, h_hat=kin.plunge(t),
                        path=img_dir / f'ct_cz_{a.name}_{e_model}.png',

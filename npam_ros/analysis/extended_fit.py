@@ -1,4 +1,4 @@
-"""Fitting the extended model's global constants on reference force histories.
+r"""Fitting the extended model's global constants on reference force histories.
 
 The extended model (:mod:`npam_ros.models.unsteady`) is linear in its constants
 once the induced velocity is fixed: ``F̂(t) = Σ_j c_j B_j(t)`` with the basis
@@ -37,19 +37,23 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 import math
 import os
-import re
 from pathlib import Path
+import re
 from typing import Dict, List, Optional, Sequence, Tuple
 
+import matplotlib.pyplot as plt
 import numpy as np
 
-from npam_ros.core.conventions import ForceCoefficients
-from npam_ros.models.cases import nearest_case
-from npam_ros.io.force_history import ForceHistory, phase_average, whole_periods
-from npam_ros.models.npam import predict as npam_predict
-from npam_ros.core.kinematics import Kinematics
-from npam_ros.models.momentum import induced_velocity, InducedVelocity, MomentumDomainError
+from npam_ros.analysis.dns_report import analyse_case, load_references
+from npam_ros.analysis.plotting import plot_ct_cz
 from npam_ros.analysis.statistics import compare_coefficients, ErrorStats
+from npam_ros.core.conventions import ForceCoefficients
+from npam_ros.core.kinematics import Kinematics
+from npam_ros.io.force_history import ForceHistory, phase_average, whole_periods
+from npam_ros.models.cases import nearest_case
+from npam_ros.models.constants import DEFAULT_PATH, save_extended
+from npam_ros.models.momentum import induced_velocity, InducedVelocity, MomentumDomainError
+from npam_ros.models.npam import predict as npam_predict
 from npam_ros.models.unsteady import (ExtendedConstants, ExtendedModel, ExtendedResult, Terms,
                                       theodorsen_garrick)
 
@@ -124,7 +128,6 @@ def load_reference_cases(directory, pivot: Optional[float] = None,
     ``names``: other cases to look for; ``()`` loads every ``*.csv`` there
     (the off-grid validation cases of ``reference/offgrid``).
     """
-    from npam_ros.analysis.dns_report import load_references
     out = []
     for name, (hist, prov) in load_references(directory, names).items():
         p = pivot if pivot is not None else float(prov.get('pivot_x_over_c',
@@ -344,7 +347,6 @@ def leave_one_out(cases: Sequence[ReferenceCase], spec: ModelSpec,
 
 def npam_scores(case: ReferenceCase) -> Dict[str, CaseScore]:
     """NPAM Option 1/2 × E constant/parabolic, constants fitted on this case (chapter 3)."""
-    from npam_ros.analysis.dns_report import analyse_case
     hist = case.history if case.history is not None else case.one_period_history()
     try:
         a = analyse_case(case.name, hist)
@@ -591,7 +593,6 @@ def markdown_tables(comp: Comparison) -> List[str]:
 
 def plot_case(case: ReferenceCase, comp: Comparison, labels: Sequence[str], path) -> str:
     """Ct and Cz over a period: reference (DNS) against the models ``labels``."""
-    from npam_ros.analysis.plotting import plot_ct_cz
     series = {'DNS (OpenFOAM)': (case.t, case.ct, case.cz)}
     for label in labels:
         s = comp.scores.get(label, {}).get(case.name)
@@ -606,9 +607,6 @@ def plot_case(case: ReferenceCase, comp: Comparison, labels: Sequence[str], path
 def plot_contributions(case: ReferenceCase, result: ExtendedResult, path,
                        title: Optional[str] = None) -> str:
     """Ct and Cz of each term of an extended-model result, their sum and the reference."""
-    import matplotlib
-    matplotlib.use('Agg', force=True)
-    import matplotlib.pyplot as plt
     ph = result.t / case.kin.period
     fig, axes = plt.subplots(2, 1, figsize=(8.0, 6.4), sharex=True)
     for ax, sign, idx, ref, tot, name in ((axes[0], -2.0, 0, case.ct, result.ct, 'C_t'),
@@ -746,7 +744,6 @@ def write_constants(cases: Sequence[ReferenceCase], path: Optional[str] = None,
     The file is what the estimator's ``model = extended`` loads
     (:mod:`npam_ros.models.constants`); constants may not depend on θm here.
     """
-    from npam_ros.models.constants import DEFAULT_PATH, save_extended
     spec = spec or recommended_spec()
     if spec.theta_m_linear:
         raise ValueError(f'spec {spec.label!r}: theta_m_linear = {spec.theta_m_linear} is '

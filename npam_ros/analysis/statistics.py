@@ -27,6 +27,7 @@ from typing import List, Optional
 
 import numpy as np
 
+from npam_ros.core.conventions import thrust_coefficient, vertical_coefficient
 from npam_ros.core.kinematics import Kinematics
 from npam_ros.core.validation import check_array, check_positive
 
@@ -68,16 +69,6 @@ def error_stats(model, reference) -> ErrorStats:
     eps = np.abs(m - r)
     return ErrorStats(eps_avg=float(eps.mean()), eps_max=float(eps.max()),
                       sigma=float(eps.std(ddof=0)), n=int(eps.size))
-
-
-def thrust_coefficient(fx_hat) -> np.ndarray:
-    """Thrust coefficient ``C_t = −C_x = −2 F̂x`` (eqs. 2.46–2.47), nondimensional."""
-    return -2.0 * np.asarray(fx_hat, dtype=float)
-
-
-def vertical_coefficient(fz_hat) -> np.ndarray:
-    """Vertical-force coefficient ``C_z = 2 F̂z`` (eq. 2.47), nondimensional."""
-    return 2.0 * np.asarray(fz_hat, dtype=float)
 
 
 def interpolate_onto(t_src, y_src, t_dst, period: Optional[float] = None) -> np.ndarray:

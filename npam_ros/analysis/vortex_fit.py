@@ -1,4 +1,4 @@
-"""Choosing the vortex model's one constant honestly, and its report against the DNS.
+r"""Choosing the vortex model's one constant honestly, and its report against the DNS.
 
 The vortex model (:mod:`npam_ros.models.vortex`) has a single empirical constant,
 the critical leading-edge suction parameter ``LESP_c``; the skin friction is
@@ -8,7 +8,7 @@ the force is not linear in ``LESP_c``, it is chosen from a grid
 (:func:`simulate_grid`, cached and checkpointed in an ``.npz`` file), and
 
 * in-sample: the value with the lowest 18-case selection score
-  ``mean ε_avg(Ct)/0.30 + mean ε_avg(Cz)/0.70`` (the goals of issue 6; the
+  ``mean ε_avg(Ct)/0.30 + mean ε_avg(Cz)/0.70`` (the goals 0.30 / 0.70; the
   rule of :func:`npam_ros.analysis.extended_fit.selection_score`) — :func:`choose_lesp`;
 * leave one case out: for each case the value chosen on the other 17,
   scored on the held-out case — :func:`leave_one_out`;
@@ -26,16 +26,25 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, replace
 import json
 import math
+import multiprocessing
 import os
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple
 
+import matplotlib.pyplot as plt
 import numpy as np
+from tqdm import tqdm
 
-from npam_ros.analysis.extended_fit import CaseScore, GOALS, ReferenceCase, score
+from npam_ros.analysis.extended_fit import (CaseScore, GOALS, leave_one_out as ext_loco,
+                                            npam_scores, reference_case, ReferenceCase, score,
+                                            spec_by_label)
+from npam_ros.analysis.plotting import plot_ct_cz
+from npam_ros.analysis.statistics import interpolate_onto
+from npam_ros.core.conventions import thrust_coefficient as ct_of, vertical_coefficient as cz_of
 from npam_ros.core.resources import REFERENCE_DIR
 from npam_ros.io.force_history import read_force_history, viscous_file
-from npam_ros.models.constants import save_vortex
+from npam_ros.models.constants import load_extended, save_vortex
+from npam_ros.models.momentum import induced_velocity, MomentumDomainError
 from npam_ros.models.vortex import BLASIUS, chord_friction, phase_average, simulate, VortexParams
 
 LESP_GRID = (0.1, 0.125, 0.15, 0.175, 0.2, 0.225, 0.25, 0.3, 0.4)
@@ -186,11 +195,9 @@ def simulate_grid(cases: Sequence[ReferenceCase], lesps: Sequence[float],
     if todo:
         bar = None
         if progress:
-            from tqdm import tqdm
             bar = tqdm(total=len(todo), desc='vortex runs', unit='run')
         pool = None
         if jobs > 1:
-            import multiprocessing
             pool = multiprocessing.get_context('spawn').Pool(jobs)
         it = pool.imap_unordered(_simulate, todo) if pool else map(_simulate, todo)
         try:
@@ -248,7 +255,7 @@ def score_grid(cases: Sequence[ReferenceCase], runs: Dict[Tuple[str, float], Run
     by = {c.name: c for c in cases}
     out: Dict[float, Dict[str, CaseScore]] = {}
     for (name, lesp), (t, fx, fz) in runs.items():
-        out.setdefault(lesp, {})[name] = score(by[name], t, -2.0 * fx, 2.0 * fz)
+        out.setdefault(lesp, {})[name] = score(by[name], t, ct_of(fx), cz_of(fz))
     return out
 
 
@@ -363,7 +370,6 @@ def disc_velocity(case: ReferenceCase, params: VortexParams, n_probe: int = 41
     mean forces (:func:`npam_ros.models.momentum.induced_velocity`; NaN where no
     momentum solution exists).
     """
-    from npam_ros.models.momentum import induced_velocity, MomentumDomainError
     z = np.linspace(-case.kin.h0, case.kin.h0, int(n_probe))
     r = simulate(case.kin, params, case.pivot, probes=1j * z)
     i0 = int(params.average_from) * int(params.steps_per_period)
@@ -408,9 +414,6 @@ def _header(first: str, extra: str = '') -> List[str]:
 
 def comparison_scores(cases: Sequence[ReferenceCase]) -> Dict[str, Dict[str, CaseScore]]:
     """NPAM Option 2 (E constant, per-case constants) and the shipped extended model (LOCO)."""
-    from npam_ros.analysis.extended_fit import (
-        leave_one_out as ext_loco, npam_scores, spec_by_label)
-    from npam_ros.models.constants import load_extended
     label = load_extended(None).label
     _, ext = ext_loco(list(cases), spec_by_label(label))
     out = {f'extended ({label}), LOCO': ext, 'NPAM Opt 2, E constant': {}}
@@ -424,7 +427,6 @@ def comparison_scores(cases: Sequence[ReferenceCase]) -> Dict[str, Dict[str, Cas
 def plot_cases(cases: Sequence[ReferenceCase], series: Dict[str, Dict[str, Run]],
                img_dir, names: Sequence[str]) -> List[str]:
     """Ct and Cz over a period for ``names``: DNS against each labelled model."""
-    from npam_ros.analysis.plotting import plot_ct_cz
     paths = []
     for c in cases:
         if c.name not in names:
@@ -443,10 +445,6 @@ def plot_cases(cases: Sequence[ReferenceCase], series: Dict[str, Dict[str, Run]]
 
 def plot_wake(case: ReferenceCase, params: VortexParams, path) -> str:
     """The wake at the end of a simulation: vortices by sign and origin, and the airfoil."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-    from npam_ros.models.vortex import simulate
     r = simulate(case.kin, params, case.pivot)
     t = r.t[-1] + case.kin.period / params.steps_per_period
     th, h = float(case.kin.pitch(t)), float(case.kin.plunge(t))
@@ -494,7 +492,6 @@ def from_chord_frame(theta, cn, ctan) -> Tuple[np.ndarray, np.ndarray]:
 
 def viscous_cases(directory, cases: Sequence[ReferenceCase]) -> Dict[str, ReferenceCase]:
     """The wall-shear part of each case (``<directory>/<case>.csv``), averaged like the case."""
-    from npam_ros.analysis.extended_fit import reference_case
     out = {}
     for c in cases:
         path = Path(directory) / f'{c.name}.csv'
@@ -515,7 +512,6 @@ def where_the_error_is(cases: Sequence[ReferenceCase], runs: Dict[str, Run],
     force replaced.  Also the case means of the resolved viscous ``F̂x``
     and the model's friction ``F̂x``.
     """
-    from npam_ros.analysis.statistics import interpolate_onto
     rows: Dict[str, List[CaseScore]] = {k: [] for k in (
         'model', 'its friction replaced by the resolved wall shear',
         'its chordwise force C_T replaced by the resolved one',
@@ -527,13 +523,13 @@ def where_the_error_is(cases: Sequence[ReferenceCase], runs: Dict[str, Run],
         on = [interpolate_onto(t, y, c.t, c.kin.period) for y in (fx, fz, fr[:, 0], fr[:, 1])]
         mfx, mfz, rfx, rfz = on
         th = c.kin.pitch(c.t)
-        cn_m, ct_m = chord_frame(th, -2 * mfx, 2 * mfz)
+        cn_m, ct_m = chord_frame(th, ct_of(mfx), cz_of(mfz))
         cn_r, ct_r = chord_frame(th, c.ct, c.cz)
-        rows['model'].append(score(c, c.t, -2 * mfx, 2 * mfz))
+        rows['model'].append(score(c, c.t, ct_of(mfx), cz_of(mfz)))
         if c.name in viscous:
             v = viscous[c.name]
             rows['its friction replaced by the resolved wall shear'].append(
-                score(c, c.t, -2 * (mfx - rfx + v.fx), 2 * (mfz - rfz + v.fz)))
+                score(c, c.t, ct_of(mfx - rfx + v.fx), cz_of(mfz - rfz + v.fz)))
             fric['resolved wall shear, mean F̂x'].append(float(np.mean(v.fx)))
             fric['model friction, mean F̂x'].append(float(np.mean(rfx)))
         rows['its chordwise force C_T replaced by the resolved one'].append(
@@ -553,9 +549,6 @@ def plot_chordwise(cases: Sequence[ReferenceCase], runs: Dict[str, Run],
     ``flat``: the same model without the pressure force on the thickness
     (drawn dotted), if given.
     """
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
     fig, axes = plt.subplots(1, len(cases), figsize=(4.2 * len(cases), 3.4), squeeze=False)
     for ax, c in zip(axes[0], cases):
         def pressure_ct(run):
@@ -563,8 +556,8 @@ def plot_chordwise(cases: Sequence[ReferenceCase], runs: Dict[str, Run],
             t, fx, fz = run
             fr = chord_friction(c.kin, t, params, c.pivot)
             th = c.kin.pitch(t)
-            return (chord_frame(th, -2 * (fx - fr[:, 0]), 2 * (fz - fr[:, 1]))[1],
-                    chord_frame(th, -2 * fr[:, 0], 2 * fr[:, 1])[1])
+            return (chord_frame(th, ct_of(fx - fr[:, 0]), cz_of(fz - fr[:, 1]))[1],
+                    chord_frame(th, ct_of(fr[:, 0]), cz_of(fr[:, 1]))[1])
         ct_model, ct_fric = pressure_ct(runs[c.name])
         ph, phm = c.t / c.kin.period, runs[c.name][0] / c.kin.period
         th = c.kin.pitch(c.t)
@@ -572,7 +565,7 @@ def plot_chordwise(cases: Sequence[ReferenceCase], runs: Dict[str, Run],
         ax.plot(ph, ct_all, 'k-', lw=1.6, label='DNS, total')
         if c.name in viscous:
             v = viscous[c.name]
-            _, ct_v = chord_frame(th, -2 * v.fx, 2 * v.fz)
+            _, ct_v = chord_frame(th, v.ct, v.cz)
             ax.plot(ph, ct_all - ct_v, 'b-', lw=1, label='DNS, pressure')
             ax.plot(ph, ct_v, 'g-', lw=1, label='DNS, wall shear')
         ax.plot(phm, ct_model, 'b--', lw=1, label='model, vortex (pressure)')
@@ -645,7 +638,7 @@ def write_report(cases: Sequence[ReferenceCase], offgrid: Sequence[ReferenceCase
         lines.append(_mean_row(f'vortex, {label}', [sc[n] for n in names]))
     for label, sc in comp.items():
         lines.append(_mean_row(label, [sc[n] for n in names if n in sc]))
-    lines += ['', f'Goal (issue 6, LOCO): ε_avg ≤ {GOALS[0]} (Ct) and ≤ {GOALS[1]} (Cz).', '',
+    lines += ['', f'Goal (LOCO): ε_avg ≤ {GOALS[0]} (Ct) and ≤ {GOALS[1]} (Cz).', '',
               '## Every LESP_c of the grid (in-sample, 18-case means)', '',
               '| LESP_c | ε_avg Ct | ε_avg Cz | selection score |', '|---|---|---|---|']
     for v in sorted(grid):
@@ -751,12 +744,11 @@ def write_report(cases: Sequence[ReferenceCase], offgrid: Sequence[ReferenceCase
     figs = plot_cases(cases, timed, img_dir, ('0002', '1003', '2000'))
     terms = {f'vortex (LESP_c {chosen:g})': timed[f'vortex (LESP_c {chosen:g})']}
     for label, r in abl_runs.items():
-        terms[label] = {n: (t, -2.0 * fx, 2.0 * fz) for (n, _), (t, fx, fz) in r.items()}
+        terms[label] = {n: (t, ct_of(fx), cz_of(fz)) for (n, _), (t, fx, fz) in r.items()}
     for c in cases:
         if c.name == '1003':
             s = {'DNS (OpenFOAM)': (c.t, c.ct, c.cz)}
             s.update({label: per[c.name] for label, per in terms.items()})
-            from npam_ros.analysis.plotting import plot_ct_cz
             figs.append(plot_ct_cz(c.t, c.kin.period, s, h_hat=c.kin.plunge(c.t),
                                    path=os.path.join(img_dir, 'vortex_terms_1003.png'),
                                    title='Case 1003: what each part of the vortex model '

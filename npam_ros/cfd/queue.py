@@ -37,10 +37,11 @@ import time
 from typing import Dict, Iterator, List
 
 import numpy as np
+from tqdm import tqdm
 
+from npam_ros.cfd import postprocess as pp
 from npam_ros.cfd.case import (CALIBRATION, CaseConfig, OFF_GRID, checkpoint_interval,
                                every_whole, write_case, write_control)
-from npam_ros.cfd import postprocess as pp
 from npam_ros.core.resources import REFERENCE_DIR
 from npam_ros.io.force_history import viscous_file
 
@@ -220,7 +221,6 @@ def run_case(cfg: CaseConfig, progress: bool = True, position: int = 0) -> float
                                                          '/usr/share/openfoam'))
     bar = None
     if progress:
-        from tqdm import tqdm
         bar = tqdm(total=round(cfg.end_time / cfg.dt), initial=round(t0 / cfg.dt),
                    desc=f'{cfg.level}/{cfg.run_name}', unit='step', mininterval=5,
                    file=sys.stdout, position=position)

@@ -13,8 +13,8 @@ import json
 import os
 from typing import Dict, List
 
+from npam_ros.cfd.queue import latest_time, reference_dir, runs_root
 from npam_ros.models.cases import CASE_NAMES, thesis_case
-from npam_ros.cfd.queue import reference_dir, runs_root
 
 BEGIN = '<!-- cfd-status:begin -->'
 END = '<!-- cfd-status:end -->'
@@ -79,7 +79,6 @@ def results_table(results: List[Dict[str, object]]) -> str:
 
 def run_status() -> str:
     """Markdown list of every run directory under the runs root with its latest time."""
-    from npam_ros.cfd.queue import latest_time
     lines = []
     for d in sorted(glob.glob(os.path.join(runs_root(), '*', '*'))):
         if os.path.isdir(os.path.join(d, 'constant')):

@@ -104,18 +104,3 @@ class Kinematics:
         if int(n) < 8:
             raise ValueError(f'n (samples per period) = {n} is invalid: allowed [8, inf)')
         return np.arange(int(n)) * (self.period / int(n))
-
-
-def stroke_direction(beta: float) -> np.ndarray:
-    """Unit vector of the plunge (stroke) direction ``e_p = (sin β, cos β)``."""
-    return np.array([math.sin(beta), math.cos(beta)])
-
-
-def effective_angle_quasi_steady(kin: Kinematics, t) -> np.ndarray:
-    """Effective angle of attack without induced velocity (eqs. 3.5 and α_eff = θ − ε).
-
-    ``ε = atan2(ḣ cos β, 1 − ḣ sin β)``, which for β = 0 is ``atan(ḣ)`` (eq. 3.5).
-    """
-    hd = kin.plunge_rate(t)
-    eps = np.arctan2(hd * math.cos(kin.beta), 1.0 - hd * math.sin(kin.beta))
-    return kin.pitch(t) - eps

@@ -451,8 +451,8 @@ def stroke_window(rows: Sequence[Tuple[int, float, float, float, float]]) -> np.
 
     The stamps are made relative in int64 before the conversion to float, so
     no nanosecond is lost to the float's 53-bit mantissa (absolute stamps are
-    ~1.7e18 ns).  Column by column: half the time of ``np.array(rows)`` on the
-    sample thread at a stroke end (≈ 60 against 110 µs for 540 rows).
+    ~1.7e18 ns).  Built column by column, which is faster than
+    ``np.array(rows)`` on the sample thread at a stroke end.
     """
     stamps, h, hdot, theta, thetadot = zip(*rows)
     window = np.empty((len(rows), 5))

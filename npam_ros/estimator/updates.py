@@ -188,8 +188,11 @@ class ExtendedSampler:
 
     def __init__(self, state: ExtendedState, k: float, h_off: float, theta_m: float,
                  circulation: float = 0.0):
-        """``k`` reduced frequency [t̂ units], ``h_off`` = ĥ offset, ``theta_m`` [rad];
-        the lag starts on ``circulation`` (Γ̂)."""
+        """Sample the extended model through ``state`` at reduced frequency ``k``.
+
+        ``h_off`` is the plunge offset ĥ, ``theta_m`` the mean pitch [rad]; the
+        lag starts on ``circulation`` (Γ̂).
+        """
         self.state = state
         self.k2 = k * k
         self.h_off = h_off

@@ -26,13 +26,20 @@ ROS layer supplies (:mod:`npam_ros.ros.rosbag`: rclpy's serialisation).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import json
 import os
 from pathlib import Path
 import re
+import shutil
+import struct
 import time
 from typing import Any, Dict, Iterable, Iterator, List, NamedTuple, Optional, Sequence, Union
 
+from mcap.exceptions import McapError
+from mcap.reader import make_reader, NonSeekingReader
+from mcap.writer import CompressionType, Writer
 import yaml
+from zstandard import ZstdError
 
 from npam_ros.core.resources import interface_share_dirs
 
@@ -99,7 +106,7 @@ def _msg_dependencies(text: str, package: str) -> List[str]:
 
 
 def message_definition(type_name: str) -> str:
-    """Full ``ros2msg`` schema text of ``type_name`` from the installed ``.msg`` files.
+    r"""Full ``ros2msg`` schema text of ``type_name`` from the installed ``.msg`` files.
 
     The text is the type's own ``.msg`` followed, depth first and in sorted
     order of each file's dependencies, by every message it uses once, each
@@ -128,7 +135,6 @@ def message_definition(type_name: str) -> str:
 def type_description_hash(type_name: str) -> str:
     """RIHS01 type hash of ``type_name`` from its installed ``.json`` description, or ''."""
     try:
-        import json
         path = _find_interface_file(type_name, '.json')
         hashes = json.loads(path.read_text(encoding='utf-8'))['type_hashes']
     except (ValueError, KeyError, OSError):
@@ -357,7 +363,7 @@ class BagWriter:
 
         with BagWriter('out/run1') as bag:
             bag.add_topic('/wrench', 'geometry_msgs/msg/WrenchStamped')
-            bag.write_message('/wrench', msg, log_time_ns)
+            bag.write('/wrench', cdr_bytes, log_time_ns)
 
     writes ``out/run1/run1_0.mcap`` and ``out/run1/metadata.yaml``.
 
@@ -384,7 +390,7 @@ class BagWriter:
                  chunk_size: int = 1024 * 1024, max_bagfile_size: int = 0,
                  max_bagfile_duration: float = 0.0, overwrite: bool = False,
                  retry_period: float = 0.5):
-        from mcap.writer import CompressionType
+        """Open the bag (see the class documentation for the arguments)."""
         comp = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
                 'none': CompressionType.NONE, '': CompressionType.NONE}
         if str(compression).lower() not in comp:
@@ -411,7 +417,6 @@ class BagWriter:
         if self.path.exists() and not overwrite:
             raise ValueError(f'bag path {self.path} already exists (pass overwrite=True)')
         if self.path.exists() and overwrite:
-            import shutil
             if self.path.is_dir():
                 shutil.rmtree(self.path)
             else:
@@ -442,7 +447,6 @@ class BagWriter:
         return self.path / f'{self.name}_{index}.mcap'
 
     def _open_next(self) -> None:
-        from mcap.writer import Writer
         index = len(self._closed_files)  # every finished file, written out or still retrying
         path = self._file_path(index)
         spool = _SpoolFile(path, self._retry_period)
@@ -626,7 +630,7 @@ class BagWriter:
         return ok
 
     def metadata(self) -> Dict[str, Any]:
-        """The bag's rosbag2 metadata (version 9) as a dictionary."""
+        """Return the bag's rosbag2 metadata, version 9, as a dictionary."""
         files = list(self._closed_files)
         if self._file is not None:
             files.append(self._file_entry(self._file))
@@ -701,15 +705,9 @@ class BagWriter:
 # --------------------------------------------------------------------------- reading
 
 def _mcap_errors():
-    from mcap.exceptions import McapError
-    errors = [McapError, EOFError, OSError, ValueError, KeyError, IndexError, UnicodeDecodeError,
-              AssertionError, RuntimeError, TypeError, __import__('struct').error]
-    try:  # a corrupt zstd chunk whose CRC is not checked first (e.g. CRC 0: none recorded)
-        from zstandard import ZstdError
-        errors.append(ZstdError)
-    except ImportError:
-        pass
-    return tuple(errors)
+    # ZstdError: a corrupt zstd chunk whose CRC is not checked first (CRC 0: none recorded)
+    return (McapError, EOFError, OSError, ValueError, KeyError, IndexError, UnicodeDecodeError,
+            AssertionError, RuntimeError, TypeError, struct.error, ZstdError)
 
 
 class MessageCodec:
@@ -778,7 +776,6 @@ class BagReader:
         self._summaries = [self._read_summary(f) for f in files]
 
     def _read_summary(self, path: Path):
-        from mcap.reader import make_reader
         try:
             with open(path, 'rb') as stream:
                 reader = make_reader(stream, validate_crcs=True)
@@ -802,7 +799,6 @@ class BagReader:
 
     def _scan(self, path: Path):
         """Fallback for a file without summary: stream its records up to the damage."""
-        from mcap.reader import NonSeekingReader
         schemas: Dict[int, Any] = {}
         counts: Dict[int, int] = {}
         with open(path, 'rb') as stream:
@@ -837,7 +833,6 @@ class BagReader:
 
     def metadata_records(self, index: int = 0) -> Dict[str, Dict[str, str]]:
         """The MCAP metadata records of file ``index`` by name (``rosbag2`` among them)."""
-        from mcap.reader import make_reader
         path = self.files[index]
         try:
             with open(path, 'rb') as stream:
@@ -893,7 +888,6 @@ class BagReader:
                                        codec.deserialize if decode else None)
 
     def _iter_file(self, path, summary, wanted, classes, deserialize):
-        from mcap.reader import make_reader, NonSeekingReader
         with open(path, 'rb') as stream:
             if summary is None:
                 reader = NonSeekingReader(stream, validate_crcs=True)

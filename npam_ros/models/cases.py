@@ -40,7 +40,7 @@ class Case:
 
     @property
     def kinematics(self) -> Kinematics:
-        """Case kinematics (k = 1.41, h0/c = 1, θ0 = 30°)."""
+        """Kinematics of the case: k = 1.41, h0/c = 1, θ0 = 30° and its θm, φ."""
         return Kinematics.from_degrees(THESIS_H0, THESIS_K, self.theta_m_deg,
                                        THESIS_THETA0_DEG, self.phi_deg)
 

@@ -137,9 +137,9 @@ def period_mean(kin: Kinematics, state: WingState, grid: Optional[PeriodGrid] = 
     """Exact period mean ``(F̄x, F̄z)`` of the piecewise-smooth NPAM force.
 
     The force jumps where α_eff crosses a breakpoint of the law (α = 0, eq.
-    2.39).  The crossings are found on a uniform grid, refined by two
-    regula-falsi steps, and each smooth piece between them is integrated by
-    32-point Gauss–Legendre.  Unlike a plain sample mean, the result is a
+    2.39).  The crossings are found on a uniform grid, refined by one
+    regula-falsi step and a final secant, and each smooth piece between them
+    is integrated by 20-point Gauss–Legendre.  Unlike a plain sample mean, the result is a
     continuous function of the induced velocity, which is what lets the
     Option 2 fixed point reach 1e-8 (a sample mean jumps by O(1/N) whenever
     one sample changes sign).
@@ -165,12 +165,11 @@ def period_mean(kin: Kinematics, state: WingState, grid: Optional[PeriodGrid] = 
     alpha_next = np.concatenate((alpha[1:], alpha[:1]))
     t0, t1 = grid.t[idx], grid.t[idx] + grid.dt
     g0, g1 = alpha[idx] - a_brk, alpha_next[idx] - a_brk
-    for _ in range(1):  # regula falsi keeps the bracket
-        tc = t0 - g0 * (t1 - t0) / (g1 - g0)
-        gc = grid.alpha(state, tc) - a_brk
-        left = np.sign(gc) == np.sign(g0)
-        t0, g0 = np.where(left, tc, t0), np.where(left, gc, g0)
-        t1, g1 = np.where(left, t1, tc), np.where(left, g1, gc)
+    tc = t0 - g0 * (t1 - t0) / (g1 - g0)    # one regula-falsi step keeps the bracket
+    gc = grid.alpha(state, tc) - a_brk
+    left = np.sign(gc) == np.sign(g0)
+    t0, g0 = np.where(left, tc, t0), np.where(left, gc, g0)
+    t1, g1 = np.where(left, t1, tc), np.where(left, g1, gc)
     tc = np.sort(t0 - g0 * (t1 - t0) / (g1 - g0))
     starts, ends = tc, np.append(tc[1:], tc[0] + period)
     half = 0.5 * (ends - starts)

@@ -44,7 +44,7 @@ import math
 from typing import Dict, Optional, Sequence, Tuple
 
 import numpy as np
-from scipy import signal, special
+from scipy import special
 
 from npam_ros.core.conventions import ForceCoefficients
 from npam_ros.core.kinematics import Kinematics
@@ -384,7 +384,12 @@ class WagnerFilter:
         return y
 
     def filter(self, u) -> np.ndarray:
-        """Filter a sequence (vectorised with :func:`scipy.signal.lfilter`); updates the state."""
+        """Filter a sequence (vectorised with :func:`scipy.signal.lfilter`); updates the state.
+
+        ``scipy.signal`` is imported here, not with the module: the onboard
+        path filters sample by sample (:meth:`step`) and never loads it.
+        """
+        from scipy.signal import lfilter
         u = np.asarray(u, dtype=float)
         if u.size == 0:
             return u.copy()
@@ -392,7 +397,7 @@ class WagnerFilter:
         new = []
         for a_i, amp, x0 in zip(self.decay, JONES_A, self.state):
             # nxt[n] = x[n+1] = a x[n] + (1 − a) u[n], x[0] = x0
-            nxt, _ = signal.lfilter([1.0 - a_i], [1.0, -a_i], u, zi=[a_i * x0])
+            nxt, _ = lfilter([1.0 - a_i], [1.0, -a_i], u, zi=[a_i * x0])
             y = y + amp * np.concatenate(([x0], nxt[:-1]))
             new.append(float(nxt[-1]))
         self.state = new

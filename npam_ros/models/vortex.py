@@ -78,8 +78,8 @@ Equations (each is the function named beside it):
   the OpenFOAM mesh; steady attached flow gives ``F̂_T = 0`` (d'Alembert
   kept)                                                   (thickness_force).
 
-The hot loop runs over time steps (each vectorised over all vortices); the
-default four periods of 125 steps (up to ~900 vortices) take about 4 s.  It is an
+The hot loop runs over time steps (each vectorised over all vortices; the
+default four periods of 125 steps shed up to ~900 vortices).  It is an
 update-rate model: :func:`periodic_forces` gives one period of the
 periodic response to harmonic kinematics, which the estimator computes
 once per identified motion (:mod:`npam_ros.estimator.core`).

@@ -1,7 +1,8 @@
 """The vortex model onboard: a periodic correction table on top of the extended model.
 
-A vortex-model period (:func:`npam_ros.models.vortex.periodic_forces`) costs about a
-second, far more than a sample interval and more than a stroke, so the
+A vortex-model period (:func:`npam_ros.models.vortex.periodic_forces`) costs
+far more than a sample interval and more than a stroke
+(``benchmarks/bench_extended.py`` prints it), so the
 estimator (``model = vortex``) splits it:
 
 * **per update, in the background** (:func:`compute_table`): the periodic

@@ -4,10 +4,9 @@ Fast DDS delivers same-host samples through shared memory.  With its
 default transports a reliable publisher of small messages overruns them
 within milliseconds at 50k msg/s; samples are then dropped and re-sent after
 NACKs, and the repair traffic costs the reader more than the data.  The limit
-sits on the publisher's side (a recorder-only profile changed nothing): on
-this 2-core VM, defaults gave 41 µs/msg of recorder CPU and ~50 % losses at
-50k msg/s, the profile below in both processes 13 µs/msg and no loss
-(benchmarks/bench_recorder.py).
+sits on the publisher's side (a recorder-only profile changed nothing);
+``benchmarks/bench_recorder.py`` prints the recorder's CPU per message and
+the losses with and without the profile.
 
 :func:`profile_xml` builds a profile with a larger shared-memory segment and
 port queue and an explicit UDPv4 transport; when discovery is restricted to

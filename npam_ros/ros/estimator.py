@@ -129,7 +129,7 @@ def drop_realtime() -> bool:
     """Leave a real-time policy inherited from the node (``SCHED_FIFO``/``RR`` → ``OTHER``).
 
     A node run at real-time priority (``chrt -f``) hands it to the update
-    worker it spawns; the stroke updates (≈ 4 ms each) would then compete
+    worker it spawns; the stroke updates (milliseconds each) would then compete
     with the sample path at the same priority.  Dropping it needs no
     privilege.  True when the policy was changed.
     """

@@ -87,13 +87,14 @@ class _Probe:
     def __init__(self, env):
         os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
         os.environ['ROS_DOMAIN_ID'] = env['ROS_DOMAIN_ID']
+        # imported here: the `npam` command loads rclpy only when it runs a pipeline
         import rclpy
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import WrenchStamped
-        self._rclpy = rclpy
+        self._rcl = rclpy
         self.ctx = Context()
         rclpy.init(args=[], context=self.ctx)  # not the CLI's argv (NAME:=VALUE)
         self.node = rclpy.create_node('npam_pipeline_probe', context=self.ctx)
@@ -163,7 +164,7 @@ class _Probe:
         self.thread.join()
         self.executor.shutdown()
         self.node.destroy_node()
-        self._rclpy.try_shutdown(context=self.ctx)
+        self._rcl.try_shutdown(context=self.ctx)
 
 
 def run_pipeline(bag, out_dir, params_file: Optional[str] = None, rate: float = 1.0,

@@ -84,6 +84,7 @@ class Recorder(Node):
     """Subscribe to the configured topics and write every message to an MCAP bag."""
 
     def __init__(self, **kwargs) -> None:
+        """Declare the parameters, open the bag and subscribe as publishers appear."""
         super().__init__('npam_recorder', **kwargs)
         self._declare_parameters()
         p = self.get_parameter

@@ -33,6 +33,7 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
+from rosgraph_msgs.msg import Clock
 
 from npam_ros.ros import dds_profile, rosbag
 
@@ -82,6 +83,7 @@ class BagPlayer(Node):
 
     def __init__(self, reader: rosbag.BagReader, topics: List[str], qos_depth: int,
                  clock_hz: Optional[float]) -> None:
+        """Publishers for ``topics`` of ``reader``; ``/clock`` at ``clock_hz`` if given."""
         super().__init__('npam_replay')
         self.reader = reader
         self.publisher_for: Dict[str, object] = {}
@@ -97,7 +99,6 @@ class BagPlayer(Node):
         self.clock_pub = None
         self.clock_period_ns = 0
         if clock_hz:
-            from rosgraph_msgs.msg import Clock
             self._clock_class = Clock
             self.clock_pub = self.create_publisher(Clock, '/clock', QoSProfile(depth=100))
             self.clock_period_ns = int(1e9 / clock_hz)

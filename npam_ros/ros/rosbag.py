@@ -13,6 +13,11 @@ from __future__ import annotations
 import importlib
 from typing import Any, Dict, Optional
 
+from rclpy.duration import Duration
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, \
+    ReliabilityPolicy
+from rclpy.serialization import deserialize_message, serialize_message
+
 from npam_ros.io import bag as _bag
 from npam_ros.io.bag import (BagMessage, DEFAULT_QOS_PROFILE, DURABILITY_NAMES, enum_value,
                              HISTORY_NAMES, INFINITE_DURATION, LIVELINESS_NAMES,
@@ -62,9 +67,6 @@ def qos_profile_to_rclpy(profile: Dict[str, Any]):
     Durations left at rosbag2's infinite value or at zero become the rmw
     default, as ``ros2 bag play`` does.
     """
-    from rclpy.duration import Duration
-    from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
-                           ReliabilityPolicy)
     history = HistoryPolicy(enum_value(HISTORY_NAMES, profile.get('history', 1), 'history'))
     depth = int(profile.get('depth', 10) or 0)
     if history == HistoryPolicy.KEEP_LAST and depth <= 0:
@@ -97,12 +99,10 @@ class RclpyCodec(MessageCodec):
 
     def deserialize(self, data: bytes, cls: type) -> Any:
         """:func:`rclpy.serialization.deserialize_message`."""
-        from rclpy.serialization import deserialize_message
         return deserialize_message(data, cls)
 
     def serialize(self, msg: Any) -> bytes:
         """:func:`rclpy.serialization.serialize_message`."""
-        from rclpy.serialization import serialize_message
         return serialize_message(msg)
 
 
