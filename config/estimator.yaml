@@ -39,8 +39,8 @@
     # extended-model file (JSON, npam_ros.models.constants); '' = the shipped fit on our
     #   OpenFOAM cases
     extended_file: ''
-    # vortex-model parameters (JSON, npam_ros.analysis.vortex_fit); '' = the shipped choice on
-    #   our OpenFOAM cases (model vortex)
+    # vortex-model parameters (JSON, npam_ros.models.constants); '' = the shipped choice on our
+    #   OpenFOAM cases (model vortex)
     vortex_file: ''
     # kinematic viscosity nu of the fluid: the vortex model's skin friction uses Re = U_inf c /
     #   nu [m^2/s]

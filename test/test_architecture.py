@@ -149,3 +149,38 @@ def test_the_onboard_node_loads_no_offboard_code():
     out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, env=env,
                          cwd=PACKAGE.parent, check=True).stdout.split()
     assert out == []
+
+
+def test_the_curated_api_resolves_each_name_from_its_layer():
+    import npam_ros
+    for name, module in npam_ros._API.items():
+        value = getattr(npam_ros, name)
+        assert value.__module__.startswith(module.rsplit('.', 1)[0]), name
+    with pytest.raises(AttributeError, match='no attribute'):
+        npam_ros.not_a_name
+
+
+@pytest.mark.dds
+def test_private_rclpy_api_the_pump_uses_is_present():
+    """A ROS upgrade that removes what ros/pump.py relies on fails here, by name."""
+    import rclpy
+    from rclpy.context import Context
+    from sensor_msgs.msg import JointState
+
+    from npam_ros.ros.pump import check_private_api, parameter_override, StateCallbackGroup, \
+        SubscriptionWaitSet, take_once
+    assert check_private_api() == []
+    ctx = Context()
+    rclpy.init(args=['--ros-args', '-p', 'rho:=1.5'], context=ctx)
+    try:
+        node = rclpy.create_node('npam_private_api_check', context=ctx)
+        sub = node.create_subscription(JointState, 'npam_private_api_check', lambda m: None, 1,
+                                       callback_group=StateCallbackGroup(), raw=True)
+        assert check_private_api(node) == []
+        assert parameter_override(node, 'rho') == 1.5
+        assert parameter_override(node, 'chord') is None
+        ws = SubscriptionWaitSet([sub], ctx)
+        assert ws.wait(1_000_000) is False and take_once(sub) is None   # nothing published
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)

@@ -158,6 +158,7 @@ def test_predict_extended_model_matches_the_library_and_its_own_forces(capsys, t
     assert code == 2 and "extended model file = " in err and 'missing.json' in err
 
 
+@pytest.mark.slow
 def test_predict_vortex_model_is_the_library_and_scores_against_the_dns(capsys, tmp_path):
     from npam_ros.models.vortex import periodic_forces
     from npam_ros.models.constants import load_vortex as load_constants

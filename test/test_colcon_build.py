@@ -48,7 +48,7 @@ def test_install_layout(install):
         open(os.path.join(REPO, 'config', 'estimator.yaml')).read())
     assert (install / 'share' / 'ament_index' / 'resource_index' / 'packages'
             / 'npam_ros').is_file()
-    assert (install / 'lib' / PY / 'site-packages' / 'npam_ros' / 'nodes'
+    assert (install / 'lib' / PY / 'site-packages' / 'npam_ros' / 'ros'
             / 'estimator.py').is_file()
 
 

@@ -318,3 +318,20 @@ def test_stroke_window_keeps_every_nanosecond_of_the_stamps():
     np.testing.assert_array_equal(w[:, 0], [1_000_001 * i + (i % 3) for i in range(540)])
     np.testing.assert_array_equal(w[:, 1:], np.array([r[1:] for r in rows]))
     assert float(t0 + 1) == float(t0)   # why: the absolute stamp would lose the nanoseconds
+
+
+def test_config_file_and_configuration_are_the_parameter_table():
+    """config/estimator.yaml is ``npam params-file``; EstimatorConfig has the spec's fields."""
+    from dataclasses import fields
+    from pathlib import Path
+    import yaml
+    from npam_ros.estimator import params_yaml
+    text = (Path(__file__).resolve().parent.parent / 'config' / 'estimator.yaml').read_text()
+    assert text == params_yaml()
+    values = yaml.safe_load(text)['/**']['ros__parameters']
+    assert list(values) == [p.name for p in PARAMETERS]
+    for p in PARAMETERS:
+        assert values[p.name] == p.default and type(values[p.name]) is type(p.default), p.name
+    cfg = EstimatorConfig()
+    assert [(f.name, f.type, f.default) for f in fields(cfg)] == [
+        (p.name, type(p.default), p.default) for p in PARAMETERS]

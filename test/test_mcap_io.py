@@ -338,6 +338,7 @@ def test_full_disk_keeps_messages_and_writes_them_when_space_returns(tmp_path):
     assert got == [f'message {i:06d}' for i in range(20000)]
 
 
+@pytest.mark.slow
 def test_bundled_bags_scale_and_readers():
     from mcap_ros2.reader import read_ros2_messages
     from rosbags.highlevel import AnyReader

@@ -118,6 +118,7 @@ def impulsive_start():
     return kin, simulate(kin, prm)
 
 
+@pytest.mark.slow
 def test_impulsive_start_follows_wagner(impulsive_start):
     """Lift / steady lift follows Wagner's function (Jones' fit) over s = 2t̂ = 2…40.
 
@@ -131,6 +132,7 @@ def test_impulsive_start_follows_wagner(impulsive_start):
         assert r.fz[i] / steady == pytest.approx(float(wagner_jones(2.0 * r.t[i])), abs=tol)
 
 
+@pytest.mark.slow
 def test_impulsive_start_settles_on_kutta_joukowski(impulsive_start):
     """Far from the start: F̂z = π sin α, and no force along the stream (d'Alembert)."""
     kin, r = impulsive_start
@@ -141,6 +143,7 @@ def test_impulsive_start_settles_on_kutta_joukowski(impulsive_start):
     assert not r.lev.any()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('motion', ['heave', 'pitch'])
 def test_small_amplitude_converges_to_theodorsen_garrick(motion):
     """Small harmonic motion: Theodorsen's lift and Garrick's thrust, closer as Δt̂ → 0.
@@ -189,6 +192,7 @@ def test_bad_parameters_name_the_field(field, value):
         VortexParams(**{field: value})
 
 
+@pytest.mark.slow
 def test_suction_basis_is_garricks_leading_edge_suction(impulsive_start):
     """Attached steady plate: ``π A0² e_t`` with ``A0 = sin α`` (Garrick 1936 suction)."""
     kin, r = impulsive_start

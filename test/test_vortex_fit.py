@@ -110,6 +110,7 @@ def test_bad_constants_files_name_the_problem(tmp_path):
         load_constants(p)
 
 
+@pytest.mark.slow
 def test_shipped_vortex_model_off_the_grid_beats_the_shipped_extended_model():
     """Real data no choice has seen: each off-grid run within the goals, mean below extended.
 
@@ -133,6 +134,7 @@ def test_shipped_vortex_model_off_the_grid_beats_the_shipped_extended_model():
     assert np.all(np.mean(ours, axis=0) < np.mean(theirs, axis=0))
 
 
+@pytest.mark.slow
 def test_disc_velocity_of_a_thrusting_symmetric_case_is_a_jet_like_momentum_theory():
     """Case 0002 (θm = 0): mean thrust, so both the resolved wake and eq. 2.76 push air aft.
 
@@ -202,6 +204,7 @@ def test_error_attribution_of_a_perfect_model_is_zero_and_the_friction_swap_is_t
     assert swapped > 0.0
 
 
+@pytest.mark.slow
 def test_measured_studies_take_their_constants_from_the_runs_at_rest():
     """The shipped model realises the suction measured at rest at 5° (0.832) and sheds on
     the local-speed criterion; its studies score it against the flat plate, the freestream
@@ -236,6 +239,7 @@ def test_measured_studies_take_their_constants_from_the_runs_at_rest():
         'flat', 'freestream', 'potential-flow']           # no files: no others
 
 
+@pytest.mark.slow
 def test_thickness_force_accounts_for_the_resolved_chordwise_pressure_force():
     """Against the OpenFOAM runs' pressure part along the chord (total minus wall shear):
     the shipped model's pressure force on the NACA 0012's slopes (no constant: the
