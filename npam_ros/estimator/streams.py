@@ -25,12 +25,19 @@ from npam_ros.core.validation import check_range
 
 
 @dataclass(frozen=True)
-class StampRejected:
-    """A sample whose stamp is not newer than its stream's previous one (it is dropped)."""
+class StampEvent:
+    """A stamp the pairer could not take as it came (stamps in ns).
+
+    ``stamp_ns`` of ``stream`` arrived after that stream's ``last_ns``.
+    """
 
     stream: str
     stamp_ns: int
     last_ns: int
+
+
+class StampRejected(StampEvent):
+    """A sample whose stamp is not newer than its stream's previous one (it is dropped)."""
 
     @property
     def message(self) -> str:
@@ -39,13 +46,8 @@ class StampRejected:
                 f'{self.last_ns} ns (the previous stamp of that stream)')
 
 
-@dataclass(frozen=True)
-class StreamsRestarted:
+class StreamsRestarted(StampEvent):
     """A stamp far older than its stream's previous one: both streams start again."""
-
-    stream: str
-    stamp_ns: int
-    last_ns: int
 
     @property
     def message(self) -> str:

@@ -125,15 +125,10 @@ class ForceHistory:
         """Number of samples."""
         return int(self.t_hat.size)
 
-    @property
-    def ct(self) -> np.ndarray:
-        """``Ct = −2 F̂x`` (:func:`~npam_ros.core.conventions.thrust_coefficient`)."""
-        return thrust_coefficient(self.fx_hat)
-
-    @property
-    def cz(self) -> np.ndarray:
-        """``Cz = 2 F̂z`` (:func:`~npam_ros.core.conventions.vertical_coefficient`)."""
-        return vertical_coefficient(self.fz_hat)
+    ct = property(lambda self: thrust_coefficient(self.fx_hat),
+                  doc='``Ct = −2 F̂x`` (:func:`~npam_ros.core.conventions.thrust_coefficient`).')
+    cz = property(lambda self: vertical_coefficient(self.fz_hat),
+                  doc='``Cz = 2 F̂z`` (:func:`~npam_ros.core.conventions.vertical_coefficient`).')
 
     def select(self, mask_or_slice) -> 'ForceHistory':
         """Return a new history with the samples picked by a slice or boolean mask."""
