@@ -1,4 +1,9 @@
-"""OpenFOAM (v1912) case writer for the 18 plunging-and-pitching NACA 0012 cases.
+"""OpenFOAM (v1912) case writer for the plunging-and-pitching NACA 0012 cases.
+
+The 18 cases of the thesis's table 3.1 (:data:`CASES`), off-grid and
+calibration runs (:data:`OFF_GRID`, :data:`CALIBRATION`) and maneuvers
+(:data:`MANEUVERS`, motions that change in the middle of the run); the motion
+table OpenFOAM reads is generated from any motion of :mod:`npam_ros.core.motion`.
 
 Frames and signs
 ----------------
@@ -11,8 +16,9 @@ Frames and signs
   to the initial pose θ(0) (h(0) = 0), and the motion table holds the
   rotation relative to it, ``(0, 0, -(θ(t) - θ(0)))`` in degrees.
 * The table translation is the displacement of the pivot (``CofG``) from its
-  rest position ``(x_p, 0, 0)``: ``ĥ(t) (sin β, cos β, 0)``; OpenFOAM maps a mesh
-  point by ``x' = R(x - CofG) + CofG + d(t)``.
+  rest position ``(x_p, 0, 0)``: ``(ĥ(t) − ĥ(0)) (sin β, cos β, 0)`` (ĥ(0) = 0
+  for every harmonic motion and ramp); OpenFOAM maps a mesh point by
+  ``x' = R(x - CofG) + CofG + d(t)``.
 
 Nondimensionalisation: c = U∞ = ρ = 1, ν = 1 / Re = 1e-3, so OpenFOAM time
 is t̂ and forces per unit span are F̂.
@@ -28,6 +34,8 @@ from typing import Dict, Optional, Tuple
 import numpy as np
 
 from npam_ros.core.kinematics import Kinematics
+from npam_ros.core.motion import Motion, Ramp, Setting, check_motion, end_of
+from npam_ros.core.validation import InvalidValue
 from npam_ros.cfd.mesh import LEVELS, MeshLevel, build_polymesh, write_polymesh
 
 #: The 18 cases of the thesis's table 3.1: name -> (θm [deg], φ [deg]).
@@ -68,16 +76,89 @@ CALIBRATION: Dict[str, Tuple[float, float, float, float, float]] = {
 }
 
 
+@dataclass(frozen=True)
+class Maneuver:
+    """A maneuver of the catalogue: a stroke-aligned :class:`~npam_ros.core.motion.Ramp`.
+
+    Attributes
+    ----------
+    description : str
+        What changes, in words.
+    start, end : Setting
+        The settings before and after the change (zero amplitudes: at rest).
+    strokes_before : float
+        Whole strokes (phase ψ/2π) of the start setting before the change.
+    strokes_ramp : float
+        Strokes the change lasts (C² blend, :meth:`Ramp.stroke_aligned`).
+    """
+
+    description: str
+    start: Setting
+    end: Setting
+    strokes_before: float = 2.0
+    strokes_ramp: float = 2.0
+
+    @property
+    def motion(self) -> Ramp:
+        """The ramp: the change starts at stroke ``strokes_before``, ends whole strokes later."""
+        return Ramp.stroke_aligned(self.start, self.end, self.strokes_before, self.strokes_ramp)
+
+    @property
+    def min_strokes(self) -> float:
+        """Fewest strokes a run may have: the change plus one stroke after it."""
+        return self.strokes_before + self.strokes_ramp + 1.0
+
+
+def _setting(h0: float = H0, k: float = K_RED, theta_m: float = 10.0,
+             theta0: float = THETA0_DEG, phi: float = 90.0) -> Setting:
+    """A setting around case 1003 (angles in degrees)."""
+    return Setting.from_degrees(h0=h0, k=k, theta_m_deg=theta_m, theta0_deg=theta0,
+                                phi_deg=phi)
+
+
+#: Maneuvers (not in the thesis): each changes its motion in the middle of the run,
+#: around case 1003 (θm 10°, φ 90°, θ0 30°, k 1.41, h0/c 1) and inside the envelope
+#: of the grid and the off-grid runs (k 0.8-1.41, h0/c 0.5-1, θm 0-20°); 6 strokes
+#: by default: 2 before the change, 2 during it, 2 after (``k-thm-fast``: half a
+#: stroke).  The run ends at the first restart write after its last stroke.
+MANEUVERS: Dict[str, Maneuver] = {
+    'k-down': Maneuver('frequency ramp down, k 1.41 -> 1.10', _setting(), _setting(k=1.10)),
+    'k-up': Maneuver('frequency ramp up, k 1.10 -> 1.41', _setting(k=1.10), _setting()),
+    'h0-down': Maneuver('amplitude ramp, h0/c 1 -> 0.6', _setting(), _setting(h0=0.6)),
+    'thm-down': Maneuver('mean-pitch change, theta_m 10 -> 0 deg (case 1003 -> 0003)',
+                         _setting(), _setting(theta_m=0.0)),
+    'k-thm-down': Maneuver('combined change, k 1.41 -> 1.10 and theta_m 10 -> 0 deg',
+                           _setting(), _setting(k=1.10, theta_m=0.0)),
+    'from-rest': Maneuver('start from rest at theta_m 10 deg: h0/c 0 -> 1, theta0 0 -> 30 deg '
+                          '(case 1003)', Setting.rest(_setting()), _setting()),
+    'k-thm-fast': Maneuver('combined change of k-thm-down within half a stroke',
+                           _setting(), _setting(k=1.10, theta_m=0.0), 2.0, 0.5),
+}
+
+
+def _all_names() -> str:
+    return (f'allowed {sorted(CASES)}, an off-grid case {sorted(OFF_GRID)} or a calibration '
+            f'case {sorted(CALIBRATION)} (harmonic), or a maneuver {sorted(MANEUVERS)}')
+
+
+def case_motion(case: str) -> Motion:
+    """Motion of any named case: a :class:`Kinematics`, or a maneuver's :class:`Ramp`."""
+    if case in MANEUVERS:
+        return MANEUVERS[case].motion
+    return case_kinematics(case)
+
+
 def case_kinematics(case: str) -> Kinematics:
     """Kinematics of a table-3.1 case name such as ``'1003'``, an off-grid or a calibration one."""
+    if case in MANEUVERS:
+        raise InvalidValue('case', f'case = {case!r} is invalid: allowed a harmonic case (it is '
+                                   'a maneuver: use case_motion)')
     if case in OFF_GRID or case in CALIBRATION:
         h0, k, theta_m, theta0, phi = {**OFF_GRID, **CALIBRATION}[case]
         return Kinematics.from_degrees(h0=h0, k=k, theta_m_deg=theta_m, theta0_deg=theta0,
                                        phi_deg=phi)
     if case not in CASES:
-        raise ValueError(f'case = {case!r} is invalid: allowed {sorted(CASES)}, an '
-                         f'off-grid case {sorted(OFF_GRID)} or a calibration case '
-                         f'{sorted(CALIBRATION)}')
+        raise InvalidValue('case', f'case = {case!r} is invalid: {_all_names()}')
     theta_m, phi = CASES[case]
     return Kinematics.from_degrees(h0=H0, k=K_RED, theta_m_deg=theta_m,
                                    theta0_deg=THETA0_DEG, phi_deg=phi)
@@ -89,14 +170,19 @@ class CaseConfig:
 
     Attributes
     ----------
-    case: table-3.1 name (``'1003'``).
+    case: case name (table 3.1 ``'1003'``, off-grid, calibration, a maneuver), or
+        the name of ``motion``'s run.
     level: mesh level name (key of ``mesh.LEVELS``).
-    periods: number of motion periods to simulate.
+    periods: number of motion periods to simulate (strokes, ψ/2π, of a ramp such
+        as a maneuver; reference periods T̂ of any other motion).
     pivot: pitch axis position x_p / c along the chord (0.25 = quarter chord).
-    steps_per_period: time steps per period (``None``: the level's default).
+    steps_per_period: time steps per (reference) period (``None``: the level's default).
     span: mesh thickness in OpenFOAM z [c].
     table_per_period: motion-table rows per period.
     checkpoints_per_period: restart writes per period.
+    motion: a motion of one's own (:class:`~npam_ros.core.motion.Motion`, e.g. a
+        :class:`~npam_ros.core.motion.TableMotion`) run under the name ``case``;
+        None: the named case's motion.
     """
 
     case: str
@@ -107,6 +193,23 @@ class CaseConfig:
     span: float = 0.1
     table_per_period: int = 1000
     checkpoints_per_period: int = 4
+    motion: Optional[Motion] = None
+
+    def __post_init__(self):
+        """Resolve the motion; check a maneuver's length; raise InvalidValue naming the field."""
+        if self.motion is None:
+            object.__setattr__(self, 'motion', case_motion(self.case))
+        else:
+            check_motion('motion', self.motion)
+        if self.case in MANEUVERS and self.periods < MANEUVERS[self.case].min_strokes:
+            raise InvalidValue('periods', f'periods = {self.periods} is invalid: allowed >= '
+                                          f'{MANEUVERS[self.case].min_strokes:g} for maneuver '
+                                          f'{self.case} (the change and a stroke after it)')
+        t_max = end_of(self.motion)
+        if self.periods * self.period > t_max + 1e-9:
+            raise InvalidValue('periods', f'periods = {self.periods} is invalid: allowed <= '
+                                          f'{t_max / self.period:.6g} (the motion ends at '
+                                          f't_hat = {t_max:.6g})')
 
     @property
     def mesh_level(self) -> MeshLevel:
@@ -116,9 +219,34 @@ class CaseConfig:
         return LEVELS[self.level]
 
     @property
+    def harmonic(self) -> bool:
+        """True for a harmonic motion (the grid, off-grid and calibration cases)."""
+        return isinstance(self.motion, Kinematics)
+
+    @property
+    def maneuver(self) -> Optional[Maneuver]:
+        """The catalogue entry of a maneuver case (None otherwise)."""
+        return MANEUVERS.get(self.case) if isinstance(self.motion, Ramp) else None
+
+    @property
     def kinematics(self) -> Kinematics:
-        """The case's kinematics."""
-        return case_kinematics(self.case)
+        """The harmonic motion of the case (InvalidValue for another motion)."""
+        if not self.harmonic:
+            raise InvalidValue('case', f'case = {self.case!r} is invalid: allowed a harmonic '
+                                       'motion (use CaseConfig.motion)')
+        return self.motion
+
+    @property
+    def period(self) -> float:
+        """Reference period ``T̂`` of the motion [c/U∞] (a maneuver's: its start setting's)."""
+        return float(self.motion.period)
+
+    @property
+    def shortest_period(self) -> float:
+        """Shortest period the motion goes through [c/U∞] (sets the output sampling)."""
+        if isinstance(self.motion, Ramp):
+            return 2.0 * math.pi / max(self.motion.start.k, self.motion.end.k)
+        return self.period
 
     @property
     def default_steps_per_period(self) -> int:
@@ -128,22 +256,33 @@ class CaseConfig:
         with another k keeps that Δt (and so its Courant number bound).
         """
         base = self.mesh_level.steps_per_period
-        return int(round(base * self.kinematics.period / (2.0 * math.pi / K_RED)))
+        return int(round(base * self.period / (2.0 * math.pi / K_RED)))
 
     @property
     def n_steps_period(self) -> int:
-        """Time steps per period."""
+        """Time steps per (reference) period."""
         return int(self.steps_per_period or self.default_steps_per_period)
 
     @property
     def dt(self) -> float:
         """Time step ``T̂ / steps_per_period``."""
-        return self.kinematics.period / self.n_steps_period
+        return self.period / self.n_steps_period
+
+    def strokes(self, t) -> np.ndarray:
+        """Strokes done by time ``t``: ψ/2π of a ramp, ``t / T̂`` otherwise."""
+        if isinstance(self.motion, Ramp):
+            return self.motion.phase(t) / (2.0 * math.pi)
+        return np.asarray(t, dtype=float) / self.period
 
     @property
     def end_time(self) -> float:
-        """End time ``periods T̂``."""
-        return self.periods * self.kinematics.period
+        """End time: ``periods T̂``; a maneuver's first restart write after stroke ``periods``."""
+        if not isinstance(self.motion, Ramp):
+            return self.periods * self.period
+        t_last = float(self.motion.time_at_phase(2.0 * math.pi * self.periods))
+        every = checkpoint_interval(self)
+        n = int(math.ceil(t_last / self.dt / every - 1e-9)) * every
+        return n * self.dt
 
     @property
     def run_name(self) -> str:
@@ -156,21 +295,30 @@ class CaseConfig:
         return name
 
 
-def motion_table(kin: Kinematics, t_end: float,
+def motion_table(motion: Motion, t_end: float,
                  n_per_period: int = 1000) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Pivot motion for ``tabulated6DoFMotion`` from t = 0 to at least ``t_end``.
 
+    ``motion`` is any :class:`~npam_ros.core.motion.Motion` (a Kinematics, a
+    ramp, a table; rows every ``T̂ / n_per_period`` of its reference period,
+    the last at or after ``t_end``, but not past the end of a table).
     Returns ``(t, d, r)``: times (n,), pivot displacement (n, 3) in OpenFOAM
-    axes [c], and Euler angles (n, 3) in degrees with ``r_z = -(θ(t) - θ(0))``:
-    the mesh is written in the initial pose θ(0) (see ``write_case``), and
-    nose-up pitch is a clockwise rotation of the OpenFOAM x-y plane.
+    axes [c], ``(ĥ(t) − ĥ(0)) (sin β, cos β, 0)``, and Euler angles (n, 3)
+    in degrees with ``r_z = -(θ(t) - θ(0))``: the mesh is written in the
+    initial pose θ(0) (see ``write_case``), and nose-up pitch is a clockwise
+    rotation of the OpenFOAM x-y plane.
     """
-    n = int(math.ceil(t_end / kin.period * n_per_period)) + 1
-    t = np.arange(n) * (kin.period / n_per_period)
-    h = kin.plunge(t)
-    d = np.column_stack([h * math.sin(kin.beta), h * math.cos(kin.beta), np.zeros(n)])
-    dtheta = kin.pitch(t) - kin.pitch(0.0)
-    r = np.column_stack([np.zeros(n), np.zeros(n), -np.degrees(dtheta)])
+    period = float(motion.period)
+    n = int(math.ceil(t_end / period * n_per_period - 1e-9)) + 1
+    t = np.arange(n) * (period / n_per_period)
+    t_max = end_of(motion)
+    if t[-1] > t_max:
+        t = np.append(t[t < t_max], t_max)
+    h = motion.plunge(t) - motion.plunge(0.0)
+    beta = float(motion.beta)
+    d = np.column_stack([h * math.sin(beta), h * math.cos(beta), np.zeros(t.size)])
+    dtheta = motion.pitch(t) - motion.pitch(0.0)
+    r = np.column_stack([np.zeros(t.size), np.zeros(t.size), -np.degrees(dtheta)])
     return t, d, r
 
 
@@ -242,8 +390,12 @@ def checkpoint_interval(cfg: CaseConfig) -> int:
     A divisor of the steps per period (:func:`every_whole`), so that every
     period end (and the end time) is a write: with 7050 steps per period
     (k = 0.8 at the level's Δt) a plain ``7050 // 4 = 1762`` would leave the
-    last 12 steps of the run unwritten.
+    last 12 steps of the run unwritten.  A maneuver's periods change, so its
+    writes are every ``steps_per_period // checkpoints_per_period`` steps of
+    its reference period and its end time is rounded up to one of them.
     """
+    if isinstance(cfg.motion, Ramp):
+        return max(1, cfg.n_steps_period // max(1, cfg.checkpoints_per_period))
     return every_whole(cfg.n_steps_period, cfg.checkpoints_per_period)
 
 
@@ -393,8 +545,8 @@ boundaryField
 def write_control(cfg: CaseConfig, case_dir: str) -> None:
     """(Re)write the files that depend on the run length: controlDict and motion table."""
     _foam_file(os.path.join(case_dir, 'system', 'controlDict'), 'dictionary', control_dict(cfg))
-    t_table = cfg.end_time + cfg.kinematics.period
-    t, d, r = motion_table(cfg.kinematics, t_table, cfg.table_per_period)
+    t_table = min(cfg.end_time + cfg.period, end_of(cfg.motion))
+    t, d, r = motion_table(cfg.motion, t_table, cfg.table_per_period)
     with open(os.path.join(case_dir, 'constant', '6DoF.dat'), 'w', encoding='ascii') as fh:
         fh.write(format_motion_table(t, d, r))
 
@@ -407,7 +559,7 @@ def write_case(cfg: CaseConfig, case_dir: str, mesh: bool = True) -> str:
     for sub in ('system', 'constant', '0'):
         os.makedirs(os.path.join(case_dir, sub), exist_ok=True)
     if mesh:
-        theta_init = float(cfg.kinematics.pitch(0.0))
+        theta_init = float(cfg.motion.pitch(0.0))
         write_polymesh(build_polymesh(cfg.mesh_level, cfg.span, theta_init, cfg.pivot), case_dir)
     write_control(cfg, case_dir)
     _foam_file(os.path.join(case_dir, 'system', 'fvSchemes'), 'dictionary', FV_SCHEMES)

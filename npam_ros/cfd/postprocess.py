@@ -131,17 +131,20 @@ def nondimensional(f: np.ndarray, span: float) -> Tuple[np.ndarray, np.ndarray]:
 def write_force_history(path: str, t: np.ndarray, fx: np.ndarray, fz: np.ndarray,
                         h: Optional[np.ndarray] = None, theta: Optional[np.ndarray] = None,
                         meta: Optional[Dict[str, object]] = None,
-                        m: Optional[np.ndarray] = None) -> str:
+                        m: Optional[np.ndarray] = None, h_dot: Optional[np.ndarray] = None,
+                        theta_dot: Optional[np.ndarray] = None) -> str:
     """Write a run's forces as the library's compact ``npam-force-history v1`` CSV.
 
     :func:`npam_ros.io.force_history.write_force_history` with
-    :data:`~npam_ros.io.force_history.COMPACT_FORMAT` (docs/force_history_format.md).
+    :data:`~npam_ros.io.force_history.COMPACT_FORMAT` (docs/force_history_format.md);
+    ``h_dot``, ``theta_dot``: the motion columns dĥ/dt̂ and dθ/dt̂ [rad].
     """
+    def opt(a):
+        return None if a is None else np.asarray(a, float)
     hist = ForceHistory(np.asarray(t, float), np.asarray(fx, float), np.asarray(fz, float),
-                        None if h is None else np.asarray(h, float),
-                        None if theta is None else np.asarray(theta, float),
+                        opt(h), opt(theta),
                         metadata={str(k): str(v) for k, v in (meta or {}).items()},
-                        m_hat=None if m is None else np.asarray(m, float))
+                        m_hat=opt(m), h_dot=opt(h_dot), theta_dot=opt(theta_dot))
     write(path, hist, COMPACT_FORMAT)
     return path
 

@@ -14,10 +14,12 @@ case whose pimpleFoam fails is reported and the others go on (exit 1).
 Each case runs in ``$NPAM_RUNS/<level>/<run_name>`` (default
 ``/var/tmp/npam_runs``, outside the git work tree).  A case is set up once;
 afterwards pimpleFoam restarts from the latest complete time directory.  A
-case whose latest time reaches ``periods T̂`` is finished; its forces are then
+case whose latest time reaches its end time is finished; its forces are then
 written to ``npam_ros/data/reference/<case>.csv`` + ``.json`` (base level L0,
-quarter-chord pivot, default Δt) or ``npam_ros/data/reference/studies/
-<level>/<run_name>.csv`` + ``.json`` (any other configuration).
+quarter-chord pivot, default Δt; off-grid, calibration and maneuver cases in
+``offgrid/``, ``calibration/`` and ``maneuvers/`` there) or
+``npam_ros/data/reference/studies/<level>/<run_name>.csv`` + ``.json`` (any
+other configuration, and a motion of one's own).
 """
 
 from __future__ import annotations
@@ -40,8 +42,9 @@ import numpy as np
 from tqdm import tqdm
 
 from npam_ros.cfd import postprocess as pp
-from npam_ros.cfd.case import (CALIBRATION, CaseConfig, OFF_GRID, checkpoint_interval,
-                               every_whole, write_case, write_control)
+from npam_ros.cfd.case import (CALIBRATION, CaseConfig, MANEUVERS, OFF_GRID, case_motion,
+                               checkpoint_interval, every_whole, write_case, write_control)
+from npam_ros.core.motion import Ramp, motion_dict
 from npam_ros.core.resources import REFERENCE_DIR
 from npam_ros.io.force_history import viscous_file
 
@@ -69,10 +72,20 @@ def reference_dir() -> str:
     return str(REFERENCE_DIR)
 
 
+def _named(cfg: CaseConfig) -> bool:
+    """True when ``cfg`` runs a named case's own motion (not a motion of one's own)."""
+    try:
+        return cfg.motion == case_motion(cfg.case)
+    except ValueError:
+        return False
+
+
 def output_stem(cfg: CaseConfig) -> str:
     """Path stem (no extension) of the CSV/JSON of a configuration."""
     if (cfg.level == BASE_LEVEL and cfg.run_name == cfg.case
-            and abs(cfg.pivot - BASE_PIVOT) < 1e-12):
+            and abs(cfg.pivot - BASE_PIVOT) < 1e-12 and _named(cfg)):
+        if cfg.case in MANEUVERS:
+            return os.path.join(reference_dir(), 'maneuvers', cfg.case)
         if cfg.case in OFF_GRID:
             return os.path.join(reference_dir(), 'offgrid', cfg.case)
         if cfg.case in CALIBRATION:
@@ -242,7 +255,7 @@ def run_case(cfg: CaseConfig, progress: bool = True, position: int = 0) -> float
                     last_save = time.time()
                     if bar is None and int(seg['wall_s']) % 600 < 60:
                         print(f'[queue] {cfg.level}/{cfg.run_name} t={t_log:.3f} '
-                              f'({t_log / cfg.kinematics.period:.2f} of {cfg.periods} periods)',
+                              f'({float(cfg.strokes(t_log)):.2f} of {cfg.periods} periods)',
                               flush=True)
         except BaseException:
             proc.terminate()
@@ -287,35 +300,32 @@ def stride_for(steps_per_period: int, samples: int = SAMPLES_PER_PERIOD) -> int:
 
 
 def postprocess_case(cfg: CaseConfig, samples: int = SAMPLES_PER_PERIOD) -> str:
-    """Write the CSV + JSON of a finished run; returns the CSV path."""
+    """Write the CSV + JSON of a finished run; returns the CSV path.
+
+    A harmonic run's CSV has ``t_hat, fx_hat, fz_hat, h_hat, theta`` (and
+    ``m_hat``) and its kinematics as metadata; any other motion's (a
+    maneuver's) adds the motion columns ``h_dot, theta_dot`` and describes
+    the motion by the metadata key ``motion`` (docs/force_history_format.md),
+    and its JSON has per-stroke instead of per-period means.
+    """
+    if not cfg.harmonic:
+        return _postprocess_motion(cfg, samples)
     cdir = run_dir(cfg)
     kin = cfg.kinematics
-    t, f = pp.read_run_forces(cdir)
-    sel = t <= cfg.end_time + 0.5 * cfg.dt
-    t, f = t[sel], f[sel]
-    fx, fz = pp.nondimensional(f, cfg.span)
-    stride = stride_for(cfg.n_steps_period, samples)
-    mask = pp.downsample(t, cfg.dt, stride)
+    t, f, fx, fz, mask, sel = _run_forces(cfg, stride_for(cfg.n_steps_period, samples))
     ts, fxs, fzs = t[mask], fx[mask], fz[mask]
     version = solver_version(cdir)
     meta = {'case': cfg.case, 'k': f'{kin.k:g}', 'h0': f'{kin.h0:g}',
             'theta_m_deg': f'{math.degrees(kin.theta_m):g}',
             'theta0_deg': f'{math.degrees(kin.theta0):g}', 'phi_deg': f'{math.degrees(kin.phi):g}',
-            'source': f'{version}, mesh {cfg.level} ({cfg.mesh_level.n_cells} cells), '
-                      f'dt {cfg.dt:.6g}, pivot x/c {cfg.pivot:g}'}
+            'source': _source(cfg, version)}
     stem = output_stem(cfg)
-    t_m, mom = pp.read_run_moments(cdir)
-    m_hat = None
-    if t_m.size and t_m[0] <= ts[0] + 1e-9 and t_m[-1] >= ts[-1] - 1e-9:
-        m_hat = pp.pitching_moment(t_m, mom, ts, f[mask, 0], kin.plunge(ts), cfg.span)
-        meta['moment'] = 'm_hat about the moving pivot, nose up positive'
+    m_hat = _moment(cfg, cdir, ts, f[mask, 0], meta)
     csv = pp.write_force_history(stem + '.csv', ts, fxs, fzs, kin.plunge(ts), kin.pitch(ts), meta,
                                  m_hat)
     write_viscous_part(cdir, cfg, stem, mask, sel, meta)
     mfx = pp.period_means(t, fx, kin.period)
     mfz = pp.period_means(t, fz, kin.period)
-    state = _load_state(cdir)
-    wall = float(sum(s['wall_s'] for s in state['segments']))
     n_done = int(round(t[-1] / kin.period)) if t.size else 0
     consts = {}
     for label, n_last in (('last_period', 1), ('last_5_periods', 5)):
@@ -326,20 +336,109 @@ def postprocess_case(cfg: CaseConfig, samples: int = SAMPLES_PER_PERIOD) -> str:
             except ValueError as exc:  # e.g. α_eff of one sign only (off-grid kinematics)
                 consts[label] = {'error': str(exc)}
     info = {
-        'case': cfg.case, 'solver': version, 'mesh_level': cfg.level,
-        'mesh_cells': cfg.mesh_level.n_cells, 'far_field_c': cfg.mesh_level.far_field,
-        'first_cell_c': cfg.mesh_level.first_cell, 'dt': cfg.dt,
-        'steps_per_period': cfg.n_steps_period, 'periods': n_done, 'period': kin.period,
-        'pivot_x_over_c': cfg.pivot, 'span': cfg.span, 'csv_samples_per_period':
-        cfg.n_steps_period // stride, 'wall_time_s': wall,
-        'wall_time_per_period_s': wall / max(n_done, 1),
-        'segments': state['segments'], 'mean_fx_per_period': mfx.tolist(),
-        'mean_fz_per_period': mfz.tolist(),
+        **_run_info(cfg, version, n_done),
+        'csv_samples_per_period': cfg.n_steps_period // stride_for(cfg.n_steps_period, samples),
+        'mean_fx_per_period': mfx.tolist(), 'mean_fz_per_period': mfz.tolist(),
         'rel_change_mean_fx': pp.relative_changes(mfx),
         'rel_change_mean_fz': pp.relative_changes(mfz),
         'thesis_constants_check': consts,
-        'run_dir': cdir,
     }
+    pp.write_json(stem + '.json', info)
+    return csv
+
+
+def _run_forces(cfg: CaseConfig, stride: int):
+    """``(t, F, F̂x, F̂z, mask, sel)`` of a run: every step to the end, the CSV's mask."""
+    t, f = pp.read_run_forces(run_dir(cfg))
+    sel = t <= cfg.end_time + 0.5 * cfg.dt
+    t, f = t[sel], f[sel]
+    fx, fz = pp.nondimensional(f, cfg.span)
+    return t, f, fx, fz, pp.downsample(t, cfg.dt, stride), sel
+
+
+def _source(cfg: CaseConfig, version: str) -> str:
+    return (f'{version}, mesh {cfg.level} ({cfg.mesh_level.n_cells} cells), '
+            f'dt {cfg.dt:.6g}, pivot x/c {cfg.pivot:g}')
+
+
+def _moment(cfg: CaseConfig, cdir: str, ts: np.ndarray, fx_of: np.ndarray,
+            meta: Dict[str, str]):
+    """``m_hat`` at ``ts`` about the moving pivot (None without ``moment.dat``)."""
+    t_m, mom = pp.read_run_moments(cdir)
+    if not (t_m.size and t_m[0] <= ts[0] + 1e-9 and t_m[-1] >= ts[-1] - 1e-9):
+        return None
+    meta['moment'] = 'm_hat about the moving pivot, nose up positive'
+    # the pivot's OpenFOAM displacement: the motion table's, h - h(0) (cfd.case.motion_table)
+    h_of = cfg.motion.plunge(ts) - cfg.motion.plunge(0.0)
+    return pp.pitching_moment(t_m, mom, ts, fx_of, h_of, cfg.span)
+
+
+def _run_info(cfg: CaseConfig, version: str, n_done: int) -> Dict[str, object]:
+    """Provenance common to every run: solver, mesh, step, length, cost."""
+    state = _load_state(run_dir(cfg))
+    wall = float(sum(s['wall_s'] for s in state['segments']))
+    return {
+        'case': cfg.case, 'solver': version, 'mesh_level': cfg.level,
+        'mesh_cells': cfg.mesh_level.n_cells, 'far_field_c': cfg.mesh_level.far_field,
+        'first_cell_c': cfg.mesh_level.first_cell, 'dt': cfg.dt,
+        'steps_per_period': cfg.n_steps_period, 'periods': n_done, 'period': cfg.period,
+        'pivot_x_over_c': cfg.pivot, 'span': cfg.span, 'wall_time_s': wall,
+        'wall_time_per_period_s': wall / max(n_done, 1),
+        'segments': state['segments'], 'run_dir': run_dir(cfg),
+    }
+
+
+def stroke_means(t: np.ndarray, y: np.ndarray, strokes: np.ndarray) -> np.ndarray:
+    """Sample mean of ``y`` over each complete stroke ``n < ψ/2π ≤ n + 1``.
+
+    ``strokes`` = ψ/2π at ``t`` (:meth:`CaseConfig.strokes`); with ψ = k t̂
+    this is :func:`postprocess.period_means`.
+    """
+    idx = np.ceil(np.asarray(strokes) - 1e-6).astype(int) - 1
+    n_full = int(math.floor(strokes[-1] + 1e-9)) if len(strokes) else 0
+    return np.array([np.mean(y[idx == n]) for n in range(n_full) if np.any(idx == n)])
+
+
+def _postprocess_motion(cfg: CaseConfig, samples: int) -> str:
+    """CSV + JSON of a run of a non-harmonic motion (a maneuver, a table)."""
+    cdir = run_dir(cfg)
+    motion = cfg.motion
+    steps_short = int(round(cfg.shortest_period / cfg.dt))
+    stride = max(1, steps_short // int(samples))
+    t, f, fx, fz, mask, sel = _run_forces(cfg, stride)
+    ts = t[mask]
+    version = solver_version(cdir)
+    man = cfg.maneuver
+    meta = {'case': cfg.case}
+    if man is not None:
+        meta['maneuver'] = man.description
+    meta.update({'motion': json.dumps(motion_dict(motion)), 'source': _source(cfg, version)})
+    stem = output_stem(cfg)
+    m_hat = _moment(cfg, cdir, ts, f[mask, 0], meta)
+    csv = pp.write_force_history(stem + '.csv', ts, fx[mask], fz[mask], motion.plunge(ts),
+                                 motion.pitch(ts), meta, m_hat, motion.plunge_rate(ts),
+                                 motion.pitch_rate(ts))
+    write_viscous_part(cdir, cfg, stem, mask, sel, meta)
+    strokes = cfg.strokes(t)
+    mfx, mfz = stroke_means(t, fx, strokes), stroke_means(t, fz, strokes)
+    n_done = int(mfx.size)
+    base = _run_info(cfg, version, n_done)
+    n_steps = int(round(float(t[-1]) / cfg.dt)) if t.size else 0
+    ends = 2.0 * math.pi * np.arange(1, n_done + 1)
+    ends = (motion.time_at_phase(ends) if isinstance(motion, Ramp)
+            else cfg.period * ends / (2.0 * math.pi))
+    info = {
+        **base, 'motion': motion_dict(motion), 'end_time': cfg.end_time,
+        'wall_time_per_step_s': base['wall_time_s'] / max(n_steps, 1),
+        'shortest_period': cfg.shortest_period, 'csv_samples_per_period': steps_short // stride,
+        'stroke_end_times': [float(v) for v in ends],
+        'mean_fx_per_stroke': mfx.tolist(), 'mean_fz_per_stroke': mfz.tolist(),
+        'rel_change_mean_fx': pp.relative_changes(mfx),
+        'rel_change_mean_fz': pp.relative_changes(mfz),
+    }
+    if man is not None:
+        info.update(maneuver=man.description, strokes_before=man.strokes_before,
+                    strokes_ramp=man.strokes_ramp)
     pp.write_json(stem + '.json', info)
     return csv
 
@@ -350,7 +449,7 @@ def status_line(cfg: CaseConfig) -> str:
     t = latest_time(cdir)
     done = os.path.isfile(output_stem(cfg) + '.csv')
     return (f'{cfg.level:3s} {cfg.run_name:18s} t={t:8.3f}/{cfg.end_time:7.3f} '
-            f'({t / cfg.kinematics.period:4.2f} periods) '
+            f'({float(cfg.strokes(t)):4.2f} periods) '
             f'{"FINISHED" if is_finished(cfg) else "pending"}{" csv" if done else ""}')
 
 
@@ -367,10 +466,14 @@ def write_viscous_part(cdir: str, cfg: CaseConfig, stem: str, mask: np.ndarray,
     ts = t[mask]
     path = viscous_file(stem + '.csv')
     os.makedirs(os.path.dirname(path), exist_ok=True)
-    kin = cfg.kinematics
-    return pp.write_force_history(path, ts, fx[mask], fz[mask], kin.plunge(ts), kin.pitch(ts),
+    motion = cfg.motion
+    rates = ((None, None) if cfg.harmonic
+             else (motion.plunge_rate(ts), motion.pitch_rate(ts)))
+    return pp.write_force_history(path, ts, fx[mask], fz[mask], motion.plunge(ts),
+                                  motion.pitch(ts),
                                   {**{k: v for k, v in meta.items() if k != 'moment'},
-                                   'part': 'viscous (wall shear) only; pressure = total - this'})
+                                   'part': 'viscous (wall shear) only; pressure = total - this'},
+                                  h_dot=rates[0], theta_dot=rates[1])
 
 
 def run_queue(cfgs: List[CaseConfig], jobs: int = 1, samples: int = SAMPLES_PER_PERIOD,

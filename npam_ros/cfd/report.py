@@ -3,7 +3,8 @@
 ``npam study cfd-status --update-doc docs/cfd.md`` rewrites the part
 of the document between ``<!-- cfd-status:begin -->`` and
 ``<!-- cfd-status:end -->`` from the provenance JSON files in
-``npam_ros/data/reference`` (and ``studies/``) and the run directories.
+``npam_ros/data/reference`` (and ``offgrid/``, ``maneuvers/``, ``studies/``) and
+the run directories.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ def load_results() -> List[Dict[str, object]]:
     ref = reference_dir()
     paths = sorted(glob.glob(os.path.join(ref, '*.json')))
     paths += sorted(glob.glob(os.path.join(ref, 'offgrid', '*.json')))
+    paths += sorted(glob.glob(os.path.join(ref, 'maneuvers', '*.json')))
     paths += sorted(glob.glob(os.path.join(ref, 'studies', '*', '*.json')))
     out = []
     for p in paths:

@@ -27,7 +27,7 @@ import numpy as np
 from npam_ros.analysis import extended_fit as xf
 from npam_ros.analysis import vortex_fit as vf
 from npam_ros.cfd import queue as cq
-from npam_ros.cfd.case import CASES
+from npam_ros.cfd.case import CASES, MANEUVERS
 from npam_ros.cfd import report as cr
 from npam_ros.core.resources import CALIBRATION_DIR, OFFGRID_DIR, REFERENCE_DIR
 from npam_ros.core.section import SECTION_THICKNESS
@@ -99,7 +99,8 @@ def _vortex(a) -> int:
 
 def _cfd(a) -> int:
     np.seterr(all='ignore')
-    names = sorted(CASES) if a.cases == ['all'] else a.cases
+    names = {'all': sorted(CASES), 'maneuvers': list(MANEUVERS)}.get(' '.join(a.cases),
+                                                                     a.cases)
     cfgs = [cq.CaseConfig(c, a.level, a.periods, a.pivot, a.steps_per_period) for c in names]
     if a.status:
         for cfg in cfgs:
@@ -178,7 +179,8 @@ def add_parser(sub) -> None:
                         description=cq.__doc__.split('\n')[0],
                         formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--cases', nargs='+', default=['1003'],
-                   help='case names from table 3.1 (or off-grid / calibration names), or "all"')
+                   help='case names from table 3.1 (or off-grid / calibration / maneuver '
+                        'names), "all" (the 18 of table 3.1) or "maneuvers"')
     p.add_argument('--periods', type=int, default=6)
     p.add_argument('--level', default=cq.BASE_LEVEL)
     p.add_argument('--pivot', type=float, default=cq.BASE_PIVOT, help='pitch axis x/c')

@@ -4,11 +4,14 @@ The file format is specified in ``docs/force_history_format.md``: optional
 ``#`` metadata lines (``# key: value``), one header line, one row per sample.
 Required columns ``t_hat`` (t U∞/c, strictly increasing), ``fx_hat`` and
 ``fz_hat`` (F/(ρ U∞² c) per unit span along +x downstream and +z up);
-optional ``h_hat`` (h/c) and ``theta`` (pitch, nose up, rad).  Column names
+optional ``h_hat`` (h/c), ``theta`` (pitch, nose up, rad), ``m_hat`` (pitching
+moment), ``h_dot`` (dĥ/dt̂, U∞) and ``theta_dot`` (dθ/dt̂, rad per c/U∞).  Column names
 are case-insensitive, extra columns are ignored, cells may carry surrounding
 whitespace.  Metadata keys ``k``, ``h0``, ``theta_m_deg``, ``theta0_deg``,
 ``phi_deg`` (and, as an extension, ``beta_deg``, default 0) give the
-kinematics (eqs. 3.1–3.2) when all five are present.
+kinematics (eqs. 3.1–3.2) when all five are present; a non-harmonic motion
+is described by the key ``motion`` instead (JSON of
+:func:`npam_ros.core.motion.motion_dict`, see :func:`motion_from_metadata`).
 
 The period helpers reproduce the thesis's treatment of the DNS (§3.2.1):
 periodic cases use one period, non-periodic ones the average of five.
@@ -17,6 +20,7 @@ periodic cases use one period, non-periodic ones the average of five.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+import json
 import math
 import os
 from typing import Dict, List, Optional, Tuple, Union
@@ -25,11 +29,12 @@ import numpy as np
 
 from npam_ros.core.conventions import thrust_coefficient, vertical_coefficient
 from npam_ros.core.kinematics import Kinematics
+from npam_ros.core.motion import Motion, motion_from_dict
 from npam_ros.core.validation import check_array, check_positive
 
 FORMAT_TAG = 'npam-force-history v1'
 REQUIRED_COLUMNS = ('t_hat', 'fx_hat', 'fz_hat')
-OPTIONAL_COLUMNS = ('h_hat', 'theta', 'm_hat')
+OPTIONAL_COLUMNS = ('h_hat', 'theta', 'm_hat', 'h_dot', 'theta_dot')
 KINEMATIC_KEYS = ('k', 'h0', 'theta_m_deg', 'theta0_deg', 'phi_deg')
 MIN_ROWS = 8
 
@@ -71,6 +76,31 @@ def kinematics_from_metadata(metadata: Dict[str, str],
         raise ValueError(f'{source}: metadata gives invalid kinematics: {exc}') from None
 
 
+def motion_from_metadata(metadata: Dict[str, str], source: str = 'metadata') -> Optional[Motion]:
+    """The motion a history's metadata describes: a ramp, a harmonic motion, or None.
+
+    The key ``motion`` (JSON of :func:`npam_ros.core.motion.motion_dict`)
+    takes precedence over the five kinematic keys
+    (:func:`kinematics_from_metadata`); a table motion's description does
+    not hold its samples, so it gives None (the ``h_hat``/``theta`` columns
+    are the motion).  Raises ValueError naming ``source`` on a malformed
+    ``motion``.
+    """
+    if 'motion' not in metadata:
+        return kinematics_from_metadata(metadata, source)
+    try:
+        desc = json.loads(metadata['motion'])
+    except ValueError:
+        raise ValueError(f'{source}: metadata motion = {metadata["motion"]!r} is invalid: '
+                         'allowed a JSON object (npam_ros.core.motion.motion_dict)') from None
+    if isinstance(desc, dict) and desc.get('type') == 'table':
+        return None
+    try:
+        return motion_from_dict(desc)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f'{source}: metadata motion is invalid: {exc}') from None
+
+
 @dataclass
 class ForceHistory:
     """A sampled force history (nondimensional, per unit span).
@@ -87,6 +117,8 @@ class ForceHistory:
         metadata holds all kinematic keys.
     m_hat: optional pitching moment about the pitch axis, M/(ρ U∞² c²) per unit
         span, nose up positive.
+    h_dot: optional plunge velocity dĥ/dt̂ = ḣ/U∞.
+    theta_dot: optional pitch rate dθ/dt̂ = θ̇ c/U∞ [rad].
     """
 
     t_hat: np.ndarray
@@ -97,6 +129,8 @@ class ForceHistory:
     metadata: Dict[str, str] = field(default_factory=dict)
     kinematics: Optional[Kinematics] = None
     m_hat: Optional[np.ndarray] = None
+    h_dot: Optional[np.ndarray] = None
+    theta_dot: Optional[np.ndarray] = None
 
     def __post_init__(self):
         """Validate the arrays; build ``kinematics`` from metadata if absent."""
@@ -107,7 +141,7 @@ class ForceHistory:
             i = int(bad[0]) + 1
             raise ValueError(f't_hat[{i}] = {self.t_hat[i]:.9g} is invalid: allowed > '
                              f't_hat[{i - 1}] = {self.t_hat[i - 1]:.9g} (strictly increasing)')
-        for name in ('fx_hat', 'fz_hat', 'h_hat', 'theta', 'm_hat'):
+        for name in ('fx_hat', 'fz_hat') + OPTIONAL_COLUMNS:
             value = getattr(self, name)
             if value is None:
                 continue
@@ -137,6 +171,7 @@ class ForceHistory:
         return replace(self, t_hat=self.t_hat[mask_or_slice], fx_hat=self.fx_hat[mask_or_slice],
                        fz_hat=self.fz_hat[mask_or_slice], h_hat=pick(self.h_hat),
                        theta=pick(self.theta), m_hat=pick(self.m_hat),
+                       h_dot=pick(self.h_dot), theta_dot=pick(self.theta_dot),
                        metadata=dict(self.metadata))
 
 
@@ -241,7 +276,8 @@ def read_force_history(path: PathLike) -> ForceHistory:
     kin = kinematics_from_metadata(metadata, source=name)
     return ForceHistory(t_hat=t, fx_hat=data['fx_hat'], fz_hat=data['fz_hat'],
                         h_hat=data.get('h_hat'), theta=data.get('theta'),
-                        metadata=metadata, kinematics=kin, m_hat=data.get('m_hat'))
+                        metadata=metadata, kinematics=kin, m_hat=data.get('m_hat'),
+                        h_dot=data.get('h_dot'), theta_dot=data.get('theta_dot'))
 
 
 # ---------------------------------------------------------------------------
@@ -377,7 +413,7 @@ def phase_average(history: ForceHistory, period: float, n_bins: int = 1000,
     ``t̂_j = j T̂/n_bins`` (j = 0…n_bins−1, time origin of the kinematics) and
     the periods are averaged point by point — the thesis averaged its
     non-periodic cases over five periods.  Returns a one-period history on
-    ``[0, T̂)`` with the averaged F̂x, F̂z (and h_hat, theta, m_hat when present);
+    ``[0, T̂)`` with the averaged F̂x, F̂z (and the optional columns present);
     metadata gains ``phase_averaged_periods``.
     """
     period = check_positive('period (T_hat = 2 pi / k)', period)
@@ -403,7 +439,8 @@ def phase_average(history: ForceHistory, period: float, n_bins: int = 1000,
     meta['phase_averaged_periods'] = str(n)
     return ForceHistory(t_hat=grid, fx_hat=avg(history.fx_hat), fz_hat=avg(history.fz_hat),
                         h_hat=avg(history.h_hat), theta=avg(history.theta),
-                        m_hat=avg(history.m_hat), metadata=meta,
+                        m_hat=avg(history.m_hat), h_dot=avg(history.h_dot),
+                        theta_dot=avg(history.theta_dot), metadata=meta,
                         kinematics=history.kinematics)
 
 
