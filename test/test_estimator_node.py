@@ -1,7 +1,10 @@
 """The estimator node as a real process over real DDS (loopback, domain 32)."""
 
 import math
+import os
 import signal
+import subprocess
+import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -19,8 +22,8 @@ from npam_ros.estimator import (EstimatorConfig, EstimatorCore, SampleForce, Str
                                 UpdateApplied)
 from npam_ros.models.npam import predict
 
-from _estimator_support import config_params, diag_values, Driver, motion, start_estimator, \
-    stop, wait_until
+from _estimator_support import config_params, diag_values, Driver, motion, ros_env, \
+    start_estimator, stop, wait_until
 
 pytestmark = pytest.mark.dds
 
@@ -376,3 +379,84 @@ def test_the_update_worker_leaves_a_real_time_policy_inherited_from_the_node():
         pytest.skip('SCHED_FIFO not permitted here (needs CAP_SYS_NICE)')
     assert run.returncode == 0, run.stderr
     assert run.stdout.split() == ['True', 'True', 'True', 'False']   # dropped once, then no-op
+
+
+def integer(name, value):
+    return ParameterMsg(name=name, value=ParameterValue(type=ParameterType.PARAMETER_INTEGER,
+                                                        integer_value=value))
+
+
+@pytest.fixture(scope='module')
+def typed(driver, tmp_path_factory):
+    """An estimator given integers for doubles and misspelt names, from a file and ``-p``."""
+    tmp = tmp_path_factory.mktemp('typed')
+    params = tmp / 'typed.yaml'
+    params.write_text('/**:\n  ros__parameters:\n    span: 1\n    rhoo: 1.0\n')
+    diags = driver.collect(DiagnosticArray, 'typed/diagnostics')
+    log = tmp / 'typed.log'
+    proc = start_estimator(DOMAIN, str(log), [
+        '--params-file', str(params), '-r', '__node:=typed_estimator',
+        '-r', 'diagnostics:=typed/diagnostics', '-r', 'wrench:=typed/wrench',
+        '-r', 'stroke_wrench:=typed/stroke_wrench', '-r', 'plunge_state:=typed/plunge_state',
+        '-r', 'pitch_state:=typed/pitch_state', '-p', 'u_inf:=1', '-p', 'nominal_h0:=0',
+        '-p', 'u_inff:=2.0'])
+    assert wait_until(lambda: any(s.name == 'estimator: heartbeat'
+                                  for m in list(diags) for s in m.status), 20), log.read_text()
+    yield proc, diags, log
+    assert stop(proc) == 0
+    assert 'Traceback' not in log.read_text()
+
+
+def test_an_integer_for_a_double_is_taken_as_that_float_at_start_up(driver, typed):
+    """``-p u_inf:=1`` and ``span: 1`` in a params file: 1.0, not a rejection and the default."""
+    proc, diags, log = typed
+    got = driver.call(GetParameters, '/typed_estimator/get_parameters',
+                      GetParameters.Request(names=['u_inf', 'span', 'nominal_h0'])).values
+    assert [(v.type, v.double_value) for v in got] == [(ParameterType.PARAMETER_DOUBLE, 1.0)] * 2 \
+        + [(ParameterType.PARAMETER_DOUBLE, 0.03)]   # 0 is out of range: rejected, default
+    text = log.read_text()
+    assert 'U_inf 1.0 m/s' in text and 'rejected at start-up: nominal_h0 = 0 m is invalid' in text
+    assert 'u_inf = ' not in text and 'span = ' not in text   # neither was rejected
+
+
+def test_misspelt_names_get_one_warn_line_with_the_closest_name(typed):
+    proc, diags, log = typed
+    lines = log.read_text().splitlines()
+    for wrong, right in (('rhoo', 'rho'), ('u_inff', 'u_inf')):
+        warns = [ln for ln in lines if f'{wrong} is invalid' in ln]
+        assert len(warns) == 1 and warns[0].startswith('[WARN]'), lines
+        assert f'not a parameter of the estimator (did you mean {right}?); ignored' in warns[0]
+    hb = [s for m in list(diags) for s in m.status if s.name == 'estimator: heartbeat'][0]
+    kv = diag_values(hb)
+    assert 'did you mean rho?' in kv['parameter.rhoo'] and 'did you mean u_inf?' in \
+        kv['parameter.u_inff'] and 'nominal_h0 = 0 m is invalid' in kv['parameter.nominal_h0']
+    assert hb.level == b'\x01' and 'unknown parameters: rhoo is invalid' in hb.message
+
+
+def test_an_integer_set_at_runtime_for_a_double_is_taken(driver, typed):
+    res = driver.call(SetParameters, '/typed_estimator/set_parameters',
+                      SetParameters.Request(parameters=[integer('rho', 2), integer('option', 1),
+                                                        integer('chord', -1)]))
+    assert [r.successful for r in res.results] == [True, True, False]
+    assert 'chord = -1 m is invalid' in res.results[2].reason or 'range' in res.results[2].reason
+    assert get_params(driver, 'typed_estimator', ['rho', 'chord']) == [2.0, 0.03]
+    res = driver.call(SetParameters, '/typed_estimator/set_parameters',
+                      SetParameters.Request(parameters=[double('option', 2.0)]))
+    assert not res.results[0].successful   # a float for an integer stays refused
+
+
+ROS2 = os.path.join(os.path.dirname(sys.executable), 'ros2')
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not os.access(ROS2, os.X_OK), reason='ros2 command-line tools not '
+                    'installed (bash ../shared/ros2-pytools/install.sh .venv)')
+def test_ros2_param_set_of_an_integer_for_a_double(driver, typed):
+    """The real ``ros2 param set /node u_inf 1`` (ros2cli types ``1`` as an integer)."""
+    env = ros_env(DOMAIN)
+    run = subprocess.run([ROS2, 'param', 'set', '--no-daemon', '--spin-time', '3',
+                          '/typed_estimator', 'u_inf', '2'], env=env, capture_output=True,
+                         text=True, timeout=60)
+    assert run.returncode == 0 and 'Set parameter successful' in run.stdout, \
+        run.stdout + run.stderr
+    assert get_params(driver, 'typed_estimator', ['u_inf']) == [2.0]

@@ -10,12 +10,10 @@ import numpy as np
 import pytest
 
 from npam_ros.models.cases import thesis_case
-from npam_ros.core.units import Scale
 from npam_ros.estimator import EstimatorConfig, run_offline
 from npam_ros.io.force_history import ForceHistory, write_force_history
 from npam_ros.models.npam import option2
 from npam_ros.ros.rosbag import BagReader
-from npam_ros.analysis.statistics import error_stats
 
 pytestmark = pytest.mark.dds
 
@@ -34,11 +32,25 @@ def _stamp(msg):
     return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
+@pytest.mark.slow
 def test_demo_pipeline_equals_offline_library_and_compares_with_dns(tmp_path):
+    """The main job: every message of the bag recorded, the three models, one ε method.
+
+    The configured estimator (NPAM) equals the library's offline estimate
+    sample by sample; the extended and vortex models ran beside it on the
+    same bag; the figures are those of ``npam compare --bag`` on the
+    recording (both one period, :mod:`npam_ros.analysis.comparison`).
+    """
     p = npam('demo', '--out', str(tmp_path), '--json', domain=61)
     assert p.returncode == 0, p.stderr
     d = json.loads(p.stdout)
     assert d['state_samples'] == 1605 and d['wrench_messages'] == 1605 and d['dropped'] == 0
+    assert d['model'] == 'npam'
+    # the recording holds every message of every topic of the bag (/dns/wrench included)
+    assert d['bag_messages'] == {'/plunge_state': 1605, '/pitch_state': 1605,
+                                 '/dns/wrench': 1603}
+    assert all(d['recorded_messages'][t] == n for t, n in d['bag_messages'].items())
+    assert not any('incomplete' in n for n in d['notes'])
     assert (tmp_path / 'ct_cz.png').read_bytes()[:4] == b'\x89PNG'
     # every recorded wrench equals the library's offline estimate of the same samples
     bag = BagReader(REPO / 'bags' / 'case_1003.mcap')
@@ -50,19 +62,24 @@ def test_demo_pipeline_equals_offline_library_and_compares_with_dns(tmp_path):
     assert len(rec) == len(offline.stamps_ns) == 1605
     got = np.array([[rec[s].x, rec[s].y, rec[s].z] for s in offline.stamps_ns])
     np.testing.assert_allclose(got, offline.forces, rtol=1e-9, atol=1e-15)
-    # the comparison with the bag's DNS force, recomputed here by matching stamps
-    unit = Scale().force_unit
-    dns = {_stamp(m.msg): m.msg.wrench.force for m in bag.messages(['/dns/wrench'])}
-    common = [s for s in offline.stamps_ns if s in dns]
-    ct_est = np.array([2 * rec[s].x for s in common]) / unit  # wing x = -x_model
-    cz_est = np.array([2 * rec[s].z for s in common]) / unit
-    ct_dns = np.array([2 * dns[s].x for s in common]) / unit
-    cz_dns = np.array([2 * dns[s].z for s in common]) / unit
     assert d['reference'].endswith('(/dns/wrench)')
-    assert d['comparison']['ct']['eps_avg'] == pytest.approx(
-        error_stats(ct_est, ct_dns).eps_avg, rel=1e-6)
-    assert d['comparison']['cz']['eps_max'] == pytest.approx(
-        error_stats(cz_est, cz_dns).eps_max, rel=1e-6)
+    cmp = d['comparison']
+    assert cmp['method'] == ('one period at 2000 phase points; model: last 5 periods '
+                             'phase-averaged, reference: last 5 periods phase-averaged')
+    # the same method and figures as `npam compare` of the recording
+    q = npam('compare', '--bag', str(tmp_path / 'recorded.mcap'), '--reference',
+             str(REPO / 'bags' / 'case_1003.mcap'), '--json', domain=61)
+    assert q.returncode == 0, q.stderr
+    assert json.loads(q.stdout)['comparison'] == cmp
+    # the extended and vortex models ran beside NPAM, all drawn in one figure
+    others = d['other_models']
+    assert sorted(others) == ['extended', 'vortex']
+    assert all(o['wrench_messages'] == 1605 for o in others.values())
+    assert d['recorded_messages']['/vortex/wrench'] == 1605
+    eps = {m: o['comparison']['ct']['eps_avg'] for m, o in others.items()}
+    assert eps['vortex'] < eps['extended'] < cmp['ct']['eps_avg']
+    assert (tmp_path / 'models.png').read_bytes()[:4] == b'\x89PNG'
+    assert d['models_plot'] == str(tmp_path / 'models.png')
 
 
 def test_replay_test_fails_past_threshold_against_a_wrong_reference(tmp_path):
@@ -191,3 +208,78 @@ def test_replay_test_of_an_off_grid_bag_identifies_it_and_keeps_its_offline_scor
     p = npam('replay-test', str(bag), '--settle-periods', '-1', '--out', str(tmp_path / 'x'),
              domain=66)
     assert p.returncode != 0 and '--settle-periods = -1 is invalid: allowed >= 0' in p.stderr
+
+
+REFUSED = [
+    (['--param', 'model:=nonsense'],
+     "model = 'nonsense' is invalid: allowed one of npam, extended, vortex"),
+    (['--param', 'model:=extendd'], "model = 'extendd' is invalid: allowed one of npam"),
+    (['--param', 'rhoo:=1.0'],
+     'rhoo is invalid: not a parameter of the estimator (did you mean rho?)'),
+    (['--param', 'option:=3'], 'option = 3 is invalid: allowed [1, 2]'),
+    (['--param', 'u_inf:=-1'], 'u_inf = -1 m/s is invalid: allowed [1e-06, 1000] m/s'),
+    ('u_inf: fast', "u_inf = 'fast' is invalid: allowed a value of type float"),
+    ('rhoo: 1.0', 'rhoo is invalid: not a parameter of the estimator (did you mean rho?)'),
+    ('coefficient_source: explicit\n    cl_pos: 0.0\n    cl_neg: 0.0',
+     'explicit coefficients are invalid'),
+    (None, 'no such file'),
+    ('u_inf: [1,', 'not valid YAML'),
+]
+
+
+def _given_args(tmp_path, given):
+    """``--param`` arguments as they are, or a params file holding ``given`` (None: missing)."""
+    if isinstance(given, list):
+        return given
+    params = tmp_path / 'wing.yaml'
+    if given is not None:
+        params.write_text('/**:\n  ros__parameters:\n    ' + given + '\n')
+    return ['--params-file', str(params)]
+
+
+@pytest.mark.parametrize('given,reason', REFUSED, ids=[r for _, r in REFUSED])
+def test_the_configuration_check_refuses_what_the_estimator_would_not_take(
+        tmp_path, given, reason):
+    from npam_ros.ros.pipeline import check_estimator_configuration, ros_env
+    args = ['-p' if a == '--param' else a for a in _given_args(tmp_path, given)]
+    with pytest.raises(ValueError) as err:
+        check_estimator_configuration(['-p', 'qos_reliability:=reliable'] + args, ros_env(81))
+    assert reason in str(err.value) and '\n' not in str(err.value)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('command,case', [('replay-test', 0), ('replay-test', 2),
+                                          ('replay-test', 5), ('demo', 1), ('demo', 6),
+                                          ('demo', 9)])
+def test_a_refused_configuration_exits_2_naming_it_before_anything_starts(tmp_path, command,
+                                                                          case):
+    """Any value the estimator would reject or ignore: one line, exit 2, no process started."""
+    given, reason = REFUSED[case]
+    bag = [str(REPO / 'bags' / 'case_1003.mcap')] if command == 'replay-test' else []
+    p = npam(command, *bag, '--out', str(tmp_path / 'out'), *_given_args(tmp_path, given),
+             domain=80)
+    assert p.returncode == 2, p.stdout + p.stderr
+    assert p.stdout == '' and p.stderr.startswith('npam: error: ') and reason in p.stderr
+    assert p.stderr.count('\n') == 1, p.stderr
+    assert not (tmp_path / 'out').exists()     # nothing started, nothing written
+
+
+def test_the_configuration_check_takes_integers_for_doubles_as_ros_parses_them():
+    from npam_ros.ros.pipeline import check_estimator_configuration, ros_env
+    cfg = check_estimator_configuration(
+        ['--params-file', str(REPO / 'config' / 'estimator.yaml'), '-p', 'u_inf:=1',
+         '-p', 'case:=2000', '-p', 'nominal_theta_m:=0'], ros_env(81))
+    assert (cfg.u_inf, cfg.case, cfg.nominal_theta_m) == (1.0, '2000', 0.0)
+    assert isinstance(cfg.u_inf, float) and cfg.model == 'npam'
+
+
+@pytest.mark.slow
+def test_a_value_the_node_refuses_fails_the_run_through_its_diagnostics(tmp_path, monkeypatch):
+    """Past the up-front check (disabled here), the node's heartbeat still fails the run."""
+    from npam_ros.ros import pipeline
+    monkeypatch.setattr(pipeline, 'check_overrides', lambda values: [])
+    with pytest.raises(ValueError, match=r'^estimator parameter refused: rhoo is invalid: not a '
+                       r'parameter of the estimator \(did you mean rho\?\); ignored$'):
+        pipeline.run_pipeline(REPO / 'bags' / 'case_1003.mcap', tmp_path, domain_id=82,
+                              estimator_args=['-p', 'rhoo:=1.0'])
+    assert (tmp_path / 'estimator.log').exists() and not (tmp_path / 'replay.log').exists()

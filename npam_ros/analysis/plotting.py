@@ -118,14 +118,14 @@ def plot_ct_cz(t_hat, period: float, series: Dict[str, Series], h_hat=None,
 
 
 def plot_forces_periods(history, period: float, path: PathLike = 'forces_periods.png',
-                        periods: Optional[Tuple[int, int]] = None,
+                        periods: Optional[Sequence[int]] = None,
                         title: Optional[str] = None, dpi: int = 120) -> str:
-    """Plot F̂x and F̂z of two periods overlaid against t/T̂ (figures 3.4–3.5); return the path.
+    """Plot F̂x and F̂z of periods overlaid against t/T̂ (figures 3.4–3.5); return the path.
 
     ``history`` is a :class:`~npam_ros.io.force_history.ForceHistory` (forces
     F/(ρ U∞² c), times c/U∞).  ``periods`` are the indices m of the periods
-    ``[m T̂, (m+1) T̂)`` to overlay (default: the last two whole periods); the
-    first is drawn solid, the second dashed.  Coinciding curves mean a
+    ``[m T̂, (m+1) T̂)`` to overlay, any number of them (default: the last two
+    whole periods), each in its own colour.  Coinciding curves mean a
     periodic flow.
     """
     period = check_positive('period (T_hat = 2 pi / k)', period)
@@ -135,6 +135,8 @@ def plot_forces_periods(history, period: float, path: PathLike = 'forces_periods
             raise ValueError(f'history covers {max(m1 - m0, 0)} whole periods of T_hat = '
                              f'{period:.6g}: allowed at least 2')
         periods = (m1 - 2, m1 - 1)
+    if len(periods) < 1:
+        raise ValueError('periods = () is invalid: allowed at least one period index')
     for m in periods:
         if not m0 <= int(m) < m1:
             raise ValueError(f'periods = {tuple(periods)} is invalid: allowed indices in '
@@ -142,7 +144,8 @@ def plot_forces_periods(history, period: float, path: PathLike = 'forces_periods
     t = history.t_hat
     fig, axes = plt.subplots(2, 1, figsize=(8.0, 6.0), sharex=True)
     tol = 1e-9 * period
-    for m, ls in zip(periods, ('-', '--')):
+    for i, m in enumerate(periods):
+        ls = ('-', '--', ':', '-.')[i % 4]
         sel = (t >= m * period - tol) & (t < (m + 1) * period - tol)
         ph = (t[sel] - m * period) / period
         label = f'period {int(m) + 1}'

@@ -3,8 +3,8 @@
 The recording's ``wrench`` (:func:`npam_ros.io.bag_forces.model_from_bag`) is
 compared with the reference — the source bag's ``dns/wrench``, a
 ``--reference`` force history or bag, else the bundled reference of the
-bag's case — sample by sample when both share a clock, else one
-phase-averaged period of each (:mod:`npam_ros.analysis.comparison`).
+bag's case — one phase-averaged period of each, as every ``npam`` command
+compares (:mod:`npam_ros.analysis.comparison`).
 """
 
 from __future__ import annotations
@@ -12,16 +12,17 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 import math
 from pathlib import Path
-from typing import List, Optional
+from typing import Dict, List, Optional
 
-import numpy as np
-
-from npam_ros.analysis.comparison import fold_one_period, reference_period
+from npam_ros.analysis.comparison import averaged_periods, compare_periods, one_period, \
+    reference_label
 from npam_ros.analysis.plotting import plot_ct_cz
-from npam_ros.analysis.statistics import compare_coefficients, CoefficientComparison
+from npam_ros.analysis.statistics import CoefficientComparison
+from npam_ros.core.kinematics import Kinematics
 from npam_ros.io.bag import BagReader
 from npam_ros.io.bag_forces import (bag_provenance, check_bag_period, kinematics_from_provenance,
-                                    model_from_bag, reference_from_bag, REFERENCE_TOPIC)
+                                    MODEL_TOPIC, model_from_bag, reference_from_bag,
+                                    REFERENCE_TOPIC)
 from npam_ros.io.force_history import check_reference, ForceHistory, read_force_history
 from npam_ros.models.cases import reference_path, thesis_case
 from npam_ros.models.npam import predict
@@ -39,6 +40,13 @@ class ReplayComparison:
     comparison: Optional[CoefficientComparison] = None
     plot: Optional[str] = None
     notes: List[str] = field(default_factory=list)
+    kinematics: Optional[Kinematics] = None
+    model_period: Optional[ForceHistory] = None
+    """The recording over one period (what was compared)."""
+    reference_period: Optional[ForceHistory] = None
+    """The reference over one period (what was compared)."""
+    reference_label: Optional[str] = None
+    """What the reference is, for plots and tables."""
 
 
 def _has_topic(bag: Path, topic: str) -> bool:
@@ -81,12 +89,15 @@ def settled(model: ForceHistory, period: float, periods: float) -> ForceHistory:
 
 
 def compare_recording(bag, recorded, reference: Optional[str] = None,
-                      plot: Optional[str] = None,
-                      settle_periods: float = 0.0) -> ReplayComparison:
-    """Compare the recorded wrench of ``recorded`` (a replay of ``bag``) with the reference.
+                      plot: Optional[str] = None, settle_periods: float = 0.0,
+                      topic: str = MODEL_TOPIC, label: str = 'estimator') -> ReplayComparison:
+    """Compare the wrench ``topic`` of ``recorded`` (a replay of ``bag``) with the reference.
 
-    Optionally plot one period; ``settle_periods`` leaves the first periods of
-    the recording out of the comparison and the plot (:func:`settled`).
+    Both are reduced to one period and compared there
+    (:func:`npam_ros.analysis.comparison.compare_periods`, the method every
+    ``npam`` command uses).  Optionally plot that period; ``settle_periods``
+    leaves the first periods of the recording out of the comparison and the
+    plot (:func:`settled`).  ``label`` names the estimate in the plot.
     """
     run = ReplayComparison(Path(bag), Path(recorded))
     ref, run.reference_source = resolve_reference(run.bag, reference)
@@ -95,12 +106,11 @@ def compare_recording(bag, recorded, reference: Optional[str] = None,
     kin = kin or kinematics_from_provenance(prov)
     if kin is None and prov.get('case'):
         kin = thesis_case(prov['case']).kinematics
-    model = model_from_bag(run.recorded, kin)
+    model = model_from_bag(run.recorded, kin, topic=topic)
     run.model = model
     if kin is None:
         run.notes.append('no kinematics known for the bag: comparison skipped')
         return run
-    full = model
     if settle_periods:
         model = settled(model, kin.period, settle_periods)
         run.notes.append(f'first {settle_periods:g} period(s) of the recording left out '
@@ -109,47 +119,67 @@ def compare_recording(bag, recorded, reference: Optional[str] = None,
         ref = _offline_prediction(prov['case'], kin)
         run.reference_source = (f'offline NPAM Option 2 (E constant) of case {prov["case"]}: '
                                 'no DNS reference for this bag yet')
-    series = {'estimator (recorded wrench)': fold_one_period(
-        model.t_hat, model.ct, model.cz, kin)}
+    run.model_period = one_period(model, kin)
+    series = {f'{label} ({topic}, {_periods(run.model_period)})': (
+        run.model_period.t_hat, run.model_period.ct, run.model_period.cz)}
+    ref_label = None
     if ref is not None:
         run.reference = ref
         check_bag_period(run.bag, kin)
         run.notes += check_reference(ref, kin, f'reference {run.reference_source}',
                                      model.fx_hat, model.fz_hat)
-        if _overlap(full, ref):  # same clock: sample by sample, no folding
-            if model is not full:
-                ref = ref.select(ref.t_hat >= model.t_hat[0] - 1e-9)
-            ct = np.interp(ref.t_hat, model.t_hat, model.ct)
-            cz = np.interp(ref.t_hat, model.t_hat, model.cz)
-            run.comparison = compare_coefficients(ref.t_hat, ct, cz, ref.t_hat,
-                                                  ref.ct, ref.cz, kin=kin)
-        else:  # different recordings: compare one phase-averaged period of each
-            t1, ct1, cz1 = fold_one_period(model.t_hat, model.ct, model.cz, kin)
-            run.comparison = compare_coefficients(t1, ct1, cz1, *_ref_one(ref, kin),
-                                                  kin=kin, period=kin.period)
-        r1 = reference_period(ref, kin)
-        ref_label = ('offline NPAM (stand-in reference)' if 'offline' in run.reference_source
-                     else 'reference')
+        run.comparison = compare_periods(model, ref, kin)
+        run.reference_period = one_period(ref, kin)
+        if 'offline' in run.reference_source:
+            ref_label = 'offline NPAM (stand-in reference)'
+        else:
+            where = (f'{Path(reference).name}' if reference else
+                     f"the bag's {REFERENCE_TOPIC}" if run.reference_source.endswith(
+                         f'({REFERENCE_TOPIC})') else run.reference_source)
+            ref_label = reference_label(run.reference_period, where,
+                                        prov.get('reference_source', '') if not reference
+                                        else '')
+        run.reference_label = ref_label
+        r1 = run.reference_period
         series[ref_label] = (r1.t_hat, r1.ct, r1.cz)
     if plot:
         t = kin.period_samples(1000)
         run.plot = plot_ct_cz(t, kin.period, series, h_hat=kin.plunge(t), path=plot,
-                              title=f'{run.bag.name}: estimator vs reference',
-                              reference_label=ref_label if ref is not None else None)
+                              title=f'{run.bag.name}: {label} vs reference, one period',
+                              reference_label=ref_label)
+    run.kinematics = kin
     return run
+
+
+def _periods(one: ForceHistory) -> str:
+    n = averaged_periods(one)
+    return f'{n} periods phase-averaged' if n > 1 else 'one period'
+
+
+def plot_models(runs: Dict[str, ReplayComparison], path: str, title: str) -> Optional[str]:
+    """One figure: the reference and each model's period, each one's ε_avg in the legend.
+
+    ``runs`` maps a model's name to its :func:`compare_recording` (same bag
+    and reference); runs without a comparison are left out.  Returns the
+    path, or ``None`` when nothing could be compared.
+    """
+    done = {m: r for m, r in runs.items() if r.comparison is not None}
+    if not done:
+        return None
+    first = next(iter(done.values()))
+    kin = first.kinematics
+    r1 = first.reference_period
+    series = {first.reference_label: (r1.t_hat, r1.ct, r1.cz)}
+    for name, r in done.items():
+        c = r.comparison
+        series[f'{name}: eps_avg Ct {c.ct.eps_avg:.3f}, Cz {c.cz.eps_avg:.3f}'] = (
+            r.model_period.t_hat, r.model_period.ct, r.model_period.cz)
+    t = kin.period_samples(1000)
+    return plot_ct_cz(t, kin.period, series, h_hat=kin.plunge(t), path=path, title=title,
+                      reference_label=first.reference_label)
 
 
 def _offline_prediction(case: str, kin) -> ForceHistory:
     """The library's NPAM prediction over one period, as a stand-in reference."""
     r = predict(kin, thesis_case(case).coefficients, 2, 'constant')
     return ForceHistory(r.t, r.fx, r.fz, metadata={'case': case}, kinematics=kin)
-
-
-def _ref_one(ref: ForceHistory, kin):
-    r1 = reference_period(ref, kin)
-    return r1.t_hat, r1.ct, r1.cz
-
-
-def _overlap(model: ForceHistory, ref: ForceHistory) -> bool:
-    """Whether the reference times lie within the recording (same clock)."""
-    return ref.t_hat[0] >= model.t_hat[0] - 1e-9 and ref.t_hat[-1] <= model.t_hat[-1] + 1e-9

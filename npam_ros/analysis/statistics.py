@@ -134,6 +134,8 @@ class CoefficientComparison:
     ct, cz: whole-series statistics (tables 4.1–4.8).
     strokes: per-stroke statistics, split at plunge-velocity reversals
         (empty when no kinematics were given).
+    method: how the two series were brought onto the compared samples
+        (:func:`npam_ros.analysis.comparison.method_text`), or ``''``.
     """
 
     t_hat: np.ndarray
@@ -144,11 +146,15 @@ class CoefficientComparison:
     ct: ErrorStats
     cz: ErrorStats
     strokes: List[StrokeStats] = field(default_factory=list)
+    method: str = ''
 
     def as_dict(self) -> dict:
         """Return the statistics (not the series) as a JSON-friendly dict."""
-        return {'ct': self.ct.as_dict(), 'cz': self.cz.as_dict(),
-                'strokes': [s.as_dict() for s in self.strokes]}
+        out = {'ct': self.ct.as_dict(), 'cz': self.cz.as_dict(),
+               'strokes': [s.as_dict() for s in self.strokes]}
+        if self.method:
+            out['method'] = self.method
+        return out
 
 
 def stroke_segments(t_hat, kin: Kinematics) -> List[tuple]:

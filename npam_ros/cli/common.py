@@ -16,10 +16,12 @@ def table(rows: Sequence[Tuple[str, str]]) -> str:
 
 
 def stats_rows(comp) -> List[Tuple[str, str]]:
-    """Rows of ε_avg, ε_max, σ of Ct and Cz of a comparison."""
+    """Rows of ε_avg, ε_max, σ of Ct and Cz of a comparison, and how it was compared."""
     rows = [('', 'eps_avg    eps_max    sigma')]
     for label, st in (('Ct', comp.ct), ('Cz', comp.cz)):
         rows.append((label, f'{st.eps_avg:<10.4f} {st.eps_max:<10.4f} {st.sigma:.4f}'))
+    if getattr(comp, 'method', ''):
+        rows.append(('compared over', comp.method))
     return rows
 
 

@@ -28,21 +28,21 @@ from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from npam_ros.analysis.comparison import compare_to_reference, fold_one_period, \
-    reference_period
+from npam_ros.analysis.comparison import compare_periods, compare_series, one_period, \
+    reference_kind, reference_label
 from npam_ros.analysis.fitting import fit_all
 from npam_ros.analysis.plotting import plot_ct_cz, plot_forces_periods
 from npam_ros.analysis.dns_report import default_reference_dir, write_report
 from npam_ros.cli import study
 from npam_ros.cli.common import CliError, stats_rows, stroke_rows, table
 from npam_ros.cli.replay import cmd_demo, cmd_replay_test
-from npam_ros.core.conventions import fx_from_thrust, fz_from_vertical, thrust_coefficient, \
-    vertical_coefficient
+from npam_ros.core.conventions import thrust_coefficient, vertical_coefficient
 from npam_ros.core.kinematics import Kinematics
 from npam_ros.io.bag_forces import bag_provenance, check_bag_period, \
     kinematics_from_provenance, model_from_bag, reference_from_bag
 from npam_ros.io.force_history import (check_reference, ForceHistory, last_periods,
-                                       read_force_history, write_force_history)
+                                       read_force_history, whole_periods,
+                                       write_force_history)
 from npam_ros.models import cases
 from npam_ros.models.coefficients import Coefficients
 from npam_ros.models.constants import DEFAULT_VORTEX, load_extended, load_vortex
@@ -97,7 +97,11 @@ def _add_output_args(p: argparse.ArgumentParser) -> None:
 
 def model_from_args(args, reference: Optional[ForceHistory] = None
                     ) -> Tuple[str, Kinematics, Coefficients]:
-    """Resolve case, kinematics and coefficients from the flags (flags override)."""
+    """Resolve case, kinematics and coefficients from the flags (flags override).
+
+    The name is the thesis case's, or says which flags replaced its values
+    (:func:`input_label`).
+    """
     name = args.case
     if name is None and reference is not None:
         name = reference.metadata.get('case')
@@ -114,12 +118,31 @@ def model_from_args(args, reference: Optional[ForceHistory] = None
     coeff_vals = {f: getattr(case.coefficients, f) for f in COEFF_FLAGS}
     coeff_vals.update({f: getattr(args, f) for f in COEFF_FLAGS
                        if getattr(args, f) is not None})
-    return name, kin, Coefficients(**coeff_vals)
+    return input_label(args, name), kin, Coefficients(**coeff_vals)
+
+
+def input_label(args, case: str) -> str:
+    """``1003``, or what explicit flags replaced: ``explicit kinematics (constants of 1003)``."""
+    kin = any(getattr(args, f, None) is not None for f in KIN_FLAGS)
+    coeff = any(getattr(args, f, None) is not None for f in COEFF_FLAGS)
+    if kin and coeff:
+        return f'explicit kinematics and constants (others of case {case})'
+    if kin:
+        return f'explicit kinematics (constants of case {case})'
+    if coeff:
+        return f'case {case} kinematics, explicit constants'
+    return case
+
+
+def case_of(label: str) -> str:
+    """The thesis case a :func:`input_label` names (its last 4-digit word)."""
+    names = [w.strip('()') for w in label.split() if w.strip('()') in cases.CASE_NAMES]
+    return names[-1] if names else label
 
 
 def _reference_means(ref: ForceHistory, kin: Kinematics) -> Tuple[float, float, str]:
     """Mean forces of the reference over its last (up to 5) periods (section 3.2.1)."""
-    one = reference_period(ref, kin)
+    one = one_period(ref, kin)
     n = one.metadata.get('phase_averaged_periods')
     what = f'reference, mean of last {n} period(s)' if n else 'reference, all samples'
     return float(np.mean(one.fx_hat)), float(np.mean(one.fz_hat)), what
@@ -135,14 +158,15 @@ def run_model(args, kin: Kinematics, coeffs: Coefficients, name: str,
             raise CliError('--mean-fx and --mean-fz go together: give both or neither')
         means, source = (args.mean_fx, args.mean_fz), 'command line'
     elif args.option == 1:
-        ref = reference if reference is not None else _bundled(name)
+        ref = reference if reference is not None else (
+            _bundled(name) if name in cases.CASE_NAMES else None)
         if ref is not None:
             mfx, mfz, source = _reference_means(ref, kin)
             means = (mfx, mfz)
         else:
             r2 = predict(kin, coeffs, 2, args.e_model, None, args.samples, args.tol)
             means = (r2.mean_fx, r2.mean_fz)
-            source = 'Option 2 fixed point (no reference data for this case)'
+            source = 'Option 2 fixed point (no reference data for these kinematics)'
     result = predict(kin, coeffs, args.option, args.e_model, means, args.samples, args.tol)
     return result, source
 
@@ -170,8 +194,9 @@ def _deg(rad: float) -> float:
 
 def _result_dict(name, r: NpamResult, source: str) -> dict:
     kin = r.kinematics
-    return {
-        'case': name, 'option': r.option, 'e_model': r.e_model,
+    d = {
+        'case': name, 'model': f'NPAM Option {r.option}, E model {r.e_model}',
+        'option': r.option, 'e_model': r.e_model,
         'kinematics': {'k': kin.k, 'h0': kin.h0, 'theta_m_deg': _deg(kin.theta_m),
                        'theta0_deg': _deg(kin.theta0),
                        'phi_deg': _deg(kin.phi), 'beta_deg': _deg(kin.beta)},
@@ -183,6 +208,10 @@ def _result_dict(name, r: NpamResult, source: str) -> dict:
         'mean_force_source': source or None,
         'samples': int(r.t.size),
     }
+    if r.option == 1:   # eq. 2.43 fits C_L0 on the x mean alone: say what the z mean does
+        d['option1_matches'] = {'mean_fx': 'exactly (C_L0 from eq. 2.43)',
+                                'mean_fz_out_minus_in': r.mean_fz - r.mean_fz_in}
+    return d
 
 
 def _result_rows(d: dict) -> List[Tuple[str, str]]:
@@ -190,16 +219,23 @@ def _result_rows(d: dict) -> List[Tuple[str, str]]:
     rows = [('case', f"{d['case']}  (k {k['k']:.4g}, h0/c {k['h0']:.4g}, theta_m "
                      f"{k['theta_m_deg']:.4g} deg, theta0 {k['theta0_deg']:.4g} deg, "
                      f"phi {k['phi_deg']:.4g} deg)"),
-            ('model', f"NPAM Option {d['option']}, E model {d['e_model']}"),
-            ('converged', f"{d['converged']} in {d['iterations']} iteration(s)"),
-            ('mean Fx_hat, Fz_hat', f"{d['mean_fx']:+.6f}  {d['mean_fz']:+.6f}"),
-            ('mean Ct, Cz', f"{d['mean_ct']:+.6f}  {d['mean_cz']:+.6f}"),
-            ('induced u_i, w_i', f"{d['u_i']:+.6f}  {d['w_i']:+.6f}  (units of U_inf)")]
-    if d['cl0'] is not None:
+            ('model', d['model'])]
+    if d.get('converged') is not None:
+        rows.append(('converged', f"{d['converged']} in {d['iterations']} iteration(s)"))
+    rows += [('mean Fx_hat, Fz_hat', f"{d['mean_fx']:+.6f}  {d['mean_fz']:+.6f}"),
+             ('mean Ct, Cz', f"{d['mean_ct']:+.6f}  {d['mean_cz']:+.6f}")]
+    if d.get('u_i') is not None:
+        rows.append(('induced u_i, w_i', f"{d['u_i']:+.6f}  {d['w_i']:+.6f}  (units of U_inf)"))
+    if d.get('cl0') is not None:
         rows.append(('C_L0 (eq. 2.43)', f"{d['cl0']:.6f}"))
-    if d['mean_force_source']:
+    if d.get('mean_force_source'):
         rows.append(('input mean forces', f"{d['mean_fx_in']:+.6f}  {d['mean_fz_in']:+.6f}  "
                                           f"({d['mean_force_source']})"))
+    if d.get('option1_matches'):
+        miss = d['option1_matches']['mean_fz_out_minus_in']
+        rows.append(('Option 1 matches', f"the input mean Fx_hat exactly (C_L0 is fitted on it, "
+                                         f"eq. 2.43), not Fz_hat: output {d['mean_fz']:+.6f} "
+                                         f"vs input {d['mean_fz_in']:+.6f}, off by {miss:+.6f}"))
     return rows
 
 
@@ -207,6 +243,12 @@ def _plot(path, title, kin, series, reference_label=None):
     t = kin.period_samples(DEFAULT_SAMPLES)
     return plot_ct_cz(t, kin.period, series, h_hat=kin.plunge(t), path=path, title=title,
                       reference_label=reference_label)
+
+
+def _reference_label(ref: ForceHistory, kin: Kinematics, path: str) -> Tuple[ForceHistory, str]:
+    """The reference's one period and its plot label (what it is, the file, the averaging)."""
+    r1 = one_period(ref, kin)
+    return r1, reference_label(r1, Path(path).name)
 
 
 # ---------------------------------------------------------------------------
@@ -221,7 +263,10 @@ def _extended_prediction(args, kin: Kinematics, means) -> Tuple[object, dict, st
          'iterations': r.iterations, 'ext_mean_fx': r.mean_fx, 'ext_mean_fz': r.mean_fz,
          'ext_mean_ct': thrust_coefficient(r.mean_fx),
          'ext_mean_cz': vertical_coefficient(r.mean_fz),
-         'ext_u_i': r.induced.u, 'ext_w_i': r.induced.w}
+         'ext_u_i': r.induced.u, 'ext_w_i': r.induced.w,
+         'mean_fx': r.mean_fx, 'mean_fz': r.mean_fz,
+         'mean_ct': thrust_coefficient(r.mean_fx), 'mean_cz': vertical_coefficient(r.mean_fz),
+         'u_i': r.induced.u, 'w_i': r.induced.w, 'cl0': None}
     return r, d, f'extended model ({ext.label})'
 
 
@@ -229,62 +274,82 @@ def _vortex_prediction(args, kin: Kinematics) -> Tuple[object, dict, str]:
     """The vortex model (shipped or ``--vortex-file`` parameters) at ``kin``, pivot c/4."""
     params = load_vortex(args.vortex_file)
     r = PeriodForces(*periodic_forces(kin, params, 0.25))
+    mfx, mfz = float(r.fx.mean()), float(r.fz.mean())
     d = {'model': 'vortex (LDVM)', 'vortex_file': str(args.vortex_file or DEFAULT_VORTEX),
          'lesp_crit': params.lesp_crit, 'friction': params.friction,
          'reynolds': params.reynolds, 'vortex_mean_ct': float(r.ct.mean()),
-         'vortex_mean_cz': float(r.cz.mean())}
+         'vortex_mean_cz': float(r.cz.mean()), 'mean_fx': mfx, 'mean_fz': mfz,
+         'mean_ct': thrust_coefficient(mfx), 'mean_cz': vertical_coefficient(mfz),
+         'converged': None, 'iterations': None, 'u_i': None, 'w_i': None, 'cl0': None,
+         'mean_force_source': None}
     return r, d, f'vortex model (LESP_c {params.lesp_crit:g})'
 
 
+NPAM_KEYS = ('model', 'converged', 'iterations', 'mean_fx_in', 'mean_fz_in', 'mean_fx',
+             'mean_fz', 'mean_ct', 'mean_cz', 'u_i', 'w_i', 'cl0', 'mean_force_source',
+             'option1_matches')
+
+
 def cmd_predict(args) -> int:
-    """``npam predict``: NPAM (or the extended model), reported and compared with a reference."""
+    """``npam predict``: NPAM (or another model), reported and compared with a reference.
+
+    With ``--model extended|vortex`` the summary, the statistics, ``--csv`` and
+    the means are that model's; NPAM's own numbers are kept under ``npam``
+    (JSON) and drawn beside it.
+    """
     ref = _load_reference(args.reference)
     name, kin, coeffs = model_from_args(args, ref)
     r, source = run_model(args, kin, coeffs, name, ref)
     out = _result_dict(name, r, source)
-    series = {f'NPAM option {r.option} ({r.e_model})': (r.t, r.ct, r.cz)}
-    if args.model == 'extended':   # NPAM above chose the Option 1 means; the extended model
-        ext, extra, label = _extended_prediction(args, kin, (r.mean_fx_in, r.mean_fz_in))
+    npam_label = f'NPAM option {r.option} ({r.e_model})'
+    series = {npam_label: (r.t, r.ct, r.cz)}
+    label = npam_label
+    if args.model in ('extended', 'vortex'):
+        out['npam'] = {k: out.pop(k) for k in NPAM_KEYS if k in out}
+        if args.model == 'extended':   # NPAM above chose the Option 1 means
+            r, extra, label = _extended_prediction(args, kin, (r.mean_fx_in, r.mean_fz_in))
+            if args.option == 1:
+                extra.update(mean_fx_in=out['npam']['mean_fx_in'],
+                             mean_fz_in=out['npam']['mean_fz_in'],
+                             mean_force_source=out['npam']['mean_force_source'])
+        else:
+            r, extra, label = _vortex_prediction(args, kin)
         out.update(extra)
-        series[label] = (ext.t, ext.ct, ext.cz)
-        r = ext                     # compared, written and plotted from here on
-    elif args.model == 'vortex':
-        vor, extra, label = _vortex_prediction(args, kin)
-        out.update(extra)
-        series[label] = (vor.t, vor.ct, vor.cz)
-        r = vor
+        series[label] = (r.t, r.ct, r.cz)   # compared, written and plotted from here on
     comp = None
     if ref is not None:
         for w in check_reference(ref, kin, f'reference {args.reference}', r.fx, r.fz):
             print(f'npam: warning: {w}', file=sys.stderr)
-        ref1 = reference_period(ref, kin)
-        comp = compare_to_reference(r.t, r.ct, r.cz, ref1, kin)
+        comp = compare_series(r.t, r.ct, r.cz, ref, kin)
         out['comparison'] = comp.as_dict()
-        series['reference'] = (ref1.t_hat, ref1.ct, ref1.cz)
-    title = (f'Case {name}: NPAM Option {args.option}, E {args.e_model}'
-             + {'extended': ' and the extended model',
-                'vortex': ' and the vortex model'}.get(args.model, ''))
+        ref1, ref_label = _reference_label(ref, kin, args.reference)
+        series[ref_label] = (ref1.t_hat, ref1.ct, ref1.cz)
+    title = f'{name}: ' + (npam_label if args.model == 'npam' else f'{label} and {npam_label}')
     if args.csv:
-        meta = {'case': name, 'source': 'npam_ros ' + (out['model'] if args.model != 'npam'
-                                                       else f'NPAM option {args.option} E '
-                                                       f'{args.e_model}')}
+        meta = {'case': case_of(name), 'source': 'npam_ros ' + (
+            out['model'] if args.model != 'npam' else
+            f'NPAM option {args.option} E {args.e_model}')}
         write_force_history(args.csv, ForceHistory(r.t, r.fx, r.fz, kin.plunge(r.t),
                                                    kin.pitch(r.t), metadata=meta,
                                                    kinematics=kin))
         out['csv'] = str(args.csv)
     if args.plot:
-        out['plot'] = _plot(args.plot, title, kin, series, 'reference')
+        out['plot'] = _plot(args.plot, title, kin, series,
+                            ref_label if ref is not None else None)
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
     rows = _result_rows(out)
     if args.model == 'extended':
-        rows += [('extended model', f"{out['model']}, fitted on {len(out['fitted_on'])} case(s)"),
-                 ('  converged', f"{out['converged']} in {out['iterations']} iteration(s)"),
-                 ('  mean Ct, Cz', f"{out['ext_mean_ct']:+.6f}  {out['ext_mean_cz']:+.6f}"),
-                 ('  induced u_i, w_i', f"{out['ext_u_i']:+.6f}  {out['ext_w_i']:+.6f}")]
+        rows.insert(2, ('', f"fitted on {len(out['fitted_on'])} case(s); NPAM Option "
+                            f"{args.option} gives mean Ct, Cz {out['npam']['mean_ct']:+.6f}  "
+                            f"{out['npam']['mean_cz']:+.6f}"))
+    elif args.model == 'vortex':
+        rows.insert(2, ('', f"pivot c/4; NPAM Option {args.option} gives mean Ct, Cz "
+                            f"{out['npam']['mean_ct']:+.6f}  {out['npam']['mean_cz']:+.6f}"))
     if comp is not None:
-        rows += [('vs reference', args.reference)] + stats_rows(comp)
+        rows += [('vs reference', f'{args.reference} ({reference_kind(ref)})'),
+                 ('statistics of', out['model'])] + stats_rows(comp)
     if args.csv:
         rows.append(('forces written to', str(args.csv)))
     if args.plot:
@@ -307,8 +372,13 @@ def cmd_fit(args) -> int:
     name = hist.metadata.get('case')
     thesis = cases.thesis_case(name) if name in cases.CASE_NAMES else None
     if args.plot:
-        out['plot'] = plot_forces_periods(hist, kin.period, path=args.plot,
-                                          title=f'{name or args.forces}: F_hat over periods')
+        m0, m1 = whole_periods(data, kin.period)
+        out['plot'] = plot_forces_periods(
+            hist, kin.period, path=args.plot, periods=tuple(range(m0, m1)) if
+            args.periods is not None else None,
+            title=f'{name or args.forces}: F_hat over ' + (
+                f'the {m1 - m0} fitted periods' if args.periods is not None
+                else 'the last two periods'))
     if args.json:
         out['case'] = name
         print(json.dumps(out, indent=2, default=float))
@@ -338,7 +408,11 @@ def cmd_fit(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    """``npam compare``: model (NPAM, --model file, or --bag) against a reference."""
+    """``npam compare``: model (NPAM, --model file, or --bag) against a reference.
+
+    Every model is compared as :mod:`npam_ros.analysis.comparison` says: both
+    reduced to one period, compared at the reference's phase points.
+    """
     ref = _load_reference(args.reference)
     name, kin, coeffs = model_from_args(args, ref)
     out = {'reference': args.reference}
@@ -352,33 +426,30 @@ def cmd_compare(args) -> int:
             kin = bag_kin  # the bag's own motion: the reference must match it
         check_bag_period(Path(args.bag), kin)
         model = model_from_bag(Path(args.bag), kin)
-        t, ct, cz, label = model.t_hat, model.ct, model.cz, 'recorded'
-        ref_c = ref
+        label = f'recorded wrench of {Path(args.bag).name}'
     elif args.model:
         model = read_force_history(args.model)
         check_reference(model, kin, f'model {args.model}')
-        t, ct, cz, label = model.t_hat, model.ct, model.cz, args.model
-        ref_c = ref
+        label = args.model
     else:
         r, source = run_model(args, kin, coeffs, name, ref)
         out.update(_result_dict(name, r, source))
-        t, ct, cz, label = r.t, r.ct, r.cz, f'NPAM option {r.option} ({r.e_model})'
-        ref_c = reference_period(ref, kin)
-    warnings = check_reference(ref, kin, f'reference {args.reference}', fx_from_thrust(ct),
-                               fz_from_vertical(cz))
+        model = ForceHistory(r.t, r.fx, r.fz, kinematics=kin)
+        label = f'NPAM option {r.option} ({r.e_model})'
+    warnings = check_reference(ref, kin, f'reference {args.reference}', model.fx_hat,
+                               model.fz_hat)
     for w in warnings:
         print(f'npam: warning: {w}', file=sys.stderr)
     if warnings:
         out['warnings'] = warnings
-    comp = compare_to_reference(t, ct, cz, ref_c, kin)
+    comp = compare_periods(model, ref, kin)
     out['comparison'] = comp.as_dict()
     if args.plot:
-        ref1 = reference_period(ref, kin)
-        out['plot'] = _plot(args.plot, f'Case {name}: {label} vs reference', kin,
-                            {label: (t, ct, cz) if not args.bag else
-                             fold_one_period(t, ct, cz, kin),
-                             'reference': (ref1.t_hat, ref1.ct, ref1.cz)},
-                            'reference')
+        ref1, ref_label = _reference_label(ref, kin, args.reference)
+        m1 = one_period(model, kin)
+        out['plot'] = _plot(args.plot, f'{name}: {label} vs reference, one period', kin,
+                            {label: (m1.t_hat, m1.ct, m1.cz),
+                             ref_label: (ref1.t_hat, ref1.ct, ref1.cz)}, ref_label)
     if args.json:
         print(json.dumps(out, indent=2))
     else:
@@ -416,10 +487,18 @@ def cmd_report(args) -> int:
 
 # ---------------------------------------------------------------------------
 
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line, as every other ``npam`` error."""
+
+    def error(self, message: str):
+        """``npam <cmd>: error: …`` and a pointer to ``--help``; exit status 2."""
+        self.exit(2, f'{self.prog}: error: {message} (see {self.prog} --help)\n')
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``npam`` argument parser."""
-    parser = argparse.ArgumentParser(prog='npam', description=__doc__.split('\n')[0])
-    sub = parser.add_subparsers(dest='command', required=True)
+    parser = OneLineParser(prog='npam', description=__doc__.split('\n')[0])
+    sub = parser.add_subparsers(dest='command', required=True, parser_class=OneLineParser)
     p = sub.add_parser('predict', help='run NPAM (or the extended model) on a case or '
                        'explicit inputs')
     _add_model_args(p)
@@ -455,6 +534,10 @@ def build_parser() -> argparse.ArgumentParser:
         p = sub.add_parser(name, help=helptext)
         if name == 'demo':
             p.add_argument('--bag', help='bag to replay (default bags/case_1003.mcap)')
+            p.add_argument('--one-model', action='store_true',
+                           help='replay through the configured model only (default: also '
+                                'through the extended and vortex models, drawn together in '
+                                'OUT/models.png)')
         else:
             p.add_argument('bag', help='MCAP bag with plunge_state and pitch_state')
             p.add_argument('--reference', help='reference force history or bag (default: the '

@@ -11,75 +11,131 @@ import json
 import math
 from pathlib import Path
 import sys
-from typing import Tuple
+from typing import Dict, Optional, Tuple
 
-from npam_ros.analysis.replay import compare_recording, ReplayComparison
+from npam_ros.analysis.replay import compare_recording, plot_models, ReplayComparison
 from npam_ros.cli.common import CliError, stats_rows, stroke_rows, table
 from npam_ros.core.resources import bundled_bag
 from npam_ros.ros.pipeline import PipelineRun, run_pipeline
 
 
-def _pipeline(args, bag: Path) -> Tuple[PipelineRun, ReplayComparison]:
+OTHER_MODELS = ('extended', 'vortex')
+"""Models ``npam demo`` replays beside the configured one (default NPAM) for its figure."""
+
+
+def _pipeline(args, bag: Path, other_models=()) -> Tuple[PipelineRun, Dict[str, ReplayComparison]]:
+    """Run the pipeline; the comparison of each estimator's recording, configured one first."""
     out = Path(args.out)
     extra = [a for p in (args.param or []) for a in ('-p', p)]
     settle = getattr(args, 'settle_periods', 0.0) or 0.0
     if not (math.isfinite(settle) and settle >= 0.0):   # before anything starts
         raise CliError(f'--settle-periods = {settle:g} is invalid: allowed >= 0 (periods)')
-    run = run_pipeline(bag, out, args.params_file, args.rate, args.domain_id, extra)
+    run = run_pipeline(bag, out, args.params_file, args.rate, args.domain_id, extra,
+                       other_models=other_models)
+    cmps: Dict[str, ReplayComparison] = {}
     try:
-        cmp = compare_recording(run.bag, run.recorded, getattr(args, 'reference', None),
-                                str(out / 'ct_cz.png'), settle)
+        for i, e in enumerate(run.estimators):
+            cmps[e.model] = compare_recording(
+                run.bag, run.recorded, getattr(args, 'reference', None),
+                str(out / 'ct_cz.png') if i == 0 else None, settle, topic=e.wrench_topic,
+                label=f'estimator, model {e.model}')
     except ValueError as exc:
         raise CliError(str(exc)) from None
-    return run, cmp
+    return run, cmps
 
 
-def _pipeline_report(run: PipelineRun, cmp: ReplayComparison, args) -> dict:
+def _model_text(cfg) -> str:
+    """The configured estimator's model in words (``npam``: option, E model, constants)."""
+    if cfg.model == 'npam':
+        return (f'npam (NPAM Option {cfg.option}, E {cfg.e_model}, constants '
+                f'{cfg.coefficient_source}' + (f' {cfg.case}' if cfg.coefficient_source == 'case'
+                                               else '') + ')')
+    return {'extended': 'extended (NPAM momentum core + added mass, rotation, Wagner lag)',
+            'vortex': 'vortex (extended model + the vortex model\'s periodic correction)'
+            }.get(cfg.model, cfg.model)
+
+
+def _pipeline_report(run: PipelineRun, cmps: Dict[str, ReplayComparison], args,
+                     figure: Optional[str] = None) -> dict:
+    first = run.estimators[0]
+    cmp = cmps[first.model]
     notes = run.notes + cmp.notes
-    d = {'bag': str(run.bag), 'recorded': str(run.recorded), 'state_samples':
-         run.state_count, 'wrench_messages': run.wrench_count,
+    d = {'bag': str(run.bag), 'recorded': str(run.recorded), 'model': first.model,
+         'state_samples': run.state_count, 'wrench_messages': run.wrench_count,
          'dropped': run.state_count - run.wrench_count,
+         'bag_messages': run.bag_counts, 'recorded_messages': run.recorded_counts,
          'reference': cmp.reference_source, 'plot': cmp.plot, 'notes': notes,
          'logs': {k: str(v) for k, v in run.logs.items()}}
     if cmp.comparison is not None:
         d['comparison'] = cmp.comparison.as_dict()
+    others = run.estimators[1:]
+    if others:
+        d['other_models'] = {e.model: {
+            'topic': e.wrench_topic, 'wrench_messages': e.wrench_count,
+            'comparison': (cmps[e.model].comparison.as_dict()
+                           if cmps[e.model].comparison is not None else None)}
+            for e in others}
+        d['models_plot'] = figure
     if args.json:
         print(json.dumps(d, indent=2))
         return d
     rows = [('bag replayed', str(run.bag)),
+            ('model', _model_text(run.config)),
             ('state samples / wrenches', f'{run.state_count} / {run.wrench_count} '
                                          f'({d["dropped"]} dropped)'),
-            ('recording', str(run.recorded)), ('reference', cmp.reference_source)]
+            ('recording', f'{run.recorded} (' + ', '.join(
+                f'{t} {run.recorded_counts.get(t, 0)}/{n}' for t, n in run.bag_counts.items())
+             + ' of the bag)'),
+            ('reference', cmp.reference_source)]
     if cmp.comparison is not None:
         rows += stats_rows(cmp.comparison)
         if getattr(args, 'strokes', False):
             rows += stroke_rows(cmp.comparison)
+    for e in others:
+        c = cmps[e.model].comparison
+        score = '' if c is None else f'; eps_avg Ct {c.ct.eps_avg:.4f}, Cz {c.cz.eps_avg:.4f}'
+        rows.append((f'model {e.model}',
+                     f'{e.wrench_count} wrenches on {e.wrench_topic}{score}'))
     rows += [('note', n) for n in notes]
     if cmp.plot:
         rows.append(('plot written to', cmp.plot))
+    if figure:
+        rows.append(('models compared in', figure))
     rows.append(('logs in', str(Path(args.out))))
     print(table(rows))
     return d
 
 
 def cmd_demo(args) -> int:
-    """``npam demo``: the whole pipeline on a bundled bag, no arguments needed."""
+    """``npam demo``: the whole pipeline on a bundled bag, no arguments needed.
+
+    Besides the configured estimator (default NPAM) the bag also goes through
+    the extended and vortex models (unless ``--one-model``); one figure draws
+    the three against the reference with each one's ε_avg.
+    """
     try:
         bag = Path(args.bag) if args.bag else bundled_bag()
     except FileNotFoundError as exc:
         raise CliError(str(exc)) from None
-    run, cmp = _pipeline(args, bag)
-    _pipeline_report(run, cmp, args)
+    run, cmps = _pipeline(args, bag, () if args.one_model else OTHER_MODELS)
+    figure = None
+    if len(cmps) > 1:
+        figure = plot_models(cmps, str(Path(args.out) / 'models.png'),
+                             f'{bag.name}: the estimator with each model, one period')
+    _pipeline_report(run, cmps, args, figure)
     return 0
 
 
 def cmd_replay_test(args) -> int:
     """``npam replay-test BAG``: exit 1 on drops or past the error thresholds."""
-    run, cmp = _pipeline(args, Path(args.bag))
-    _pipeline_report(run, cmp, args)
+    run, cmps = _pipeline(args, Path(args.bag))
+    cmp = cmps[run.estimators[0].model]
+    _pipeline_report(run, cmps, args)
     failed = []
     if run.wrench_count != run.state_count:
         failed.append(f'{run.state_count - run.wrench_count} state samples without a wrench')
+    if run.incomplete:
+        failed.append('recording incomplete: ' + ', '.join(run.incomplete))
     comp = cmp.comparison
     if (args.max_eps_ct is not None or args.max_eps_cz is not None) and comp is None:
         failed.append('thresholds given but no reference to compare with')

@@ -16,6 +16,7 @@ All values SI, angles in rad.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields, make_dataclass, replace
+import difflib
 import math
 import textwrap
 from typing import Any, Dict, List, Optional, Tuple
@@ -173,11 +174,34 @@ def normalize_value(name: str, value):
     return value
 
 
+ROS_PARAMETERS = ('use_sim_time', 'start_type_description_service')
+"""Parameters every rclpy node declares itself (not in :data:`PARAMETERS`, still known)."""
+
+
+def is_known_parameter(name: str) -> bool:
+    """Whether the estimator node knows ``name``: its own, rclpy's, or a QoS override."""
+    return name in SPECS or name in ROS_PARAMETERS or name.startswith('qos_overrides.')
+
+
+def closest_parameter(name: str) -> Optional[str]:
+    """The known parameter name closest to ``name`` (a misspelling), or ``None``."""
+    close = difflib.get_close_matches(name, list(SPECS) + list(ROS_PARAMETERS), n=1,
+                                      cutoff=0.6)
+    return close[0] if close else None
+
+
+def unknown_parameter_reason(name: str) -> str:
+    """Why ``name`` is refused: not a parameter of the estimator, and the closest name."""
+    near = closest_parameter(name)
+    return (f'{name} is invalid: not a parameter of the estimator'
+            + (f' (did you mean {near}?)' if near else ''))
+
+
 def check_parameter(name: str, value) -> Optional[str]:
     """Return ``None`` if ``value`` is allowed for parameter ``name``, else the reason."""
     spec = SPECS.get(name)
     if spec is None:
-        return f'{name} is invalid: not a parameter of the estimator'
+        return unknown_parameter_reason(name)
     value = normalize_value(name, value)
     d = spec.default
     if isinstance(d, bool):
@@ -201,6 +225,33 @@ def check_parameter(name: str, value) -> Optional[str]:
     if name == 'frame_id' and not value.strip():
         return "frame_id = '' is invalid: allowed a non-empty frame name"
     return None
+
+
+def check_overrides(values: Dict[str, Any]) -> List[Tuple[str, str]]:
+    """``(name, reason)`` of every start-up value the estimator would refuse or ignore.
+
+    ``values`` maps parameter names to the values given at start-up (a
+    parameters file and ``-p NAME:=VALUE``, as ROS parsed them).  Unknown
+    names (misspellings: the reason names the closest known one), values of
+    the wrong type or out of range, and finally the cross-field checks of
+    :class:`EstimatorConfig` on the whole set.  Empty: the node takes every
+    value as given.
+    """
+    refused = []
+    for name, value in values.items():
+        if not is_known_parameter(name):
+            refused.append((name, unknown_parameter_reason(name)))
+        elif name in SPECS:
+            reason = check_parameter(name, value)
+            if reason:
+                refused.append((name, reason))
+    if refused:
+        return refused
+    try:
+        EstimatorConfig().with_values({k: v for k, v in values.items() if k in SPECS})
+    except ValueError as exc:
+        refused.append((getattr(exc, 'field', None) or '?', str(exc)))
+    return refused
 
 
 class _ConfigMethods:
@@ -244,7 +295,7 @@ class _ConfigMethods:
         """A validated copy with ``values`` changed (ValueError with the reason)."""
         for k in values:
             if k not in SPECS:
-                raise ParameterError(k, f'{k} is invalid: not a parameter of the estimator')
+                raise ParameterError(k, unknown_parameter_reason(k))
         clean = {k: normalize_value(k, v) for k, v in values.items()}
         return replace(self, **clean).validate()
 

@@ -143,6 +143,6 @@ def reference_from_bag(path, scale: Optional[Scale] = None) -> ForceHistory:
 
 
 def model_from_bag(path, kin: Optional[Kinematics] = None,
-                   scale: Optional[Scale] = None) -> ForceHistory:
-    """The estimator's recorded ``wrench`` of a bag."""
-    return wrench_history(path, MODEL_TOPIC, scale, kin)
+                   scale: Optional[Scale] = None, topic: str = MODEL_TOPIC) -> ForceHistory:
+    """The estimator's recorded ``wrench`` of a bag (or another of its wrench topics)."""
+    return wrench_history(path, topic, scale, kin)

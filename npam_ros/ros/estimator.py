@@ -63,12 +63,16 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from npam_ros.core.resources import config_file, PACKAGE_DIR
+from npam_ros.core.validation import interval
 from npam_ros.estimator.core import EstimatorCore, joint_values
 from npam_ros.estimator.events import Fault, SampleForce, StrokeMean, UpdateApplied
-from npam_ros.estimator.parameters import check_parameter, EstimatorConfig, PARAMETERS, \
-    ParameterError, ParamSpec, SPECS
+from npam_ros.estimator.parameters import check_parameter, EstimatorConfig, \
+    is_known_parameter, normalize_value, PARAMETERS, ParameterError, ParamSpec, SPECS, \
+    unknown_parameter_reason
 from npam_ros.io.cdr import parse_joint_state, wrench_stamped
-from npam_ros.ros.pump import parameter_override, StateCallbackGroup, SubscriptionPump
+from npam_ros.ros.command_line import params_files_error, rcl_error_line, refuse, wants_help
+from npam_ros.ros.pump import parameter_override, parameter_overrides, StateCallbackGroup, \
+    SubscriptionPump
 
 NODE_NAME = 'estimator'
 LEVELS = {'OK': DiagnosticStatus.OK, 'WARN': DiagnosticStatus.WARN,
@@ -183,7 +187,12 @@ class EstimatorNode(Node):
         super().__init__(NODE_NAME)
         self.startup_rejected: List[Tuple[str, str]] = []
         """``(parameter, reason)`` of every value rejected at start-up."""
+        self.add_pre_set_parameters_callback(self._coerce_parameters)
         values = {spec.name: self._declare(spec) for spec in PARAMETERS}
+        self.startup_unknown: List[Tuple[str, str]] = [
+            (name, unknown_parameter_reason(name) + '; ignored')
+            for name in parameter_overrides(self) if not is_known_parameter(name)]
+        """``(name, reason)`` of every start-up value for a parameter the node does not know."""
         config = EstimatorConfig()
         for name, value in values.items():  # cross-field checks, one field at a time
             try:
@@ -241,6 +250,8 @@ class EstimatorNode(Node):
         for name, reason in self.startup_rejected:
             self._publish_fault(Fault('parameter.' + name, 'rejected at start-up: ' + reason,
                                       'ERROR'))
+        for name, reason in self.startup_unknown:
+            self._publish_fault(Fault('parameter.' + name, reason, 'WARN'))
         self.get_logger().info(
             f'estimator ready: model {config.model}, option {config.option}, '
             f'e_model {config.e_model}, '
@@ -251,14 +262,34 @@ class EstimatorNode(Node):
             + (f'; {params_source}' if params_source else ''))
 
     # ------------------------------------------------------------------ parameters
+    @staticmethod
+    def _coerce_parameters(params: List[Parameter]) -> List[Parameter]:
+        """An integer set for a floating-point parameter becomes that float (``u_inf 1``).
+
+        ROS types ``1`` as an integer, and rclpy refuses an integer for a
+        parameter declared as a double; every ROS tool types it so.
+        """
+        out = []
+        for p in params:
+            spec = SPECS.get(p.name)
+            if spec is not None and p.type_ == Parameter.Type.INTEGER and \
+                    isinstance(spec.default, float):
+                p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+            out.append(p)
+        return out
+
     def _declare(self, spec: ParamSpec):
         desc = descriptor(spec)
+        given = parameter_override(self, spec.name)
         try:
+            if isinstance(spec.default, float) and isinstance(given, int) and \
+                    not isinstance(given, bool):   # -p u_inf:=1, or u_inf: 1 in a params file
+                return self.declare_parameter(spec.name, normalize_value(spec.name, given),
+                                              desc, ignore_override=True).value
             return self.declare_parameter(spec.name, spec.default, desc).value
         except (InvalidParameterValueException, InvalidParameterTypeException,
                 ParameterException) as exc:
-            value = parameter_override(self, spec.name)
-            reason = check_parameter(spec.name, value) or str(exc)
+            reason = check_parameter(spec.name, given) or str(exc)
             self._reject_startup(spec.name, reason)
             return self.declare_parameter(spec.name, spec.default, desc,
                                           ignore_override=True).value
@@ -426,7 +457,9 @@ class EstimatorNode(Node):
             with self._lock:
                 upd = self.core.active or self.core.update
                 level, text = self._update_message(upd)
-                kv = upd.status() + self._counters()
+                kv = upd.status() + self._counters() + [
+                    ('parameter.' + name, reason)
+                    for name, reason in self.startup_rejected + self.startup_unknown]
                 u_src = self.core.current_u_inf()[1]
             if self.config.u_inf_source == 'topic' and u_src != 'topic':
                 level = 'ERROR' if level == 'ERROR' else 'WARN'
@@ -437,6 +470,10 @@ class EstimatorNode(Node):
                 level = 'ERROR' if level == 'ERROR' else 'WARN'
                 text += '; rejected at start-up: ' + ' | '.join(
                     reason for _, reason in self.startup_rejected)
+            if self.startup_unknown:
+                level = 'ERROR' if level == 'ERROR' else 'WARN'
+                text += '; unknown parameters: ' + ' | '.join(
+                    reason for _, reason in self.startup_unknown)
             self._publish([self._status('heartbeat', level, text, kv)])
         except Exception as exc:  # noqa: B902 - never let a callback raise
             self.get_logger().error(f'heartbeat failed: {type(exc).__name__}: {exc}')
@@ -459,19 +496,57 @@ class EstimatorNode(Node):
         return super().destroy_node()
 
 
+def help_text() -> str:
+    """``npam-estimator --help``: usage, the default parameters file and every parameter."""
+    path = default_params_file()
+    lines = [
+        'usage: npam-estimator [--ros-args [--params-file FILE] [-p NAME:=VALUE ...] '
+        '[-r FROM:=TO ...]]',
+        '       ros2 run npam_ros estimator [--ros-args ...]',
+        '',
+        __doc__.splitlines()[0],
+        'Subscribes plunge_state and pitch_state (sensor_msgs/JointState), publishes wrench, '
+        'stroke_wrench',
+        '(geometry_msgs/WrenchStamped) and diagnostics; docs/ros_interface.md.',
+        '',
+        f'Without --params-file it loads {path or "config/estimator.yaml (not found here)"}.',
+        'Parameters (-p NAME:=VALUE; `npam params-file` writes them all with their defaults):',
+    ]
+    for p in PARAMETERS:
+        default = repr(p.default) if isinstance(p.default, str) else str(p.default).lower() \
+            if isinstance(p.default, bool) else f'{p.default:g}'
+        unit = f' {p.unit}' if p.unit else ''
+        allowed = (f'{p.choices[0]} ... {p.choices[-1]}' if p.name == 'case' else
+                   ' | '.join(p.choices) if p.choices else
+                   interval(p.low, p.high) + unit if p.low is not None else '')
+        text = f'  {p.name} = {default}{unit}' + (f'  ({allowed})' if allowed else '')
+        lines.append(text + '  ' + p.description.split(':')[0].split(';')[0].split(', ')[0])
+    lines += ['', 'Runs until SIGINT or SIGTERM (exit 0); an unusable parameters file exits 2.']
+    return '\n'.join(lines) + '\n'
+
+
 def main(args: Optional[Sequence[str]] = None) -> int:
     """Entry point of ``ros2 run npam_ros estimator`` / ``npam-estimator``."""
     given = list(sys.argv if args is None else args)
+    if wants_help(given):
+        sys.stdout.write(help_text())
+        return 0
     argv = with_default_params(given)
     source = ''
     if argv != given:
         source = f'default parameters file {argv[argv.index("--params-file") + 1]}'
+    error = params_files_error(argv)
+    if error:
+        return refuse('npam-estimator', error)
     node = None
     stop: List[int] = []
     try:
         # SIGINT and SIGTERM (systemd, docker, launch) both end the node cleanly, rc 0:
         # rclpy's own SIGTERM handler would chain to the default action and kill it
-        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+        try:
+            rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+        except RuntimeError as exc:   # rcl's RCLError: e.g. a parameters file it cannot read
+            return refuse('npam-estimator', rcl_error_line(exc))
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, lambda signum, frame: stop.append(signum))
         node = EstimatorNode(source)

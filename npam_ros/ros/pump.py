@@ -17,7 +17,7 @@ from __future__ import annotations
 from contextlib import ExitStack
 from functools import partial
 import threading
-from typing import Any, Callable, List, Optional, Sequence
+from typing import Any, Callable, Dict, List, Optional, Sequence
 
 from rclpy.callback_groups import CallbackGroup
 from rclpy.guard_condition import GuardCondition
@@ -54,6 +54,15 @@ def parameter_override(node: Node, name: str) -> Any:
     """The value given for parameter ``name`` at start-up (``-p``, params file), or ``None``."""
     given = node._parameter_overrides.get(name)
     return given.value if given is not None else None
+
+
+def parameter_overrides(node: Node) -> Dict[str, Any]:
+    """Every start-up value given to ``node`` (``-p``, params file), by parameter name.
+
+    The values are as ROS parsed them (YAML rules: ``1`` is an integer,
+    ``1.0`` a float), whether or not the node declares the parameter.
+    """
+    return {name: p.value for name, p in node._parameter_overrides.items()}
 
 
 class SubscriptionWaitSet:

@@ -60,6 +60,7 @@ from __future__ import annotations
 import datetime
 import signal
 import sys
+import textwrap
 import time
 from typing import Callable, Dict, List, Optional
 
@@ -74,6 +75,7 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityP
 from rclpy.signals import SignalHandlerOptions
 
 from npam_ros.ros import dds_profile, rosbag
+from npam_ros.ros.command_line import params_files_error, rcl_error_line, refuse, wants_help
 from npam_ros.ros.pump import RawTaker, SubscriptionWaitSet
 
 DEFAULT_TOPICS = ['plunge_state', 'pitch_state', 'wrench', 'stroke_wrench', 'diagnostics',
@@ -363,6 +365,14 @@ def spin(node: Recorder, executor: SingleThreadedExecutor, stop: Callable[[], bo
             pass
 
 
+def help_text() -> str:
+    """``npam-recorder --help``: usage and the parameters (this module's documentation)."""
+    doc = __doc__
+    usage = doc[doc.index('Usage::'):doc.index('The log time')].replace('Usage::', 'usage:')
+    return (doc.splitlines()[0] + '\n\n' + textwrap.dedent(usage).rstrip()
+            + '\n\nRecords until SIGINT or SIGTERM (exit 0).\n')
+
+
 def main(args: Optional[List[str]] = None) -> int:
     """Entry point of ``npam-recorder``: record until SIGINT or SIGTERM."""
     stop_requested = []
@@ -370,10 +380,20 @@ def main(args: Optional[List[str]] = None) -> int:
     def request_stop(signum, _frame) -> None:
         stop_requested.append(signum)
 
+    argv = list(sys.argv if args is None else args)
+    if wants_help(argv):
+        sys.stdout.write(help_text())
+        return 0
+    error = params_files_error(argv)
+    if error:
+        return refuse('npam-recorder', error)
     rc = 0
     profile = dds_profile.install()  # before rclpy.init: Fast DDS reads it at start-up
     try:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        try:
+            rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+        except RuntimeError as exc:   # rcl's RCLError: e.g. a parameters file it cannot read
+            return refuse('npam-recorder', rcl_error_line(exc))
         signal.signal(signal.SIGINT, request_stop)
         signal.signal(signal.SIGTERM, request_stop)
         try:

@@ -6,13 +6,16 @@ QoS each topic's publishers offered when it was recorded
 (``offered_qos_profiles``), optionally publishing ``/clock``
 (``rosgraph_msgs/Clock``) and looping.  With ``--wait-for-subscribers N`` it
 waits until every replayed topic has N matched subscriptions before the
-first message, so that reliable subscribers lose nothing.  Messages are
-published as the recorded CDR bytes (no decode / encode).
+first message, so that reliable subscribers lose nothing; ``--wait-topics
+T:N ...`` waits for N subscriptions on topic T (e.g. the estimator and the
+recorder on each state topic, the recorder alone on ``/dns/wrench``).
+Messages are published as the recorded CDR bytes (no decode / encode).
 
 Usage::
 
     npam-replay BAG [--rate R] [--clock [HZ]] [--loop] [--topics T ...]
-                    [--wait-for-subscribers N] [--wait-timeout S] [--qos-depth D]
+                    [--wait-for-subscribers N] [--wait-topics T[:N] ...]
+                    [--wait-timeout S] [--qos-depth D]
                     [--ros-args ...]
 
 Exits 0 when the bag has been played (or on SIGINT / SIGTERM), 1 when
@@ -25,7 +28,7 @@ import argparse
 import signal
 import sys
 import time
-from typing import Dict, List, Optional, Sequence
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import rclpy
 from rclpy.duration import Duration
@@ -62,9 +65,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help='replay only these topics')
     parser.add_argument('--wait-for-subscribers', type=int, default=0, metavar='N',
                         help='wait until every replayed topic has N subscriptions')
-    parser.add_argument('--wait-topics', nargs='+', default=None, metavar='TOPIC',
-                        help='topics that --wait-for-subscribers applies to (default: all '
-                        'replayed topics)')
+    parser.add_argument('--wait-topics', nargs='+', default=None, metavar='TOPIC[:N]',
+                        help='topics to wait for subscribers on before the first message: '
+                        'TOPIC waits for --wait-for-subscribers, TOPIC:N for N (default: '
+                        'all replayed topics, with --wait-for-subscribers)')
     parser.add_argument('--wait-timeout', type=_positive_float, default=30.0, metavar='S',
                         help='give up waiting for subscribers after S seconds (default 30)')
     parser.add_argument('--qos-depth', type=int, default=1000, metavar='D',
@@ -76,6 +80,25 @@ def build_parser() -> argparse.ArgumentParser:
                         help='at the end, wait up to S seconds for reliable subscribers to '
                         'acknowledge every message before exiting (default 5)')
     return parser
+
+
+def parse_wait_topic(spec: str, default: int) -> Tuple[str, int]:
+    """``'TOPIC:N'`` → ``(TOPIC, N)``; ``'TOPIC'`` → ``(TOPIC, default)``.
+
+    ValueError naming the entry when N is not a whole number >= 1 (topic
+    names cannot hold a colon, so the split is unambiguous).
+    """
+    name, sep, count = spec.rpartition(':')
+    if not sep:
+        return spec, default
+    try:
+        n = int(count)
+    except ValueError:
+        n = 0
+    if not name or n < 1:
+        raise ValueError(f'--wait-topics {spec!r} is invalid: allowed TOPIC or TOPIC:N with '
+                         'N >= 1 subscribers')
+    return name, n
 
 
 class BagPlayer(Node):
@@ -126,18 +149,18 @@ class BagPlayer(Node):
             qos.depth = max(int(qos.depth), int(min_depth))
         return qos
 
-    def wait_for_subscribers(self, count: int, topics: Sequence[str], timeout: float,
-                             stop) -> bool:
-        """Block until each of ``topics`` has ``count`` matched subscriptions."""
+    def wait_for_subscribers(self, counts: Dict[str, int], timeout: float, stop) -> bool:
+        """Block until each topic of ``counts`` has that many matched subscriptions."""
         deadline = time.monotonic() + timeout
         while not stop():
-            missing = [t for t in topics
-                       if self.publisher_for[t].get_subscription_count() < count]
+            missing = [f'{t} ({self.publisher_for[t].get_subscription_count()} of {n})'
+                       for t, n in counts.items()
+                       if self.publisher_for[t].get_subscription_count() < n]
             if not missing:
                 return True
             if time.monotonic() > deadline:
                 self.get_logger().error(
-                    f'timed out after {timeout:g} s waiting for {count} subscriber(s) on '
+                    f'timed out after {timeout:g} s waiting for subscribers on '
                     f'{", ".join(missing)}')
                 return False
             time.sleep(0.01)
@@ -196,14 +219,16 @@ def main(args: Optional[List[str]] = None) -> int:
         reader = rosbag.BagReader(opts.bag)
         topics = ([reader.resolve_topic(t) for t in opts.topics] if opts.topics
                   else sorted(reader.topics))
-        wait_topics = ([reader.resolve_topic(t) for t in opts.wait_topics] if opts.wait_topics
-                       else topics)
+        wait = {}
+        for spec in opts.wait_topics or (topics if opts.wait_for_subscribers else []):
+            name, n = parse_wait_topic(spec, opts.wait_for_subscribers)
+            wait[reader.resolve_topic(name)] = n
         for t in topics:
             rosbag.get_message_class(reader.topics[t].type)
     except ValueError as exc:
         print(f'npam-replay: {exc}', file=sys.stderr)
         return 2
-    missing = [t for t in wait_topics if t not in topics]
+    missing = [t for t in wait if t not in topics]
     if missing:
         print(f'npam-replay: --wait-topics {", ".join(missing)} not replayed', file=sys.stderr)
         return 2
@@ -230,8 +255,7 @@ def main(args: Optional[List[str]] = None) -> int:
             return 2
         node.get_logger().info(profile)
         try:
-            if opts.wait_for_subscribers and not node.wait_for_subscribers(
-                    opts.wait_for_subscribers, wait_topics, opts.wait_timeout, stop):
+            if wait and not node.wait_for_subscribers(wait, opts.wait_timeout, stop):
                 rc = 0 if stop() else 1
             else:
                 t0 = time.monotonic()
