@@ -2,14 +2,39 @@
 
 from glob import glob
 import os
+import sys
 
 from setuptools import find_packages, setup
 
 package_name = 'npam_ros'
 
+COMMANDS = [
+    'npam = npam_ros.cli.main:main',
+    'npam-estimator = npam_ros.ros.estimator:main',
+    'npam-recorder = npam_ros.ros.recorder:main',
+    'npam-replay = npam_ros.ros.replay:main',
+]
+"""Console scripts of every install: pip puts them on PATH."""
+ROS_RUN_NAMES = [
+    'estimator = npam_ros.ros.estimator:main',
+    'recorder = npam_ros.ros.recorder:main',
+    'replay = npam_ros.ros.replay:main',
+]
+"""The short names of `ros2 run npam_ros <name>`: a colcon build only, into lib/npam_ros."""
+
 
 def _files(pattern):
     return [f for f in glob(pattern) if os.path.isfile(f)]
+
+
+def _colcon_build():
+    """Whether colcon (ament_python) runs this: it calls `setup.py ... install|develop`.
+
+    pip builds a wheel (`bdist_wheel`, `editable_wheel`), whose scripts land on
+    PATH, where generic names such as `estimator` do not belong; colcon puts
+    the scripts in lib/npam_ros (setup.cfg), where `ros2 run` looks.
+    """
+    return bool({'install', 'develop'} & set(sys.argv[1:]))
 
 
 setup(
@@ -55,14 +80,6 @@ setup(
     description='NPAM flapping-wing aerodynamic force estimator for ROS 2 Jazzy.',
     license='Apache-2.0',
     entry_points={
-        'console_scripts': [
-            'npam = npam_ros.cli.main:main',
-            'estimator = npam_ros.ros.estimator:main',
-            'recorder = npam_ros.ros.recorder:main',
-            'replay = npam_ros.ros.replay:main',
-            'npam-estimator = npam_ros.ros.estimator:main',
-            'npam-recorder = npam_ros.ros.recorder:main',
-            'npam-replay = npam_ros.ros.replay:main',
-        ],
+        'console_scripts': COMMANDS + (ROS_RUN_NAMES if _colcon_build() else []),
     },
 )

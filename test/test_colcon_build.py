@@ -39,7 +39,7 @@ def installed_env(prefix):
 
 def test_install_layout(install):
     lib = install / 'lib' / 'npam_ros'
-    for exe in ('estimator', 'recorder', 'npam-estimator', 'npam-recorder'):
+    for exe in ('estimator', 'recorder', 'replay', 'npam-estimator', 'npam-recorder'):
         assert os.access(lib / exe, os.X_OK), exe
     share = install / 'share' / 'npam_ros'
     assert (share / 'package.xml').read_text() == (
@@ -83,3 +83,17 @@ def test_installed_estimator_starts_and_answers(install, tmp_path, with_params_f
     assert f'npam_ros from {install / "lib" / PY / "site-packages" / "npam_ros"}' in text
     if not with_params_file:  # found through the ament index
         assert f'default parameters file {share_cfg}' in text
+
+
+ROS2 = os.path.join(os.path.dirname(sys.executable), 'ros2')
+
+
+@pytest.mark.skipif(not os.access(ROS2, os.X_OK), reason='ros2 command-line tools not '
+                    'installed (bash ../shared/ros2-pytools/install.sh .venv)')
+@pytest.mark.parametrize('name', ['estimator', 'recorder', 'replay'])
+def test_ros2_run_finds_the_short_names(install, tmp_path, name):
+    """``ros2 run npam_ros <name>`` of the colcon install (``--help``: no node starts)."""
+    run = subprocess.run([ROS2, 'run', 'npam_ros', name, '--help'], env=installed_env(install),
+                         cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert 'usage' in run.stdout and os.listdir(tmp_path) == []

@@ -7,6 +7,7 @@ source tree, from a ``pip install`` (the data files then live under
 
 from __future__ import annotations
 
+from importlib import metadata
 import os
 from pathlib import Path
 import sys
@@ -32,17 +33,45 @@ def data_file(name: str) -> Path:
     return DATA_DIR / name
 
 
+def installed_share_dir() -> Optional[Path]:
+    """The ``share/npam_ros`` that ``pip install`` wrote beside this very package, or ``None``.
+
+    Read from the installed distribution's file list, so it is found
+    wherever pip put it (a virtual environment, ``--prefix``, ``--user``,
+    Debian's ``/usr/local``), with nothing to source.
+    """
+    try:
+        dists = list(metadata.distributions(name=PACKAGE))
+    except Exception:  # noqa: B902 - broken metadata of some other package: not found
+        return None
+    for dist in dists:
+        try:
+            here = Path(dist.locate_file(f'{PACKAGE}/__init__.py')).resolve()
+        except (OSError, TypeError):
+            continue
+        if here != PACKAGE_DIR / '__init__.py':
+            continue                       # another copy of the package on sys.path
+        for f in dist.files or ():
+            parts = Path(str(f)).parts
+            if parts[-3:] == ('share', PACKAGE, 'package.xml'):
+                return Path(dist.locate_file(f)).resolve().parent
+    return None
+
+
 def share_dirs() -> List[Path]:
     """Candidate ``share/npam_ros`` directories, most specific first.
 
-    The ament index (a colcon install; ``AMENT_PREFIX_PATH``), then the
-    interpreter's prefix (``pip install`` puts the data files there), then
-    the source tree.
+    The ament index (a colcon install; ``AMENT_PREFIX_PATH``), then the one
+    ``pip install`` wrote for this package (:func:`installed_share_dir`), then
+    the interpreter's prefix.
     """
     out: List[Path] = []
     for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
         if prefix:
             out.append(Path(prefix) / 'share' / PACKAGE)
+    installed = installed_share_dir()
+    if installed is not None:
+        out.append(installed)
     out.append(Path(sys.prefix) / 'share' / PACKAGE)
     return out
 
