@@ -177,3 +177,133 @@ def test_predict_vortex_model_is_the_library_and_scores_against_the_dns(capsys, 
     code, _, err = run(capsys, 'predict', '--case', '1003', '--model', 'vortex',
                        '--vortex-file', str(tmp_path / 'missing.json'))
     assert code == 2 and 'vortex constants file' in err and 'missing.json' in err
+
+
+REF_1003 = str(__import__('npam_ros.models.cases', fromlist=['x']).reference_path('1003'))
+
+
+def test_one_comparison_method_gives_one_figure_for_every_command(capsys, tmp_path):
+    """``predict --reference``, ``compare`` and ``compare --model predicted.csv``: one ε."""
+    csv = tmp_path / 'p.csv'
+    code, out, _ = run(capsys, 'predict', '--case', '1003', '--reference', REF_1003, '--csv',
+                       str(csv), '--json')
+    first = json.loads(out)['comparison']
+    code, out, _ = run(capsys, 'compare', '--reference', REF_1003, '--json')
+    second = json.loads(out)['comparison']
+    code, out, _ = run(capsys, 'compare', '--reference', REF_1003, '--model', str(csv),
+                       '--json')
+    third = json.loads(out)['comparison']
+    for c in (second, third):
+        for q in ('ct', 'cz'):
+            for s in ('eps_avg', 'eps_max', 'sigma'):
+                assert c[q][s] == pytest.approx(first[q][s], rel=1e-9, abs=1e-12)
+    assert first['ct']['eps_avg'] == pytest.approx(0.5525, abs=5e-5)
+    assert first['method'] == third['method'] == (
+        'one period at 2000 phase points; model: its one period, reference: last 5 periods '
+        'phase-averaged')
+    code, out, _ = run(capsys, 'compare', '--reference', REF_1003)   # printed beside them
+    assert 'compared over    one period at 2000 phase points' in out
+
+
+def test_predict_with_another_model_names_it_and_prints_its_means(capsys):
+    from npam_ros.models.constants import load_extended
+    kin = thesis_case('2000').kinematics
+    ext = load_extended().model.predict(kin, 2000)
+    code, out, _ = run(capsys, 'predict', '--case', '2000', '--model', 'extended',
+                       '--reference', str(__import__('npam_ros.models.cases', fromlist=['x'])
+                                          .reference_path('2000')))
+    rows = dict(line.split(None, 1) if not line.startswith(' ') else ('', line.strip())
+                for line in out.splitlines() if line.strip())
+    assert code == 0
+    model_line = [ln for ln in out.splitlines() if ln.startswith('model ')][0]
+    assert 'extended (' in model_line and 'NPAM' not in model_line
+    mean_line = [ln for ln in out.splitlines() if ln.startswith('mean Ct, Cz')][0]
+    assert f'{-2 * ext.mean_fx:+.6f}  {2 * ext.mean_fz:+.6f}' in mean_line
+    stats_of = [ln for ln in out.splitlines() if ln.startswith('statistics of')][0]
+    assert 'extended (' in stats_of
+    assert rows  # the table parsed
+    code, out, _ = run(capsys, 'predict', '--case', '2000', '--model', 'extended', '--json')
+    d = json.loads(out)
+    assert d['mean_fx'] == pytest.approx(ext.mean_fx, rel=1e-12)
+    r2 = option2(kin, thesis_case('2000').coefficients)
+    assert d['npam']['mean_fx'] == pytest.approx(r2.mean_fx, rel=1e-12)
+    assert d['npam']['model'] == 'NPAM Option 2, E model constant'
+
+
+def test_option1_says_which_input_it_matches_and_how_far_it_misses_the_other(capsys):
+    code, out, _ = run(capsys, 'predict', '--case', '1003', '--option', '1', '--mean-fx', '-0.2',
+                       '--mean-fz', '0.54', '--json')
+    d = json.loads(out)
+    assert d['mean_fx'] == -0.2 and d['mean_fz'] < 0        # the sign of z is not kept
+    assert d['option1_matches']['mean_fz_out_minus_in'] == pytest.approx(d['mean_fz'] - 0.54)
+    code, out, _ = run(capsys, 'predict', '--case', '1003', '--option', '1', '--mean-fx', '-0.2',
+                       '--mean-fz', '0.54')
+    line = [ln for ln in out.splitlines() if ln.startswith('Option 1 matches')][0]
+    assert 'the input mean Fx_hat exactly' in line and 'not Fz_hat: output -0.058842 vs ' \
+        'input +0.540000, off by -0.598842' in line
+
+
+def test_explicit_kinematics_are_not_labelled_as_the_case(capsys):
+    code, out, _ = run(capsys, 'predict', '--k', '1.2', '--h0', '0.8', '--json')
+    assert json.loads(out)['case'] == 'explicit kinematics (constants of case 1003)'
+    code, out, _ = run(capsys, 'predict', '--case', '0002', '--cl-pos', '1.3', '--json')
+    assert json.loads(out)['case'] == 'case 0002 kinematics, explicit constants'
+    code, out, _ = run(capsys, 'predict', '--case', '0002', '--json')
+    assert json.loads(out)['case'] == '0002'
+
+
+@pytest.mark.parametrize('argv', [['predict', '--bogus'], ['predict', '--option', '3'],
+                                  ['nonsense'], ['compare'], ['study', 'vortex', '--jobs', 'x']])
+def test_argument_errors_are_one_line_and_exit_2(capsys, argv):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    out, err = capsys.readouterr()
+    assert exc.value.code == 2 and out == ''
+    assert err.count('\n') == 1 and err.startswith('npam') and ': error: ' in err
+    assert '--help)' in err and 'usage:' not in err
+
+
+def test_plot_legends_say_what_the_reference_is(capsys, tmp_path, monkeypatch):
+    from npam_ros.cli import main as cli
+    seen = {}
+
+    def capture(t, period, series, **kw):
+        seen.update(series=list(series), reference_label=kw.get('reference_label'))
+        return str(kw.get('path'))
+    monkeypatch.setattr(cli, 'plot_ct_cz', capture)
+    run(capsys, 'compare', '--reference', REF_1003, '--plot', str(tmp_path / 'c.png'))
+    label = 'OpenFOAM L0 (1003.csv; 5 periods phase-averaged)'
+    assert seen['reference_label'] == label and label in seen['series']
+    run(capsys, 'predict', '--case', '1003', '--reference', REF_1003, '--plot',
+        str(tmp_path / 'p.png'))
+    assert seen['reference_label'] == label
+
+
+def test_fit_plots_every_period_it_fitted(capsys, tmp_path, monkeypatch):
+    from npam_ros.cli import main as cli
+    seen = {}
+
+    def capture(hist, period, path, periods=None, title=None):
+        seen.update(periods=periods, title=title)
+        return str(path)
+    monkeypatch.setattr(cli, 'plot_forces_periods', capture)
+    run(capsys, 'fit', REF_1003, '--periods', '5', '--plot', str(tmp_path / 'f.png'))
+    assert seen['periods'] == (1, 2, 3, 4, 5) and 'the 5 fitted periods' in seen['title']
+
+
+def test_plot_forces_periods_draws_any_number_of_periods(tmp_path):
+    import matplotlib.pyplot as plt
+    from npam_ros.analysis.plotting import plot_forces_periods
+    from npam_ros.io.force_history import read_force_history
+    hist = read_force_history(REF_1003)
+    period = thesis_case('1003').kinematics.period
+    drawn = []
+    real = plt.Figure.savefig
+
+    def spy(fig, *a, **k):
+        drawn.append(len(fig.axes[0].get_lines()))
+        return real(fig, *a, **k)
+    import unittest.mock as um
+    with um.patch.object(plt.Figure, 'savefig', spy):
+        plot_forces_periods(hist, period, tmp_path / 'p.png', periods=(1, 2, 3, 4, 5))
+    assert drawn == [5]

@@ -372,12 +372,12 @@ def cmd_fit(args) -> int:
     name = hist.metadata.get('case')
     thesis = cases.thesis_case(name) if name in cases.CASE_NAMES else None
     if args.plot:
-        m0, m1 = whole_periods(data, kin.period)
+        m1 = whole_periods(hist, kin.period)[1]   # the fit used the last N whole periods
         out['plot'] = plot_forces_periods(
-            hist, kin.period, path=args.plot, periods=tuple(range(m0, m1)) if
-            args.periods is not None else None,
+            hist, kin.period, path=args.plot, periods=tuple(range(m1 - args.periods, m1))
+            if args.periods is not None else None,
             title=f'{name or args.forces}: F_hat over ' + (
-                f'the {m1 - m0} fitted periods' if args.periods is not None
+                f'the {args.periods} fitted periods' if args.periods is not None
                 else 'the last two periods'))
     if args.json:
         out['case'] = name
