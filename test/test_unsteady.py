@@ -432,3 +432,17 @@ def test_added_mass_moment_energy_balance_and_theodorsen_limit():
         # with h0/c = 1 the neglected terms (ḣ² sin θ, ...) are O(θ0) relative
         assert rel[0] < 0.03
         assert rel[0] / rel[1] == pytest.approx(2.0, rel=0.05)
+
+
+def test_theodorsen_moment_is_the_quarter_chord_lift_plus_the_noncirculatory_part():
+    """Theodorsen's moment: pure heave moves with the pivot as statics says, and steady
+    incidence gives the quarter-chord lift's moment (x_p − ¼) F̂z."""
+    heave = Kinematics(h0=0.1, k=0.7, theta_m=0.0, theta0=0.0)
+    t = heave.period_samples(200)
+    a, b = theodorsen_garrick(heave, t, 0.25), theodorsen_garrick(heave, t, 0.7)
+    np.testing.assert_allclose(a.fz, b.fz, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(b.m - a.m, (0.7 - 0.25) * a.fz, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(a.m, a.m_noncirculatory, rtol=0, atol=1e-15)  # c/4: no circ.
+    steady = Kinematics(h0=1e-12, k=0.7, theta_m=math.radians(3.0), theta0=0.0)
+    r = theodorsen_garrick(steady, t, 0.0)
+    np.testing.assert_allclose(r.m, -0.25 * math.pi * steady.theta_m, rtol=1e-9)

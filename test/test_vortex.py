@@ -358,3 +358,55 @@ def test_thickness_force_vanishes_in_steady_attached_flow():
     assert np.abs(r.fx_thickness[:20]).max() > 10 * abs(r.fx_thickness[late].mean())
     np.testing.assert_allclose(r.fx - r.fx_thickness, flat.fx, rtol=0, atol=1e-12)
     np.testing.assert_array_equal(flat.fx_thickness, 0.0)
+
+
+@pytest.mark.parametrize('pivot', [0.0, 0.25, 0.5])
+def test_steady_plate_moment_is_thin_airfoil_theory(pivot):
+    """At rest at 5°: the lift acts at the quarter chord, M̂ = (π/4) sin α cos α (4 x_p − 1).
+
+    Thin-airfoil theory (Katz & Plotkin 2001 §5.2): nose-down about the
+    leading edge, zero about c/4, nose-up about mid-chord.
+    """
+    kin = Kinematics(h0=1e-9, k=0.2, theta_m=math.radians(5.0), theta0=0.0)
+    r = simulate(kin, VortexParams(steps_per_period=250, periods=2, **INVISCID_ATTACHED),
+                 pivot=pivot)
+    late = r.t > 45.0
+    a = kin.theta_m
+    expected = 0.25 * math.pi * math.sin(a) * math.cos(a) * (4.0 * pivot - 1.0)
+    assert r.m[late].mean() == pytest.approx(expected, abs=2e-5)
+
+
+def test_heave_moment_moves_with_the_pivot_as_statics_says():
+    """Pure heave is the same motion for any pivot: M̂(p2) − M̂(p1) = (p2 − p1) F̂ along e_n."""
+    kin = Kinematics(h0=0.3, k=1.0, theta_m=math.radians(4.0), theta0=0.0)
+    prm = VortexParams(steps_per_period=125, periods=2, lesp_crit=0.2)
+    a, b = simulate(kin, prm, pivot=0.25), simulate(kin, prm, pivot=0.6)
+    np.testing.assert_allclose(a.fx, b.fx, rtol=0, atol=1e-12)
+    th = kin.theta_m
+    # the normal force through the pivots' line: F̂·e_n, e_n = (sin θ, cos θ)
+    fn = (a.fx - a.fx_friction - a.fx_thickness) * math.sin(th) + \
+        (a.fz - a.fz_friction - a.fz_thickness) * math.cos(th)
+    np.testing.assert_allclose(b.m - a.m, (0.6 - 0.25) * fn, rtol=0, atol=1e-9)
+
+
+@pytest.mark.slow
+def test_small_amplitude_moment_converges_to_theodorsen():
+    """Small heave and pitch about mid-chord: the first harmonic of M̂ → Theodorsen (1935).
+
+    Amplitude ratio 1.008 and 1.004, phase −2.8° and −2.1° at 250 and 500
+    steps per period (heave); the discrete near wake makes the difference.
+    """
+    for kin in (Kinematics(h0=0.02, k=1.0, theta_m=0.0, theta0=0.0),
+                Kinematics(h0=1e-9, k=1.0, theta_m=0.0, theta0=math.radians(1.0))):
+        errors = []
+        for steps in (250, 500):
+            prm = VortexParams(steps_per_period=steps, periods=4, far_wake=60.0,
+                               **INVISCID_ATTACHED)
+            r = simulate(kin, prm, pivot=0.5)
+            m = r.m[steps:].reshape(-1, steps).mean(axis=0)
+            lin = theodorsen_garrick(kin, kin.period_samples(steps), 0.5)
+            ratio = np.fft.rfft(m)[1] / np.fft.rfft(lin.m)[1]
+            errors.append((abs(abs(ratio) - 1.0), abs(math.degrees(np.angle(ratio)))))
+            assert abs(m.mean()) < 0.01 * np.abs(lin.m).max()
+        assert errors[1][0] <= errors[0][0] + 1e-3 and errors[1][1] < errors[0][1]
+        assert errors[1][0] < 0.03 and errors[1][1] < 3.0

@@ -417,6 +417,9 @@ class LinearTheoryResult(ForceCoefficients):
     fx, fz: total force F̂x (= θ F̂z − Ŝ), F̂z.
     lift_noncirculatory, lift_circulatory: the two parts of F̂z.
     suction: leading-edge suction Ŝ = S/(ρ U∞² c) (acts towards the leading edge).
+    m: pitching moment about the pivot, ``M̂ = M/(ρ U∞² c²)``, nose up > 0.
+    m_noncirculatory: its non-circulatory part (the rest is the circulatory
+        lift acting at the quarter chord).
     """
 
     t: np.ndarray
@@ -425,6 +428,8 @@ class LinearTheoryResult(ForceCoefficients):
     lift_noncirculatory: np.ndarray
     lift_circulatory: np.ndarray
     suction: np.ndarray
+    m: np.ndarray
+    m_noncirculatory: np.ndarray
 
 
 def theodorsen_garrick(kin: Kinematics, t, pivot: float = 0.25) -> LinearTheoryResult:
@@ -445,6 +450,13 @@ def theodorsen_garrick(kin: Kinematics, t, pivot: float = 0.25) -> LinearTheoryR
     ``F̂x = θ F̂z − Ŝ`` (thrust ``Ct = 2Ŝ − θ Cz``).  Pure heave then gives the
     closed-form mean ``Ct = π k² (h0/c)² (F² + G²)``.  A tilted stroke enters
     only through its chord-normal component ``ḣ cos β`` (linear theory).
+    Theodorsen's moment about the pivot (his ``M_α`` with ``h`` down, per
+    ``ρ U∞² c²``)::
+
+        M̂ = (π/4)[(½ − x_p) ḧ − (¾ − x_p) θ̇ − ((½ − x_p)² + 1/32) θ̈]
+            + (x_p − ¼) π C(k_T)·Q
+
+    the circulatory lift acting at the quarter chord.
     """
     pivot = check_range('pivot x_p (fraction of chord)', pivot, 0.0, 1.0)
     t = np.asarray(t, dtype=float)
@@ -465,7 +477,11 @@ def theodorsen_garrick(kin: Kinematics, t, pivot: float = 0.25) -> LinearTheoryR
     sigma = cq - 0.25 * thetadot
     suction = math.pi * sigma * sigma
     fx = kin.pitch(t) * fz - suction
-    return LinearTheoryResult(t, fx, fz, nc, lift_c, suction)
+    d = 0.5 - pivot
+    m_nc = 0.25 * math.pi * (d * kin.plunge_accel(t) * cb - (0.75 - pivot) * thetadot
+                             - (d * d + 1.0 / 32.0) * kin.pitch_accel(t))
+    m = m_nc + (pivot - 0.25) * lift_c
+    return LinearTheoryResult(t, fx, fz, nc, lift_c, suction, m, m_nc)
 
 
 def garrick_heave_mean_thrust(k: float, h0: float) -> float:

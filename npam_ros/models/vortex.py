@@ -50,6 +50,18 @@ Equations (each is the function named beside it):
 * force on the plate from the fluid impulse of all vorticity (Wu 1981;
   Saffman 1992 §3.2), ``F̂ = d/dt̂ Σ Γ (z, −x)`` (clockwise Γ)  (simulate);
   it holds the added mass, the leading-edge suction and the vortex lift;
+* pitching moment about the pivot from the angular impulse of the same
+  vorticity (Wu 1981; Saffman 1992 §3.3), in the frame of the fluid at
+  rest far away (``r' = r − t̂ e_x``; the angular impulse, unlike the
+  impulse, is not Galilean invariant), about the point of that frame where
+  the pivot is at the instant::
+
+      M̂ = d/dt̂ ½ Σ Γ |r' − r'_p(t̂_n)|²       (nose up > 0, clockwise Γ)
+
+  the bound sheet's share from its moments ``∫ γ ξ^k dξ``, k = 0, 1, 2
+  (:func:`bound_moments`); the friction, the lost suction and the thickness
+  force act along the chord, through a pivot on it, and add no moment
+                                                          (simulate);
 * skin friction along the chord, laminar Blasius on both faces,
   ``C_f = 2 · 1.328/√(Re |V_t|)``, times a factor ``friction`` (1 = theory)
   (friction_force);
@@ -188,7 +200,9 @@ class VortexResult:
     """A simulated history (arrays over time steps, nondimensional).
 
     ``t`` [c/U∞]; ``fx, fz`` force on the airfoil F̂ (impulse + friction +
-    lost suction); ``fx_friction, fz_friction`` the friction part;
+    lost suction); ``m`` the pitching moment about the pivot,
+    ``M̂ = M/(ρ U∞² c²)``, nose up > 0 (angular impulse; see the module doc);
+    ``fx_friction, fz_friction`` the friction part;
     ``sx, sz`` the full potential suction ``π A0² e_t`` (the lost part is
     ``(1 − suction)`` of it); ``fx_thickness, fz_thickness`` the pressure
     force on the thickness (:func:`thickness_force`, in ``fx, fz``);
@@ -216,6 +230,7 @@ class VortexResult:
     probe_velocity: Optional[np.ndarray] = None
     fx_thickness: Optional[np.ndarray] = None
     fz_thickness: Optional[np.ndarray] = None
+    m: Optional[np.ndarray] = None
 
 
 def fourier_coefficients(w: np.ndarray) -> np.ndarray:
@@ -258,6 +273,20 @@ def bound_impulse(a: np.ndarray, r_le: np.ndarray, e_t: np.ndarray) -> np.ndarra
     gb = bound_circulation(a)
     m1 = 0.25 * math.pi * (a[0] + a[1] - 0.5 * a[2] + 3.0 * _b(a))
     return np.array([gb * r_le[1] + m1 * e_t[1], -gb * r_le[0] - m1 * e_t[0]])
+
+
+def bound_moments(a: np.ndarray) -> Tuple[float, float, float]:
+    """``(∫ γ dξ, ∫ γ ξ dξ, ∫ γ ξ² dξ)`` of the sheet ``a`` (ξ from the leading edge).
+
+    With ``ξ = (1 − cos ϑ)/2`` the integrals of the sheet's terms are exact:
+    ``Γ_b = π (A0 + A1/2 + B)``, ``M1 = (π/4)(A0 + A1 − A2/2 + 3B)`` and
+    ``M2 = π (A0/8 + 5 A1/32 − A2/8 + A3/32 + 5B/8)``.
+    """
+    b = _b(a)
+    return (math.pi * (a[0] + 0.5 * a[1] + b),
+            0.25 * math.pi * (a[0] + a[1] - 0.5 * a[2] + 3.0 * b),
+            math.pi * (a[0] / 8.0 + 5.0 * a[1] / 32.0 - a[2] / 8.0 + a[3] / 32.0
+                       + 5.0 * b / 8.0))
 
 
 def node_circulations(a: np.ndarray) -> np.ndarray:
@@ -370,7 +399,10 @@ def simulate(kin: Kinematics, params: VortexParams = VortexParams(),
     born = np.zeros(cap)
     nv = 0
     frozen_g, frozen_imp = 0.0, np.zeros(2)
+    frozen_s1, frozen_s2 = 0j, 0.0            # Σ Γ r' and ½ Σ Γ |r'|² of the frozen wake
     imp = np.zeros((nstep + 1, 2))
+    s1 = np.zeros(nstep + 1, dtype=complex)   # Σ Γ r' (fluid frame, r' = r − t̂)
+    s2 = np.zeros(nstep + 1)                  # ½ Σ Γ |r'|²
     a0 = np.zeros(nstep + 1)
     lev = np.zeros(nstep + 1, dtype=bool)
     count = np.zeros(nstep + 1, dtype=int)
@@ -424,6 +456,13 @@ def simulate(kin: Kinematics, params: VortexParams = VortexParams(),
         imp[n] = (bound_impulse(a, np.array([r_le[n].real, r_le[n].imag]),
                                 np.array([e_t.real, e_t.imag]))
                   + [float(g @ p.imag), -float(g @ p.real)] + frozen_imp)
+        # angular impulse in the fluid frame: free vortices, bound sheet, frozen wake
+        pf, le = p - t[n], r_le[n] - t[n]
+        gb, m1, m2 = bound_moments(a)
+        s1[n] = complex(g @ pf) + gb * le + m1 * e_t + frozen_s1
+        s2[n] = (0.5 * float(g @ (pf.real * pf.real + pf.imag * pf.imag))
+                 + 0.5 * (gb * abs(le) ** 2 + 2.0 * m1 * (le * e_t.conjugate()).real + m2)
+                 + frozen_s2)
         if probes is not None:
             probe_v[n] = blob_velocity(probes, np.concatenate([p, nodes]),
                                        np.concatenate([g, node_circulations(a)]), cores)
@@ -447,12 +486,19 @@ def simulate(kin: Kinematics, params: VortexParams = VortexParams(),
             gf, pf = gam[:nv][far], pos[:nv][far]
             frozen_g += float(gf.sum())
             frozen_imp += [float(gf @ pf.imag), -float(gf @ pf.real)]
+            pff = pf - t[n + 1]                     # at rest in the fluid frame from now on
+            frozen_s1 += complex(gf @ pff)
+            frozen_s2 += 0.5 * float(gf @ (pff.real * pff.real + pff.imag * pff.imag))
             k = int(keep.sum())
             pos[:k], gam[:k], from_le[:k] = pos[:nv][keep], gam[:nv][keep], from_le[:nv][keep]
             born[:k] = born[:nv][keep]
             nv = k
         count[n] = nv
     force = np.gradient(imp, dt, axis=0)
+    # d/dt̂ ½ Σ Γ |r' − o|² at the pivot's fluid-frame position o = r_p − t̂ of each step;
+    # the ½|o|² d/dt̂ Σ Γ term vanishes: Σ Γ = 0 at every step (Kelvin)
+    o = r_piv - t
+    moment = np.gradient(s2, dt) - (np.gradient(s1, dt) * o.conjugate()).real
     fr = chord_friction(kin, t, params, pivot)
     sb = suction_loss(a0, et)
     lost = (1.0 - params.suction) * sb
@@ -462,7 +508,8 @@ def simulate(kin: Kinematics, params: VortexParams = VortexParams(),
                         force[sl, 1] + fr[sl, 1] + lost[sl, 1] + tk[sl, 1],
                         fr[sl, 0], fr[sl, 1], sb[sl, 0], sb[sl, 1], a0[sl], lev[sl], count[sl],
                         pos[:nv].copy(), gam[:nv].copy(), from_le[:nv].copy(),
-                        None if probe_v is None else probe_v[sl], tk[sl, 0], tk[sl, 1])
+                        None if probe_v is None else probe_v[sl], tk[sl, 0], tk[sl, 1],
+                        moment[sl])
 
 
 def suction_loss(a0: np.ndarray, e_t: np.ndarray) -> np.ndarray:
