@@ -1,5 +1,7 @@
 #!/usr/bin/env bash
 # Set up (scripts/setup.sh) and run the whole test suite: lint, then pytest.
+# As root without OpenFOAM, setup.sh apt-installs Debian's openfoam (about 490 MiB) for the
+# CFD smoke test and says so first; NPAM_SKIP_OPENFOAM=1 skips the install and that test.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST

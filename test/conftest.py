@@ -1,12 +1,25 @@
 """Pytest configuration shared by all tests.
 
 DDS discovery must stay on loopback in every process any test starts, so the
-environment is fixed here, before any test imports rclpy.
+environment is fixed here, before any test imports rclpy.  ``NPAM_SKIP_OPENFOAM=1``
+skips the tests marked ``openfoam`` (as ``scripts/setup.sh`` then skips installing it).
 """
 
 import os
+
+import pytest
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', '42')
 os.environ.setdefault('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp')
 os.environ.setdefault('MPLBACKEND', 'Agg')
+
+
+def pytest_collection_modifyitems(config, items):
+    """``NPAM_SKIP_OPENFOAM=1``: every ``openfoam`` test is skipped, OpenFOAM installed or not."""
+    if os.environ.get('NPAM_SKIP_OPENFOAM') != '1':
+        return
+    skip = pytest.mark.skip(reason='NPAM_SKIP_OPENFOAM=1')
+    for item in items:
+        if item.get_closest_marker('openfoam') is not None:
+            item.add_marker(skip)
