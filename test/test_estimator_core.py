@@ -335,3 +335,25 @@ def test_config_file_and_configuration_are_the_parameter_table():
     cfg = EstimatorConfig()
     assert [(f.name, f.type, f.default) for f in fields(cfg)] == [
         (p.name, type(p.default), p.default) for p in PARAMETERS]
+
+
+def test_outlier_stamps_never_hold_the_estimator_on_nominal_kinematics():
+    """Zero stamps every 0.25 s (uninitialised headers): each is one fault, every good
+    sample gets its wrench and the kinematics are identified as without them."""
+    core, ref = EstimatorCore(EstimatorConfig()), EstimatorCore(EstimatorConfig())
+    w = 2 * math.pi * 3.74
+    events, clean = [], feed(ref, 4000)
+    for i in range(4000):
+        tau, ns = i * 1e-3, T0_NS + i * 1_000_000
+        if i % 250 == 100:
+            events += core.add_plunge(0, 0.0, 0.0)
+        events += core.add_plunge(ns, 0.03 * math.sin(w * tau + 0.4),
+                                  w * 0.03 * math.cos(w * tau + 0.4))
+        events += core.add_pitch(ns, math.radians(10) + math.radians(30) * math.sin(
+            w * tau + 0.4 + math.pi / 2), w * math.radians(30) * math.cos(w * tau + 0.4
+                                                                          + math.pi / 2))
+    faults = [e for e in events if isinstance(e, Fault)]
+    assert {f.key for f in faults} == {'plunge.stamp_outlier'} and len(faults) == 16
+    got = [(e.stamp_ns, e.force) for e in events if isinstance(e, SampleForce)]
+    assert got == [(e.stamp_ns, e.force) for e in clean if isinstance(e, SampleForce)]
+    assert core.active.source == 'identified'

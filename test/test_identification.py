@@ -269,3 +269,42 @@ def test_pairer_backward_jump_restarts_the_streams():
     assert [s.h for s in out[1999:2001]] == [0.0, 1.0]
     # a small step back is a reject, not a restart
     assert pairer.add_plunge(11_000_000_000, 0.0, 0.0) == [] and pairer.rejected == 1
+
+
+def _stream(pairer, stamps, out):
+    for t in stamps:
+        out += pairer.add_plunge(int(t), 0.0, 0.0) + pairer.add_pitch(int(t), 0.0, 0.0)
+
+
+def test_one_stamp_in_the_future_is_dropped_alone_and_never_becomes_the_reference():
+    """A plunge stamp 0.9 s ahead: that sample alone is dropped; the next 900 are kept."""
+    from npam_ros.estimator.streams import StampOutlier
+    pairer, out = Pairer(tolerance_ns=1), []
+    base = 10_000_000_000
+    _stream(pairer, [base + i * 1_000_000 for i in range(100)], out)
+    out += pairer.add_plunge(base + 100 * 1_000_000 + 900_000_000, 0.0, 0.0)   # the glitch
+    out += pairer.add_pitch(base + 100 * 1_000_000, 0.0, 0.0)
+    _stream(pairer, [base + i * 1_000_000 for i in range(101, 1001)], out)
+    events = pairer.drain_events()
+    assert [type(e) for e in events] == [StampOutlier] and events[0].stream == 'plunge'
+    assert 'an outlier of +0.901 s' in events[0].message   # from the previous stamp
+    assert pairer.rejected == 1 and pairer.resets == 0
+    assert len(out) == 1000 and len({s.stamp_ns for s in out}) == 1000   # 0…1000 but 100
+
+
+def test_uninitialised_zero_stamps_are_dropped_alone_and_a_real_pause_is_kept():
+    from npam_ros.estimator.streams import StampOutlier
+    pairer, out = Pairer(tolerance_ns=1), []
+    base = 10_000_000_000
+    for i in range(2000):
+        t = base + i * 1_000_000
+        if i % 250 == 125:                       # a header never filled in, every 0.25 s
+            out += pairer.add_plunge(0, 0.0, 0.0)
+        out += pairer.add_plunge(t, 0.0, 0.0) + pairer.add_pitch(t, 0.0, 0.0)
+    events = pairer.drain_events()
+    assert len(events) == 8 and all(isinstance(e, StampOutlier) for e in events)
+    assert pairer.resets == 0 and len(out) == 2000
+    # a real 3 s pause: the first stamp after it is held one sample, then both are kept
+    late = base + 2000 * 1_000_000 + 3_000_000_000
+    _stream(pairer, [late + i * 1_000_000 for i in range(10)], out)
+    assert pairer.drain_events() == [] and len(out) == 2010

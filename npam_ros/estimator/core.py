@@ -40,7 +40,8 @@ from npam_ros.core.conventions import to_wing_frame
 from npam_ros.core.validation import interval, InvalidValue
 from npam_ros.estimator.events import Event, Fault, SampleForce, StrokeMean, UpdateApplied
 from npam_ros.estimator.parameters import EstimatorConfig, SPECS
-from npam_ros.estimator.streams import Pairer, PairedSample, StrokeDetector
+from npam_ros.estimator.streams import Pairer, PairedSample, StampOutlier, StreamsRestarted, \
+    StrokeDetector
 from npam_ros.estimator.updates import compute_update, ExtendedSampler, \
     extrapolation_message, identify_and_update, ModelUpdate, TableState
 from npam_ros.models.vortex_table import compute_requested, VortexSampler, VortexTable
@@ -196,22 +197,22 @@ class EstimatorCore:
         return out + self._paired(self.pairer.add_plunge(stamp_ns, h, hdot), 'plunge', stamp_ns)
 
     def _paired(self, samples: List[PairedSample], stream: str, stamp_ns: int) -> List[Event]:
+        """Events of one arrival: its stamp events, stream health, then the paired samples."""
         out: List[Event] = []
-        if self.pairer.last_reset is not None:
-            out.append(Fault('stamp.reset', self.pairer.last_reset.message))
-            self.pairer.last_reset = None
-            if self._pending is not None:  # its apply stamp may never come again
-                fut, self._pending = self._pending[1], None
-                out.extend(self._collect(fut, samples[0].stamp_ns if samples else 0))
-            self._reset_strokes()
-            self._prev_stamp = {'plunge': None, 'pitch': None}
-            self._silent = {'plunge': False, 'pitch': False}
-        if self.pairer.last_reject is not None:
-            out.append(Fault(f'{stream}.stamp', self.pairer.last_reject.message
-                             + '; sample dropped'))
-            self.pairer.last_reject = None
-        else:
-            out.extend(self._track(stream, stamp_ns))
+        for ev in self.pairer.drain_events():
+            if isinstance(ev, StreamsRestarted):
+                out.append(Fault('stamp.reset', ev.message))
+                if self._pending is not None:  # its apply stamp may never come again
+                    fut, self._pending = self._pending[1], None
+                    out.extend(self._collect(fut, samples[0].stamp_ns if samples else 0))
+                self._reset_strokes()
+                self._prev_stamp = {'plunge': None, 'pitch': None}
+                self._silent = {'plunge': False, 'pitch': False}
+            else:
+                kind = 'stamp_outlier' if isinstance(ev, StampOutlier) else 'stamp'
+                out.append(Fault(f'{ev.stream}.{kind}', ev.message + '; sample dropped'))
+        for accepted in self.pairer.accepted:
+            out.extend(self._track(stream, accepted))
         for s in samples:
             out.extend(self._sample(s))
         return out
