@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Regenerate everything derived from the OpenFOAM reference data and the parameter table,
 # after new cases land or a model changes: the thesis-tables report, the CFD status section,
-# the extended- and vortex-model tables, figures and shipped constants, the bundled bags and
-# config/estimator.yaml.  Then review `git diff` and commit.
+# the extended- and vortex-model tables, figures and shipped constants, the bundled bags,
+# config/estimator.yaml and the figures the README quotes.  Then review `git diff` and commit.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-57}"
@@ -18,3 +18,6 @@ $NPAM study vortex --out docs/vortex_results.md --img docs/img/vortex \
     --write-constants npam_ros/data/vortex_constants.json --jobs 2   # ~25 min from an empty cache
 $NPAM params-file --out config/estimator.yaml
 .venv/bin/python scripts/make_bags.py                      # bags/case_{0002,1003,2000}.mcap
+# the figures the README, bags/README.md and docs/extended_model.md quote (markers), from the
+# reports above and from replays of the bags over loopback DDS (a few minutes)
+.venv/bin/python scripts/readme_figures.py --replays

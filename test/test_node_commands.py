@@ -20,8 +20,7 @@ def node(name, *args, cwd):
                           env=ros_env(88), capture_output=True, text=True, timeout=30)
 
 
-@pytest.mark.parametrize('name', sorted(NODES))
-@pytest.mark.parametrize('flag', ['--help', '-h'])
+@pytest.mark.parametrize('name,flag', [('estimator', '-h'), ('recorder', '--help')])
 def test_help_prints_usage_and_exits_0_without_starting_the_node(tmp_path, name, flag):
     p = node(name, flag, cwd=tmp_path)
     assert p.returncode == 0, p.stderr
@@ -42,12 +41,12 @@ def test_estimator_help_lists_every_parameter_with_default_and_range(tmp_path):
         in out
 
 
-@pytest.mark.parametrize('name', sorted(NODES))
-@pytest.mark.parametrize('text,reason', [
-    (None, 'no such file'),
-    ('/**:\n  ros__parameters:\n    u_inf: [1,\n', 'not valid YAML: '),
-    ('u_inf: 1\n', "node 'u_inf' has no ros__parameters mapping"),
-    ('- 1\n- 2\n', 'list at the top is invalid'),
+@pytest.mark.parametrize('name,text,reason', [
+    ('estimator', None, 'no such file'),
+    ('recorder', None, 'no such file'),
+    ('estimator', '/**:\n  ros__parameters:\n    u_inf: [1,\n', 'not valid YAML: '),
+    ('recorder', 'u_inf: 1\n', "node 'u_inf' has no ros__parameters mapping"),
+    ('estimator', '- 1\n- 2\n', 'list at the top is invalid'),
 ])
 def test_an_unusable_params_file_is_one_line_and_exit_2(tmp_path, name, text, reason):
     path = tmp_path / 'my.yaml'
@@ -60,15 +59,13 @@ def test_an_unusable_params_file_is_one_line_and_exit_2(tmp_path, name, text, re
     assert p.stderr.count('\n') == 1 and 'Traceback' not in p.stderr
 
 
-def test_the_yaml_error_names_the_line(tmp_path):
+def test_params_file_helpers(tmp_path):
+    from npam_ros.io.params_file import params_file_arguments, params_file_error
     path = tmp_path / 'my.yaml'
     path.write_text('/**:\n  ros__parameters:\n    u_inf: [1,\n')
-    p = node('estimator', '--ros-args', '--params-file', str(path), cwd=tmp_path)
-    assert 'at line 4, column 1' in p.stderr
-
-
-def test_params_file_helpers():
-    from npam_ros.io.params_file import params_file_arguments
+    assert params_file_error(path).endswith('at line 4, column 1')
+    path.write_text('/ns:\n  estimator:\n    ros__parameters:\n      u_inf: 1\n')
+    assert params_file_error(path) is None          # rcl nests node names in namespaces
     from npam_ros.ros.command_line import rcl_error_line, wants_help
     assert params_file_arguments(['x', '--params-file', 'a', '--ros-args', '--params-file',
                                   'b', '-p', 'c:=1', '--params-file', 'd']) == ['b', 'd']

@@ -49,6 +49,10 @@ class ReplayComparison:
     """What the reference is, for plots and tables."""
 
 
+MODEL_NAMES = {'npam': 'NPAM', 'extended': 'extended model', 'vortex': 'vortex model'}
+"""How the estimator's models are named in figures."""
+
+
 def _has_topic(bag: Path, topic: str) -> bool:
     return topic in BagReader(bag).topics
 
@@ -172,7 +176,8 @@ def plot_models(runs: Dict[str, ReplayComparison], path: str, title: str) -> Opt
     series = {first.reference_label: (r1.t_hat, r1.ct, r1.cz)}
     for name, r in done.items():
         c = r.comparison
-        series[f'{name}: eps_avg Ct {c.ct.eps_avg:.3f}, Cz {c.cz.eps_avg:.3f}'] = (
+        label = MODEL_NAMES.get(name, name)
+        series[f'{label} onboard: eps_avg Ct {c.ct.eps_avg:.3f}, Cz {c.cz.eps_avg:.3f}'] = (
             r.model_period.t_hat, r.model_period.ct, r.model_period.cz)
     t = kin.period_samples(1000)
     return plot_ct_cz(t, kin.period, series, h_hat=kin.plunge(t), path=path, title=title,

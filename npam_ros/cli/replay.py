@@ -65,6 +65,7 @@ def _pipeline_report(run: PipelineRun, cmps: Dict[str, ReplayComparison], args,
          'dropped': run.state_count - run.wrench_count,
          'bag_messages': run.bag_counts, 'recorded_messages': run.recorded_counts,
          'reference': cmp.reference_source, 'plot': cmp.plot, 'notes': notes,
+         'last_update': first.last_update,
          'logs': {k: str(v) for k, v in run.logs.items()}}
     if cmp.comparison is not None:
         d['comparison'] = cmp.comparison.as_dict()
@@ -80,13 +81,17 @@ def _pipeline_report(run: PipelineRun, cmps: Dict[str, ReplayComparison], args,
         print(json.dumps(d, indent=2))
         return d
     rows = [('bag replayed', str(run.bag)),
-            ('model', _model_text(run.config)),
-            ('state samples / wrenches', f'{run.state_count} / {run.wrench_count} '
-                                         f'({d["dropped"]} dropped)'),
-            ('recording', f'{run.recorded} (' + ', '.join(
-                f'{t} {run.recorded_counts.get(t, 0)}/{n}' for t, n in run.bag_counts.items())
-             + ' of the bag)'),
-            ('reference', cmp.reference_source)]
+            ('model', _model_text(run.config))]
+    upd = first.last_update
+    if upd.get('kinematics_source') == 'identified':
+        rows.append(('identified motion', f"k {float(upd['k']):.4g}, h0/c "
+                                          f"{float(upd['h0_over_c']):.4g} (last update)"))
+    rows += [('state samples / wrenches', f'{run.state_count} / {run.wrench_count} '
+                                          f'({d["dropped"]} dropped)'),
+             ('recording', f'{run.recorded} (' + ', '.join(
+                 f'{t} {run.recorded_counts.get(t, 0)}/{n}' for t, n in run.bag_counts.items())
+              + ' of the bag)'),
+             ('reference', cmp.reference_source)]
     if cmp.comparison is not None:
         rows += stats_rows(cmp.comparison)
         if getattr(args, 'strokes', False):

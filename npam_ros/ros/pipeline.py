@@ -63,6 +63,8 @@ class EstimatorRun:
     """``''`` for the configured estimator, ``/<model>`` for the others."""
     log: Path
     wrench_count: int = 0
+    last_update: Dict[str, str] = field(default_factory=dict)
+    """Key/values of its last ``estimator: update`` diagnostics in the recording."""
 
     @property
     def wrench_topic(self) -> str:
@@ -307,6 +309,20 @@ class _Probe:
         self._rcl.try_shutdown(context=self.ctx)
 
 
+def last_update(recorded: Path, topic: str) -> Dict[str, str]:
+    """Key/values of the last ``estimator: update`` status on ``topic`` of a recording."""
+    from npam_ros.ros.rosbag import BagReader as RosBagReader   # rclpy messages
+    reader = RosBagReader(recorded)
+    if topic not in reader.topics:
+        return {}
+    kv: Dict[str, str] = {}
+    for m in reader.messages([topic]):
+        for st in m.msg.status:
+            if st.name == 'estimator: update':
+                kv = {v.key: v.value for v in st.values}
+    return kv
+
+
 def replay_wait_topics(bag_topics: Sequence[str], estimators: int) -> List[str]:
     """``--wait-topics`` of the replay: ``TOPIC:N`` subscribers to wait for on each topic.
 
@@ -407,6 +423,7 @@ def run_pipeline(bag, out_dir, params_file: Optional[str] = None, rate: float = 
     run.recorded_counts = {t.name: t.message_count for t in out.topics.values()}
     for e in estimators:
         e.wrench_count = run.recorded_counts.get(e.wrench_topic, 0)
+        e.last_update = last_update(recorded, e.diagnostics_topic)
     run.wrench_count = estimators[0].wrench_count
     run.state_count = run.recorded_counts.get(state[0], 0)
     run.notes += [f'recording incomplete: {t}' for t in run.incomplete]

@@ -1,0 +1,209 @@
+#!/usr/bin/env python3
+"""Regenerate the figures the README (and the docs it points to) quote.
+
+Every quoted figure sits between markers ``<!-- fig:NAME -->…<!-- /fig -->``
+in the files of :data:`FILES`; this script computes each figure and rewrites
+the text between its markers.  ``--check`` rewrites nothing and exits 1 when
+a marker differs from the figure.
+
+* Study figures are read from what ``npam report`` and ``npam study``
+  generate (``docs/dns_report.md``, ``docs/extended_results.md``) and from the
+  shipped vortex constants, so ``scripts/refresh_reports.sh`` runs this after
+  them.
+* Replay figures come from ``npam demo`` and ``npam replay-test`` runs of the
+  bundled bags over loopback DDS (:data:`REPLAYS`, a few minutes); with
+  ``--replays`` they are run again, otherwise taken from
+  ``docs/readme_figures.json``.  They do not depend on timing: the replay
+  publishes reliably and waits for its subscribers, the estimator's output is
+  a function of the samples alone, and the vortex runs are given the bag's
+  kinematics as nominal, so the table is ready before the first sample (the
+  demo's ``models.png`` becomes ``docs/img/demo_1003.png``).  The
+  one figure that does depend on timing (the vortex model on a bag of other
+  kinematics without them) is not quoted as a number.
+
+Every figure is kept in ``docs/readme_figures.json``; ``test/test_readme.py``
+holds the markers equal to it and the study figures equal to their sources,
+and (slow, DDS) runs the replays again.
+
+Usage: ``python scripts/readme_figures.py [--replays] [--check] [--domain-id N]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+from typing import Dict, List, Optional, Tuple
+
+REPO = Path(__file__).resolve().parent.parent
+FIGURES = REPO / 'docs' / 'readme_figures.json'
+FILES = ('README.md', 'bags/README.md', 'docs/extended_model.md')
+"""Files whose markers this script rewrites (paths from the repository root)."""
+MARKER = re.compile(r'<!-- fig:([a-z0-9_]+) -->(.*?)<!-- /fig -->', re.S)
+
+STUDY_ROWS = {
+    # name: (document, heading the table follows, first cell of the row, cells)
+    'npam_dns': ('docs/dns_report.md', '| model | cases | mean Ct', 'Opt 2, E constant', (2, 4)),
+    'npam_thesis': ('docs/dns_report.md', '| model | cases | mean Ct', 'Opt 2, E constant',
+                    (3, 5)),
+    'extended_loco': ('docs/extended_results.md', '## Selection',
+                      'E*, theory lift (cl_sin = π, cl_0 = 0)', (2, 3)),
+    'extended_offgrid': ('docs/extended_results.md', '## Off-grid validation',
+                         'E*, theory lift (cl_sin = π, cl_0 = 0) [fitted on the grid]', (7, 8)),
+    'npam_table_offgrid': ('docs/extended_results.md', '## Off-grid validation',
+                           'NPAM Opt 2, E constant, thesis table (1003)', (7, 8)),
+    'vortex_flat_ct': ('docs/vortex_results.md', '## 18-case means',
+                       'vortex, flat plate (no pressure force on the thickness)', (1,)),
+}
+"""Study figures read from a table row of a generated report, cells joined by `` / ``."""
+
+REPLAYS = {
+    'demo': ['demo'],
+    'k08_extended': ['replay-test', 'bags/case_1003-k0.8.mcap', '--param', 'model:=extended',
+                     '--settle-periods', '2'],
+    'k08_vortex': ['replay-test', 'bags/case_1003-k0.8.mcap', '--param', 'model:=vortex',
+                   '--param', 'nominal_frequency:=2.122', '--settle-periods', '2'],
+}
+"""The ``npam`` runs of the replay figures (as the README quotes them)."""
+
+
+def _cells(line: str) -> List[str]:
+    return [c.strip().strip('*').strip() for c in line.strip().strip('|').split('|')]
+
+
+def table_row(doc: str, after: str, label: str) -> List[str]:
+    """The cells of the first table row of ``doc`` after the line holding ``after``."""
+    lines = (REPO / doc).read_text(encoding='utf-8').splitlines()
+    start = next((i for i, ln in enumerate(lines) if after in ln), None)
+    if start is None:
+        raise ValueError(f'{doc}: no line with {after!r}: the report changed its layout')
+    for ln in lines[start:]:
+        if ln.startswith('|') and _cells(ln)[0] == label:
+            return _cells(ln)
+    raise ValueError(f'{doc}: no row {label!r} after {after!r}')
+
+
+def _pair(a: float, b: float) -> str:
+    return f'{a:.3f} / {b:.3f}'
+
+
+def study_figures() -> Dict[str, str]:
+    """The figures the reports and the shipped constants give."""
+    out = {}
+    for name, (doc, after, label, cols) in STUDY_ROWS.items():
+        row = table_row(doc, after, label)
+        out[name] = ' / '.join(f'{float(row[c]):.3f}' for c in cols)
+    vortex = json.loads((REPO / 'npam_ros' / 'data' / 'vortex_constants.json').read_text())
+    params, scores = vortex['params'], vortex['provenance']['scores']
+    out['vortex_loco'] = _pair(scores['loco_ct'], scores['loco_cz'])
+    out['vortex_offgrid'] = _pair(scores['offgrid_ct'], scores['offgrid_cz'])
+    out['vortex_lesp'] = f'{params["lesp_crit"]:g}'
+    out['vortex_friction'] = f'{params["friction"]:.3f}'
+    out['vortex_suction'] = f'{params["suction"]:.3f}'
+    return out
+
+
+def _npam(args: List[str], out: Path, domain: int) -> dict:
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               ROS_DOMAIN_ID=str(domain), MPLBACKEND='Agg')
+    p = subprocess.run([sys.executable, '-m', 'npam_ros.cli', *args, '--out', str(out),
+                        '--json'], cwd=REPO, env=env, capture_output=True, text=True,
+                       timeout=900)
+    if p.returncode != 0:
+        raise RuntimeError(f'npam {" ".join(args)} exited {p.returncode}: {p.stderr.strip()}')
+    return json.loads(p.stdout)
+
+
+def _eps(comparison: dict) -> str:
+    return _pair(comparison['ct']['eps_avg'], comparison['cz']['eps_avg'])
+
+
+DEMO_FIGURE = REPO / 'docs' / 'img' / 'demo_1003.png'
+"""The README's picture of the main job: its ``models.png``."""
+
+
+def replay_figures(work: Path, domain: int, figure: Optional[Path] = None) -> Dict[str, str]:
+    """Run :data:`REPLAYS` and read their figures (a few minutes, loopback DDS).
+
+    With ``figure``, the demo's ``models.png`` is copied there.
+    """
+    out = {}
+    d = _npam(REPLAYS['demo'], work / 'demo', domain)
+    if figure is not None:
+        shutil.copyfile(work / 'demo' / 'models.png', figure)
+    out['demo_npam'] = _eps(d['comparison'])
+    for model, o in d['other_models'].items():
+        out[f'demo_{model}'] = _eps(o['comparison'])
+    out['demo_messages'] = f'{d["recorded_messages"]["/dns/wrench"]}'
+    for name in ('k08_extended', 'k08_vortex'):
+        r = _npam(REPLAYS[name], work / name, domain)
+        out[name] = _eps(r['comparison'])
+        out[f'{name}_k'] = f'{float(r["last_update"]["k"]):.3f}'
+    return out
+
+
+def render(text: str, figures: Dict[str, str]) -> Tuple[str, List[str]]:
+    """``text`` with every marker's figure filled in, and the marker names with no figure."""
+    unknown: List[str] = []
+
+    def fill(m):
+        if m.group(1) not in figures:
+            unknown.append(m.group(1))
+            return m.group(0)
+        return f'<!-- fig:{m.group(1)} -->{figures[m.group(1)]}<!-- /fig -->'
+    return MARKER.sub(fill, text), unknown
+
+
+def markers(text: str) -> Dict[str, str]:
+    """``{name: quoted text}`` of every marker (the last one of a name repeated)."""
+    return {m.group(1): m.group(2) for m in MARKER.finditer(text)}
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    """Command line (module docstring)."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--replays', action='store_true',
+                        help='run the replay figures again (loopback DDS, a few minutes)')
+    parser.add_argument('--check', action='store_true',
+                        help='rewrite nothing; exit 1 if a marker differs from its figure')
+    parser.add_argument('--domain-id', type=int,
+                        default=int(os.environ.get('ROS_DOMAIN_ID', '57')))
+    args = parser.parse_args(argv)
+    kept = json.loads(FIGURES.read_text()) if FIGURES.exists() else {}
+    figures = dict(kept)
+    figures.update(study_figures())
+    if args.replays:
+        with tempfile.TemporaryDirectory() as work:
+            figures.update(replay_figures(Path(work), args.domain_id, DEMO_FIGURE))
+    stale = []
+    for rel in FILES:
+        path = REPO / rel
+        text = path.read_text(encoding='utf-8')
+        new, unknown = render(text, figures)
+        if unknown:
+            print(f'{rel}: markers without a figure: {", ".join(sorted(set(unknown)))}',
+                  file=sys.stderr)
+            return 1
+        if new != text:
+            stale.append(rel)
+            if not args.check:
+                path.write_text(new, encoding='utf-8')
+    if figures != kept:
+        stale.append(str(FIGURES.relative_to(REPO)))
+        if not args.check:
+            FIGURES.write_text(json.dumps(figures, indent=1, sort_keys=True) + '\n')
+    if stale:
+        print(('stale: ' if args.check else 'rewrote: ') + ', '.join(stale))
+        return 1 if args.check else 0
+    print('every quoted figure is current')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
