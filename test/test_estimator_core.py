@@ -82,8 +82,14 @@ def test_stroke_means_updates_and_identified_kinematics(update_at):
     for prev, s in zip(strokes, strokes[1:]):
         inside = [forces[t] for t in ordered if prev.stamp_ns < t <= s.stamp_ns]
         assert s.samples == len(inside)
-        assert s.force[0] == pytest.approx(np.mean([f[0] for f in inside]), rel=1e-12)
-        assert s.force[2] == pytest.approx(np.mean([f[2] for f in inside]), rel=1e-12)
+        # time-weighted: the trapezoid from the previous stroke's end sample to this one
+        edges = [t for t in ordered if prev.stamp_ns <= t <= s.stamp_ns]
+        for i in (0, 2):
+            rel = (np.array(edges, dtype=np.int64) - edges[0]).astype(float)  # exact in ns
+            integral = np.trapezoid([forces[t][i] for t in edges], rel)
+            assert s.force[i] == pytest.approx(integral / (s.stamp_ns - prev.stamp_ns),
+                                               rel=1e-12)
+        assert s.duration_ns == s.stamp_ns - prev.stamp_ns and s.gap_ns == 1_000_000
     # an update per stroke end once a full period exists, applied update_delay later
     # (delay) or at the following stroke end (next_stroke)
     if update_at == 'delay':
@@ -357,3 +363,28 @@ def test_outlier_stamps_never_hold_the_estimator_on_nominal_kinematics():
     got = [(e.stamp_ns, e.force) for e in events if isinstance(e, SampleForce)]
     assert got == [(e.stamp_ns, e.force) for e in clean if isinstance(e, SampleForce)]
     assert core.active.source == 'identified'
+
+
+@pytest.mark.parametrize('gap_ms', [20, 40])
+@pytest.mark.parametrize('start', [640, 670, 700, 730, 760])
+def test_a_dropout_mid_stroke_is_bridged_in_time_and_flagged(gap_ms, start):
+    """A 20 or 40 ms dropout in a 134 ms stroke, wherever it falls: the time-weighted
+    mean thrust errs by at most a third of what the samples' plain mean does (−83 % …
+    +41 % here), Cz by at most 4 % for 20 ms; a ``stroke.gap`` fault names the gap."""
+    full, core = EstimatorCore(EstimatorConfig()), EstimatorCore(EstimatorConfig())
+    ref = {e.index: e for e in feed(full, 1200) if isinstance(e, StrokeMean)}
+    events = feed(core, start) + feed(core, 1200 - start - gap_ms, start=start + gap_ms)
+    got = [e for e in events if isinstance(e, StrokeMean)]
+    gapped = [g for g in got if g.gap_ns > 1_500_000]
+    assert len(gapped) == 1 and gapped[0].gap_ns == (gap_ms + 1) * 1_000_000
+    g = gapped[0]
+    want = ref[g.index]
+    forces = [e for e in events if isinstance(e, SampleForce)]
+    prev = next(r for r in got if r.index == g.index - 1)
+    plain = np.mean([e.force for e in forces if prev.stamp_ns < e.stamp_ns <= g.stamp_ns],
+                    axis=0)
+    assert abs(g.force[0] - want.force[0]) <= abs(plain[0] - want.force[0]) / 3
+    if gap_ms == 20:
+        assert g.force[2] == pytest.approx(want.force[2], rel=0.04)
+    faults = [e for e in events if isinstance(e, Fault) and e.key == 'stroke.gap']
+    assert len(faults) == 1 and f'gap = {gap_ms + 1} ms' in faults[0].message

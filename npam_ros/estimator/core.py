@@ -55,6 +55,8 @@ NO_REVERSAL_PERIODS = 5.0
 """A stroke longer than this many nominal periods gives a WARN (no plunge reversal)."""
 DROPOUT_FACTOR = 1.5
 """A stamp gap beyond this many sample periods of a stream counts as lost samples."""
+STROKE_GAP_PERIODS = 5.0
+"""A stroke whose estimates are further apart than this many sample periods is flagged."""
 PERIOD_AVERAGING = 64
 """Samples over which a stream's sample period is averaged (exponentially)."""
 SILENT_STREAM_NS = 250_000_000
@@ -100,7 +102,10 @@ class EstimatorCore:
         self.detector = StrokeDetector(config.reversal_hysteresis)
         self._strokes: Deque[List[Tuple[int, float, float, float, float]]] = deque(maxlen=2)
         self._current: List[Tuple[int, float, float, float, float]] = []
-        self._sum = [0.0, 0.0]
+        self._int = [0.0, 0.0]   # ∫ F dt over the stroke so far [N ns], trapezoidal
+        self._gap_ns = 0         # the stroke's longest interval between estimated samples
+        self._edge: Optional[Tuple[int, float, float]] = None   # last estimated sample
+        self._stroke_t0: Optional[int] = None   # stamp the stroke's integral starts at
         self.strokes = 0
         self.late_updates = 0
         self._last_stamp: Optional[int] = None
@@ -380,9 +385,17 @@ class EstimatorCore:
             unit = sc.force_unit
             force = to_wing_frame(fx_hat * unit, fz_hat * unit)
             events.append(SampleForce(s.stamp_ns, force))
-            self._sum[0] += force[0]
-            self._sum[1] += force[2]
+            edge = self._edge
+            if edge is not None:
+                dt = s.stamp_ns - edge[0]
+                self._int[0] += 0.5 * (force[0] + edge[1]) * dt
+                self._int[1] += 0.5 * (force[2] + edge[2]) * dt
+                if dt > self._gap_ns:
+                    self._gap_ns = dt
+            self._edge = (s.stamp_ns, force[0], force[2])
             self._stroke_forces += 1
+        else:
+            self._edge = None           # no mean across a stretch without estimates
         # strokes are tracked (and identified) even without an update in use: one may succeed
         self._current.append((s.stamp_ns, s.h, s.hdot, s.theta, s.thetadot))
         if self.detector.update(s.hdot):
@@ -405,10 +418,27 @@ class EstimatorCore:
                     f'a stroke that never reverses; keeping the current update')))
         return events
 
+    def _stroke_mean(self, stamp_ns: int, t0: int, n: int) -> List[Event]:
+        """The stroke's time-weighted mean force (trapezoidal), and a fault if it has a gap."""
+        duration = stamp_ns - t0
+        mean = StrokeMean(stamp_ns, (self._int[0] / duration, 0.0, self._int[1] / duration),
+                          n, self.strokes - 1, duration, self._gap_ns)
+        period = self.pairer.guards['plunge'].period
+        if period is None or self._gap_ns <= STROKE_GAP_PERIODS * period:
+            return [mean]
+        return [mean, Fault('stroke.gap', (
+            f'stroke {mean.index} gap = {self._gap_ns * 1e-6:.6g} ms between estimates is '
+            f'invalid: allowed <= {STROKE_GAP_PERIODS:g} x the sample period '
+            f'{period * 1e-6:.6g} ms; its mean ({duration * 1e-6:.6g} ms, {n} samples) '
+            'interpolates across the gap'))]
+
     def _reset_strokes(self) -> None:
         self._strokes.clear()
         self._current = []
-        self._sum = [0.0, 0.0]
+        self._int = [0.0, 0.0]
+        self._gap_ns = 0
+        self._edge = None
+        self._stroke_t0 = None
         self._stroke_forces = 0
         self._no_reversal_warned = False
         self.detector.reset()
@@ -418,13 +448,17 @@ class EstimatorCore:
         events: List[Event] = self._poll_table(stamp_ns)
         stroke, n = self._current, len(self._current)
         self.strokes += 1
+        t0 = self._stroke_t0
         if self.strokes > 1:  # the first "stroke" starts mid-way: not a complete one
-            if self._stroke_forces == n:  # a mean only over a stroke estimated throughout
-                events.append(StrokeMean(stamp_ns, (self._sum[0] / n, 0.0, self._sum[1] / n),
-                                         n, self.strokes - 1))
+            # a mean only over a stroke estimated throughout, from its first edge to its last
+            if self._stroke_forces == n and t0 is not None and stamp_ns > t0:
+                events.extend(self._stroke_mean(stamp_ns, t0, n))
             self._strokes.append(stroke)
         self._current = []
-        self._sum = [0.0, 0.0]
+        self._int = [0.0, 0.0]
+        self._gap_ns = 0
+        edge = self._edge
+        self._stroke_t0 = stamp_ns if edge is not None and edge[0] == stamp_ns else None
         self._stroke_forces = 0
         self._no_reversal_warned = False
         if len(self._strokes) == 2:

@@ -26,12 +26,21 @@ class SampleForce:
 
 @dataclass(frozen=True)
 class StrokeMean:
-    """Mean wing-frame force [N] over one complete stroke ending at ``stamp_ns``."""
+    """Time-weighted mean wing-frame force [N] over one complete stroke ending at ``stamp_ns``.
+
+    ``force = ∫ F dt / duration`` (trapezoidal over the estimated samples, from
+    the previous stroke's end sample to this one, so a dropout is bridged by
+    the straight line across it instead of biasing a sample mean);
+    ``duration_ns`` the stroke's length, ``gap_ns`` its longest interval
+    between estimates (a gap beyond 1.5 sample periods is also a fault).
+    """
 
     stamp_ns: int
     force: Tuple[float, float, float]
     samples: int
     index: int
+    duration_ns: int = 0
+    gap_ns: int = 0
 
 
 @dataclass(frozen=True)
