@@ -283,3 +283,23 @@ def test_a_value_the_node_refuses_fails_the_run_through_its_diagnostics(tmp_path
         pipeline.run_pipeline(REPO / 'bags' / 'case_1003.mcap', tmp_path, domain_id=82,
                               estimator_args=['-p', 'rhoo:=1.0'])
     assert (tmp_path / 'estimator.log').exists() and not (tmp_path / 'replay.log').exists()
+
+
+def test_a_process_that_dies_at_start_up_is_named_with_its_last_line_and_log(tmp_path):
+    from npam_ros.ros.pipeline import _Probe
+    log = tmp_path / 'estimator.log'
+    with open(log, 'w') as f:
+        p = subprocess.Popen([sys.executable, '-c', 'print("first"); print("the reason");'
+                              'raise SystemExit(3)'], stdout=f)
+        p.wait(30)
+    with pytest.raises(RuntimeError) as err:
+        _Probe._wait(lambda: False, 'nothing', 10, {'estimator': (p, log)})
+    assert str(err.value) == (f'estimator exited with status 3 before the pipeline started: '
+                              f'the reason (log: {log})')
+
+
+def test_the_demo_says_which_model_ran():
+    from npam_ros.cli.replay import _model_text
+    assert _model_text(EstimatorConfig()) == ('npam (NPAM Option 2, E constant, constants case '
+                                              '1003)')
+    assert _model_text(EstimatorConfig(model='vortex')).startswith('vortex (')

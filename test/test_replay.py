@@ -134,7 +134,13 @@ def test_bad_input_gives_one_clear_line_and_nonzero_exit(tmp_path):
         ([str(bag), '--topics', 'nope'], 2, "topic 'nope' not in bag"),
         ([str(bag), '--rate', '0'], 2, 'rate'),
         ([str(bag), '--wait-for-subscribers', '1', '--wait-timeout', '0.5'], 1,
-         'timed out after 0.5 s waiting for 1 subscriber'),
+         'timed out after 0.5 s waiting for subscribers on /plunge_state (0 of 1), '
+         '/wrench (0 of 1)'),
+        ([str(bag), '--wait-topics', '/plunge_state:2', '--wait-timeout', '0.5'], 1,
+         'waiting for subscribers on /plunge_state (0 of 2)'),
+        ([str(bag), '--wait-topics', '/plunge_state:0'], 2,
+         "--wait-topics '/plunge_state:0' is invalid: allowed TOPIC or TOPIC:N with N >= 1"),
+        ([str(bag), '--wait-topics', '/nope:1'], 2, "topic '/nope' not in bag"),
     ]
     for args, rc, text in cases:
         proc = subprocess.run(REPLAY + args, env=ros_env(DOMAIN), capture_output=True,
@@ -188,3 +194,31 @@ def test_start_offset_skips_the_beginning(tmp_path):
         finish(rep)
         finish(sub)
     assert [f for _, f in json.loads(out.read_text())['/plunge_state']] == want
+
+
+@pytest.mark.slow
+def test_wait_topics_waits_for_each_topics_own_subscriber_count(tmp_path):
+    """``--wait-topics /plunge_state:2 /wrench:1``: a subscriber that comes late loses nothing."""
+    bag = make_bag(tmp_path / 'bag', 300)
+    (tmp_path / 'a').mkdir()
+    (tmp_path / 'b').mkdir()
+    early, early_out = subscriber(tmp_path / 'a', ['/plunge_state:sensor_msgs/msg/JointState'],
+                                  300)
+    rep = start(REPLAY + [str(bag), '--wait-topics', '/plunge_state:2', '/wrench:1',
+                          '--wait-timeout', '30'], DOMAIN, str(tmp_path / 'rep.log'))
+    try:
+        assert rep.poll() is None
+        late, late_out = subscriber(tmp_path / 'b', [
+            '/plunge_state:sensor_msgs/msg/JointState',
+            '/wrench:geometry_msgs/msg/WrenchStamped'], 600)
+        assert rep.wait(60) == 0, (tmp_path / 'rep.log').read_text()
+        assert late.wait(60) == 0 and early.wait(60) == 0
+    finally:
+        finish(rep)
+        finish(early)
+    want = expected_fields(bag)
+    got_late = json.loads(late_out.read_text())
+    for topic in ('/plunge_state', '/wrench'):
+        assert [f for _, f in got_late[topic]] == want[topic]
+    assert [f for _, f in json.loads(early_out.read_text())['/plunge_state']] == \
+        want['/plunge_state']
