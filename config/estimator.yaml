@@ -99,6 +99,12 @@
     update_delay: 0.05
     # largest normalised residual RMS of a valid identification
     max_rel_rms: 0.1
+    # the plausibility envelope, in multiples of the configured scale: a sample with |h| > F
+    #   max(nominal_h0, chord), |hdot| > F v, |theta| > pi or |thetadot| > F (2 pi
+    #   nominal_frequency nominal_theta0 + v / chord) is rejected, and a wrench beyond F^2 rho
+    #   v^2 chord span / 2 is not published (v = u_inf + 2 pi nominal_frequency nominal_h0, the
+    #   nominal peak air speed)
+    plausibility_factor: 20.0
     # frame_id of the published wrenches (REP-103: x forward, y left, z up)
     frame_id: wing
     # joint name of the plunge (prismatic, up +) in JointState (start-up only)

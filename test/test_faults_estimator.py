@@ -667,3 +667,56 @@ def test_core_stamp_jitter_is_not_a_loss_but_a_gap_is():
     assert [f.key for f in faults] == ['plunge.dropout', 'pitch.dropout']
     assert core.lost == {'plunge': 1, 'pitch': 1}
     assert 'sample(s) lost (total 1)' in faults[0].message
+
+
+@pytest.mark.parametrize('field, value', [('hdot', 1e30), ('hdot', 1e200), ('hdot', 1e3),
+                                          ('theta', 1e154), ('h', -50.0)])
+def test_core_implausible_samples_are_rejected_and_nothing_absurd_is_published(field, value):
+    """An encoder glitch (ḣ = 1e3 m/s), overflowing values, an absurd pitch: the sample is
+    one ``.implausible`` fault naming field, value and envelope, and everything else is
+    what the stream without that message gives (identification included)."""
+    cfg = EstimatorConfig()
+    core, ref = EstimatorCore(cfg), EstimatorCore(cfg)
+    events, clean = [], []
+    for i in range(2000):
+        ns, h, hd, th, thd = motion(i)
+        bad = {'h': (value, hd, th, thd), 'hdot': (h, value, th, thd),
+               'theta': (h, hd, value, thd)}[field] if i == 1000 else (h, hd, th, thd)
+        events += core.add_plunge(ns, bad[0], bad[1]) + core.add_pitch(ns, bad[2], bad[3])
+        if i != 1000 or field == 'theta':
+            clean += ref.add_plunge(ns, h, hd)
+        if i != 1000 or field != 'theta':
+            clean += ref.add_pitch(ns, th, thd)
+    faults = [e for e in events if isinstance(e, Fault) and 'implausible' in e.key]
+    joint = 'pitch' if field == 'theta' else 'plunge'
+    what = 'velocity' if field == 'hdot' else 'position'
+    assert [f.key for f in faults] == [f'{joint}.{what}.implausible']
+    assert f'{joint}.{what} = {value:.6g}' in faults[0].message
+    assert 'allowed [' in faults[0].message and core.rejected_samples == 1
+
+    def outputs(evs):
+        return ([e for e in evs if isinstance(e, (SampleForce, StrokeMean))],
+                [(e.stamp_ns, e.update.kinematics) for e in evs if isinstance(e, UpdateApplied)])
+    assert outputs(events) == outputs(clean)
+    limit = cfg.envelope.force
+    assert all(abs(c) <= limit for e in events if isinstance(e, SampleForce) for c in e.force)
+    assert core.active.source == 'identified'
+
+
+def test_core_an_implausible_wrench_is_not_published():
+    """A tight envelope (factor 2) and a plunge rate near its limit: the model's force
+    exceeds F² ρ v² c b / 2, so that wrench is withheld with a fault, never published."""
+    cfg = EstimatorConfig(plausibility_factor=2.0)
+    core = EstimatorCore(cfg)
+    env = cfg.envelope
+    events = []
+    for i in range(200):
+        ns = T0_NS + i * PERIOD_NS
+        events += core.add_plunge(ns, 0.0, -0.95 * env.plunge_rate) + core.add_pitch(
+            ns, 0.2, 0.0)
+    faults = [e for e in events if isinstance(e, Fault) and e.key == 'wrench.implausible']
+    assert faults and core.implausible_wrenches == len(faults)
+    assert 'not published' in faults[0].message and 'allowed finite and within' in \
+        faults[0].message
+    assert all(abs(c) <= env.force for e in events if isinstance(e, SampleForce)
+               for c in e.force)

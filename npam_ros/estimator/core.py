@@ -93,6 +93,11 @@ class EstimatorCore:
         default: ``submit``); the node gives them a worker of their own.
         """
         self.config = config.validate()
+        self._envelope = self.config.envelope
+        self.rejected_samples = 0
+        """Samples dropped as non-finite or outside the plausibility envelope."""
+        self.implausible_wrenches = 0
+        """Samples whose wrench was not published: non-finite or beyond the envelope."""
         self._submit = submit
         self._table_submit = table_submit or submit
         self._tables: Dict[tuple, Union[VortexTable, str]] = {}
@@ -140,6 +145,7 @@ class EstimatorCore:
         config = config.validate()
         old = self.config
         self.config = config
+        self._envelope = config.envelope
         if config.pairing_tolerance != old.pairing_tolerance:
             self.pairer.tolerance_ns = int(round(config.pairing_tolerance * 1e9))
         self.detector.hysteresis = config.reversal_hysteresis
@@ -170,23 +176,42 @@ class EstimatorCore:
         return cfg.u_inf, 'parameter'
 
     # ------------------------------------------------------------------ inputs
-    def _check(self, joint: str, position, velocity) -> Optional[Fault]:
-        for fname, v in (('position', position), ('velocity', velocity)):
+    def _check(self, joint: str, position, velocity, limits, units) -> Optional[Fault]:
+        for fname, v, limit, unit in (('position', position, limits[0], units[0]),
+                                      ('velocity', velocity, limits[1], units[1])):
             if not math.isfinite(v):
+                self.rejected_samples += 1
                 return Fault(f'{joint}.{fname}', f'{joint}.{fname} = {v!r} is invalid: '
                              'allowed a finite number; sample dropped')
+            if abs(v) > limit:
+                self.rejected_samples += 1
+                return Fault(f'{joint}.{fname}.implausible', (
+                    f'{joint}.{fname} = {v:.6g} {unit} is invalid: allowed [{-limit:.6g}, '
+                    f'{limit:.6g}] {unit} (plausibility_factor = '
+                    f'{self.config.plausibility_factor:g} x the configured scale); sample '
+                    'dropped'))
         return None
+
+    def _check_plunge(self, h: float, hdot: float) -> Optional[Fault]:
+        env = self._envelope
+        return self._check(self.config.plunge_joint, h, hdot, (env.plunge, env.plunge_rate),
+                           ('m', 'm/s'))
+
+    def _check_pitch(self, theta: float, thetadot: float) -> Optional[Fault]:
+        env = self._envelope
+        return self._check(self.config.pitch_joint, theta, thetadot,
+                           (env.pitch, env.pitch_rate), ('rad', 'rad/s'))
 
     def add_plunge(self, stamp_ns: int, h: float, hdot: float) -> List[Event]:
         """A plunge sample: stamp [ns], h [m] (up +), ḣ [m/s]."""
-        bad = self._check(self.config.plunge_joint, h, hdot)
+        bad = self._check_plunge(h, hdot)
         if bad:
             return [bad]
         return self._paired(self.pairer.add_plunge(stamp_ns, h, hdot), 'plunge', stamp_ns)
 
     def add_pitch(self, stamp_ns: int, theta: float, thetadot: float) -> List[Event]:
         """A pitch sample: stamp [ns], θ [rad] (nose up +), θ̇ [rad/s]."""
-        bad = self._check(self.config.pitch_joint, theta, thetadot)
+        bad = self._check_pitch(theta, thetadot)
         if bad:
             return [bad]
         return self._paired(self.pairer.add_pitch(stamp_ns, theta, thetadot), 'pitch', stamp_ns)
@@ -194,8 +219,7 @@ class EstimatorCore:
     def add_joints(self, stamp_ns: int, h: float, hdot: float, theta: float,
                    thetadot: float) -> List[Event]:
         """Both joints at one stamp (a ``joint_states`` message)."""
-        bad = (self._check(self.config.plunge_joint, h, hdot)
-               or self._check(self.config.pitch_joint, theta, thetadot))
+        bad = self._check_plunge(h, hdot) or self._check_pitch(theta, thetadot)
         if bad:
             return [bad]
         out = self._paired(self.pairer.add_pitch(stamp_ns, theta, thetadot), 'pitch', stamp_ns)
@@ -384,6 +408,17 @@ class EstimatorCore:
                 fx_hat, fz_hat = act.state.force_scalar(s.hdot / sc.u_inf, s.theta)
             unit = sc.force_unit
             force = to_wing_frame(fx_hat * unit, fz_hat * unit)
+            limit = self._envelope.force
+            if not (abs(force[0]) <= limit and abs(force[2]) <= limit):   # NaN fails too
+                self.implausible_wrenches += 1
+                events.append(Fault('wrench.implausible', (
+                    f'wrench force = ({force[0]:.6g}, {force[2]:.6g}) N at stamp {s.stamp_ns} '
+                    f'ns is invalid: allowed finite and within +-{limit:.6g} N '
+                    f'(plausibility_factor = {self.config.plausibility_factor:g} x the '
+                    'configured scale); not published')))
+                act = None
+                self._edge = None
+        if act is not None:
             events.append(SampleForce(s.stamp_ns, force))
             edge = self._edge
             if edge is not None:

@@ -37,6 +37,21 @@ UPDATE_WORKERS = ('process', 'thread', 'inline')
 UPDATE_AT = ('next_stroke', 'delay')
 
 
+@dataclass(frozen=True)
+class Envelope:
+    """Largest plausible magnitudes (``EstimatorConfig.envelope``).
+
+    ``plunge`` [m], ``plunge_rate`` [m/s], ``pitch`` [rad], ``pitch_rate``
+    [rad/s] of a sample, and ``force`` [N], the wrench's force magnitude.
+    """
+
+    plunge: float
+    plunge_rate: float
+    pitch: float
+    pitch_rate: float
+    force: float
+
+
 class ParameterError(InvalidValue):
     """A parameter value (or a set of them) the estimator rejects; ``field`` is its name."""
 
@@ -130,6 +145,12 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
               'at which the new update is applied', 0.0, 10.0, unit='s'),
     ParamSpec('max_rel_rms', 0.1, 'largest normalised residual RMS of a valid '
               'identification', 1e-9, 10.0),
+    ParamSpec('plausibility_factor', 20.0, 'the plausibility envelope, in multiples of the '
+              'configured scale: a sample with |h| > F max(nominal_h0, chord), |hdot| > F v, '
+              '|theta| > pi or |thetadot| > F (2 pi nominal_frequency nominal_theta0 + v / '
+              'chord) is rejected, and a wrench beyond F^2 rho v^2 chord span / 2 is not '
+              'published (v = u_inf + 2 pi nominal_frequency nominal_h0, the nominal peak air '
+              'speed)', 2.0, 1e6),
     ParamSpec('frame_id', 'wing', 'frame_id of the published wrenches (REP-103: x forward, '
               'y left, z up)'),
     ParamSpec('plunge_joint', 'plunge', 'joint name of the plunge (prismatic, up +) in '
@@ -309,6 +330,17 @@ class _ConfigMethods:
         """Kinematics used before the first complete period."""
         return KinematicsSI(self.nominal_h0, self.nominal_frequency, self.nominal_theta_m,
                             self.nominal_theta0, self.nominal_phi, self.beta)
+
+    @property
+    def envelope(self) -> 'Envelope':
+        """The plausibility limits of samples and wrenches (see ``plausibility_factor``)."""
+        f, v = self.plausibility_factor, self.u_inf + 2.0 * math.pi * self.nominal_frequency \
+            * self.nominal_h0
+        return Envelope(plunge=f * max(self.nominal_h0, self.chord), plunge_rate=f * v,
+                        pitch=math.pi,
+                        pitch_rate=f * (2.0 * math.pi * self.nominal_frequency
+                                        * self.nominal_theta0 + v / self.chord),
+                        force=f * f * 0.5 * self.rho * v * v * self.chord * self.span)
 
     def explicit_coefficients(self) -> Coefficients:
         """The explicit constants as :class:`Coefficients`."""
