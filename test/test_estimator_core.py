@@ -120,12 +120,44 @@ def test_stroke_means_updates_and_identified_kinematics(update_at):
 
 
 def test_worker_thread_gives_the_same_outputs_as_inline():
+    """Updates computed in time (the worker idle every 20 ms of samples, as at 1 kHz)."""
     inline = feed(EstimatorCore(EstimatorConfig()), 800)
     with ThreadPoolExecutor(1) as pool:
-        threaded = feed(EstimatorCore(EstimatorConfig(), pool.submit), 800)
+        core, threaded = EstimatorCore(EstimatorConfig(), pool.submit), []
+        for start in range(0, 800, 20):
+            threaded += feed(core, 20, start=start)
+            pool.submit(int).result()           # what 20 ms of real time gives the worker
     a = [(e.stamp_ns, e.force) for e in inline if isinstance(e, (SampleForce, StrokeMean))]
     b = [(e.stamp_ns, e.force) for e in threaded if isinstance(e, (SampleForce, StrokeMean))]
     assert a == b and len(a) > 800
+    assert core.late_updates == 0
+
+
+def test_a_stalled_worker_never_stalls_the_samples():
+    """The worker stops: every sample still gets its wrench from the update in use, the
+    late update and the skipped ones are faults; once it runs again the late update is
+    applied at the next sample and updates resume."""
+    held = []
+
+    def stalled(fn, *args):
+        fut = Future()
+        held.append((fut, fn, args))
+        return fut
+    core = EstimatorCore(EstimatorConfig(), stalled)
+    events = feed(core, 1600)
+    forces = [e for e in events if isinstance(e, SampleForce)]
+    assert len(forces) == 1600 and core.active.source == 'nominal'
+    keys = [e.key for e in events if isinstance(e, Fault)]
+    assert keys.count('update.late') == 1 and keys.count('update.skipped') >= 6
+    assert len(held) == 1 and core.late_updates == 1
+    fut, fn, args = held[0]
+    fut.set_result(fn(*args))                   # the worker comes back
+    more = feed(core, 10, start=1600)
+    applied = [e for e in more if isinstance(e, UpdateApplied)]
+    assert len(applied) == 1 and applied[0].stamp_ns == T0_NS + 1600 * 1_000_000
+    assert applied[0].update.source == 'identified'
+    feed(core, 400, start=1610)
+    assert len(held) == 2                       # a new request once the worker is free
 
 
 def test_option1_reproduces_the_input_mean_thrust():

@@ -18,17 +18,22 @@ Update timing (deterministic).  An update requested at the stroke end with
 stamp ``t_e`` takes effect at the next stroke end (``update_at =
 next_stroke``, the default: the worker has a whole stroke to compute it), or
 at the first paired sample with stamp ``≥ t_e + update_delay``
-(``update_at = delay``); never at the stroke-end sample itself.  If it is
-not computed by then, the core waits for it (counted in ``late_updates``).
-So the force of every sample is a function of the sample stream and the
+(``update_at = delay``); never at the stroke-end sample itself.  So the
+force of every sample is a function of the sample stream and the
 configuration only, whether updates run inline or in a worker thread or
-process, and an offline run reproduces it exactly.
+process, and an offline run reproduces it exactly — as long as each update
+is computed in time.  The sample path never waits: an update not computed
+by its apply point is late (an ``update.late`` fault, counted in
+``late_updates``); the update in use goes on, the late one is applied at the
+first sample after it completes, and no new one is requested while it runs
+(``update.skipped``).  A worker that died (``update.worker``, ERROR) is the
+adapter's to replace (:meth:`EstimatorCore.set_submit`).
 """
 
 from __future__ import annotations
 
 from collections import deque
-from concurrent.futures import Future
+from concurrent.futures import BrokenExecutor, Future
 from dataclasses import dataclass, replace
 import math
 import time
@@ -38,7 +43,8 @@ import numpy as np
 
 from npam_ros.core.conventions import to_wing_frame
 from npam_ros.core.validation import interval, InvalidValue
-from npam_ros.estimator.events import Event, Fault, SampleForce, StrokeMean, UpdateApplied
+from npam_ros.estimator.events import Event, Fault, SampleForce, StrokeMean, UpdateApplied, \
+    WORKER_FAULT
 from npam_ros.estimator.parameters import EstimatorConfig, SPECS
 from npam_ros.estimator.streams import Pairer, PairedSample, StampOutlier, StreamsRestarted, \
     StrokeDetector
@@ -113,6 +119,8 @@ class EstimatorCore:
         self._stroke_t0: Optional[int] = None   # stamp the stroke's integral starts at
         self.strokes = 0
         self.late_updates = 0
+        self.skipped_updates = 0
+        self._late: Optional[Tuple[int, Future]] = None   # (stroke-end stamp, future) past due
         self._last_stamp: Optional[int] = None
         self._prev_stamp: Dict[str, Optional[int]] = {'plunge': None, 'pitch': None}
         self._sample_dt: Dict[str, Optional[float]] = {'plunge': None, 'pitch': None}
@@ -123,6 +131,7 @@ class EstimatorCore:
         self._unpaired_seen = 0
         self.u_inf_topic: Optional[Tuple[float, float]] = None  # (value, receipt time)
         self._pending: Optional[Tuple[int, Future]] = None
+        self._requested_ns = 0
         self.update = compute_update(self.config, self.config.nominal_kinematics, 'nominal')
         early: List[Event] = []
         if self.update.state is not None and self.update.table is not None:
@@ -233,7 +242,8 @@ class EstimatorCore:
                 out.append(Fault('stamp.reset', ev.message))
                 if self._pending is not None:  # its apply stamp may never come again
                     fut, self._pending = self._pending[1], None
-                    out.extend(self._collect(fut, samples[0].stamp_ns if samples else 0))
+                    out.extend(self._due(self._requested_ns, fut,
+                                         samples[0].stamp_ns if samples else 0))
                 self._reset_strokes()
                 self._prev_stamp = {'plunge': None, 'pitch': None}
                 self._silent = {'plunge': False, 'pitch': False}
@@ -375,22 +385,49 @@ class EstimatorCore:
         return events
 
     def _collect(self, fut: Future, stamp_ns: int) -> List[Event]:
-        """Install the result of a submitted update; a crash of it is a Fault."""
+        """Install the result of a finished update; a crash of it is a Fault."""
         try:
-            upd = fut.result()
-        except Exception as exc:  # noqa: B902 - e.g. a broken worker process
+            upd = fut.result(timeout=0)
+        except BrokenExecutor as exc:
+            return [Fault(WORKER_FAULT, f'update worker died: {type(exc).__name__}: {exc}; '
+                          'keeping the previous update until a new worker runs', 'ERROR')]
+        except Exception as exc:  # noqa: B902 - the update's own failure
             return [Fault('model', f'update failed: {type(exc).__name__}: {exc}; keeping the '
                           'previous update', 'ERROR')]
         return self._install(upd, stamp_ns)
 
+    def _due(self, requested_ns: int, fut: Future, stamp_ns: int) -> List[Event]:
+        """An update reached its apply point: install it if computed, else it is late."""
+        if fut.done():
+            return self._collect(fut, stamp_ns)
+        self.late_updates += 1
+        self._late = (requested_ns, fut)
+        return [Fault('update.late', (
+            f'update requested at the stroke end stamp = {requested_ns} ns is late: not '
+            f'computed by its apply stamp = {stamp_ns} ns (allowed: computed by '
+            f'update_at = {self.config.update_at}); estimating with the update in use until '
+            f'it is (late updates: {self.late_updates})'))]
+
+    def set_submit(self, submit: Callable[..., Future],
+                   table_submit: Optional[Callable[..., Future]] = None) -> None:
+        """Run updates (and tables) with new workers, e.g. after one died.
+
+        A pending or late update of the old worker is given up.
+        """
+        self._submit = submit
+        self._table_submit = table_submit or submit
+        self._pending = self._late = None
+        if self._table_pending is not None and not self._table_pending[1].done():
+            self._table_pending = None
+
     def _sample(self, s: PairedSample) -> List[Event]:
         events: List[Event] = []
-        if self._pending is not None and s.stamp_ns >= self._pending[0]:
-            fut = self._pending[1]
-            self._pending = None
-            if not fut.done():  # the sample path waits for it: worth knowing
-                self.late_updates += 1
+        if self._late is not None and self._late[1].done():    # a late update arrived
+            fut, self._late = self._late[1], None
             events.extend(self._collect(fut, s.stamp_ns))
+        if self._pending is not None and s.stamp_ns >= self._pending[0]:
+            (_, fut), self._pending = self._pending, None
+            events.extend(self._due(self._requested_ns, fut, s.stamp_ns))
         last, self._last_stamp = self._last_stamp, s.stamp_ns
         if last is not None and s.stamp_ns - last > MAX_GAP_NS and self._current:
             events.append(Fault('stamp.gap', f'paired stamp = {s.stamp_ns} ns jumped forward by '
@@ -498,16 +535,28 @@ class EstimatorCore:
         self._no_reversal_warned = False
         if len(self._strokes) == 2:
             if self._pending is not None:  # the previous stroke's update takes effect now
-                if not self._pending[1].done():
-                    self.late_updates += 1
-                events.extend(self._collect(self._pending[1], stamp_ns))
-                self._pending = None
+                (_, fut), self._pending = self._pending, None
+                events.extend(self._due(self._requested_ns, fut, stamp_ns))
+            if self._late is not None:     # the worker is still on an older one
+                self.skipped_updates += 1
+                events.append(Fault('update.skipped', (
+                    f'update at the stroke end stamp = {stamp_ns} ns skipped: the worker is '
+                    f'still computing the one requested at {self._late[0]} ns (allowed: one '
+                    f'update at a time; skipped: {self.skipped_updates})')))
+                return events
             window = stroke_window(self._strokes[0] + self._strokes[1])
             fallback = (self._active.kinematics if self._active is not None
                         else self.config.nominal_kinematics)
-            fut = self._submit(identify_and_update, self.config, window, stamp_ns,
-                               self.current_u_inf()[0] if self.config.u_inf_source == 'topic'
-                               else None, fallback)
+            try:
+                fut = self._submit(identify_and_update, self.config, window, stamp_ns,
+                                   self.current_u_inf()[0] if self.config.u_inf_source == 'topic'
+                                   else None, fallback)
+            except BrokenExecutor as exc:
+                events.append(Fault(WORKER_FAULT, f'update worker died: {type(exc).__name__}: '
+                                    f'{exc}; keeping the update in use until a new worker runs',
+                                    'ERROR'))
+                return events
+            self._requested_ns = stamp_ns
             if self.config.update_at == 'delay':
                 delay = max(int(round(self.config.update_delay * 1e9)), 1)
                 self._pending = (stamp_ns + delay, fut)

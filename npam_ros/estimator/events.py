@@ -51,6 +51,10 @@ class UpdateApplied:
     update: 'ModelUpdate'
 
 
+WORKER_FAULT = 'update.worker'
+"""Key of the fault that says the update worker died (the adapter replaces it)."""
+
+
 @dataclass(frozen=True)
 class Fault:
     """A rejected input or a failed step.
