@@ -150,19 +150,36 @@ class EstimatorCore:
         return self._active
 
     def set_config(self, config: EstimatorConfig) -> List[Event]:
-        """Adopt a validated configuration; recompute the update at once."""
+        """Adopt a validated configuration; recompute the update at once.
+
+        :meth:`prepare_config` then :meth:`adopt_config`; an adapter that must
+        not hold its sample path while the update computes calls the two
+        apart (the first outside its lock).
+        """
+        return self.adopt_config(*self.prepare_config(config))
+
+    def prepare_config(self, config: EstimatorConfig) -> Tuple[EstimatorConfig, ModelUpdate]:
+        """Validate ``config`` and compute its update; changes nothing in the core.
+
+        The update keeps the kinematics in use (source ``reconfigured``), or
+        the nominal ones before any identification.
+        """
         config = config.validate()
+        act = self._active
+        if act is not None and act.source != 'nominal':
+            kin, source = act.kinematics, 'reconfigured'
+        else:
+            kin, source = config.nominal_kinematics, 'nominal'
+        return config, compute_update(config, kin, source, self._u_inf(config)[0])
+
+    def adopt_config(self, config: EstimatorConfig, upd: ModelUpdate) -> List[Event]:
+        """Take a configuration and its update from :meth:`prepare_config` (cheap)."""
         old = self.config
         self.config = config
         self._envelope = config.envelope
         if config.pairing_tolerance != old.pairing_tolerance:
             self.pairer.tolerance_ns = int(round(config.pairing_tolerance * 1e9))
         self.detector.hysteresis = config.reversal_hysteresis
-        if self._active is not None and self._active.source != 'nominal':
-            kin, source = self._active.kinematics, 'reconfigured'
-        else:
-            kin, source = config.nominal_kinematics, 'nominal'
-        upd = compute_update(config, kin, source, self.current_u_inf()[0])
         return self._install(upd, self.history[-1][0] if self.history else 0)
 
     def set_u_inf(self, value: float) -> List[Event]:
@@ -176,7 +193,9 @@ class EstimatorCore:
 
     def current_u_inf(self) -> Tuple[float, str]:
         """U∞ [m/s] to use for the next update and where it came from."""
-        cfg = self.config
+        return self._u_inf(self.config)
+
+    def _u_inf(self, cfg: EstimatorConfig) -> Tuple[float, str]:
         if cfg.u_inf_source == 'topic':
             if self.u_inf_topic is not None and \
                     self._clock() - self.u_inf_topic[1] <= cfg.u_inf_timeout:
