@@ -316,12 +316,14 @@ def test_pause_and_one_stream_stopping_then_estimates_resume():
     forces = [e for e in events if isinstance(e, SampleForce)]
     assert len(forces) == 1200
     faults = [e for e in events if isinstance(e, Fault)]
-    assert [e.key for e in faults] == ['pairing', 'stamp.gap']
+    assert [e.key for e in faults] == ['plunge.dropout', 'pairing', 'pitch.dropout', 'stamp.gap']
+    # the pause counts as lost samples of both streams (stamps at the stream's cadence)
+    assert core.lost == {'plunge': 5000, 'pitch': 5400}
+    assert '5000 sample(s) lost' in faults[0].message
     # the 400 plunge samples that waited for pitch are dropped as unpaired, and said so
-    assert faults[0].message.startswith('400 plunge sample(s) unpaired (total 400): no pitch '
+    assert faults[1].message.startswith('400 plunge sample(s) unpaired (total 400): no pitch '
                                         'sample within pairing_tolerance = 0.002 s')
-    gap = faults[1:]
-    assert 'jumped forward by 5.401 s: allowed <= 1 s' in gap[0].message
+    assert 'jumped forward by 5.401 s: allowed <= 1 s' in faults[3].message
     ups = [e.update for e in events if isinstance(e, UpdateApplied)]
     assert ups and ups[-1].source == 'identified'
     assert ups[-1].kinematics.frequency == pytest.approx(3.74, rel=1e-6)
@@ -420,3 +422,28 @@ def test_a_dropout_mid_stroke_is_bridged_in_time_and_flagged(gap_ms, start):
         assert g.force[2] == pytest.approx(want.force[2], rel=0.04)
     faults = [e for e in events if isinstance(e, Fault) and e.key == 'stroke.gap']
     assert len(faults) == 1 and f'gap = {gap_ms + 1} ms' in faults[0].message
+
+
+def test_health_names_a_stream_never_seen_silence_and_state_without_wrenches():
+    """The core's health: WARN for a stream never seen or silent past the timeout, ERROR
+    when state arrives but no wrench comes (here: no update can be computed)."""
+    now = [0.0]
+    core = EstimatorCore(EstimatorConfig(), clock=lambda: now[0])
+    assert core.health(1.0) == ('OK', [])
+    now[0] = 1.5
+    level, problems = core.health(1.0)
+    assert level == 'WARN' and len(problems) == 2 and 'plunge stream never received' in \
+        problems[0]
+    for i in range(1000):                        # pitch only: no pairs, no wrenches
+        now[0] = 1.5 + i * 1e-3
+        core.add_pitch(T0_NS + i * 1_000_000, 0.1, 0.0)
+    now[0] = 2.6
+    level, problems = core.health(1.0)
+    assert level == 'ERROR' and any('never received' in p for p in problems)
+    assert any('state arrives but no wrench for 2.6 s' in p for p in problems)
+    feed(core, 500, start=1000)                  # both streams: wrenches again
+    level, problems = core.health(1.0)
+    assert level == 'OK' and core.samples_without_wrench == 0
+    now[0] = 5.0                                 # everything stops
+    level, problems = core.health(1.0)
+    assert level == 'WARN' and all('silent for 2.4 s' in p for p in problems)

@@ -100,6 +100,12 @@ class EstimatorCore:
         """
         self.config = config.validate()
         self._envelope = self.config.envelope
+        self.received = {'plunge': 0, 'pitch': 0}
+        """State samples that arrived, per stream (whatever became of them)."""
+        self.wrenches = 0
+        """Wrenches produced (one per estimated plunge sample)."""
+        self._seen: Dict[str, Optional[float]] = {'plunge': None, 'pitch': None}
+        self._last_wrench: Optional[float] = None
         self.rejected_samples = 0
         """Samples dropped as non-finite or outside the plausibility envelope."""
         self.implausible_wrenches = 0
@@ -109,6 +115,7 @@ class EstimatorCore:
         self._tables: Dict[tuple, Union[VortexTable, str]] = {}
         self._table_pending: Optional[Tuple[tuple, Future]] = None
         self._clock = clock
+        self._started = clock()
         self.pairer = Pairer(int(round(config.pairing_tolerance * 1e9)))
         self.detector = StrokeDetector(config.reversal_hysteresis)
         self._strokes: Deque[List[Tuple[int, float, float, float, float]]] = deque(maxlen=2)
@@ -203,6 +210,45 @@ class EstimatorCore:
             return cfg.u_inf, 'parameter (u_inf topic silent)'
         return cfg.u_inf, 'parameter'
 
+    @property
+    def samples_without_wrench(self) -> int:
+        """Plunge samples that arrived and got no wrench (yet: a few wait for their pitch)."""
+        return self.received['plunge'] - self.wrenches
+
+    def health(self, timeout: float) -> Tuple[str, List[str]]:
+        """``(level, problems)`` of the inputs and outputs now (``OK`` / ``WARN`` / ``ERROR``).
+
+        WARN when a stream was never seen, or has been silent, for more than
+        ``timeout`` [s]; ERROR when state arrives but no wrench was produced
+        for more than ``timeout``, or no update is in use.
+        """
+        now, level, problems = self._clock(), 'OK', []
+        arriving = False
+        for stream, seen in self._seen.items():
+            if seen is None:
+                if now - self._started > timeout:
+                    level = 'WARN'
+                    problems.append(f'{stream} stream never received in {now - self._started:.3g}'
+                                    f' s: allowed silent <= {timeout:g} s; no estimates')
+            elif now - seen > timeout:
+                level = 'WARN'
+                problems.append(f'{stream} stream silent for {now - seen:.3g} s: allowed <= '
+                                f'{timeout:g} s')
+            else:
+                arriving = True
+        quiet = self._last_wrench is None or now - self._last_wrench > timeout
+        if arriving and quiet and now - self._started > timeout:
+            level = 'ERROR'
+            since = (now - self._last_wrench if self._last_wrench is not None
+                     else now - self._started)
+            problems.append(f'state arrives but no wrench for {since:.3g} s: allowed <= '
+                            f'{timeout:g} s ({self.samples_without_wrench} plunge samples '
+                            'without a wrench)')
+        if self._active is None:
+            level = 'ERROR'
+            problems.append('no model update in use: no estimates until one succeeds')
+        return level, problems
+
     # ------------------------------------------------------------------ inputs
     def _check(self, joint: str, position, velocity, limits, units) -> Optional[Fault]:
         for fname, v, limit, unit in (('position', position, limits[0], units[0]),
@@ -230,8 +276,13 @@ class EstimatorCore:
         return self._check(self.config.pitch_joint, theta, thetadot,
                            (env.pitch, env.pitch_rate), ('rad', 'rad/s'))
 
+    def _arrived(self, stream: str) -> None:
+        self.received[stream] += 1
+        self._seen[stream] = self._clock()
+
     def add_plunge(self, stamp_ns: int, h: float, hdot: float) -> List[Event]:
         """A plunge sample: stamp [ns], h [m] (up +), ḣ [m/s]."""
+        self._arrived('plunge')
         bad = self._check_plunge(h, hdot)
         if bad:
             return [bad]
@@ -239,6 +290,7 @@ class EstimatorCore:
 
     def add_pitch(self, stamp_ns: int, theta: float, thetadot: float) -> List[Event]:
         """A pitch sample: stamp [ns], θ [rad] (nose up +), θ̇ [rad/s]."""
+        self._arrived('pitch')
         bad = self._check_pitch(theta, thetadot)
         if bad:
             return [bad]
@@ -247,6 +299,8 @@ class EstimatorCore:
     def add_joints(self, stamp_ns: int, h: float, hdot: float, theta: float,
                    thetadot: float) -> List[Event]:
         """Both joints at one stamp (a ``joint_states`` message)."""
+        self._arrived('plunge')
+        self._arrived('pitch')
         bad = self._check_plunge(h, hdot) or self._check_pitch(theta, thetadot)
         if bad:
             return [bad]
@@ -285,7 +339,7 @@ class EstimatorCore:
                 self._sample_dt[stream] = float(dt)
             elif dt <= DROPOUT_FACTOR * period:  # the sample period, robust to stamp jitter
                 self._sample_dt[stream] = period + (dt - period) / PERIOD_AVERAGING
-            elif dt <= MAX_GAP_NS:
+            else:                                # a dropout, or a pause (> 1 s)
                 n = max(int(round(dt / period)) - 1, 1)
                 self.lost[stream] += n
                 out.append(Fault(f'{stream}.dropout', f'{stream} stamp gap = {dt * 1e-6:.6g} ms '
@@ -476,6 +530,8 @@ class EstimatorCore:
                 self._edge = None
         if act is not None:
             events.append(SampleForce(s.stamp_ns, force))
+            self.wrenches += 1
+            self._last_wrench = self._clock()
             edge = self._edge
             if edge is not None:
                 dt = s.stamp_ns - edge[0]
