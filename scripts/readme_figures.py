@@ -15,7 +15,9 @@ a marker differs from the figure.
   ``--replays`` they are run again, otherwise taken from
   ``docs/readme_figures.json``.  They do not depend on timing: the replay
   publishes reliably and waits for its subscribers, the estimator's output is
-  a function of the samples alone, and the vortex runs are given the bag's
+  a function of the samples alone as long as each update is computed in the
+  stroke it has (a run with a late one is refused), and the vortex runs are
+  given the bag's
   kinematics as nominal, so the table is ready before the first sample (the
   demo's ``models.png`` becomes ``docs/img/demo_1003.png``).  The
   one figure that does depend on timing (the vortex model on a bag of other
@@ -120,6 +122,13 @@ def _npam(args: List[str], out: Path, domain: int) -> dict:
     return json.loads(p.stdout)
 
 
+def _on_time(name: str, update: dict) -> None:
+    """Refuse a run whose estimator computed an update late: its figure depends on timing."""
+    if update.get('late_updates', '0') != '0':
+        raise RuntimeError(f'{name}: {update["late_updates"]} update(s) computed late (the '
+                           'machine is too busy): run again on a quieter one')
+
+
 def _eps(comparison: dict) -> str:
     return _pair(comparison['ct']['eps_avg'], comparison['cz']['eps_avg'])
 
@@ -137,12 +146,15 @@ def replay_figures(work: Path, domain: int, figure: Optional[Path] = None) -> Di
     d = _npam(REPLAYS['demo'], work / 'demo', domain)
     if figure is not None:
         shutil.copyfile(work / 'demo' / 'models.png', figure)
+    _on_time('demo', d['last_update'])
     out['demo_npam'] = _eps(d['comparison'])
     for model, o in d['other_models'].items():
+        _on_time(f'demo, model {model}', o['last_update'])
         out[f'demo_{model}'] = _eps(o['comparison'])
     out['demo_messages'] = f'{d["recorded_messages"]["/dns/wrench"]}'
     for name in ('k08_extended', 'k08_vortex'):
         r = _npam(REPLAYS[name], work / name, domain)
+        _on_time(name, r['last_update'])
         out[name] = _eps(r['comparison'])
         out[f'{name}_k'] = f'{float(r["last_update"]["k"]):.3f}'
     return out

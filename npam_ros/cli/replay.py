@@ -73,6 +73,7 @@ def _pipeline_report(run: PipelineRun, cmps: Dict[str, ReplayComparison], args,
     if others:
         d['other_models'] = {e.model: {
             'topic': e.wrench_topic, 'wrench_messages': e.wrench_count,
+            'last_update': e.last_update,
             'comparison': (cmps[e.model].comparison.as_dict()
                            if cmps[e.model].comparison is not None else None)}
             for e in others}

@@ -50,6 +50,11 @@ from npam_ros.estimator.parameters import check_overrides, EstimatorConfig, MODE
 from npam_ros.io.bag import BagReader
 from npam_ros.ros.command_line import params_files_error, rcl_error_line
 
+QUEUE_DEPTH = 5000
+"""History depth of the replay's publishers and the estimators' state subscriptions.
+
+The most samples a Fast DDS reader queue holds here; 5 s at 1 kHz.
+"""
 OUTPUT_TOPICS = ('/wrench', '/stroke_wrench', '/diagnostics')
 STATE_TOPICS = ('/plunge_state', '/pitch_state')
 
@@ -310,16 +315,26 @@ class _Probe:
 
 
 def last_update(recorded: Path, topic: str) -> Dict[str, str]:
-    """Key/values of the last ``estimator: update`` status on ``topic`` of a recording."""
+    """Key/values of the last ``estimator: update`` status on ``topic`` of a recording.
+
+    ``late_updates`` is the most any status of the estimator reported: updates
+    not computed by the sample they were due at (a loaded machine), after
+    which the estimate is no longer the offline one of the same samples.
+    """
     from npam_ros.ros.rosbag import BagReader as RosBagReader   # rclpy messages
     reader = RosBagReader(recorded)
     if topic not in reader.topics:
         return {}
     kv: Dict[str, str] = {}
+    late = 0
     for m in reader.messages([topic]):
         for st in m.msg.status:
+            values = {v.key: v.value for v in st.values}
+            late = max(late, int(values.get('late_updates', 0) or 0))
             if st.name == 'estimator: update':
-                kv = {v.key: v.value for v in st.values}
+                kv = values
+    if kv:
+        kv['late_updates'] = str(late)
     return kv
 
 
@@ -351,9 +366,12 @@ def run_pipeline(bag, out_dir, params_file: Optional[str] = None, rate: float = 
     env = ros_env(domain_id)
     params_file = params_file or (str(config_file('estimator.yaml') or '') or None)
     # replay publishes reliably: a reliable reader makes the run lossless and so exactly
-    # reproducible under load (a best-effort one may drop samples when the CPU is busy)
+    # reproducible under load (a best-effort one may drop samples when the CPU is busy);
+    # keep-last histories as deep as DDS holds on both sides, so that an estimator seconds
+    # behind on a loaded machine still gets every sample (a bundled bag has at most 2828)
     ros_args = (['--params-file', str(params_file)] if params_file else []) + \
-        ['-p', 'qos_reliability:=reliable'] + list(estimator_args or [])
+        ['-p', 'qos_reliability:=reliable', '-p', f'qos_depth:={QUEUE_DEPTH}'] + \
+        list(estimator_args or [])
     config = check_estimator_configuration(ros_args, env)
     others = [m for m in dict.fromkeys(other_models) if m != config.model]
     for m in others:
@@ -404,7 +422,7 @@ def run_pipeline(bag, out_dir, params_file: Optional[str] = None, rate: float = 
                 [py, '-m', 'npam_ros.ros.replay', str(bag), '--rate', str(rate),
                  '--topics', *bag_topics,
                  '--wait-topics', *replay_wait_topics(bag_topics, len(estimators)),
-                 '--wait-timeout', str(timeout)],
+                 '--wait-timeout', str(timeout), '--qos-depth', str(QUEUE_DEPTH)],
                 env=env, stdout=replay_log, stderr=subprocess.STDOUT, timeout=timeout + 600)
         if replay.returncode != 0:
             last = _last_line(logs['replay'])
@@ -427,4 +445,8 @@ def run_pipeline(bag, out_dir, params_file: Optional[str] = None, rate: float = 
     run.wrench_count = estimators[0].wrench_count
     run.state_count = run.recorded_counts.get(state[0], 0)
     run.notes += [f'recording incomplete: {t}' for t in run.incomplete]
+    run.notes += [f'estimator {e.model}: {e.last_update["late_updates"]} update(s) computed '
+                  'late (a loaded machine): the estimate differs from an offline run of the '
+                  'same samples' for e in estimators
+                  if e.last_update.get('late_updates', '0') != '0']
     return run
