@@ -447,3 +447,17 @@ def test_health_names_a_stream_never_seen_silence_and_state_without_wrenches():
     now[0] = 5.0                                 # everything stops
     level, problems = core.health(1.0)
     assert level == 'WARN' and all('silent for 2.4 s' in p for p in problems)
+
+
+@pytest.mark.parametrize('name, value, reason', [
+    ('frame_id', 'w' * 100_000, 'frame_id = \'wwwwwwwwwwwwwwwwwwwwwwww\'… (100000 characters) is '
+                                'invalid: allowed at most 256 characters'),
+    ('frame_id', 'my wing', "frame_id = 'my wing' is invalid: allowed a non-empty name"),
+    ('plunge_joint', '', "plunge_joint = '' is invalid: allowed a non-empty name"),
+    ('extended_file', '/nonexistent.json', "extended_file = '/nonexistent.json' is invalid"),
+    ('vortex_file', '/nonexistent.json', "vortex_file = '/nonexistent.json' is invalid")])
+def test_strings_have_sane_limits_and_files_are_checked_when_set(name, value, reason):
+    """Whatever the model: a 100 000-character frame_id, a name with a space, a missing file."""
+    with pytest.raises(ValueError) as err:
+        EstimatorConfig().with_values({name: value})
+    assert str(err.value).startswith(reason) and err.value.field == name

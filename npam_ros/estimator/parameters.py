@@ -218,6 +218,12 @@ def unknown_parameter_reason(name: str) -> str:
             + (f' (did you mean {near}?)' if near else ''))
 
 
+MAX_STRING = 256
+"""Longest string parameter [characters] (a frame or joint name, a file path)."""
+NAME_PARAMETERS = ('frame_id', 'plunge_joint', 'pitch_joint')
+"""String parameters that are names: non-empty, printable, no spaces."""
+
+
 def check_parameter(name: str, value) -> Optional[str]:
     """Return ``None`` if ``value`` is allowed for parameter ``name``, else the reason."""
     spec = SPECS.get(name)
@@ -243,8 +249,14 @@ def check_parameter(name: str, value) -> Optional[str]:
         if not math.isfinite(float(value)) or not spec.low <= value <= spec.high:
             return (f'{name} = {_fmt(value)}{unit} is invalid: allowed '
                     f'{interval(spec.low, spec.high)}{unit}')
-    if name == 'frame_id' and not value.strip():
-        return "frame_id = '' is invalid: allowed a non-empty frame name"
+    if isinstance(value, str) and len(value) > MAX_STRING:
+        return (f'{name} = {value[:24]!r}… ({len(value)} characters) is invalid: allowed at '
+                f'most {MAX_STRING} characters')
+    bad_char = any(not c.isprintable() or c.isspace() for c in value) \
+        if isinstance(value, str) else False
+    if name in NAME_PARAMETERS and (not value.strip() or bad_char):
+        return (f'{name} = {value!r} is invalid: allowed a non-empty name of printable '
+                'characters without spaces')
     return None
 
 
@@ -290,13 +302,13 @@ class _ConfigMethods:
             except ValueError as exc:
                 raise ParameterError(getattr(exc, 'field', 'cl_pos'),
                                      f'explicit coefficients are invalid: {exc}') from None
-        if self.model in ('extended', 'vortex'):
+        if self.model in ('extended', 'vortex') or self.extended_file:  # a file set: checked
             try:
                 self.extended_model()
             except ValueError as exc:
                 raise ParameterError('extended_file', f'extended_file = {self.extended_file!r} '
                                      f'is invalid: {exc}') from None
-        if self.model == 'vortex':
+        if self.model == 'vortex' or self.vortex_file:
             try:
                 self.vortex_params()
             except ValueError as exc:
@@ -377,7 +389,8 @@ def parameter_table() -> List[str]:
         elif p.low is not None or p.high is not None:
             allowed = interval(p.low, p.high)
         else:
-            allowed = 'non-empty string' if p.name == 'frame_id' else 'string'
+            allowed = (f'name, ≤ {MAX_STRING} characters' if p.name in NAME_PARAMETERS
+                       else f'string, ≤ {MAX_STRING} characters')
         runtime = 'no (start-up)' if p.read_only else 'yes'
         lines.append(f'| `{p.name}` | {default} | {p.unit or "–"} | {allowed} | {runtime} | '
                      f'{p.description.replace("|", chr(92) + "|")} |')
