@@ -141,6 +141,7 @@ def test_bad_input_gives_one_clear_line_and_nonzero_exit(tmp_path):
         ([str(bag), '--wait-topics', '/plunge_state:0'], 2,
          "--wait-topics '/plunge_state:0' is invalid: allowed TOPIC or TOPIC:N with N >= 1"),
         ([str(bag), '--wait-topics', '/nope:1'], 2, "topic '/nope' not in bag"),
+        ([str(bag), '--bogus'], 2, 'npam-replay: error: unrecognized arguments: --bogus'),
     ]
     for args, rc, text in cases:
         proc = subprocess.run(REPLAY + args, env=ros_env(DOMAIN), capture_output=True,
@@ -148,6 +149,8 @@ def test_bad_input_gives_one_clear_line_and_nonzero_exit(tmp_path):
         assert proc.returncode == rc, (args, proc.stdout, proc.stderr)
         assert text in proc.stderr, (args, proc.stderr)
         assert 'Traceback' not in proc.stderr
+        if rc == 2:
+            assert proc.stderr.count('\n') == 1, proc.stderr   # one line, no usage block
 
 
 def test_replay_into_recorder_round_trip(tmp_path):

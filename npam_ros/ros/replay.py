@@ -48,9 +48,17 @@ def _positive_float(text: str) -> float:
     return value
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    """Argument errors in one line (``npam-replay: error: …``), exit status 2."""
+
+    def error(self, message: str):
+        """Print the one line and exit 2."""
+        self.exit(2, f'{self.prog}: error: {message} (see {self.prog} --help)\n')
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Command-line interface of ``npam-replay``."""
-    parser = argparse.ArgumentParser(
+    parser = _OneLineParser(
         prog='npam-replay', description='Publish the messages of an MCAP bag with their '
         'recorded timing and QoS.')
     parser.add_argument('bag', help='bag directory (rosbag2 layout) or .mcap file')
