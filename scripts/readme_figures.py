@@ -11,7 +11,7 @@ a marker differs from the figure.
   shipped vortex constants, so ``scripts/refresh_reports.sh`` runs this after
   them.
 * Replay figures come from ``npam demo`` and ``npam replay-test`` runs of the
-  bundled bags over loopback DDS (:data:`REPLAYS`, a few minutes); with
+  bundled bags over loopback DDS (:data:`REPLAYS`); with
   ``--replays`` they are run again, otherwise taken from
   ``docs/readme_figures.json``.  They do not depend on timing: the replay
   publishes reliably and waits for its subscribers, the estimator's output is
@@ -138,7 +138,7 @@ DEMO_FIGURE = REPO / 'docs' / 'img' / 'demo_1003.png'
 
 
 def replay_figures(work: Path, domain: int, figure: Optional[Path] = None) -> Dict[str, str]:
-    """Run :data:`REPLAYS` and read their figures (a few minutes, loopback DDS).
+    """Run :data:`REPLAYS` over loopback DDS and read their figures.
 
     With ``figure``, the demo's ``models.png`` is copied there.
     """
@@ -181,7 +181,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     """Command line (module docstring)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--replays', action='store_true',
-                        help='run the replay figures again (loopback DDS, a few minutes)')
+                        help='run the replay figures again (loopback DDS)')
     parser.add_argument('--check', action='store_true',
                         help='rewrite nothing; exit 1 if a marker differs from its figure')
     parser.add_argument('--domain-id', type=int,
