@@ -97,6 +97,10 @@
     # with update_at = delay: stamp delay after a stroke end at which the new update is applied
     #   [s]
     update_delay: 0.05
+    # longest wait of the sample path for an update not yet computed at its apply point; after
+    #   it the update is late (a fault), the update in use goes on and the late one applies
+    #   when it is computed [s]
+    update_timeout: 0.05
     # largest normalised residual RMS of a valid identification
     max_rel_rms: 0.1
     # the plausibility envelope, in multiples of the configured scale: a sample with |h| > F

@@ -22,8 +22,8 @@ at the first paired sample with stamp ``≥ t_e + update_delay``
 force of every sample is a function of the sample stream and the
 configuration only, whether updates run inline or in a worker thread or
 process, and an offline run reproduces it exactly — as long as each update
-is computed in time.  The sample path never waits: an update not computed
-by its apply point is late (an ``update.late`` fault, counted in
+is computed in time.  The sample path waits at most ``update_timeout``
+(50 ms) for one: an update not computed by then is late (an ``update.late`` fault, counted in
 ``late_updates``); the update in use goes on, the late one is applied at the
 first sample after it completes, and no new one is requested while it runs
 (``update.skipped``).  A worker that died (``update.worker``, ERROR) is the
@@ -470,7 +470,16 @@ class EstimatorCore:
         return self._install(upd, stamp_ns)
 
     def _due(self, requested_ns: int, fut: Future, stamp_ns: int) -> List[Event]:
-        """An update reached its apply point: install it if computed, else it is late."""
+        """An update reached its apply point: install it if computed, else it is late.
+
+        The sample path waits for it at most ``update_timeout`` (a busy machine
+        keeps the estimate reproducible; a stalled worker never holds it longer).
+        """
+        if not fut.done() and self.config.update_timeout > 0.0:
+            try:
+                fut.result(timeout=self.config.update_timeout)
+            except Exception:  # noqa: B902 - a timeout, or the failure _collect reports
+                pass
         if fut.done():
             return self._collect(fut, stamp_ns)
         self.late_updates += 1
