@@ -1,6 +1,6 @@
 """Choosing the vortex model's constant, the calibrations and the shipped file (vortex_fit)."""
 
-from dataclasses import replace
+from dataclasses import asdict, replace
 import json
 import math
 
@@ -11,7 +11,8 @@ from npam_ros.analysis.extended_fit import CaseScore, load_reference_cases
 from npam_ros.io.force_history import ForceHistory, write_force_history
 from npam_ros.core.kinematics import Kinematics
 from npam_ros.analysis.statistics import ErrorStats
-from npam_ros.models.vortex import BLASIUS, periodic_forces, simulate, VortexParams
+from npam_ros.models.vortex import (BLASIUS, periodic_forces, periodic_wrench, simulate,
+                                    VortexParams)
 from npam_ros.analysis.vortex_fit import (add_viscous, adopted, choose_lesp, chord_frame, DATA,
                                           disc_velocity, from_chord_frame, leave_one_out,
                                           load_cache, measured_friction, measured_kutta,
@@ -74,10 +75,14 @@ def test_viscous_parts_add_to_an_inviscid_run_exactly(tmp_path):
     cache = tmp_path / 'runs.npz'
     prm = replace(base, friction=1.5, suction=0.7)
     got = simulate_grid([case], [0.2], prm, cache=cache)[('1003', 0.2)]
-    t, fx, fz = periodic_forces(case.kin, prm, case.pivot)
+    t, fx, fz, m = periodic_wrench(case.kin, prm, case.pivot)
     np.testing.assert_allclose(got[0], t)
     np.testing.assert_allclose(got[1], fx, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(got[2], fz, rtol=1e-10, atol=1e-12)
+    # friction and lost suction act along the chord, through the pivot: the moment is the run's
+    np.testing.assert_allclose(got[3], m, rtol=1e-10, atol=1e-12)
+    t2, fx2, fz2 = periodic_forces(case.kin, prm, case.pivot)
+    np.testing.assert_array_equal(fx2, fx)
     stored = load_cache(cache)
     assert len(stored) == 1 and '"friction": 0.0' in next(iter(stored))
     save_cache(cache, stored)                        # a round trip keeps every array
@@ -190,7 +195,7 @@ def test_error_attribution_of_a_perfect_model_is_zero_and_the_friction_swap_is_t
     """A 'model' equal to the DNS has no error in any row; swapping in the resolved wall
     shear then only moves it by the difference between that shear and the model's friction."""
     case = next(c for c in load_reference_cases(DATA) if c.name == '1003')
-    runs = {'1003': (case.t, case.fx, case.fz)}
+    runs = {'1003': (case.t, case.fx, case.fz, case.m)}
     visc = viscous_cases(DATA / 'viscous', [case])
     assert set(visc) == {'1003'} and visc['1003'].fx.shape == case.fx.shape
     prm = load_constants()
@@ -276,12 +281,30 @@ def test_thickness_force_accounts_for_the_resolved_chordwise_pressure_force():
         assert np.corrcoef(term, err)[0, 1] > 0.6, c.name
 
 
-def test_cache_keys_name_the_thickness_revision_and_keep_flat_plate_keys():
-    """A flat-plate key is the parameters alone (runs stored before the term keep theirs);
-    a key with a thickness names the term's revision, so a code change cannot reuse it."""
-    from npam_ros.analysis.vortex_fit import run_key, THICKNESS_REVISION
+def test_cache_keys_name_the_thickness_and_moment_revisions():
+    """A key with a thickness names the term's revision, so a code change cannot reuse it;
+    every key names the moment revision, so a run stored without the moment is never served."""
+    from npam_ros.analysis.vortex_fit import MOMENT_REVISION, run_key, THICKNESS_REVISION
     flat = json.loads(run_key('1003', VortexParams()).split('|', 1)[1])
     assert 'thickness' not in flat and 'thickness_revision' not in flat
     thick = json.loads(run_key('1003', VortexParams(thickness=0.12)).split('|', 1)[1])
     assert thick['thickness'] == 0.12 and thick['thickness_revision'] == THICKNESS_REVISION
     assert run_key('1003', VortexParams(thickness=0.12)) != run_key('1003', VortexParams())
+    assert flat['moment_revision'] == thick['moment_revision'] == MOMENT_REVISION
+
+
+def test_a_cache_of_the_old_layout_serves_nothing(tmp_path):
+    """Runs stored before the moment (five arrays, keys without the moment revision) are
+    dropped on load, and the grid simulates the case again, with its moment."""
+    case = next(c for c in load_reference_cases(DATA) if c.name == '1003')
+    prm = VortexParams(steps_per_period=40, periods=2, lesp_crit=0.2)
+    cache = tmp_path / 'old.npz'
+    old = asdict(replace(prm, friction=0.0))
+    del old['thickness']                             # a flat-plate key of the old layout
+    old_key = '1003|' + json.dumps(old, sort_keys=True)
+    z = np.zeros(40)
+    np.savez_compressed(cache, keys=np.array([old_key]), t0=z, x0=z, z0=z, u0=z, v0=z)
+    assert load_cache(cache) == {}
+    run = simulate_grid([case], [0.2], prm, cache=cache)[('1003', 0.2)]
+    assert len(run) == 4 and np.abs(run[3]).max() > 0.0
+    assert len(load_cache(cache)) == 1

@@ -46,8 +46,9 @@ import numpy as np
 
 from npam_ros.analysis.dns_report import analyse_case, load_references
 from npam_ros.analysis.plotting import plot_ct_cz
-from npam_ros.analysis.statistics import compare_coefficients, ErrorStats
-from npam_ros.core.conventions import ForceCoefficients
+from npam_ros.analysis.statistics import (compare_coefficients, error_stats, ErrorStats,
+                                          interpolate_onto)
+from npam_ros.core.conventions import ForceCoefficients, moment_coefficient
 from npam_ros.core.kinematics import Kinematics
 from npam_ros.io.force_history import ForceHistory, phase_average, whole_periods
 from npam_ros.models.cases import nearest_case
@@ -70,7 +71,9 @@ class ReferenceCase(ForceCoefficients):
 
     ``fx, fz`` are F̂ = F/(ρ U∞² c); ``mean_forces`` (F̄x, F̄z) is what the
     fit computes the induced velocity from (default: the reference means);
-    ``pivot`` the pitch axis x_p/c of the simulation.
+    ``pivot`` the pitch axis x_p/c of the simulation; ``m`` the pitching
+    moment about it, ``M̂ = M/(ρ U∞² c²)``, nose up > 0 (None when the
+    history has none).
     """
 
     name: str
@@ -80,6 +83,12 @@ class ReferenceCase(ForceCoefficients):
     mean_forces: Optional[Tuple[float, float]] = None
     pivot: float = DEFAULT_PIVOT
     history: Optional[ForceHistory] = field(default=None, repr=False, compare=False)
+    m: Optional[np.ndarray] = field(default=None, repr=False, compare=False)
+
+    @property
+    def cm(self) -> Optional[np.ndarray]:
+        """``C_m = 2 M̂`` of the period, or None."""
+        return None if self.m is None else moment_coefficient(self.m)
 
     @property
     def n(self) -> int:
@@ -118,7 +127,7 @@ def reference_case(name: str, history: ForceHistory, pivot: float = DEFAULT_PIVO
     if n < 1:
         raise ValueError(f'case {name}: {m1 - m0} whole periods is invalid: allowed >= 1')
     one = phase_average(history, kin.period, n_bins=n_bins, n_periods=n)
-    return ReferenceCase(name, kin, one.fx_hat, one.fz_hat, None, pivot, history)
+    return ReferenceCase(name, kin, one.fx_hat, one.fz_hat, None, pivot, history, one.m_hat)
 
 
 def load_reference_cases(directory, pivot: Optional[float] = None,
@@ -274,19 +283,34 @@ def fit_constants(cases: Sequence[ReferenceCase], spec: ModelSpec) -> FitOutcome
 
 @dataclass(frozen=True)
 class CaseScore:
-    """Statistics of one model on one case (|model − reference| of Ct and Cz)."""
+    """Statistics of one model on one case (|model − reference| of Ct, Cz and, if scored, C_m).
+
+    ``cm`` and ``cm_model`` are None unless the model's moment and the
+    case's were both given to :func:`score`.
+    """
 
     ct: ErrorStats
     cz: ErrorStats
     ct_model: np.ndarray = field(repr=False)
     cz_model: np.ndarray = field(repr=False)
     note: str = ''
+    cm: Optional[ErrorStats] = None
+    cm_model: Optional[np.ndarray] = field(default=None, repr=False)
 
 
-def score(case: ReferenceCase, t, ct, cz, note: str = '') -> CaseScore:
-    """Compare a model's Ct, Cz (at times ``t``) with the case (thesis statistics)."""
+def score(case: ReferenceCase, t, ct, cz, note: str = '', cm=None) -> CaseScore:
+    """Compare a model's Ct, Cz (and C_m = 2 M̂, if given) at times ``t`` with the case.
+
+    Thesis statistics of ``|model − reference|``; the model is interpolated
+    periodically onto the case's phases.  ``cm`` is scored when the case
+    has a moment.
+    """
     comp = compare_coefficients(t, ct, cz, case.t, case.ct, case.cz, period=case.kin.period)
-    return CaseScore(comp.ct, comp.cz, comp.ct_model, comp.cz_model, note)
+    cm_stats = cm_on = None
+    if cm is not None and case.m is not None:
+        cm_on = interpolate_onto(t, cm, case.t, case.kin.period)
+        cm_stats = error_stats(cm_on, case.cm)
+    return CaseScore(comp.ct, comp.cz, comp.ct_model, comp.cz_model, note, cm_stats, cm_on)
 
 
 def predict_case(case: ReferenceCase, spec: ModelSpec, outcome: FitOutcome,

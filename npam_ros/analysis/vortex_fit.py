@@ -40,12 +40,14 @@ from npam_ros.analysis.extended_fit import (CaseScore, GOALS, leave_one_out as e
                                             spec_by_label)
 from npam_ros.analysis.plotting import plot_ct_cz
 from npam_ros.analysis.statistics import interpolate_onto
-from npam_ros.core.conventions import thrust_coefficient as ct_of, vertical_coefficient as cz_of
+from npam_ros.core.conventions import (moment_coefficient as cm_of, thrust_coefficient as ct_of,
+                                       vertical_coefficient as cz_of)
 from npam_ros.core.resources import REFERENCE_DIR
 from npam_ros.io.force_history import read_force_history, viscous_file
 from npam_ros.models.constants import load_extended, save_vortex
 from npam_ros.models.momentum import induced_velocity, MomentumDomainError
-from npam_ros.models.vortex import BLASIUS, chord_friction, phase_average, simulate, VortexParams
+from npam_ros.models.vortex import (BLASIUS, chord_friction, phase_average, phase_average_moment,
+                                    simulate, VortexParams)
 
 LESP_GRID = (0.1, 0.125, 0.15, 0.175, 0.2, 0.225, 0.25, 0.3, 0.4)
 """Candidate critical LESP values (Ramesh et al. 2014 report 0.05–0.3 for their airfoils)."""
@@ -113,52 +115,67 @@ THICKNESS_REVISION = 2
 2: closed trailing edge.
 
 Raise it whenever that function's result changes."""
+MOMENT_REVISION = 1
+"""Revision of the stored runs' contents in the cache keys: 1 = with the pitching moment.
+
+Runs stored before the moment have keys without it and are never served."""
 FLAT = 'flat plate (no pressure force on the thickness)'
 """Label of the model without :func:`npam_ros.models.vortex.thickness_force` (ablation, study)."""
 DATA = REFERENCE_DIR
 
-Run = Tuple[np.ndarray, np.ndarray, np.ndarray]
-"""``(t̂, F̂x, F̂z)`` of one period."""
+Run = Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+"""``(t̂, F̂x, F̂z, M̂)`` of one period (``M̂`` the moment about the pivot, nose up > 0)."""
 Stored = Tuple[np.ndarray, ...]
-"""``(t̂, F̂x, F̂z, Ŝx, Ŝz)``: an inviscid, full-suction run and its suction ``π A0² e_t``."""
+"""``(t̂, F̂x, F̂z, Ŝx, Ŝz, M̂)``: an inviscid, full-suction run, its suction ``π A0² e_t``
+and its moment."""
+STORED = 'txzuvm'
+"""Array-name letters of a stored run in the cache file, in :data:`Stored` order."""
 
 
 def run_key(name: str, params: VortexParams) -> str:
-    """Cache key of one simulation: the case and every parameter.
+    """Cache key of one simulation: the case, every parameter and :data:`MOMENT_REVISION`.
 
-    ``thickness`` is left out at 0 (flat plate), so runs stored before it
-    existed keep their keys; otherwise the key also names
-    :data:`THICKNESS_REVISION`, so a change of that term's code cannot be
-    served stale runs.
+    ``thickness`` is left out at 0 (flat plate); otherwise the key also
+    names :data:`THICKNESS_REVISION`, so a change of that term's code cannot
+    be served stale runs.  The moment revision does the same for the
+    stored contents: a run stored without the moment is never served.
     """
     d = asdict(params)
     if d.get('thickness') == 0.0:
         del d['thickness']
     else:
         d['thickness_revision'] = THICKNESS_REVISION
+    d['moment_revision'] = MOMENT_REVISION
     return name + '|' + json.dumps(d, sort_keys=True)
 
 
 def _simulate(job) -> Tuple[str, Stored]:
     key, case, params = job
-    fx, fz, _, _, sx, sz = phase_average(simulate(case.kin, params, case.pivot), params)
-    return key, (case.kin.period_samples(params.steps_per_period), fx, fz, sx, sz)
+    r = simulate(case.kin, params, case.pivot)
+    fx, fz, _, _, sx, sz = phase_average(r, params)
+    return key, (case.kin.period_samples(params.steps_per_period), fx, fz, sx, sz,
+                 phase_average_moment(r, params))
 
 
 def load_cache(path) -> Dict[str, Stored]:
-    """Runs stored by :func:`simulate_grid` (empty if ``path`` is None or missing)."""
+    """Runs stored by :func:`simulate_grid` (empty if ``path`` is None or missing).
+
+    Entries of an older layout (without a moment) are dropped: their keys,
+    without :data:`MOMENT_REVISION`, are never asked for.
+    """
     if path is None or not os.path.exists(path):
         return {}
     with np.load(path, allow_pickle=False) as z:
         keys = [str(k) for k in z['keys']]
-        return {k: tuple(z[f'{c}{i}'] for c in 'txzuv') for i, k in enumerate(keys)}
+        return {k: tuple(z[f'{c}{i}'] for c in STORED) for i, k in enumerate(keys)
+                if f'{STORED[-1]}{i}' in z.files}
 
 
 def save_cache(path, runs: Dict[str, Stored]) -> None:
     """Write ``runs`` atomically (a crash leaves the previous file)."""
     arrays = {'keys': np.array(list(runs))}
     for i, run in enumerate(runs.values()):
-        arrays.update({f'{c}{i}': a for c, a in zip('txzuv', run)})
+        arrays.update({f'{c}{i}': a for c, a in zip(STORED, run)})
     tmp = f'{path}.tmp.npz'
     np.savez_compressed(tmp, **arrays)
     os.replace(tmp, path)
@@ -167,12 +184,14 @@ def save_cache(path, runs: Dict[str, Stored]) -> None:
 def add_viscous(run: Stored, case: ReferenceCase, params: VortexParams) -> Run:
     """An inviscid run plus the friction and the lost suction of ``params``.
 
-    Neither changes the wake, so both add to the stored forces exactly.
+    Neither changes the wake, so both add to the stored forces exactly;
+    both act along the chord, through a pivot on it, so the moment is the
+    stored one (:mod:`npam_ros.models.vortex`).
     """
-    t, fx, fz, sx, sz = run
+    t, fx, fz, sx, sz, m = run
     fr = chord_friction(case.kin, t, params, case.pivot)
     lost = 1.0 - params.suction
-    return t, fx + fr[:, 0] + lost * sx, fz + fr[:, 1] + lost * sz
+    return t, fx + fr[:, 0] + lost * sx, fz + fr[:, 1] + lost * sz, m
 
 
 def simulate_grid(cases: Sequence[ReferenceCase], lesps: Sequence[float],
@@ -251,11 +270,11 @@ def measured_friction(path, reynolds: float = 1000.0) -> Tuple[float, float]:
 
 def score_grid(cases: Sequence[ReferenceCase], runs: Dict[Tuple[str, float], Run]
                ) -> Dict[float, Dict[str, CaseScore]]:
-    """``{lesp: {case: CaseScore}}`` of every run against its reference."""
+    """``{lesp: {case: CaseScore}}`` of every run against its reference (C_m too, if it has it)."""
     by = {c.name: c for c in cases}
     out: Dict[float, Dict[str, CaseScore]] = {}
-    for (name, lesp), (t, fx, fz) in runs.items():
-        out.setdefault(lesp, {})[name] = score(by[name], t, ct_of(fx), cz_of(fz))
+    for (name, lesp), (t, fx, fz, m) in runs.items():
+        out.setdefault(lesp, {})[name] = score(by[name], t, ct_of(fx), cz_of(fz), cm=cm_of(m))
     return out
 
 
@@ -289,9 +308,10 @@ def leave_one_out(grid: Dict[float, Dict[str, CaseScore]], names: Sequence[str]
 
 
 def mean_stats(scores: Sequence[CaseScore]) -> Dict[str, float]:
-    """Case means of ε_avg, ε_max, σ of Ct and Cz."""
+    """Case means of ε_avg, ε_max, σ of Ct and Cz (and of C_m when every score has it)."""
     out = {}
-    for coef in ('ct', 'cz'):
+    coefs = ('ct', 'cz') + (('cm',) if scores and all(s.cm is not None for s in scores) else ())
+    for coef in coefs:
         for stat in ('eps_avg', 'eps_max', 'sigma'):
             out[f'{coef}_{stat}'] = float(np.mean([getattr(getattr(s, coef), stat)
                                                    for s in scores]))
@@ -391,19 +411,22 @@ def disc_velocity(case: ReferenceCase, params: VortexParams, n_probe: int = 41
 # Report
 
 def _row(label: str, s: CaseScore, extra: str = '') -> str:
+    cm = f'{s.cm.eps_avg:.3f}' if s.cm is not None else '—'
     return (f'| {label} | {s.ct.eps_avg:.3f} | {s.ct.eps_max:.3f} | {s.ct.sigma:.3f} | '
-            f'{s.cz.eps_avg:.3f} | {s.cz.eps_max:.3f} | {s.cz.sigma:.3f} |{extra}')
+            f'{s.cz.eps_avg:.3f} | {s.cz.eps_max:.3f} | {s.cz.sigma:.3f} | {cm} |{extra}')
 
 
 def _mean_row(label: str, scores: Sequence[CaseScore], extra: str = '') -> str:
     m = mean_stats(scores)
+    cm = f'{m["cm_eps_avg"]:.3f}' if 'cm_eps_avg' in m else '—'
     return (f'| **{label}** | **{m["ct_eps_avg"]:.3f}** | {m["ct_eps_max"]:.3f} | '
             f'{m["ct_sigma"]:.3f} | **{m["cz_eps_avg"]:.3f}** | {m["cz_eps_max"]:.3f} | '
-            f'{m["cz_sigma"]:.3f} |{extra}')
+            f'{m["cz_sigma"]:.3f} | {cm} |{extra}')
 
 
-HEADER = ('| {first} | ε_avg Ct | ε_max Ct | σ Ct | ε_avg Cz | ε_max Cz | σ Cz |{extra}',
-          '|---|---|---|---|---|---|---|{extra_rule}')
+HEADER = ('| {first} | ε_avg Ct | ε_max Ct | σ Ct | ε_avg Cz | ε_max Cz | σ Cz | ε_avg C_m |'
+          '{extra}',
+          '|---|---|---|---|---|---|---|---|{extra_rule}')
 
 
 def _header(first: str, extra: str = '') -> List[str]:
@@ -424,7 +447,8 @@ def comparison_scores(cases: Sequence[ReferenceCase]) -> Dict[str, Dict[str, Cas
     return out
 
 
-def plot_cases(cases: Sequence[ReferenceCase], series: Dict[str, Dict[str, Run]],
+def plot_cases(cases: Sequence[ReferenceCase],
+               series: Dict[str, Dict[str, Tuple[np.ndarray, np.ndarray, np.ndarray]]],
                img_dir, names: Sequence[str]) -> List[str]:
     """Ct and Cz over a period for ``names``: DNS against each labelled model."""
     paths = []
@@ -518,7 +542,7 @@ def where_the_error_is(cases: Sequence[ReferenceCase], runs: Dict[str, Run],
         'its normal force C_N replaced by the resolved one')}
     fric = {'resolved wall shear, mean F̂x': [], 'model friction, mean F̂x': []}
     for c in cases:
-        t, fx, fz = runs[c.name]
+        t, fx, fz, _ = runs[c.name]
         fr = chord_friction(c.kin, t, params, c.pivot)
         on = [interpolate_onto(t, y, c.t, c.kin.period) for y in (fx, fz, fr[:, 0], fr[:, 1])]
         mfx, mfz, rfx, rfz = on
@@ -553,7 +577,7 @@ def plot_chordwise(cases: Sequence[ReferenceCase], runs: Dict[str, Run],
     for ax, c in zip(axes[0], cases):
         def pressure_ct(run):
             """The run's C_T without its friction; and the friction's C_T."""
-            t, fx, fz = run
+            t, fx, fz, _ = run
             fr = chord_friction(c.kin, t, params, c.pivot)
             th = c.kin.pitch(t)
             return (chord_frame(th, ct_of(fx - fr[:, 0]), cz_of(fz - fr[:, 1]))[1],
@@ -744,7 +768,7 @@ def write_report(cases: Sequence[ReferenceCase], offgrid: Sequence[ReferenceCase
     figs = plot_cases(cases, timed, img_dir, ('0002', '1003', '2000'))
     terms = {f'vortex (LESP_c {chosen:g})': timed[f'vortex (LESP_c {chosen:g})']}
     for label, r in abl_runs.items():
-        terms[label] = {n: (t, ct_of(fx), cz_of(fz)) for (n, _), (t, fx, fz) in r.items()}
+        terms[label] = {n: (t, ct_of(fx), cz_of(fz)) for (n, _), (t, fx, fz, _) in r.items()}
     for c in cases:
         if c.name == '1003':
             s = {'DNS (OpenFOAM)': (c.t, c.ct, c.cz)}

@@ -33,7 +33,12 @@ Terms (each one a function of this module; sources in the docstrings):
   quasi-steady circulatory force (NPAM wind axes, or chord-normal as in
   Moriche, Flores & García-Villalba 2017) plus the terms above, each
   switchable by :class:`Terms`, with few global constants
-  (:class:`ExtendedConstants`).
+  (:class:`ExtendedConstants`);
+* its pitching moment about the pivot ``M̂ = M/(ρ U∞² c²)`` (nose up > 0):
+  the non-circulatory moment :func:`noncirculatory_moment` (gain
+  ``g_am_moment``) plus the chord-normal part of every other force at a
+  centre of pressure ``x_cp(α_eff)``
+  (:func:`npam_ros.models.moment.centre_of_pressure`), :func:`moment_basis`.
 """
 
 from __future__ import annotations
@@ -46,8 +51,9 @@ from typing import Dict, Optional, Sequence, Tuple
 import numpy as np
 from scipy import special
 
-from npam_ros.core.conventions import ForceCoefficients
+from npam_ros.core.conventions import ForceCoefficients, moment_coefficient
 from npam_ros.core.kinematics import Kinematics
+from npam_ros.models.moment import COP_LAWS, separation_shape
 from npam_ros.models.momentum import induced_velocity, InducedVelocity, MomentumDomainError
 from npam_ros.core.validation import check_finite, check_positive, check_range
 
@@ -217,6 +223,40 @@ def added_mass_moment(motion: Motion, pivot: float = 0.25, beta: float = 0.0) ->
     vc = hd * np.sin(th - beta) + np.cos(th)
     return (-ADDED_INERTIA * np.asarray(motion.thetaddot, dtype=float)
             - ADDED_MASS * vc * vn + d * ADDED_MASS * vn_dot)
+
+
+def noncirculatory_moment(motion: Motion, pivot: float = 0.25, beta: float = 0.0) -> np.ndarray:
+    """Non-circulatory moment about the pivot with the circulatory force at c/4 (nose up > 0).
+
+    ``M̂ = M/(ρ U∞² c²)``.  Kirchhoff's moment (:func:`added_mass_moment`)
+    holds Munk's moment ``−(π/4) v_c v_n`` of the flow past the plate, which
+    in attached flow is the quasi-steady circulatory lift moved from the
+    quarter chord to the mid-chord.  A model that puts its circulatory force
+    at a centre of pressure (the quarter chord when attached) must leave that
+    part out; Theodorsen (1935) does so with Munk's moment of the
+    three-quarter-chord flow, ``−(π/4) v_c v_{n,¾}``, ``v_{n,¾} = v_n − θ̇/4``::
+
+        M̂_nc = M̂_Kirchhoff + (π/4) v_c v_{n,¾}
+             = −(π/128) θ̈ + (½ − x_p)(π/4) v̇_n − (π/16) v_c θ̇
+
+    with ``v_n, v̇_n, v_c`` of :func:`added_mass_moment`.  Small angles
+    (β = 0): exactly Theodorsen's non-circulatory moment
+    ``(π/4)[(½ − x_p) ḧ − (¾ − x_p) θ̇ − ((½ − x_p)² + 1/32) θ̈]``.  The
+    first two terms are the added-mass force ``−(π/4) v̇_n e_n`` at the
+    mid-chord and the plate's added inertia; the last is the pitch-rate
+    (virtual camber) moment about the quarter chord.  Pure heave is the same
+    motion for any pivot, and the moment then moves with it as statics
+    says, by ``(x_p2 − x_p1)`` times the added-mass normal force.
+    """
+    th = np.asarray(motion.theta, dtype=float)
+    td = np.asarray(motion.thetadot, dtype=float)
+    tdd = np.asarray(motion.thetaddot, dtype=float)
+    hd = np.asarray(motion.hdot, dtype=float)
+    d = 0.5 - pivot
+    vn_dot = (np.asarray(motion.hddot, dtype=float) * np.cos(th - beta)
+              - hd * td * np.sin(th - beta) - td * np.cos(th) - d * tdd)
+    vc = hd * np.sin(th - beta) + np.cos(th)
+    return -ADDED_INERTIA * tdd + d * ADDED_MASS * vn_dot - 0.25 * ADDED_MASS * vc * td
 
 
 def theodorsen_noncirculatory_lift(hddot, thetadot, thetaddot, pivot: float = 0.25):
@@ -519,6 +559,9 @@ class Terms:
         periodic C(k) per harmonic), ``'jones'`` (Jones' two-state filter;
         the causal onboard form) or ``'travel'`` (Jones with the wake clock
         ``2∫Û dt̂``, :func:`periodic_jones_travel`).
+    cop_law: shape of the centre-of-pressure law of the moment,
+        ``x_cp = xcp0 + xcp_sep f(α_eff)`` with ``f = sin² α`` (``'sin2'``)
+        or ``|sin α|`` (``'abs_sin'``), :func:`npam_ros.models.moment.centre_of_pressure`.
     """
 
     induced: bool = True
@@ -528,6 +571,7 @@ class Terms:
     added_mass: bool = False
     rotational: bool = False
     wagner: str = 'none'
+    cop_law: str = 'sin2'
 
     def __post_init__(self):
         """Validate the choices."""
@@ -537,6 +581,9 @@ class Terms:
         if self.wagner not in WAGNER_MODES:
             raise ValueError(f'wagner = {self.wagner!r} is invalid: allowed one of '
                              f'{", ".join(WAGNER_MODES)}')
+        if self.cop_law not in COP_LAWS:
+            raise ValueError(f'cop_law = {self.cop_law!r} is invalid: allowed one of '
+                             f'{", ".join(COP_LAWS)}')
 
     def constant_names(self) -> Tuple[str, ...]:
         """Names of the constants these terms use (the ones a fit estimates)."""
@@ -550,6 +597,10 @@ class Terms:
         if self.rotational:
             names.append('g_rot')
         return tuple(names)
+
+    def moment_constant_names(self) -> Tuple[str, ...]:
+        """Names of the moment's constants (:func:`moment_basis`); the force does not use them."""
+        return (('g_am_moment',) if self.added_mass else ()) + ('xcp0', 'xcp_sep')
 
 
 @dataclass(frozen=True)
@@ -565,6 +616,12 @@ class ExtendedConstants:
     cd0, cd2: drag (wind) or chordwise friction (chord) ``cd0 + cd2 α_eff²``.
     g_am: gain of the added-mass force (theory 1).
     g_rot: gain of the rotational circulation (theory 1).
+    g_am_moment: gain of the non-circulatory moment (theory 1,
+        :func:`noncirculatory_moment`).
+    xcp0, xcp_sep: centre of pressure of the circulatory and drag forces'
+        chord-normal part, ``x_cp = xcp0 + xcp_sep f(α_eff)`` [chords from the
+        leading edge] (theory: ``xcp0 = ¼``, ``xcp_sep = 0``).  Files written
+        before the moment existed load with these theory values.
     """
 
     cl_pos: float = 1.2
@@ -575,6 +632,9 @@ class ExtendedConstants:
     cd2: float = 2.5
     g_am: float = 1.0
     g_rot: float = 1.0
+    g_am_moment: float = 1.0
+    xcp0: float = 0.25
+    xcp_sep: float = 0.0
 
     def __post_init__(self):
         """Validate: all finite."""
@@ -698,6 +758,44 @@ def motion_basis(motion: Motion, terms: Terms, induced: InducedVelocity,
     return out
 
 
+def effective_angle(motion: Motion, induced: InducedVelocity, beta: float = 0.0) -> np.ndarray:
+    """``α_eff = θ − atan2(−Vz, Vx)`` of the relative wind ``V = e_x + v_i − ḣ e_p`` [rad]."""
+    hd = np.asarray(motion.hdot, dtype=float)
+    vx = 1.0 + induced.u - hd * math.sin(beta)
+    vz = induced.w - hd * math.cos(beta)
+    return np.asarray(motion.theta, dtype=float) - np.arctan2(-vz, vx)
+
+
+def moment_basis(motion: Motion, terms: Terms, induced: InducedVelocity, fx_c, fz_c,
+                 pivot: float = 0.25, beta: float = 0.0) -> Dict[str, np.ndarray]:
+    """Moment about the pivot per unit value of each moment constant: ``M̂ = B_fixed + Σ c_j B_j``.
+
+    ``fx_c, fz_c``: the model's force without its added-mass term (the
+    circulatory, rotational and drag forces, F̂).  Its chord-normal part
+    ``F̂_n = F̂_c·e_n`` acts at ``x_cp = xcp0 + xcp_sep f(α_eff)``
+    (:func:`npam_ros.models.moment.centre_of_pressure`, ``f`` by
+    ``terms.cop_law``), so its moment ``(x_p − x_cp) F̂_n`` is
+    ``'fixed'`` ``= x_p F̂_n``, ``'xcp0'`` ``= −F̂_n`` and ``'xcp_sep'``
+    ``= −f(α) F̂_n``; the chordwise part runs through the pivot.  With
+    ``terms.added_mass`` the key ``'g_am_moment'`` is the non-circulatory
+    moment (:func:`noncirculatory_moment`).  Nose up > 0,
+    ``M̂ = M/(ρ U∞² c²)``.
+    """
+    th = np.asarray(motion.theta, dtype=float)
+    fn = np.asarray(fx_c, dtype=float) * np.sin(th) + np.asarray(fz_c, dtype=float) * np.cos(th)
+    out = {'fixed': pivot * fn, 'xcp0': -fn,
+           'xcp_sep': -separation_shape(effective_angle(motion, induced, beta),
+                                        terms.cop_law) * fn}
+    if terms.added_mass:
+        out['g_am_moment'] = noncirculatory_moment(motion, pivot, beta)
+    return out
+
+
+MOMENT_CONTRIBUTION_OF = {'fixed': 'circulatory', 'xcp0': 'circulatory',
+                          'xcp_sep': 'circulatory', 'g_am_moment': 'noncirculatory'}
+"""Which part of the moment each key of :func:`moment_basis` belongs to."""
+
+
 @dataclass(frozen=True)
 class ExtendedResult(ForceCoefficients):
     """Extended-model forces over one period.
@@ -705,7 +803,10 @@ class ExtendedResult(ForceCoefficients):
     ``t, fx, fz`` on ``n`` uniform samples of one period; ``contributions``
     maps ``circulatory, drag, rotational, added_mass`` to their (F̂x, F̂z);
     ``induced`` is the induced velocity used; ``mean_fx, mean_fz`` the
-    sample means (= trapezoidal period means).
+    sample means (= trapezoidal period means); ``m`` the pitching moment
+    about the pivot (``M̂ = M/(ρ U∞² c²)``, nose up > 0) and
+    ``moment_contributions`` its ``circulatory`` and ``noncirculatory``
+    parts (:func:`moment_basis`).
     """
 
     t: np.ndarray
@@ -718,6 +819,13 @@ class ExtendedResult(ForceCoefficients):
     iterations: int = 1
     converged: bool = True
     residual: float = 0.0
+    m: Optional[np.ndarray] = None
+    moment_contributions: Dict[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def cm(self) -> np.ndarray:
+        """``C_m = 2 M̂`` (:func:`npam_ros.core.conventions.moment_coefficient`)."""
+        return moment_coefficient(self.m)
 
 
 @dataclass(frozen=True)
@@ -753,20 +861,46 @@ class ExtendedModel:
 
         ``contributions`` maps each physical term (:data:`CONTRIBUTION_OF`)
         to its (F̂x, F̂z); ``contributions=False`` skips it (returns ``{}``).
+        The force of :meth:`wrench`.
+        """
+        t, fx, fz, _, contrib, _ = self.wrench(kin, induced, n, cell_average, contributions)
+        return t, fx, fz, contrib
+
+    def wrench(self, kin: Kinematics, induced: InducedVelocity, n: int = 2000,
+               cell_average: bool = True, contributions: bool = True):
+        """``(t, F̂x, F̂z, M̂, contributions, moment_contributions)`` over one period.
+
+        The force ``F̂ = Σ c_j B_j`` (:func:`motion_basis`) and its moment
+        about the pivot, ``M̂`` (:func:`moment_basis` of the force without
+        its added-mass term, with this model's moment constants), nose up
+        > 0.  ``moment_contributions`` maps ``circulatory`` and
+        ``noncirculatory`` (:data:`MOMENT_CONTRIBUTION_OF`) to their moments.
         """
         t, basis = self.basis(kin, induced, n, cell_average)
+        c = self.constants
         names = list(basis)
-        coef = np.array([getattr(self.constants, name) for name in names])
+        coef = np.array([getattr(c, name) for name in names])
         bx = np.array([basis[name][0] for name in names])
         bz = np.array([basis[name][1] for name in names])
         fx, fz = coef @ bx, coef @ bz
+        fx_c, fz_c = fx, fz
+        if 'g_am' in basis:
+            fx_c, fz_c = fx - c.g_am * basis['g_am'][0], fz - c.g_am * basis['g_am'][1]
+        mb = moment_basis(Motion.from_kinematics(kin, t), self.terms, induced, fx_c, fz_c,
+                          self.pivot, kin.beta)
+        parts = {k: (b if k == 'fixed' else getattr(c, k) * b) for k, b in mb.items()}
+        m = sum(parts.values())
         contrib: Dict[str, Pair] = {}
+        mcontrib: Dict[str, np.ndarray] = {}
         if contributions:
             for i, name in enumerate(names):
                 key = CONTRIBUTION_OF[name]
                 px, pz = contrib.get(key, (0.0, 0.0))
                 contrib[key] = (px + coef[i] * bx[i], pz + coef[i] * bz[i])
-        return t, fx, fz, contrib
+            for name, part in parts.items():
+                key = MOMENT_CONTRIBUTION_OF[name]
+                mcontrib[key] = mcontrib.get(key, 0.0) + part
+        return t, fx, fz, m, contrib, mcontrib
 
     def predict(self, kin: Kinematics, n: int = 2000,
                 mean_forces: Optional[Sequence[float]] = None, tol: float = 1e-9,
@@ -824,9 +958,9 @@ class ExtendedModel:
         return x, iv, max_iter, False, res
 
     def _result(self, kin, iv, n, it, ok, res) -> ExtendedResult:
-        t, fx, fz, contrib = self.forces(kin, iv, n)
+        t, fx, fz, m, contrib, mcontrib = self.wrench(kin, iv, n)
         return ExtendedResult(t, fx, fz, contrib, iv, float(fx.mean()), float(fz.mean()),
-                              it, ok, res)
+                              it, ok, res, m, mcontrib)
 
     def mean_circulation(self, kin: Kinematics, induced: InducedVelocity,
                          n: int = COARSE_SAMPLES) -> float:
@@ -856,7 +990,10 @@ class ExtendedState:
     Inputs per sample: ḣ, ḧ, θ, θ̇, θ̈ (t̂ derivatives), at the fixed
     sample interval ``dt`` [c/U∞]; the induced velocity is given.  The sign
     switch is the sharp one of eq. 2.39 (``cell_average=False`` of
-    :func:`motion_basis`).
+    :func:`motion_basis`).  :meth:`force_scalar` gives the force,
+    :meth:`wrench_scalar` the force and the moment about the pivot
+    (:func:`moment_basis`); both advance the lag by one sample, so call one
+    of them per sample.
     """
 
     def __init__(self, model: ExtendedModel, induced: InducedVelocity, dt: float,
@@ -879,6 +1016,9 @@ class ExtendedState:
                    tm.wagner == 'travel')
         # 'travel': the decays depend on Û per sample, exp(−2 b_i Û dt)
         self._travel = (-2.0 * JONES_B[0] * dt, -2.0 * JONES_B[1] * dt)
+        # moment (moment_basis): centre of pressure and non-circulatory gain
+        self._m = (model.pivot - c.xcp0, c.xcp_sep, tm.cop_law == 'sin2',
+                   c.g_am_moment if tm.added_mass else 0.0)
 
     def reset(self, circulation: float = 0.0) -> None:
         """Set the Wagner states to a settled circulation Γ̂ (default 0: impulsive start).
@@ -935,10 +1075,73 @@ class ExtendedState:
         b = am * vn * thetadot
         return fx + a * s - b * c, fz + a * c + b * s
 
+    def wrench_scalar(self, hdot: float, hddot: float, theta: float, thetadot: float,
+                      thetaddot: float) -> Tuple[float, float, float]:
+        """``(F̂x, F̂z, M̂)`` of one sample: :meth:`force_scalar` and the moment, plain floats.
+
+        ``M̂ = (x_p − x_cp(α)) F̂_n + g_am_moment M̂_nc`` about the pivot, nose up
+        > 0, ``M/(ρ U∞² c²)``: the chord-normal part ``F̂_n`` of the force
+        without its added-mass term at ``x_cp = xcp0 + xcp_sep f(α_eff)``,
+        and the non-circulatory moment (:func:`moment_basis`,
+        :func:`noncirculatory_moment`).  The force is computed as in
+        :meth:`force_scalar` (the same operations, kept apart so that the
+        force-only path pays nothing for the moment).
+        """
+        (ux, w, sb, cb, beta, clp, cln, cls, clv, cd0, cd2, am, rot, hm, wind, lag, d0, a1,
+         a2, e1, e2, travel) = self._p
+        vx = ux - hdot * sb
+        vz = w - hdot * cb
+        speed = math.sqrt(vx * vx + vz * vz)
+        alpha = theta - math.atan2(-vz, vx)
+        s, c = math.sin(theta), math.cos(theta)
+        gam = speed * (clp if alpha >= 0.0 else cln)
+        if cls or clv:
+            us, uc = s * vx + c * vz, c * vx - s * vz
+            if cls:
+                gam += 2.0 * cls * us * uc / speed
+            if clv:
+                gam += clv * us * abs(us) / speed
+        if rot:
+            gam += rot * thetadot
+        if lag:
+            if travel:
+                e1, e2 = math.exp(self._travel[0] * speed), math.exp(self._travel[1] * speed)
+            x1, x2 = self.x1, self.x2
+            self.x1 = gam + e1 * (x1 - gam)
+            self.x2 = gam + e2 * (x2 - gam)
+            gam = d0 * gam + a1 * x1 + a2 * x2
+        drag = speed * (cd0 + cd2 * alpha * alpha)
+        if wind:
+            fx = drag * vx - gam * vz
+            fz = gam * vx + drag * vz
+        else:
+            gam *= speed
+            drag *= speed
+            fx = gam * s + drag * c
+            fz = gam * c - drag * s
+        lever, xsep, sq, gm = self._m
+        sa = math.sin(alpha)
+        m = (lever - xsep * (sa * sa if sq else abs(sa))) * (fx * s + fz * c)
+        if not (am or gm):
+            return fx, fz, m
+        if beta:
+            sb, cb = math.sin(theta - beta), math.cos(theta - beta)
+        else:
+            sb, cb = s, c
+        vn = hdot * cb - s - hm * thetadot
+        q = hdot * thetadot * sb + thetadot * c + hm * thetaddot - hddot * cb    # −v̇_n
+        a = am * q
+        b = am * vn * thetadot
+        if gm:
+            m -= gm * (hm * ADDED_MASS * q + ADDED_INERTIA * thetaddot
+                       + 0.25 * ADDED_MASS * (hdot * sb + c) * thetadot)
+        return fx + a * s - b * c, fz + a * c + b * s, m
+
 
 __all__ = ['ADDED_MASS', 'JONES_A', 'JONES_B', 'Motion', 'harmonic_accelerations',
            'CausalDerivative', 'normal_velocity', 'added_mass_force',
            'theodorsen_noncirculatory_lift', 'added_mass_moment', 'ADDED_INERTIA',
+           'noncirculatory_moment', 'effective_angle', 'moment_basis', 'MOMENT_CONTRIBUTION_OF',
            'rotational_circulation', 'theodorsen',
            'jones_transfer', 'wagner_jones', 'periodic_filter', 'periodic_jones_travel',
            'WagnerFilter',

@@ -92,9 +92,10 @@ Equations (each is the function named beside it):
 
 The hot loop runs over time steps (each vectorised over all vortices; the
 default four periods of 125 steps shed up to ~900 vortices).  It is an
-update-rate model: :func:`periodic_forces` gives one period of the
-periodic response to harmonic kinematics, which the estimator computes
-once per identified motion (:mod:`npam_ros.estimator.core`).
+update-rate model: :func:`periodic_forces` (:func:`periodic_wrench` with
+the moment) gives one period of the periodic response to harmonic
+kinematics, which the estimator computes once per identified motion
+(:mod:`npam_ros.estimator.core`).
 """
 
 from __future__ import annotations
@@ -555,11 +556,31 @@ def phase_average(result: VortexResult, params: VortexParams) -> Tuple[np.ndarra
             avg(result.fz_friction), avg(result.sx), avg(result.sz))
 
 
+def phase_average_moment(result: VortexResult, params: VortexParams) -> np.ndarray:
+    """Phase average of ``result.m`` from ``average_from`` (like :func:`phase_average`)."""
+    n = int(params.steps_per_period)
+    return result.m[int(params.average_from) * n:].reshape(-1, n).mean(axis=0)
+
+
 def periodic_forces(kin: Kinematics, params: VortexParams = VortexParams(),
                     pivot: float = 0.25) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(t̂, F̂x, F̂z)`` of the periodic response over one period (phase-averaged).
 
     ``t̂ = j T̂/n``, ``n = steps_per_period``, as ``kin.period_samples(n)``.
     """
-    fx, fz, *_ = phase_average(simulate(kin, params, pivot), params)
-    return kin.period_samples(params.steps_per_period), fx, fz
+    t, fx, fz, _ = periodic_wrench(kin, params, pivot)
+    return t, fx, fz
+
+
+def periodic_wrench(kin: Kinematics, params: VortexParams = VortexParams(), pivot: float = 0.25
+                    ) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(t̂, F̂x, F̂z, M̂)`` of the periodic response over one period (phase-averaged).
+
+    The force of :func:`periodic_forces` and the pitching moment about the
+    pivot ``x_p = pivot`` (``M̂ = M/(ρ U∞² c²)``, nose up > 0; the angular
+    impulse of the module doc) on the same phases ``t̂ = j T̂/n``,
+    ``n = steps_per_period``.
+    """
+    r = simulate(kin, params, pivot)
+    fx, fz, *_ = phase_average(r, params)
+    return kin.period_samples(params.steps_per_period), fx, fz, phase_average_moment(r, params)
