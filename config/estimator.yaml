@@ -126,5 +126,8 @@
     # where stroke updates run: process (a worker process: no GIL shared with the sample path)
     #   | thread | inline (start-up only)
     update_worker: process
+    # the heartbeat turns WARN when a state stream was never seen or is silent for longer,
+    #   ERROR when state arrives but no wrench was published for longer [s]
+    health_timeout: 1.0
     # period of the heartbeat diagnostics [s] (start-up only)
     diagnostics_period: 1.0

@@ -211,15 +211,20 @@ def test_runtime_parameters_validated_with_reasons(driver, estimator):
         assert reason in res.results[0].reason
     res = driver.call(SetParameters, '/estimator/set_parameters', SetParameters.Request(
         parameters=[double('chord', -1.0)])).results[0].reason
-    assert '-1' in res and 'range' in res  # rclpy's range check names the value and range
+    # the node's own words for a range, not rclpy's: field, value, range, unit
+    assert res == 'chord = -1 m is invalid: allowed [1e-06, 100] m'
+    res = driver.call(SetParameters, '/estimator/set_parameters', SetParameters.Request(
+        parameters=[string('rho', 'heavy')])).results[0].reason
+    assert res == "rho = 'heavy' is invalid: allowed a value of type float"
     ok = driver.call(SetParameters, '/estimator/set_parameters',
                      SetParameters.Request(parameters=[double('rho', 1.0)]))
     assert ok.results[0].successful
     assert get_params(driver, 'estimator', ['rho', 'chord', 'e_model', 'case']) == \
         [1.0, 0.03, 'constant', '1003']
-    # the rejection of a value the descriptor accepts is also published as a fault
-    assert wait_until(lambda: any(
-        "e_model = 'linear'" in s.message for m in list(diags) for s in m.status), 5)
+    # every rejection, range and type ones included, is also published as a fault
+    for text in ("e_model = 'linear'", 'chord = -1 m is invalid', "rho = 'heavy' is invalid"):
+        assert wait_until(lambda: any(
+            text in s.message for m in list(diags) for s in m.status), 5), text
     # the accepted change re-ran the update: mean forces scale with rho (1.0 / 1.2)
     assert wait_until(lambda: any(
         s.name == 'estimator: update' and diag_values(s).get('kinematics_source')
@@ -355,11 +360,12 @@ def test_default_params_file_and_descriptors():
     given = ['e', '--ros-args', '--params-file', '/x.yaml']
     assert with_default_params(given) == given
     d = descriptor(SPECS['chord'])
-    assert (d.floating_point_range[0].from_value, d.floating_point_range[0].to_value) == \
-        (1e-6, 100.0)
-    assert '[m]' in d.description and not d.read_only
+    # type and range are in the description and checked by the node (its words, a fault)
+    assert 'allowed [1e-06, 100] m' in d.description and '(double)' in d.description
+    assert '[m]' in d.description and not d.read_only and d.dynamic_typing
+    assert not d.floating_point_range and not d.integer_range
     d = descriptor(SPECS['option'])
-    assert (d.integer_range[0].from_value, d.integer_range[0].to_value) == (1, 2)
+    assert 'allowed [1, 2]' in d.description and '(integer)' in d.description
     d = descriptor(SPECS['qos_reliability'])
     assert d.read_only and 'best_effort, reliable' in d.description
     assert descriptor(SPECS['case']).dynamic_typing

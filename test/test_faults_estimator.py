@@ -123,12 +123,16 @@ class Session:
                 v.type, v.string_value = ParameterType.PARAMETER_STRING, value
             params.append(ParameterMsg(name=name, value=v))
         # atomically: SetParameters would apply (and re-run the update for) one at a time
+        before = len(self.statuses('update'))
         res = self.driver.call(SetParametersAtomically,
                                f'/{self.ns}/estimator/set_parameters_atomically',
                                SetParametersAtomically.Request(parameters=params))
         out = [(res.result.successful, res.result.reason)]
         if res.result.successful:
             self.events += self.core.set_config(self.core.config.with_values(values))
+            # the node computes the new update off its sample path and then applies it:
+            # its update diagnostic says when, so the twin switches at the same sample
+            assert wait_until(lambda: len(self.statuses('update')) > before, 20)
         return out
 
     def statuses(self, name: str) -> list:

@@ -210,10 +210,14 @@ class EstimatorCore:
             return cfg.u_inf, 'parameter (u_inf topic silent)'
         return cfg.u_inf, 'parameter'
 
+    def start_clock(self) -> None:
+        """Count the health timeouts from now (the adapter's start-up is over)."""
+        self._started = self._clock()
+
     @property
     def samples_without_wrench(self) -> int:
-        """Plunge samples that arrived and got no wrench (yet: a few wait for their pitch)."""
-        return self.received['plunge'] - self.wrenches
+        """Plunge samples that arrived and got no wrench (not those still waiting for pitch)."""
+        return self.received['plunge'] - self.wrenches - self.pairer.pending
 
     def health(self, timeout: float) -> Tuple[str, List[str]]:
         """``(level, problems)`` of the inputs and outputs now (``OK`` / ``WARN`` / ``ERROR``).

@@ -171,6 +171,9 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     ParamSpec('update_worker', 'process', 'where stroke updates run: process (a worker '
               'process: no GIL shared with the sample path) | thread | inline',
               choices=UPDATE_WORKERS, read_only=True),
+    ParamSpec('health_timeout', 1.0, 'the heartbeat turns WARN when a state stream was '
+              'never seen or is silent for longer, ERROR when state arrives but no wrench '
+              'was published for longer', 0.01, 3600.0, unit='s'),
     ParamSpec('diagnostics_period', 1.0, 'period of the heartbeat diagnostics', 0.01, 3600.0,
               read_only=True, unit='s'),
 )

@@ -36,7 +36,7 @@ source tree's ``config/estimator.yaml``) is loaded.
 
 from __future__ import annotations
 
-from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures import BrokenExecutor, ProcessPoolExecutor, ThreadPoolExecutor
 import gc
 import multiprocessing
 import os
@@ -48,7 +48,7 @@ from typing import List, Optional, Sequence, Tuple
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import WrenchStamped
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, \
+from rcl_interfaces.msg import ParameterDescriptor, \
     SetParametersResult
 import rclpy
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException, \
@@ -65,7 +65,8 @@ from std_msgs.msg import Float64
 from npam_ros.core.resources import config_file, PACKAGE_DIR
 from npam_ros.core.validation import interval
 from npam_ros.estimator.core import EstimatorCore, joint_values
-from npam_ros.estimator.events import Fault, SampleForce, StrokeMean, UpdateApplied
+from npam_ros.estimator.events import Fault, SampleForce, StrokeMean, UpdateApplied, \
+    WORKER_FAULT
 from npam_ros.estimator.parameters import check_parameter, EstimatorConfig, \
     is_known_parameter, normalize_value, PARAMETERS, ParameterError, ParamSpec, SPECS, \
     unknown_parameter_reason
@@ -87,22 +88,29 @@ TABLE_STARTUP_TIMEOUT = 60.0
 """Seconds the node waits at start-up for the nominal vortex table (``model = vortex``)."""
 
 
+def worst(*levels: str) -> str:
+    """The most severe of diagnostic levels ``OK`` < ``WARN`` < ``ERROR``."""
+    return max(levels, key=('OK', 'WARN', 'ERROR').index)
+
+
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
-    """ParameterDescriptor with range and description for a :class:`ParamSpec`."""
+    """ParameterDescriptor with the description, unit, type and allowed values of a spec.
+
+    The type and the range are written in the description and checked by the
+    node itself (:func:`~npam_ros.estimator.parameters.check_parameter`), not
+    by rclpy: a rejected value then gets the node's reason, a log line and a
+    fault on ``diagnostics`` whichever tool set it.
+    """
     unit = f' [{spec.unit}]' if spec.unit else ''
     text = spec.description + unit
     if spec.choices:
         text += ' (one of: ' + ', '.join(spec.choices) + ')'
-    d = ParameterDescriptor(description=text, read_only=spec.read_only,
-                            dynamic_typing=spec.name == 'case')
-    if spec.low is not None and isinstance(spec.default, float):
-        d.floating_point_range = [FloatingPointRange(from_value=float(spec.low),
-                                                     to_value=float(spec.high), step=0.0)]
-    elif spec.low is not None and isinstance(spec.default, int) and \
-            not isinstance(spec.default, bool):
-        d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high),
-                                        step=1)]
-    return d
+    elif spec.low is not None:
+        text += f' (allowed {interval(spec.low, spec.high)}{" " + spec.unit if spec.unit else ""})'
+    kind = type(spec.default).__name__
+    text += f' ({"integer" if kind == "int" else "double" if kind == "float" else kind})'
+    return ParameterDescriptor(description=text, read_only=spec.read_only,
+                               dynamic_typing=True)
 
 
 def default_params_file() -> Optional[str]:
@@ -144,10 +152,39 @@ def drop_realtime() -> bool:
     return True
 
 
-def _worker_init() -> None:
+PR_SET_PDEATHSIG = 1
+"""prctl(2) option: the signal a process receives when its parent dies (Linux)."""
+
+
+def exit_with_parent(parent: int) -> None:
+    """End this worker process when ``parent`` (the node) dies, however it dies.
+
+    Linux: ``prctl(PR_SET_PDEATHSIG, SIGTERM)``; and everywhere a daemon
+    thread that exits once the parent process id changes (checked every
+    0.5 s), so no worker (nor the resource tracker it keeps open) outlives a
+    node killed with SIGKILL.
+    """
+    try:
+        import ctypes
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+    except (OSError, AttributeError):
+        pass
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(0)
+    threading.Thread(target=watch, name='npam_parent_watch', daemon=True).start()
+    if os.getppid() != parent:
+        os._exit(0)
+
+
+def _worker_init(parent: int) -> None:
     """Update worker process: Ctrl-C goes to the node, which stops the worker; no RT policy."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGHUP, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    exit_with_parent(parent)
     drop_realtime()
 
 
@@ -161,7 +198,7 @@ def make_pool(kind: str):
     if kind == 'process':
         try:
             pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context('spawn'),
-                                       initializer=_worker_init)
+                                       initializer=_worker_init, initargs=(os.getpid(),))
             pool.submit(int).result(timeout=60)  # start it now, not at the first stroke end
             return pool
         except Exception:  # noqa: B902 - e.g. no /dev/shm for semaphores: use a thread
@@ -206,6 +243,11 @@ class EstimatorNode(Node):
             self.get_logger().warning('update_worker = process unavailable here (no worker '
                                       'process could start): using a thread')
         self._table_pool = None
+        self._table_thread = ThreadPoolExecutor(1, thread_name_prefix='npam_table')
+        self._reconfig = ThreadPoolExecutor(1, thread_name_prefix='npam_reconfig')
+        self.worker = 'running' if self._pool is not None else 'inline'
+        """State of the update worker: running, inline, dead or restarting."""
+        self.worker_restarts = 0
         self.core = EstimatorCore(config, self._pool.submit,
                                   table_submit=self._submit_table) if self._pool else \
             EstimatorCore(config)
@@ -246,6 +288,7 @@ class EstimatorNode(Node):
         self.add_post_set_parameters_callback(self._after_set_parameters)
         self.create_timer(config.diagnostics_period, self._heartbeat)
         self._handle(self.core.startup_events + table_events)
+        self.core.start_clock()
         self._pump.start()
         for name, reason in self.startup_rejected:
             self._publish_fault(Fault('parameter.' + name, 'rejected at start-up: ' + reason,
@@ -316,16 +359,53 @@ class EstimatorNode(Node):
         return SetParametersResult(successful=True)
 
     def _after_set_parameters(self, params: List[Parameter]) -> None:
+        """Compute the new configuration's update off the sample path, then adopt it.
+
+        The update is computed in a thread of its own, outside the lock the
+        state handlers hold, so samples keep their wrenches (from the update in
+        use) however long it takes; changes are applied in the order set.
+        """
         cfg, self._pending_config = self._pending_config, None
         if cfg is None or not hasattr(self, 'core'):
             return
+        self._reconfig.submit(self._reconfigure, cfg)
+
+    def _reconfigure(self, cfg: EstimatorConfig) -> None:
         try:
+            cfg, upd = self.core.prepare_config(cfg)
             with self._lock:
                 self.config = cfg
-                self._handle(self.core.set_config(cfg))
-        except Exception as exc:  # noqa: B902 - never let a callback raise
+                self._handle(self.core.adopt_config(cfg, upd))
+        except Exception as exc:  # noqa: B902 - never let a worker thread die silently
             self._publish_fault(Fault('parameter', f'applying parameters failed: {exc}',
                                       'ERROR'))
+
+    def wait_reconfigured(self, timeout: float = 10.0) -> None:
+        """Block until every parameter change set so far is applied (tests, tools)."""
+        self._reconfig.submit(int).result(timeout=timeout)
+
+    def _replace_workers(self) -> None:
+        """A worker died: start new ones off the sample path, then hand them to the core."""
+        if self.worker == 'restarting' or self._pool is None:
+            return
+        self.worker = 'restarting'
+
+        def restart() -> None:
+            old = self._pool
+            pool = make_pool(self.config.update_worker)
+            with self._lock:
+                self._pool = pool
+                table, self._table_pool = self._table_pool, None
+                self.core.set_submit(pool.submit, self._submit_table)
+                self.worker_restarts += 1
+                self.worker = 'running'
+            for dead in (old, table):
+                if dead is not None:
+                    dead.shutdown(wait=False, cancel_futures=True)
+            self._publish_fault(Fault(WORKER_FAULT + '.replaced', (
+                f'update worker replaced (restarts: {self.worker_restarts}); updates resume '
+                'at the next stroke'), 'WARN'))
+        self._reconfig.submit(restart)
 
     # ------------------------------------------------------------------ inputs
     @staticmethod
@@ -394,6 +474,9 @@ class EstimatorNode(Node):
                 self._publish_update(ev)
             elif isinstance(ev, Fault):
                 self._publish_fault(ev)
+                if ev.key == WORKER_FAULT:
+                    self.worker = 'dead'
+                    self._replace_workers()
 
     @staticmethod
     def _wrench(ns: int, force, frame: str) -> WrenchStamped:
@@ -422,6 +505,14 @@ class EstimatorNode(Node):
                 ('lost_pitch', self.core.lost['pitch']),
                 ('pending_plunge', p.pending), ('strokes', self.core.strokes),
                 ('late_updates', self.core.late_updates),
+                ('skipped_updates', self.core.skipped_updates),
+                ('samples_without_wrench', self.core.samples_without_wrench),
+                ('rejected_samples', self.core.rejected_samples),
+                ('implausible_wrenches', self.core.implausible_wrenches),
+                ('received_plunge', self.core.received['plunge']),
+                ('received_pitch', self.core.received['pitch']),
+                ('wrenches', self.core.wrenches),
+                ('worker', self.worker), ('worker_restarts', self.worker_restarts),
                 ('u_inf_now_mps', repr(u)), ('u_inf_source', u_src),
                 ('faults', sum(self._fault_counts.values()))]
 
@@ -452,11 +543,25 @@ class EstimatorNode(Node):
                                     [('key', fault.key),
                                      ('count', self._fault_counts[fault.key])])])
 
+    def _check_worker(self) -> None:
+        """A dead worker is found at the latest by the heartbeat (a submit fails at once)."""
+        if self._pool is None or self.worker != 'running':
+            return
+        try:
+            self._pool.submit(int)
+        except BrokenExecutor:
+            self.worker = 'dead'
+            self._publish_fault(Fault(WORKER_FAULT, 'update worker died (found by the '
+                                      'heartbeat); replacing it', 'ERROR'))
+            self._replace_workers()
+
     def _heartbeat(self) -> None:
         try:
+            self._check_worker()
             with self._lock:
                 upd = self.core.active or self.core.update
                 level, text = self._update_message(upd)
+                health, problems = self.core.health(self.config.health_timeout)
                 kv = upd.status() + self._counters() + [
                     ('parameter.' + name, reason)
                     for name, reason in self.startup_rejected + self.startup_unknown]
@@ -474,6 +579,12 @@ class EstimatorNode(Node):
                 level = 'ERROR' if level == 'ERROR' else 'WARN'
                 text += '; unknown parameters: ' + ' | '.join(
                     reason for _, reason in self.startup_unknown)
+            if self.worker in ('dead', 'restarting'):
+                health = 'ERROR'
+                problems.append(f'update worker {self.worker}: identified updates stopped')
+            if problems:
+                level = worst(level, health)
+                text += '; ' + '; '.join(problems)
             self._publish([self._status('heartbeat', level, text, kv)])
         except Exception as exc:  # noqa: B902 - never let a callback raise
             self.get_logger().error(f'heartbeat failed: {type(exc).__name__}: {exc}')
@@ -481,15 +592,21 @@ class EstimatorNode(Node):
     def _submit_table(self, fn, *args):
         """Run a vortex table (seconds) in a worker of its own, started at the first one.
 
-        Stroke updates keep their worker, so a table never makes one late.
+        Stroke updates keep their worker, so a table never makes one late; the
+        worker is started (a second or two) in a thread, never under the lock
+        of the sample path.
         """
-        if self._table_pool is None:
-            self._table_pool = make_pool(self.config.update_worker)
-        return self._table_pool.submit(fn, *args)
+        def run():
+            if self._table_pool is None:
+                self._table_pool = make_pool(self.config.update_worker)
+            return self._table_pool.submit(fn, *args).result()
+        return self._table_thread.submit(run)
 
     def destroy_node(self):
         """Stop the state thread and the update workers, then the node."""
         self._pump.stop()
+        self._reconfig.shutdown(wait=True, cancel_futures=True)
+        self._table_thread.shutdown(wait=False, cancel_futures=True)
         for pool in (self._pool, self._table_pool):
             if pool is not None:
                 pool.shutdown(wait=True, cancel_futures=True)
@@ -547,7 +664,7 @@ def main(args: Optional[Sequence[str]] = None) -> int:
             rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
         except RuntimeError as exc:   # rcl's RCLError: e.g. a parameters file it cannot read
             return refuse('npam-estimator', rcl_error_line(exc))
-        for sig in (signal.SIGINT, signal.SIGTERM):
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):   # all: a clean stop
             signal.signal(sig, lambda signum, frame: stop.append(signum))
         node = EstimatorNode(source)
         if isinstance(node._pool, ThreadPoolExecutor):  # the pump gets the GIL in 0.2 ms
