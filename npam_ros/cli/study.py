@@ -5,6 +5,9 @@
 * ``npam study vortex --out MD --img DIR [--write-constants JSON]`` — choose
   the vortex model's LESP criterion and score it
   (:mod:`npam_ros.analysis.vortex_fit`);
+* ``npam study moment --out MD --img DIR [--write-constants JSON]
+  [--write-npam-cop CSV]`` — the pitching moment, power and efficiency of
+  every model against the DNS (:mod:`npam_ros.analysis.moment_fit`);
 * ``npam study cfd --cases … [--jobs N]`` — run and post-process OpenFOAM
   reference cases (:mod:`npam_ros.cfd.queue`);
 * ``npam study cfd-status [--update-doc MD]`` — the status table of the runs
@@ -25,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from npam_ros.analysis import extended_fit as xf
+from npam_ros.analysis import moment_fit as mf
 from npam_ros.analysis import vortex_fit as vf
 from npam_ros.cfd import queue as cq
 from npam_ros.cfd.case import CASES, MANEUVERS
@@ -32,6 +36,7 @@ from npam_ros.cfd import report as cr
 from npam_ros.core.resources import CALIBRATION_DIR, OFFGRID_DIR, REFERENCE_DIR
 from npam_ros.core.section import SECTION_THICKNESS
 from npam_ros.io.force_history import viscous_file
+from npam_ros.models.constants import load_vortex
 from npam_ros.models.vortex import VortexParams
 
 
@@ -94,6 +99,26 @@ def _vortex(a) -> int:
                            friction_note=note, sensitivity=not a.no_sensitivity,
                            studies=studies, viscous_dir=Path(a.reference_dir) / 'viscous')
     print(json.dumps(head, indent=1))
+    return 0
+
+
+def _moment(a) -> int:
+    cases = xf.load_reference_cases(a.reference_dir)
+    if not cases:
+        print(f'no reference cases in {a.reference_dir}')
+        return 1
+    off = (xf.load_reference_cases(a.offgrid_dir, names=()) if os.path.isdir(a.offgrid_dir)
+           else [])
+    if a.cache:
+        os.makedirs(os.path.dirname(a.cache) or '.', exist_ok=True)
+    vortex = None if a.no_vortex else load_vortex(a.vortex_file or None)
+    calib = [str(Path(a.calibration_dir) / f'steady-a{deg}.csv') for deg in (5, 20, 40)]
+    head = mf.write_report(cases, off, a.out, a.img, vortex=vortex, calibration=calib,
+                           jobs=a.jobs, cache=a.cache or None,
+                           constants_path=a.write_constants, npam_cop_path=a.write_npam_cop,
+                           sensitivity=not a.no_sensitivity, reference_dir=a.reference_dir,
+                           progress=not a.no_progress)
+    print(json.dumps(head, indent=1, default=str))
     return 0
 
 
@@ -174,6 +199,36 @@ def add_parser(sub) -> None:
                    help='store the chosen parameters here (the shipped file: '
                         'npam_ros/data/vortex_constants.json)')
     p.set_defaults(func=_vortex)
+
+    p = jobs.add_parser('moment', help='pitching moment, power and efficiency of every model '
+                        'against the DNS; write the report',
+                        description=mf.__doc__.split('\n')[0])
+    p.add_argument('--reference-dir', default=str(REFERENCE_DIR))
+    p.add_argument('--offgrid-dir', default=str(OFFGRID_DIR))
+    p.add_argument('--calibration-dir', default=str(CALIBRATION_DIR),
+                   help='runs at rest (steady-a5/a20/a40) that measure the static centre of '
+                        'pressure')
+    p.add_argument('--out', required=True,
+                   help='Markdown report to write (e.g. docs/moment_results.md)')
+    p.add_argument('--img', required=True, help='directory of the figures (docs/img/moment)')
+    p.add_argument('--cache', default='out/vortex_runs.npz',
+                   help="vortex-model runs are stored (and resumed) here, the vortex study's "
+                        "cache ('' = none)")
+    p.add_argument('--jobs', type=_positive_int, default=1)
+    p.add_argument('--vortex-file', default='',
+                   help="vortex-model parameters ('' = the shipped vortex_constants.json)")
+    p.add_argument('--no-vortex', action='store_true', help='skip the vortex-model rows')
+    p.add_argument('--no-sensitivity', action='store_true',
+                   help='skip the vortex model at twice the time steps (the spread)')
+    p.add_argument('--no-progress', action='store_true')
+    p.add_argument('--write-constants', metavar='JSON',
+                   help="write the selected extended moment (fitted on every case) into this "
+                        'extended-model file (the shipped one: '
+                        'npam_ros/data/extended_constants.json; run after npam study extended)')
+    p.add_argument('--write-npam-cop', metavar='CSV',
+                   help="write NPAM's per-case centre of pressure table here (the shipped one: "
+                        'npam_ros/data/npam_cop_constants.csv)')
+    p.set_defaults(func=_moment)
 
     p = jobs.add_parser('cfd', help='run and post-process OpenFOAM reference cases',
                         description=cq.__doc__.split('\n')[0],

@@ -1,0 +1,969 @@
+r"""The pitching moment, aerodynamic power and efficiency of every model against the DNS.
+
+Every model's one-period force and moment about the pivot (``M̂ = M/(ρ U∞² c²)``,
+nose up > 0, ``C_m = 2 M̂``; docs/conventions.md) is scored against our
+OpenFOAM runs, phase-averaged as the force reports do
+(:func:`npam_ros.analysis.extended_fit.reference_case`): ε_avg, ε_max and σ of
+``|C_m,model − C_m,DNS|`` (thesis statistics), per case and as 18-case
+means, then on the three runs off the grid.
+
+* **Zero moment** — the thesis (NPAM has no moment).
+* **Theodorsen** (1935), no constant (:func:`npam_ros.models.unsteady.theodorsen_garrick`).
+* **NPAM + centre of pressure — ours, not the thesis's**: NPAM Option 2
+  (E constant) with its constants fitted per case (thesis chapter 3) and its
+  whole normal force at ``x_cp±`` per sign of α_eff, fitted per case on the
+  DNS the same way (:func:`fit_npam_cop`, :func:`npam_ros.models.moment.npam_moment`);
+  in-sample by construction, like NPAM's own constants.  Off the grid, the
+  thesis's table and our centre of pressure of the nearest grid case.
+* **Extended model**: the shipped force model, its moment with the terms
+  switched in turn (:data:`EXTENDED_MOMENTS`); moment constants fitted by
+  linear least squares on C_m (:func:`fit_moment_constants`), leave one
+  case out (the force constants refitted in each fold, as the force's
+  LOCO), or measured at rest (:func:`measured_centre_of_pressure`).
+* **Vortex model** (shipped, no moment constant), its variants, and
+  empirical calibrations (a gain on its moment) shown for scale.
+
+The best model is chosen by the rule :func:`best_model` states (eligible
+rows only; see :data:`ELIGIBLE`).  Power and efficiency per case:
+``C̄_P = −2 ⟨F̂·ṙ_p + M̂ θ̇⟩`` and ``η = C̄t/C̄_P``
+(:func:`npam_ros.core.conventions.power_coefficient`), model against DNS.
+
+Command line::
+
+    npam study moment --out docs/moment_results.md --img docs/img/moment
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+import math
+import os
+from pathlib import Path
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from npam_ros.analysis import extended_fit as xf
+from npam_ros.analysis import vortex_fit as vf
+from npam_ros.analysis.dns_report import analyse_case
+from npam_ros.analysis.fitting import lift_drag_from_forces
+from npam_ros.analysis.statistics import error_stats, ErrorStats, interpolate_onto
+from npam_ros.core.conventions import (moment_coefficient, power_coefficient,
+                                       propulsive_efficiency, thrust_coefficient)
+from npam_ros.core.kinematics import Kinematics
+from npam_ros.io.force_history import read_force_history
+from npam_ros.models.cases import nearest_case
+from npam_ros.models.constants import load_extended, save_extended
+from npam_ros.models.moment import (normal_force, npam_moment, NpamCop, separation_shape,
+                                    write_npam_cop_table)
+from npam_ros.models.npam import predict as npam_predict
+from npam_ros.models.unsteady import (ExtendedModel, Motion, moment_basis,
+                                      noncirculatory_moment, theodorsen_garrick)
+from npam_ros.models.vortex import VortexParams
+
+GOAL_CM = 0.10
+"""The goal: 18-case mean LOCO ε_avg(C_m) of the best model ≤ 0.10; off the grid ≤ 1.5 × it."""
+GOAL_OFFGRID_FACTOR = 1.5
+GOAL_POWER = 0.10
+"""Mean relative error of the period-mean power C̄_P over the 18 cases ≤ 10 %."""
+GOAL_ETA = 0.05
+"""Mean |Δη| over the cases where the DNS and the model both define η ≤ 0.05."""
+MOMENT_NAMES = ('g_am_moment', 'xcp0', 'xcp_sep')
+VORTEX = 'vortex model (shipped; no moment constant)'
+
+
+# ---------------------------------------------------------------------------
+# One model's period and its score
+
+@dataclass(frozen=True)
+class Wrench:
+    """One period of a model: ``t`` [c/U∞], force ``fx, fz`` (F̂) and moment ``m`` (M̂)."""
+
+    t: np.ndarray
+    fx: np.ndarray
+    fz: np.ndarray
+    m: np.ndarray
+    note: str = ''
+
+
+@dataclass(frozen=True)
+class PowerMeans:
+    """Period means: ``ct`` (C̄t), ``cp`` (C̄_P) and ``eta`` (η, NaN where undefined)."""
+
+    ct: float
+    cp: float
+    eta: float
+
+
+def power_means(kin: Kinematics, t, fx, fz, m) -> PowerMeans:
+    """C̄t, C̄_P and η of one uniformly sampled period (sample means are period means)."""
+    t = np.asarray(t, dtype=float)
+    cp = power_coefficient(fx, fz, m, kin.plunge_rate(t), kin.pitch_rate(t), kin.beta)
+    ct, cpm = float(np.mean(thrust_coefficient(fx))), float(np.mean(cp))
+    return PowerMeans(ct, cpm, propulsive_efficiency(ct, cpm))
+
+
+def dns_power(case: xf.ReferenceCase) -> PowerMeans:
+    """The DNS's C̄t, C̄_P and η (its force, moment and the case's kinematics)."""
+    return power_means(case.kin, case.t, case.fx, case.fz, case.m)
+
+
+@dataclass(frozen=True)
+class MomentScore:
+    """A model on a case: C_m statistics, its C_m on the case's phases and its power means."""
+
+    cm: ErrorStats
+    cm_model: np.ndarray = field(repr=False)
+    power: PowerMeans
+    note: str = ''
+
+
+def score_wrench(case: xf.ReferenceCase, w: Wrench) -> MomentScore:
+    """Score a model's period against a case: C_m (periodic interpolation) and power means."""
+    cm = interpolate_onto(w.t, moment_coefficient(w.m), case.t, case.kin.period)
+    return MomentScore(error_stats(cm, case.cm), cm, power_means(case.kin, w.t, w.fx, w.fz, w.m),
+                       w.note)
+
+
+@dataclass(eq=False)
+class Row:
+    """A model row of the report.
+
+    ``scores[case]``; ``constants`` how many are fitted and how (text);
+    ``eligible`` whether :func:`best_model` may choose it; ``kind`` one of
+    ``'LOCO'``, ``'per case'``, ``'none'`` (no constant fitted on the 18),
+    ``'empirical'``; ``fitted`` the fitted values on all cases (text).
+    """
+
+    label: str
+    scores: Dict[str, MomentScore] = field(default_factory=dict)
+    constants: str = '0'
+    eligible: bool = True
+    kind: str = 'none'
+    fitted: str = ''
+    n_fitted: int = 0
+
+    def mean(self, attr: str = 'eps_avg', names: Optional[Sequence[str]] = None) -> float:
+        """Case mean of the C_m statistic ``attr`` (over ``names``, default every case)."""
+        keys = list(self.scores) if names is None else [n for n in names if n in self.scores]
+        return float(np.mean([getattr(self.scores[k].cm, attr) for k in keys])) if keys \
+            else math.nan
+
+
+# ---------------------------------------------------------------------------
+# NPAM with a centre of pressure (ours, not the thesis's)
+
+def chapter3_alpha(case: xf.ReferenceCase) -> np.ndarray:
+    """α_eff of the DNS period as thesis chapter 3 computes it (no induced velocity) [rad]."""
+    return lift_drag_from_forces(case.t, case.fx, case.fz, case.kin).alpha_eff
+
+
+def fit_npam_cop(case: xf.ReferenceCase) -> Tuple[NpamCop, Dict[str, float]]:
+    """NPAM's ``x_cp±`` of one case, fitted on its DNS like the thesis's Cl± (chapter 3).
+
+    Least squares of ``C_m = (x_p − x_cp) C_N`` over the samples of each sign
+    of the chapter-3 α_eff (:func:`chapter3_alpha`), ``C_N`` the DNS's
+    chord-normal force: ``x_cp = x_p − Σ C_m C_N / Σ C_N²``.  A sign with
+    no sample (α_eff never negative, some off-grid runs) gets the other
+    sign's value.  Returns the centre of pressure and the fit's rms of C_m
+    (``rms``) and samples per sign.
+    """
+    if case.m is None:
+        raise ValueError(f'case {case.name}: m = None is invalid: allowed a history with m_hat')
+    alpha = chapter3_alpha(case)
+    cn = 2.0 * normal_force(case.fx, case.fz, case.kin.pitch(case.t))
+    cm = case.cm
+    out, counts = {}, {}
+    for sign, mask in (('pos', alpha >= 0.0), ('neg', alpha < 0.0)):
+        den = float(cn[mask] @ cn[mask])
+        counts[sign] = int(mask.sum())
+        if counts[sign] and den > 0.0:
+            out[sign] = case.pivot - float(cm[mask] @ cn[mask]) / den
+    if not out:
+        raise ValueError(f'case {case.name}: the normal force is zero: no centre of pressure')
+    pos = out.get('pos', out.get('neg'))
+    neg = out.get('neg', pos)
+    cop = NpamCop(case.name, pos, neg, 'fitted on the DNS of the case (chapter 3 style)')
+    model = (case.pivot - cop.at(alpha)) * cn
+    rms = float(np.sqrt(np.mean((model - cm) ** 2)))
+    return cop, {'rms_cm': rms, 'samples_pos': counts['pos'], 'samples_neg': counts['neg']}
+
+
+def fit_global_cop(cases: Sequence[xf.ReferenceCase]) -> NpamCop:
+    """One ``x_cp±`` for all ``cases`` (each weighted equally), the same least squares."""
+    num = {'pos': 0.0, 'neg': 0.0}
+    den = {'pos': 0.0, 'neg': 0.0}
+    for c in cases:
+        alpha = chapter3_alpha(c)
+        cn = 2.0 * normal_force(c.fx, c.fz, c.kin.pitch(c.t))
+        for sign, mask in (('pos', alpha >= 0.0), ('neg', alpha < 0.0)):
+            num[sign] += float((c.pivot * cn[mask] - c.cm[mask]) @ cn[mask]) / c.n
+            den[sign] += float(cn[mask] @ cn[mask]) / c.n
+    x = {s: num[s] / den[s] for s in num if den[s] > 0.0}
+    pos = x.get('pos', x.get('neg'))
+    return NpamCop('global', pos, x.get('neg', pos), 'fitted on the grid cases')
+
+
+def npam_wrench(case: xf.ReferenceCase, cop: Optional[NpamCop], own: bool = True
+                ) -> Optional[Wrench]:
+    """NPAM Option 2, E constant, with the moment of ``cop`` (None: zero moment).
+
+    ``own``: its constants fitted on the case (thesis chapter 3,
+    :func:`npam_ros.analysis.dns_report.analyse_case`); otherwise the
+    thesis's table of the nearest grid case.  None if NPAM cannot run there.
+    """
+    if own:
+        hist = case.history if case.history is not None else case.one_period_history()
+        try:
+            m = analyse_case(case.name, hist).models.get((2, 'constant'), {})
+        except (ValueError, np.linalg.LinAlgError):
+            return None
+        r = m.get('result')
+        if r is None:
+            return None
+    else:
+        try:
+            r = npam_predict(case.kin, nearest_case(case.kin.theta_m, case.kin.phi).coefficients,
+                             2, 'constant')
+        except ValueError:
+            return None
+    th = case.kin.pitch(r.t)
+    mom = (np.zeros_like(r.fx) if cop is None
+           else npam_moment(r.fx, r.fz, th, r.alpha, cop, case.pivot))
+    return Wrench(r.t, r.fx, r.fz, mom)
+
+
+# ---------------------------------------------------------------------------
+# Extended model: the moment's constants
+
+@dataclass(frozen=True)
+class MomentSpec:
+    """A variant of the extended model's moment.
+
+    ``fit``: the moment constants fitted (of :data:`MOMENT_NAMES`); the
+    others keep ``fixed``'s values.  ``cop_law``: ``'sin2'`` or
+    ``'abs_sin'``.  ``measured``: take ``xcp0, xcp_sep`` from the runs at rest
+    (:func:`measured_centre_of_pressure`) instead of ``fixed``.
+    """
+
+    label: str
+    fit: Tuple[str, ...] = ()
+    fixed: Dict[str, float] = field(default_factory=dict)
+    cop_law: str = 'sin2'
+    measured: bool = False
+
+
+EXTENDED_MOMENTS = (
+    MomentSpec('E: non-circulatory moment, circulatory force at c/4 (theory)'),
+    MomentSpec('E: + centre of pressure measured at rest', measured=True),
+    MomentSpec('E: + centre of pressure fitted (x_cp0, x_sep)', fit=('xcp0', 'xcp_sep')),
+    MomentSpec('E: + |sin α| law fitted', fit=('xcp0', 'xcp_sep'), cop_law='abs_sin'),
+    MomentSpec('E: all three fitted (gain of the non-circulatory moment too)',
+               fit=MOMENT_NAMES),
+    MomentSpec('E: fixed centre of pressure fitted (x_cp0)', fit=('xcp0',)),
+    MomentSpec('E: centre of pressure fitted, no non-circulatory moment',
+               fit=('xcp0', 'xcp_sep'), fixed={'g_am_moment': 0.0}),
+)
+"""The extended model's moment with its terms switched in turn (labels of the report)."""
+
+
+@dataclass(frozen=True)
+class ForcePrediction:
+    """The extended model's period for a case and the moment basis of that force."""
+
+    result: object
+    basis: Dict[str, np.ndarray]
+
+
+def force_prediction(case: xf.ReferenceCase, spec: xf.ModelSpec, fit: xf.FitOutcome,
+                     cop_law: str = 'sin2') -> ForcePrediction:
+    """The case predicted by the force fit ``fit`` and its moment basis (:func:`moment_basis`)."""
+    r = xf.predict_case(case, spec, fit)
+    terms = replace(spec.terms, cop_law=cop_law)
+    am = r.contributions.get('added_mass', (0.0, 0.0))
+    basis = moment_basis(Motion.from_kinematics(case.kin, r.t), terms, r.induced,
+                         r.fx - am[0], r.fz - am[1], case.pivot, case.kin.beta)
+    return ForcePrediction(r, basis)
+
+
+def moment_values(spec: MomentSpec, measured: Optional[Tuple[float, float]] = None
+                  ) -> Dict[str, float]:
+    """The moment constants a spec starts from: theory, its ``fixed`` ones, measured ones."""
+    out = {'g_am_moment': 1.0, 'xcp0': 0.25, 'xcp_sep': 0.0}
+    out.update(spec.fixed)
+    if spec.measured:
+        if measured is None:
+            raise ValueError(f'{spec.label}: measured = None is invalid: allowed the centre '
+                             'of pressure (xcp0, xcp_sep) measured at rest')
+        out['xcp0'], out['xcp_sep'] = measured
+    return out
+
+
+def fit_moment_constants(cases: Sequence[xf.ReferenceCase],
+                         preds: Dict[str, ForcePrediction], spec: MomentSpec,
+                         measured: Optional[Tuple[float, float]] = None) -> Dict[str, float]:
+    """The spec's moment constants fitted on ``cases`` by linear least squares on C_m.
+
+    ``M̂ = B_fixed + Σ c_j B_j`` (:func:`npam_ros.models.unsteady.moment_basis`)
+    is linear in the constants; each case weighs the same (rows scaled by
+    ``1/√n``).  Constants not in ``spec.fit`` keep :func:`moment_values`.
+    """
+    values = moment_values(spec, measured)
+    names = [n for n in spec.fit if n in MOMENT_NAMES]
+    if not names:
+        return values
+    rows, rhs = [], []
+    for c in cases:
+        b = preds[c.name].basis
+        known = b['fixed'] + sum(values[k] * b[k] for k in MOMENT_NAMES
+                                 if k in b and k not in names)
+        cols = [np.interp(c.t, preds[c.name].result.t, b.get(k, 0.0 * known),
+                          period=c.kin.period) for k in names]
+        w = 1.0 / math.sqrt(c.n)
+        rows.append(w * np.column_stack(cols))
+        rhs.append(w * (c.m - np.interp(c.t, preds[c.name].result.t, known,
+                                        period=c.kin.period)))
+    x, *_ = np.linalg.lstsq(np.vstack(rows), np.concatenate(rhs), rcond=None)
+    values.update({n: float(v) for n, v in zip(names, x)})
+    return values
+
+
+def extended_wrench(pred: ForcePrediction, values: Dict[str, float]) -> Wrench:
+    """The extended model's force and its moment with the constants ``values``."""
+    b = pred.basis
+    m = b['fixed'] + sum(values[k] * b[k] for k in MOMENT_NAMES if k in b)
+    r = pred.result
+    return Wrench(r.t, r.fx, r.fz, m, xf._note(r))
+
+
+def measured_centre_of_pressure(paths: Sequence, law: str = 'sin2', pivot: float = 0.25
+                                ) -> Tuple[Tuple[float, float], List[Dict[str, float]]]:
+    """``(xcp0, xcp_sep)`` of the law through the static centres of pressure of runs at rest.
+
+    Each run (the airfoil at rest at incidence α, e.g. ``calibration/steady-a20.csv``)
+    gives ``x_cp = x_p − M̄/F̄_n`` from its last-period means (``F̄_n`` the
+    chord-normal force); the law ``x_cp0 + x_sep f(α)`` is fitted through
+    them by least squares.  Runs at zero incidence (no normal force) are
+    skipped.  Returns the constants and each run's numbers.
+    """
+    pts = []
+    for p in paths:
+        hist = read_force_history(p)
+        kin = hist.kinematics
+        last = hist.t_hat >= hist.t_hat[-1] - kin.period
+        fn = float(np.mean(normal_force(hist.fx_hat[last], hist.fz_hat[last], kin.theta_m)))
+        if hist.m_hat is None or abs(fn) < 1e-6:
+            continue
+        mm = float(np.mean(hist.m_hat[last]))
+        pts.append({'alpha_deg': math.degrees(kin.theta_m), 'fn': fn, 'm': mm,
+                    'xcp': pivot - mm / fn})
+    if len(pts) < 2:
+        raise ValueError(f'{len(pts)} run(s) at rest with a normal force is invalid: allowed '
+                         '>= 2 to measure a centre-of-pressure law')
+    f = separation_shape(np.radians([p['alpha_deg'] for p in pts]), law)
+    a = np.column_stack([np.ones(len(pts)), f])
+    (x0, xs), *_ = np.linalg.lstsq(a, np.array([p['xcp'] for p in pts]), rcond=None)
+    return (float(x0), float(xs)), pts
+
+
+# ---------------------------------------------------------------------------
+# The rows of the report
+
+def _row(label, scores, **kw) -> Row:
+    return Row(label, dict(scores), **kw)
+
+
+def extended_rows(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.ReferenceCase],
+                  force_spec: xf.ModelSpec, measured: Optional[Tuple[float, float]],
+                  specs: Sequence[MomentSpec] = EXTENDED_MOMENTS,
+                  loco: bool = True) -> Tuple[List[Row], List[Row], Dict[str, Dict]]:
+    """The extended model's moment variants: LOCO rows, off-grid rows and the all-case fits.
+
+    In each fold the force constants are fitted on the other cases
+    (:func:`npam_ros.analysis.extended_fit.fit_constants`), every case is
+    predicted with them, and the moment constants are fitted on the other
+    cases' C_m (:func:`fit_moment_constants`); the held-out case is scored
+    with both.  Off the grid: everything fitted on all ``cases``.
+    """
+    specs = [s for s in specs if not (s.measured and measured is None)]
+    laws = sorted({s.cop_law for s in specs})
+    loco_rows = {s.label: Row(s.label, kind='LOCO' if s.fit else 'none',
+                              n_fitted=len(s.fit), constants=_constants_text(s))
+                 for s in specs}
+    folds = [(c.name, [o for o in cases if o.name != c.name]) for c in cases] if loco else []
+    for held, train in folds:
+        fit = xf.fit_constants(train, force_spec)
+        preds = {law: {c.name: force_prediction(c, force_spec, fit, law) for c in cases}
+                 for law in laws}
+        for s in specs:
+            vals = fit_moment_constants(train, preds[s.cop_law], s, measured)
+            case = next(c for c in cases if c.name == held)
+            loco_rows[s.label].scores[held] = score_wrench(
+                case, extended_wrench(preds[s.cop_law][held], vals))
+    fit_all = xf.fit_constants(cases, force_spec)
+    every = {law: {c.name: force_prediction(c, force_spec, fit_all, law)
+                   for c in list(cases) + list(offgrid)} for law in laws}
+    off_rows, fitted = [], {}
+    for s in specs:
+        vals = fit_moment_constants(cases, every[s.cop_law], s, measured)
+        fitted[s.label] = {'values': vals, 'cop_law': s.cop_law, 'force': fit_all}
+        loco_rows[s.label].fitted = ', '.join(f'{k} = {vals[k]:.3f}' for k in MOMENT_NAMES)
+        if not loco:
+            for c in cases:
+                loco_rows[s.label].scores[c.name] = score_wrench(
+                    c, extended_wrench(every[s.cop_law][c.name], vals))
+        off_rows.append(_row(s.label, {c.name: score_wrench(c, extended_wrench(
+            every[s.cop_law][c.name], vals)) for c in offgrid},
+            kind=loco_rows[s.label].kind, n_fitted=len(s.fit)))
+    return list(loco_rows.values()), off_rows, fitted
+
+
+def _constants_text(s: MomentSpec) -> str:
+    if s.measured:
+        return '0 (2 measured at rest)'
+    return f'{len(s.fit)} LOCO' if s.fit else '0'
+
+
+VortexRuns = Dict[str, Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
+
+
+def vortex_runs(cases: Sequence[xf.ReferenceCase], params: VortexParams, jobs: int = 1,
+                cache=None, progress: bool = False) -> VortexRuns:
+    """``{case: (t̂, F̂x, F̂z, M̂)}`` of the vortex model (:func:`vortex_fit.simulate_grid`)."""
+    runs = vf.simulate_grid(cases, [params.lesp_crit], params, jobs, cache, progress)
+    return {name: run for (name, _), run in runs.items()}
+
+
+def vortex_row(label: str, cases: Sequence[xf.ReferenceCase], runs: VortexRuns,
+               transform: Optional[Callable] = None, **kw) -> Row:
+    """A row of the vortex model's runs (``transform(case, run) -> M̂`` replaces the moment)."""
+    scores = {}
+    for c in cases:
+        t, fx, fz, m = runs[c.name]
+        if transform is not None:
+            m = transform(c, runs[c.name])
+        scores[c.name] = score_wrench(c, Wrench(t, fx, fz, m))
+    return Row(label, scores, **kw)
+
+
+def vortex_split(case: xf.ReferenceCase, run) -> Tuple[np.ndarray, np.ndarray]:
+    """The vortex model's moment split into the non-circulatory part and the rest.
+
+    ``M̂_nc`` (:func:`npam_ros.models.unsteady.noncirculatory_moment`, the
+    potential added-mass part booked with a circulatory force at c/4) and
+    ``M̂ − M̂_nc`` (the moment of the circulation and the free vorticity).
+    """
+    t, _, _, m = run
+    nc = noncirculatory_moment(Motion.from_kinematics(case.kin, t), case.pivot, case.kin.beta)
+    return nc, m - nc
+
+
+def fit_gains(cases: Sequence[xf.ReferenceCase], parts: Callable) -> np.ndarray:
+    """Gains ``g`` of ``M̂ = Σ g_j P_j`` fitted on the cases' C_m (each case weighs the same).
+
+    ``parts(case)`` returns the model's moment parts on its own times and
+    those times: ``([P_j], t)``.
+    """
+    rows, rhs = [], []
+    for c in cases:
+        ps, t = parts(c)
+        w = 1.0 / math.sqrt(c.n)
+        rows.append(w * np.column_stack([np.interp(c.t, t, p, period=c.kin.period)
+                                         for p in ps]))
+        rhs.append(w * c.m)
+    x, *_ = np.linalg.lstsq(np.vstack(rows), np.concatenate(rhs), rcond=None)
+    return x
+
+
+def gain_rows(label: str, cases: Sequence[xf.ReferenceCase], offgrid,
+              runs: VortexRuns, parts: Callable, names: Sequence[str]
+              ) -> Tuple[Row, Row, np.ndarray]:
+    """An empirical calibration of the vortex moment: gains on its parts, LOCO and off the grid."""
+    loco = Row(label, kind='empirical', eligible=False, constants=f'{len(names)} LOCO',
+               n_fitted=len(names))
+    for c in cases:
+        g = fit_gains([o for o in cases if o.name != c.name], parts)
+        ps, t = parts(c)
+        t_, fx, fz, _ = runs[c.name]
+        loco.scores[c.name] = score_wrench(c, Wrench(t_, fx, fz, sum(
+            gi * p for gi, p in zip(g, ps))))
+    g = fit_gains(cases, parts)
+    loco.fitted = ', '.join(f'{n} = {v:.3f}' for n, v in zip(names, g))
+    off = Row(label, kind='empirical', eligible=False, n_fitted=len(names))
+    for c in offgrid:
+        ps, t = parts(c)
+        t_, fx, fz, _ = runs[c.name]
+        off.scores[c.name] = score_wrench(c, Wrench(t_, fx, fz, sum(
+            gi * p for gi, p in zip(g, ps))))
+    return loco, off, g
+
+
+# ---------------------------------------------------------------------------
+# The selection rule
+
+ELIGIBLE = ('none', 'LOCO', 'per case')
+"""Kinds of row :func:`best_model` may choose: constants measured, fitted leave one case out
+(a centre of pressure, a gain of one physical term), or per case as the thesis's; not
+``'empirical'`` (a gain on a whole model output, shown for scale)."""
+
+
+def best_model(rows: Sequence[Row], spread: float) -> Row:
+    """The best model: the rule, stated before the results (docs/moment_results.md).
+
+    Among eligible rows (:data:`ELIGIBLE`), the lowest 18-case mean
+    ε_avg(C_m) (LOCO; per-case rows in-sample).  A row with more fitted
+    constants wins over one with fewer only if it is lower by more than
+    ``spread`` (the numerics' and the DNS's own spread of ε_avg(C_m));
+    otherwise the row with fewer constants is kept.
+    """
+    cand = [r for r in rows if r.eligible and r.kind in ELIGIBLE and r.scores]
+    if not cand:
+        raise ValueError('rows = [] is invalid: allowed at least one eligible row with scores')
+    lowest = min(r.mean() for r in cand)
+    near = [r for r in cand if r.mean() <= lowest + spread]
+    return min(near, key=lambda r: (r.n_fitted, r.mean()))
+
+
+def power_score(summary: Dict[str, float]) -> float:
+    """``rel. error C̄_P / 0.10 + |Δη| / 0.05`` (means), each against its goal: lower is better."""
+    if not (np.isfinite(summary['rel_cp']) and np.isfinite(summary['eta'])):
+        return math.inf
+    return summary['rel_cp'] / GOAL_POWER + summary['eta'] / GOAL_ETA
+
+
+# ---------------------------------------------------------------------------
+# Report
+
+def _fmt(x: float, digits: int = 3) -> str:
+    return '—' if x is None or not np.isfinite(x) else f'{x:.{digits}f}'
+
+
+def power_table(cases: Sequence[xf.ReferenceCase], row: Row) -> Tuple[List[str], Dict]:
+    """Per case: DNS and model C̄t, C̄_P, η; relative error of C̄_P and |Δη|; the means."""
+    lines = ['| case | C̄t DNS | C̄t model | C̄_P DNS | C̄_P model | rel. error C̄_P | '
+             'η DNS | η model | \\|Δη\\| |', '|---|---|---|---|---|---|---|---|---|']
+    rel, deta = [], []
+    for c in cases:
+        if c.name not in row.scores:
+            continue
+        d, m = dns_power(c), row.scores[c.name].power
+        e = abs(m.cp - d.cp) / abs(d.cp)
+        rel.append(e)
+        de = abs(m.eta - d.eta) if np.isfinite(m.eta) and np.isfinite(d.eta) else math.nan
+        if np.isfinite(de):
+            deta.append(de)
+        lines.append(f'| {c.name} | {d.ct:.3f} | {m.ct:.3f} | {d.cp:.3f} | {m.cp:.3f} | '
+                     f'{100 * e:.1f} % | {_fmt(d.eta)} | {_fmt(m.eta)} | {_fmt(de)} |')
+    means = {'rel_cp': float(np.mean(rel)) if rel else math.nan,
+             'eta': float(np.mean(deta)) if deta else math.nan, 'eta_cases': len(deta),
+             'cases': len(rel)}
+    lines.append(f'| **mean** | | | | | **{100 * means["rel_cp"]:.1f} %** | | | '
+                 f'**{_fmt(means["eta"])}** ({len(deta)} cases) |')
+    return lines, means
+
+
+def power_summary(cases, rows: Sequence[Row]) -> Dict[str, Dict]:
+    """Mean relative C̄_P error and mean |Δη| of every row with every case scored."""
+    out = {}
+    for r in rows:
+        if len(r.scores) == len(cases):
+            out[r.label] = power_table(cases, r)[1]
+    return out
+
+
+def plot_moments(case: xf.ReferenceCase, series: Dict[str, Tuple[np.ndarray, np.ndarray]],
+                 path) -> str:
+    """C_m over a period: the DNS (thick black) against each model ``{label: (t, C_m)}``."""
+    fig, ax = plt.subplots(figsize=(8.0, 3.8))
+    period = case.kin.period
+    ax.plot(case.t / period, case.cm, 'k-', lw=2.2, label='DNS (OpenFOAM)')
+    for label, (t, cm) in series.items():
+        ph = np.mod(t, period) / period
+        order = np.argsort(ph)
+        ax.plot(np.append(ph[order], 1.0), np.append(np.asarray(cm)[order], cm[order][0]),
+                lw=1.2, label=label)
+    ax.axhline(0.0, color='0.7', lw=0.6)
+    ax.set_xlim(0.0, 1.0)
+    ax.set_xlabel('t / T')
+    ax.set_ylabel('C_m about the pivot (nose up > 0)')
+    ax.set_title(f'Case {case.name}: pitching moment over a period')
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return str(path)
+
+
+def plot_case_errors(names: Sequence[str], rows: Sequence[Row], path) -> str:
+    """ε_avg(C_m) per case for ``rows`` (grouped bars)."""
+    fig, ax = plt.subplots(figsize=(11.0, 3.8))
+    width = 0.8 / max(1, len(rows))
+    x = np.arange(len(names))
+    for i, r in enumerate(rows):
+        ax.bar(x + i * width - 0.4 + width / 2,
+               [r.scores[n].cm.eps_avg if n in r.scores else np.nan for n in names],
+               width, label=f'{r.label} ({r.mean():.3f})')
+    ax.axhline(GOAL_CM, color='k', ls='--', lw=0.8, label=f'goal {GOAL_CM}')
+    ax.set_xticks(x)
+    ax.set_xticklabels(names, rotation=45, fontsize=8)
+    ax.set_ylabel('ε_avg(C_m)')
+    ax.legend(fontsize=7)
+    ax.grid(True, axis='y', alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return str(path)
+
+
+def plot_power(cases: Sequence[xf.ReferenceCase], rows: Sequence[Row], path) -> str:
+    """C̄_P and η of each row against the DNS's, per case (the diagonal is agreement)."""
+    fig, axes = plt.subplots(1, 2, figsize=(10.0, 4.2))
+    d = [dns_power(c) for c in cases]
+    for r in rows:
+        p = [r.scores[c.name].power for c in cases if c.name in r.scores]
+        dd = [x for c, x in zip(cases, d) if c.name in r.scores]
+        axes[0].plot([x.cp for x in dd], [x.cp for x in p], 'o', ms=4, label=r.label)
+        axes[1].plot([x.eta for x in dd], [x.eta for x in p], 'o', ms=4, label=r.label)
+    for ax, name in zip(axes, ('C̄_P', 'η')):
+        lo, hi = ax.get_xlim()
+        ax.plot([lo, hi], [lo, hi], 'k-', lw=0.6)
+        ax.set_xlabel(f'{name}, DNS')
+        ax.set_ylabel(f'{name}, model')
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return str(path)
+
+
+def mesh_spread(reference_dir, cases: Sequence[xf.ReferenceCase]) -> Dict[str, float]:
+    """ε_avg(C_m) between the finer mesh L1 and our L0 per case (``studies/L1``), where run."""
+    out = {}
+    by = {c.name: c for c in cases}
+    study = Path(reference_dir) / 'studies' / 'L1'
+    for name, c in by.items():
+        p = study / f'{name}.csv'
+        if p.exists():
+            fine = xf.reference_case(name, read_force_history(p), c.pivot, kin=c.kin)
+            if fine.m is not None:
+                out[name] = float(np.mean(np.abs(interpolate_onto(
+                    fine.t, fine.cm, c.t, c.kin.period) - c.cm)))
+    return out
+
+
+def write_report(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.ReferenceCase],
+                 out_md, img_dir, vortex: Optional[VortexParams] = None,
+                 calibration: Sequence = (), jobs: int = 1, cache=None,
+                 constants_path=None, npam_cop_path=None, sensitivity: bool = True,
+                 reference_dir=None, progress: bool = False) -> Dict[str, object]:
+    """Score every model's moment, power and efficiency; write the report and figures.
+
+    ``vortex``: the vortex model's parameters (None: no vortex rows);
+    ``calibration``: runs at rest whose static centre of pressure gives the
+    measured law (:func:`measured_centre_of_pressure`); ``constants_path``:
+    write the selected extended moment (fitted on every case) into that
+    extended-model file; ``npam_cop_path``: write NPAM's per-case centre of
+    pressure table there.  Returns the headline numbers.
+    """
+    cases, offgrid = [c for c in cases if c.m is not None], [c for c in offgrid if c.m is not None]
+    names = [c.name for c in cases]
+    if len(names) < 2:
+        raise ValueError(f'{len(names)} case(s) with a moment is invalid: allowed >= 2')
+    off_names = [c.name for c in offgrid]
+    rows: List[Row] = []
+    off_rows: Dict[str, Row] = {}
+
+    # the thesis (zero moment), Theodorsen
+    zero, zero_off = Row('zero moment (the thesis: NPAM has none)'), Row('zero')
+    theo = Row('Theodorsen (1935)', constants='0')
+    theo_off = Row('Theodorsen (1935)')
+    for c, target in [(c, 'grid') for c in cases] + [(c, 'off') for c in offgrid]:
+        w = npam_wrench(c, None, own=target == 'grid')
+        if w is None:                   # NPAM cannot run there: zero moment, NPAM-free power
+            w = Wrench(c.t, c.fx * np.nan, c.fz * np.nan, 0.0 * c.t)
+        (zero if target == 'grid' else zero_off).scores[c.name] = score_wrench(c, w)
+        r = theodorsen_garrick(c.kin, c.t, c.pivot)
+        (theo if target == 'grid' else theo_off).scores[c.name] = score_wrench(
+            c, Wrench(r.t, r.fx, r.fz, r.m))
+    rows += [zero, theo]
+    off_rows[zero.label], off_rows[theo.label] = zero_off, theo_off
+
+    # NPAM + centre of pressure (ours, not the thesis's)
+    cops = {}
+    for c in cases:
+        cops[c.name] = fit_npam_cop(c)
+    npam_row = Row('NPAM Opt 2 + x_cp± per case (ours, not the thesis\'s)', kind='per case',
+                   constants='2 per case (in-sample)', n_fitted=2 * len(cases))
+    for c in cases:
+        w = npam_wrench(c, cops[c.name][0])
+        if w is not None:
+            npam_row.scores[c.name] = score_wrench(c, w)
+    npam_off = Row(npam_row.label)
+    for c in offgrid:
+        near = nearest_case(c.kin.theta_m, c.kin.phi).name
+        if near in cops:
+            w = npam_wrench(c, cops[near][0], own=False)
+            if w is not None:
+                npam_off.scores[c.name] = score_wrench(c, w)
+    glob = Row('NPAM Opt 2 + one x_cp± for all cases (LOCO)', kind='LOCO', constants='2 LOCO',
+               n_fitted=2)
+    for c in cases:
+        g = fit_global_cop([o for o in cases if o.name != c.name])
+        w = npam_wrench(c, g)
+        if w is not None:
+            glob.scores[c.name] = score_wrench(c, w)
+    g_all = fit_global_cop(cases)
+    glob.fitted = f'x_cp+ = {g_all.xcp_pos:.3f}, x_cp− = {g_all.xcp_neg:.3f}'
+    glob_off = Row(glob.label)
+    for c in offgrid:
+        w = npam_wrench(c, g_all, own=False)
+        if w is not None:
+            glob_off.scores[c.name] = score_wrench(c, w)
+    rows += [npam_row, glob]
+    off_rows[npam_row.label], off_rows[glob.label] = npam_off, glob_off
+
+    # extended model
+    measured, static = None, []
+    usable = [p for p in calibration if os.path.exists(p)]
+    if len(usable) >= 2:
+        measured, static = measured_centre_of_pressure(usable)
+    ext = load_extended(None)
+    force_spec = xf.spec_by_label(ext.label)
+    e_rows, e_off, e_fits = extended_rows(cases, offgrid, force_spec, measured)
+    rows += e_rows
+    off_rows.update({r.label: r for r in e_off})
+
+    # vortex model
+    v_head = {}
+    runs = runs_off = None
+    if vortex is not None:
+        runs = vortex_runs(cases, vortex, jobs, cache, progress)
+        runs_off = vortex_runs(offgrid, vortex, jobs, cache, progress) if offgrid else {}
+        v = vortex_row(VORTEX, cases, runs)
+        rows.append(v)
+        off_rows[v.label] = vortex_row(v.label, offgrid, runs_off)
+        label = 'vortex × one gain (empirical calibration)'
+        lo, of, g = gain_rows(label, cases, offgrid, {**runs, **runs_off},
+                              lambda c: ([({**runs, **runs_off})[c.name][3]],
+                                         ({**runs, **runs_off})[c.name][0]), ['gain'])
+        rows.append(lo)
+        off_rows[label] = of
+        label = 'vortex, non-circulatory and vortical parts with gains (empirical)'
+        both = {**runs, **runs_off}
+        lo, of, g2 = gain_rows(label, cases, offgrid, both,
+                               lambda c: (list(vortex_split(c, both[c.name])),
+                                          both[c.name][0]), ['g_nc', 'g_vortical'])
+        rows.append(lo)
+        off_rows[label] = of
+        v_head = {'gain': float(g[0]), 'split_gains': [float(x) for x in g2]}
+
+    # the numerics' spread: the vortex model at 250 steps; the DNS: the finer mesh
+    spread_parts = {}
+    mesh = mesh_spread(reference_dir, cases) if reference_dir is not None else {}
+    if mesh:
+        spread_parts['DNS, mesh L1 against L0 (ε_avg of C_m, mean of the cases run)'] = float(
+            np.mean(list(mesh.values())))
+    if vortex is not None and sensitivity:
+        fine = vortex_runs(cases, replace(vortex, steps_per_period=2 * vortex.steps_per_period),
+                           jobs, cache, progress)
+        fr = vortex_row('fine', cases, fine)
+        spread_parts[f'vortex model, {2 * vortex.steps_per_period} steps per period '
+                     '(18-case mean ε_avg, change)'] = abs(fr.mean() - v.mean())
+    spread = max(spread_parts.values()) if spread_parts else 0.0
+    best = best_model(rows, spread)
+    best_off = off_rows.get(best.label)
+
+    # shipped files
+    e_best = best_model([r for r in e_rows], spread)
+    if constants_path is not None:
+        fit = e_fits[e_best.label]
+        write_extended_moment(constants_path, fit['values'], fit['cop_law'], e_best.label,
+                              names, e_best.mean())
+    if npam_cop_path is not None:
+        write_npam_cop_table(npam_cop_path, [(cops[n][0], cops[n][1]) for n in names], [
+            "npam_ros: NPAM's centre of pressure per case (ours, not the thesis's)",
+            'fitted by npam study moment (analysis.moment_fit.fit_npam_cop) on our OpenFOAM '
+            'runs (mesh L0, pivot c/4): C_m = (x_p - x_cp) C_N per sign of the chapter-3 '
+            'alpha_eff, last 5 periods phase-averaged',
+            'xcp_pos, xcp_neg: chords from the leading edge; rms_cm: rms of the fit in C_m'])
+
+    # report
+    img_dir = Path(img_dir)
+    img_dir.mkdir(parents=True, exist_ok=True)
+    out_md = Path(out_md)
+    rel = os.path.relpath(img_dir, out_md.parent)
+    lines = [
+        '# Pitching moment, power and efficiency against our Navier–Stokes runs (generated)',
+        '',
+        'Generated by `npam study moment` from `npam_ros/data/reference` (OpenFOAM, mesh '
+        'L0, pivot c/4, last 5 periods phase-averaged; docs/cfd.md).  C_m = 2 M̂ about the '
+        'pivot, nose up > 0 (docs/conventions.md); ε = |C_m,model − C_m,DNS| over one '
+        'period.  The models are in docs/extended_model.md (the extended model\'s moment), '
+        'docs/vortex_model.md (the vortex model\'s) and npam_ros/models/moment.py (NPAM\'s '
+        'centre of pressure, ours).',
+        '',
+        '## The rule, stated before the results',
+        '',
+        f'Goal: 18-case mean ε_avg(C_m) ≤ {GOAL_CM} leave one case out for the best model, '
+        f'≤ {GOAL_OFFGRID_FACTOR} × that on the off-grid runs; power C̄_P within '
+        f'{100 * GOAL_POWER:.0f} % and η within {GOAL_ETA} of the DNS (means over the cases).',
+        '',
+        '* The best model is the lowest 18-case mean ε_avg(C_m) among the eligible rows: no '
+        'constant fitted on the 18 cases, or constants fitted leave one case out that are a '
+        'centre of pressure or the gain of one physical term (theory value ¼ or 1), or NPAM '
+        'constants per case as the thesis fits its own (in-sample, marked).  A row with more '
+        'fitted constants wins over one with fewer only if it is lower by more than the '
+        f'spread below ({spread:.3f}).',
+        '* Empirical calibrations (a gain on a whole model output) are not eligible: they are '
+        'shown to measure how far the shape is right.',
+        '* The extended model\'s shipped moment is the best of its own rows by the same rule.',
+        '',
+        'Spread of ε_avg(C_m) that is not the model\'s:', '',
+    ]
+    for k, v in spread_parts.items():
+        lines.append(f'* {k}: {v:.3f}')
+    if mesh:
+        lines.append('* per case, mesh L1 against L0: ' + ', '.join(
+            f'{k} {v:.3f}' for k, v in mesh.items()))
+    lines += ['', f'**Best model: {best.label}** — LOCO ε_avg(C_m) {best.mean(names=names):.3f}'
+              + (f', off the grid {best_off.mean(names=off_names):.3f}'
+                 if best_off is not None and off_names and best_off.scores else '')
+              + f' (goal {GOAL_CM} / {GOAL_OFFGRID_FACTOR * GOAL_CM:.2f}).', '',
+              '## 18-case means (LOCO unless marked) and off the grid', '',
+              '| model | constants | ε_avg C_m | ε_max C_m | σ C_m | off-grid ε_avg C_m |',
+              '|---|---|---|---|---|---|']
+    for r in rows:
+        o = off_rows.get(r.label)
+        off = o.mean(names=off_names) if o is not None and o.scores and len(o.scores) == len(
+            off_names) else math.nan
+        lines.append(f'| {r.label}{" *(not eligible)*" if not r.eligible else ""} | '
+                     f'{r.constants} | **{r.mean(names=names):.3f}** | '
+                     f'{r.mean("eps_max", names):.3f} | {r.mean("sigma", names):.3f} | '
+                     f'{_fmt(off)} |')
+    lines += ['', 'Fitted on all 18 cases (the off-grid rows use these):', '']
+    for r in rows:
+        if r.fitted:
+            lines.append(f'* {r.label}: {r.fitted}')
+    if measured is not None:
+        lines += ['', 'Centre of pressure measured at rest (`calibration/steady-a*`, last period; '
+                  f'law x_cp0 + x_sep sin² α: x_cp0 = {measured[0]:.3f}, '
+                  f'x_sep = {measured[1]:.3f}):',
+                  '', '| α | F̂_n | M̂ | x_cp |', '|---|---|---|---|']
+        lines += [f'| {p["alpha_deg"]:g}° | {p["fn"]:.4f} | {p["m"]:.4f} | {p["xcp"]:.3f} |'
+                  for p in static]
+    lines += ['', '## Per case: ε_avg(C_m) (LOCO unless marked)', '',
+              '| case | σ C_m DNS | ' + ' | '.join(_short(r.label) for r in rows) + ' |',
+              '|---|---|' + '---|' * len(rows)]
+    for c in cases:
+        lines.append(f'| {c.name} | {np.std(c.cm):.3f} | ' + ' | '.join(
+            _fmt(r.scores[c.name].cm.eps_avg) if c.name in r.scores else '—' for r in rows)
+            + ' |')
+    if offgrid:
+        lines += ['', '## Off the grid: ε_avg(C_m) per run', '',
+                  '| run | σ C_m DNS | ' + ' | '.join(_short(r.label) for r in rows) + ' |',
+                  '|---|---|' + '---|' * len(rows)]
+        for c in offgrid:
+            lines.append(f'| {c.name} | {np.std(c.cm):.3f} | ' + ' | '.join(
+                _fmt(off_rows[r.label].scores[c.name].cm.eps_avg)
+                if r.label in off_rows and c.name in off_rows[r.label].scores else '—'
+                for r in rows) + ' |')
+    lines += ['', '## Column key', '']
+    lines += [f'* {_short(r.label)}: {r.label}' for r in rows]
+    psum = power_summary(cases, rows)
+    lines += ['', '## Power and efficiency', '',
+              'C̄_P = −2 ⟨F̂·ṙ_p + M̂ θ̇⟩ (the power the wing supplies, over ½ρU∞³c), '
+              'η = C̄t / C̄_P where both are positive; each model with its own force and moment.',
+              '', '| model | mean rel. error C̄_P | mean \\|Δη\\| (cases) |', '|---|---|---|']
+    for label, m in psum.items():
+        lines.append(f'| {label} | {100 * m["rel_cp"]:.1f} % | {_fmt(m["eta"])} '
+                     f'({m["eta_cases"]}) |')
+    p_best = min((r for r in rows if r.label in psum and r.eligible),
+                 key=lambda r: power_score(psum[r.label]))
+    lines += ['', f'The model best in power (lowest mean relative error of C̄_P / '
+              f'{GOAL_POWER} + mean |Δη| / {GOAL_ETA} among the eligible rows): '
+              f'**{p_best.label}**.', '', f'Per case, the best model in C_m ({best.label}):',
+              '']
+    table, best_power = power_table(cases, best)
+    lines += table
+    if p_best.label != best.label:
+        lines += ['', f'Per case, the model best in power ({p_best.label}):', '']
+        lines += power_table(cases, p_best)[0]
+    # figures
+    figs = []
+    show = [r for r in rows if r.label in (theo.label, npam_row.label, e_best.label,
+                                           best.label)
+            or r.label.startswith('vortex model') or r.label.startswith('vortex ×')]
+    for c in [c for c in cases if c.name in ('0002', '1003', '2000')] + list(offgrid):
+        src = rows if c.name in names else [off_rows.get(r.label) for r in rows]
+        series = {}
+        for r, s in zip(rows, src):
+            if r in show and s is not None and c.name in s.scores:
+                series[r.label] = (c.t, s.scores[c.name].cm_model)
+        figs.append(plot_moments(c, series, img_dir / f'moment_{c.name.replace("/", "_")}.png'))
+    figs.append(plot_case_errors(names, [r for r in rows if r in show or r is zero],
+                                 img_dir / 'moment_errors.png'))
+    figs.append(plot_power(cases, [r for r in rows if r.label in (best.label, p_best.label)
+                                   or r is zero], img_dir / 'moment_power.png'))
+    lines += ['', '## Figures', '']
+    lines += [f'![{os.path.basename(p)}]({rel}/{os.path.basename(p)})' for p in figs]
+    out_md.parent.mkdir(parents=True, exist_ok=True)
+    out_md.write_text('\n'.join(lines) + '\n', encoding='utf-8')
+    head = {'best': best.label, 'best_loco_cm': best.mean(names=names),
+            'best_offgrid_cm': best_off.mean(names=off_names)
+            if best_off is not None and off_names and best_off.scores else math.nan,
+            'spread': spread, 'extended_shipped': e_best.label,
+            'extended_loco_cm': e_best.mean(names=names),
+            'power_rel_cp': best_power['rel_cp'], 'power_eta': best_power['eta'],
+            'power_best': p_best.label, 'rows': {r.label: r.mean(names=names) for r in rows},
+            'offgrid': {k: r.mean(names=off_names) for k, r in off_rows.items()
+                        if r.scores and off_names}, 'power': psum}
+    head.update(v_head)
+    if measured is not None:
+        head['measured_cop'] = measured
+    return head
+
+
+def _short(label: str) -> str:
+    """A short column name for a row label."""
+    for key, short in (('zero', 'zero'), ('Theodorsen', 'Theod.'), ('per case', 'NPAM+CoP'),
+                       ('one x_cp', 'NPAM+CoP glob.'), ('× one gain', 'V×g'),
+                       ('vortical parts', 'V split'), ('vortex model', 'vortex')):
+        if key in label:
+            return short
+    if label.startswith('E: '):
+        return 'E' + str(1 + [s.label for s in EXTENDED_MOMENTS].index(label)) \
+            if label in [s.label for s in EXTENDED_MOMENTS] else label[:8]
+    return label[:10]
+
+
+def write_extended_moment(path, values: Dict[str, float], cop_law: str, label: str,
+                          fitted_on: Sequence[str], loco: float) -> str:
+    """Write the moment constants into the extended-model file at ``path`` (the rest kept).
+
+    The file's force model and its provenance stay; ``g_am_moment``,
+    ``xcp0``, ``xcp_sep`` and ``cop_law`` are replaced and the provenance
+    gains a ``moment`` entry saying how they were chosen.
+    """
+    ext = load_extended(str(path) if os.path.exists(path) else None)
+    model = ext.model
+    consts = replace(model.constants, **{k: float(values[k]) for k in MOMENT_NAMES})
+    model = ExtendedModel(consts, replace(model.terms, cop_law=cop_law), model.pivot)
+    prov = dict(ext.provenance)
+    prov['moment'] = {'generated_by': 'npam study moment --write-constants',
+                      'variant': label, 'fitted_on': list(fitted_on),
+                      'loco_eps_avg_cm': loco,
+                      'rule': 'the best extended moment variant by the rule of '
+                              'docs/moment_results.md; constants on every case listed'}
+    return save_extended(str(path), ext.label, model, ext.fitted_on, prov)
+
+
+__all__ = ['GOAL_CM', 'GOAL_POWER', 'GOAL_ETA', 'Wrench', 'PowerMeans', 'power_means',
+           'dns_power', 'MomentScore', 'score_wrench', 'Row', 'fit_npam_cop', 'fit_global_cop',
+           'npam_wrench', 'MomentSpec', 'EXTENDED_MOMENTS', 'force_prediction',
+           'fit_moment_constants', 'extended_wrench', 'measured_centre_of_pressure',
+           'extended_rows', 'vortex_runs', 'vortex_row', 'vortex_split', 'fit_gains',
+           'best_model', 'power_table', 'power_score', 'write_report',
+           'write_extended_moment']

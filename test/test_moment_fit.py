@@ -1,0 +1,186 @@
+"""Fitting and scoring the pitching moment (analysis.moment_fit) and the study's report."""
+
+from dataclasses import replace
+import json
+import math
+import shutil
+
+import numpy as np
+import pytest
+
+from npam_ros.analysis import extended_fit as xf
+from npam_ros.analysis import moment_fit as mf
+from npam_ros.analysis.statistics import ErrorStats
+from npam_ros.core.conventions import fx_from_thrust
+from npam_ros.io.force_history import ForceHistory, write_force_history
+from npam_ros.models.cases import thesis_case
+from npam_ros.models.constants import load_extended
+from npam_ros.models.moment import normal_force, npam_cop_table
+from npam_ros.models.unsteady import ExtendedConstants
+
+TRUE = {'g_am_moment': 0.6, 'xcp0': 0.31, 'xcp_sep': 0.22}
+"""Moment constants of the synthetic references."""
+
+
+def _synthetic(name, model, periods=3, n=250, kin=None, moment=None):
+    """A reference case made by ``model`` itself: ``periods`` repeats of its period."""
+    kin = kin or thesis_case(name).kinematics
+    r = model.predict(kin, n)
+    m = r.m if moment is None else moment(kin, r)
+    t = np.concatenate([r.t + j * kin.period for j in range(periods)])
+    rep = [np.tile(a, periods) for a in (r.fx, r.fz, m)]
+    hist = ForceHistory(t, rep[0], rep[1], h_hat=kin.plunge(t), theta=kin.pitch(t),
+                        m_hat=rep[2], kinematics=kin, metadata={'case': name})
+    return xf.reference_case(name, hist, model.pivot)
+
+
+def _truth():
+    ext = load_extended().model
+    return replace(ext, constants=replace(ext.constants, **TRUE))
+
+
+def test_extended_moment_constants_are_recovered_leave_one_case_out():
+    """References made by the extended model with known moment constants: the linear fit
+    recovers them (1e-8), on all cases and with any case left out, and predicts the held-out
+    case's C_m to round-off."""
+    truth = _truth()
+    cases = [_synthetic(n, truth) for n in ('0002', '1003', '2000', '1005')]
+    spec = xf.spec_by_label(load_extended().label)
+    fit = xf.fit_constants(cases, spec)
+    preds = {c.name: mf.force_prediction(c, spec, fit) for c in cases}
+    full = mf.MomentSpec('all', fit=mf.MOMENT_NAMES)
+    got = mf.fit_moment_constants(cases, preds, full)
+    for k, v in TRUE.items():
+        assert got[k] == pytest.approx(v, abs=1e-8)
+    held = mf.fit_moment_constants(cases[1:], preds, full)
+    assert held['xcp_sep'] == pytest.approx(TRUE['xcp_sep'], abs=1e-8)
+    w = mf.extended_wrench(preds[cases[0].name], held)
+    assert mf.score_wrench(cases[0], w).cm.eps_avg < 1e-8
+    # a spec that fits a subset keeps the others at theory (or at its fixed values)
+    part = mf.fit_moment_constants(
+        cases, preds, mf.MomentSpec('p', fit=('xcp0',), fixed={'g_am_moment': 0.6}))
+    assert part['g_am_moment'] == 0.6 and part['xcp_sep'] == 0.0
+    rows, off, fits = mf.extended_rows(cases, cases[:1], spec, None,
+                                       specs=(full, mf.EXTENDED_MOMENTS[0]))
+    assert rows[0].mean() < 1e-7 and rows[1].mean() > 0.01 and rows[0].kind == 'LOCO'
+    assert fits['all']['values']['xcp0'] == pytest.approx(TRUE['xcp0'], abs=1e-8)
+    assert off[0].scores[cases[0].name].cm.eps_avg < 1e-7
+
+
+def test_npam_centre_of_pressure_is_recovered_per_sign_of_alpha():
+    """A DNS whose moment is its normal force at 0.4 c (α_eff ≥ 0) and 0.3 c (< 0)."""
+    def moment(kin, r):
+        alpha = kin.pitch(r.t) - np.arctan(kin.plunge_rate(r.t))
+        xcp = np.where(alpha >= 0.0, 0.4, 0.3)
+        return (0.25 - xcp) * normal_force(r.fx, r.fz, kin.pitch(r.t))
+    case = _synthetic('1003', load_extended().model, moment=moment)
+    cop, info = mf.fit_npam_cop(case)
+    assert cop.xcp_pos == pytest.approx(0.4, abs=2e-3)
+    assert cop.xcp_neg == pytest.approx(0.3, abs=2e-3)
+    assert info['samples_pos'] + info['samples_neg'] == case.n and info['rms_cm'] < 0.02
+    glob = mf.fit_global_cop([case, case])
+    assert glob.xcp_pos == pytest.approx(cop.xcp_pos, abs=1e-12)
+
+
+def test_centre_of_pressure_measured_at_rest(tmp_path):
+    """Runs at rest whose moment puts the normal force at 0.25 + 0.5 sin² α give that law."""
+    paths = []
+    for deg in (0, 10, 30):
+        a = math.radians(deg)
+        t = np.linspace(0.0, 10.0, 400)
+        fn = 0.0 if deg == 0 else 0.8 * math.sin(a)
+        kin = thesis_case('1003').kinematics
+        kin = replace(kin, h0=1e-3, theta_m=a, theta0=0.0)
+        fx, fz = fn * math.sin(a) * np.ones(t.size), fn * math.cos(a) * np.ones(t.size)
+        m = (0.25 - (0.25 + 0.5 * math.sin(a) ** 2)) * fn * np.ones(t.size)
+        p = tmp_path / f'steady-a{deg}.csv'
+        write_force_history(p, ForceHistory(t, fx, fz, m_hat=m, kinematics=kin))
+        paths.append(p)
+    (x0, xs), pts = mf.measured_centre_of_pressure(paths)
+    assert len(pts) == 2                           # zero incidence: no normal force
+    assert x0 == pytest.approx(0.25, abs=1e-9) and xs == pytest.approx(0.5, abs=1e-9)
+    with pytest.raises(ValueError, match='run'):
+        mf.measured_centre_of_pressure(paths[:2])
+
+
+def _row(label, eps, n_fitted=0, kind='none', eligible=True):
+    e = np.zeros(1)
+    pm = mf.PowerMeans(0.0, 1.0, math.nan)
+    return mf.Row(label, {'a': mf.MomentScore(ErrorStats(eps, eps, 0.0, 1), e, pm)},
+                  kind=kind, eligible=eligible, n_fitted=n_fitted)
+
+
+def test_the_selection_rule_prefers_fewer_constants_within_the_spread():
+    rows = [_row('none', 0.255), _row('three', 0.21, 3, 'LOCO'), _row('two', 0.23, 2, 'LOCO'),
+            _row('gain', 0.10, 1, 'empirical', eligible=False)]
+    assert mf.best_model(rows, 0.049).label == 'none'       # 0.255 − 0.21 ≤ 0.049
+    assert mf.best_model(rows, 0.025).label == 'two'         # 0.23 within 0.025 of 0.21
+    assert mf.best_model(rows, 0.0).label == 'three'
+    with pytest.raises(ValueError, match='eligible'):
+        mf.best_model(rows[3:], 0.0)
+    assert mf.power_score({'rel_cp': 0.1, 'eta': 0.05}) == pytest.approx(2.0)
+    assert mf.power_score({'rel_cp': 0.1, 'eta': math.nan}) == math.inf
+
+
+def test_power_means_of_a_case_by_hand():
+    """The DNS's power: C̄t and C̄_P of its force and moment with the kinematics' rates."""
+    kin = thesis_case('1003').kinematics
+    t = kin.period_samples(500)
+    fz = -0.3 * kin.plunge_rate(t)                   # a damping force: C_P = 0.6 ḣ²
+    p = mf.power_means(kin, t, fx_from_thrust(0.4) + 0.0 * t, fz, 0.0 * t)
+    assert p.ct == pytest.approx(0.4)
+    assert p.cp == pytest.approx(0.3 * (kin.h0 * kin.k) ** 2, rel=1e-9)
+    assert p.eta == pytest.approx(0.4 / p.cp)
+
+
+@pytest.mark.slow
+def test_the_study_writes_its_report_on_a_small_synthetic_reference(tmp_path):
+    """Three grid cases and one off-grid run made by the extended model with known moment
+    constants, runs at rest, a tiny vortex model: every section, every figure, the constants
+    written into a copy of the extended file and the NPAM table, through the command line."""
+    from npam_ros.cli.main import main
+    truth = _truth()
+    ref, off, cal = tmp_path / 'ref', tmp_path / 'ref' / 'offgrid', tmp_path / 'cal'
+    for d in (ref, off, cal):
+        d.mkdir(parents=True)
+    for name in ('0002', '1003', '2000'):
+        c = _synthetic(name, truth)
+        write_force_history(ref / f'{name}.csv', c.history)
+        (ref / f'{name}.json').write_text(json.dumps({'pivot_x_over_c': 0.25}))
+    kin = replace(thesis_case('1003').kinematics, k=0.8)
+    write_force_history(off / '1003-k0.8.csv', _synthetic('1003-k0.8', truth, kin=kin).history)
+    for deg, x in ((5, 0.24), (20, 0.32), (40, 0.47)):
+        a = math.radians(deg)
+        t = np.linspace(0.0, 9.0, 300)
+        k = replace(thesis_case('1003').kinematics, h0=1e-3, theta_m=a, theta0=0.0)
+        one = np.ones(t.size)
+        write_force_history(cal / f'steady-a{deg}.csv', ForceHistory(
+            t, 0.5 * math.sin(a) * one, 0.5 * math.cos(a) * one, m_hat=(0.25 - x) * 0.5 * one,
+            kinematics=k))
+    ext_file = tmp_path / 'extended.json'
+    shutil.copy(load_extended().path, ext_file)
+    cop_file, out = tmp_path / 'cop.csv', tmp_path / 'docs' / 'moment_results.md'
+    vortex = tmp_path / 'vortex.json'
+    vortex.write_text(json.dumps({'params': {'lesp_crit': 0.2, 'steps_per_period': 40,
+                                             'periods': 2, 'lesp_local': True}}))
+    rc = main(['study', 'moment', '--reference-dir', str(ref), '--offgrid-dir', str(off),
+               '--calibration-dir', str(cal), '--out', str(out), '--img',
+               str(tmp_path / 'docs' / 'img'), '--cache', str(tmp_path / 'runs.npz'),
+               '--vortex-file', str(vortex), '--write-constants', str(ext_file),
+               '--write-npam-cop', str(cop_file), '--no-progress'])
+    assert rc == 0
+    text = out.read_text()
+    for head in ('## The rule, stated before the results', '## 18-case means',
+                 '## Per case', '## Off the grid', '## Power and efficiency', '## Figures',
+                 'Centre of pressure measured at rest', 'vortex model (shipped'):
+        assert head in text, head
+    for fig in ('moment_1003.png', 'moment_2000.png', 'moment_1003-k0.8.png',
+                'moment_errors.png', 'moment_power.png'):
+        assert (tmp_path / 'docs' / 'img' / fig).stat().st_size > 1000, fig
+        assert f'](img/{fig})' in text
+    written = load_extended(str(ext_file))
+    assert written.provenance['moment']['fitted_on'] == ['0002', '1003', '2000']
+    assert written.model.constants.cd0 == load_extended().model.constants.cd0   # force kept
+    assert written.model.constants != ExtendedConstants()
+    table = npam_cop_table(cop_file)
+    assert set(table) <= {'0002', '1003', '2000'} and table
