@@ -265,6 +265,7 @@ def test_queue_helpers(tmp_path, monkeypatch):
     assert Q.latest_time(str(tmp_path)) == 0.5
 
 
+@pytest.mark.slow
 @pytest.mark.openfoam
 @pytest.mark.skipif(shutil.which('pimpleFoam') is None, reason='pimpleFoam not on PATH')
 def test_pimplefoam_smoke(tmp_path):
@@ -395,6 +396,7 @@ def _finished_synthetic_run(name, periods=2):
     return cfg
 
 
+@pytest.mark.slow
 def test_queue_jobs_locks_and_failures(tmp_path, monkeypatch, capsys):
     """--jobs 2 processes every case; a case locked by another queue is skipped; a failed
     pimpleFoam is reported and the others go on (exit 1)."""

@@ -277,6 +277,7 @@ def test_the_rate_columns_round_trip_and_old_files_read_as_before(tmp_path):
 
 # --- a real pimpleFoam run of a ramp -----------------------------------------------------------
 
+@pytest.mark.slow
 @pytest.mark.openfoam
 @pytest.mark.skipif(shutil.which('pimpleFoam') is None, reason='pimpleFoam not on PATH')
 def test_pimplefoam_moves_the_mesh_as_the_ramp_says(tmp_path):

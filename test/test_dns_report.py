@@ -48,6 +48,7 @@ def test_thesis_statistics_table():
     assert len(th) == 14 * 18
 
 
+@pytest.mark.slow
 def test_report_written_with_figures(tmp_path, capsys):
     ref = tmp_path / 'ref'
     ref.mkdir()

@@ -377,6 +377,7 @@ def test_config_file_and_configuration_are_the_parameter_table():
         (p.name, type(p.default), p.default) for p in PARAMETERS]
 
 
+@pytest.mark.slow
 def test_outlier_stamps_never_hold_the_estimator_on_nominal_kinematics():
     """Zero stamps every 0.25 s (uninitialised headers): each is one fault, every good
     sample gets its wrench and the kinematics are identified as without them."""

@@ -31,6 +31,7 @@ def test_table_key_round_trips_within_its_quanta():
     assert table_key(back, re) == table_key(kin, 1000.0)
 
 
+@pytest.mark.slow
 def test_inline_core_applies_the_table_from_the_nominal_update_on(fed):
     core, (stamps, t_hat, forces, events) = fed
     ups = [e.update for e in events if isinstance(e, UpdateApplied)]

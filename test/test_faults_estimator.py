@@ -510,6 +510,7 @@ def test_core_a_burst_with_one_stream_far_ahead_drops_the_oldest_and_says_so():
     assert [e.stamp_ns for e in burst] == [e.stamp_ns for e in ref][499:]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('update_at', ['next_stroke', 'delay'])
 def test_core_stroke_that_never_reverses_then_motion_returns(update_at):
     core = EstimatorCore(EstimatorConfig(update_at=update_at))

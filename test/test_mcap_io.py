@@ -182,6 +182,7 @@ def test_readable_by_mcap_ros2_reader(sample_bag):
     assert got['/diagnostics'][3].ros_msg.status[0].values[0].value == '30'
 
 
+@pytest.mark.slow
 def test_split_by_size_and_by_duration(tmp_path):
     sent = write_sample_bag(tmp_path / 'big', n=3000, max_bagfile_size=40_000)
     files = sorted((tmp_path / 'big').glob('*.mcap'))
@@ -302,8 +303,9 @@ def test_splits_while_the_destination_fails_are_all_written_later(tmp_path):
     bag.add_topic('/wrench', 'geometry_msgs/msg/WrenchStamped')
     for i in range(2000):
         bag.write_message('/wrench', wrench(i), T0 + i)
-    assert len(bag.files) >= 4 and bag.error is not None
-    assert not bag.close()  # still failing: kept in memory
+    assert bag.error is not None and bag.queued_messages > 1900  # held until it can write
+    assert not bag.close()  # still failing: kept in memory, split as they are written
+    assert len(bag.files) >= 4
     blocker.unlink()
     assert bag.flush() and bag.pending_bytes == 0
     reader = mcap_io.BagReader(blocker / 'bag')
@@ -311,6 +313,7 @@ def test_splits_while_the_destination_fails_are_all_written_later(tmp_path):
     assert [m.msg for m in reader] == [wrench(i) for i in range(2000)]
 
 
+@pytest.mark.slow
 def test_full_disk_keeps_messages_and_writes_them_when_space_returns(tmp_path):
     # RLIMIT_FSIZE makes write(2) fail with EFBIG past 200 kB, like a full disk.
     script = textwrap.dedent(f'''
@@ -415,6 +418,7 @@ _floats = st.floats(allow_nan=False, width=64)
                                   st.lists(_floats, max_size=3), st.integers(0, 2**57)),
                         min_size=1, max_size=40),
        compression=st.sampled_from(['zstd', 'lz4', 'none']))
+@pytest.mark.slow
 def test_property_any_joint_states_round_trip(tmp_path_factory, samples, compression):
     path = tmp_path_factory.mktemp('prop') / 'bag'
     sent = []

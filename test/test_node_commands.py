@@ -20,6 +20,7 @@ def node(name, *args, cwd):
                           env=ros_env(88), capture_output=True, text=True, timeout=30)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('name,flag', [('estimator', '-h'), ('recorder', '--help')])
 def test_help_prints_usage_and_exits_0_without_starting_the_node(tmp_path, name, flag):
     p = node(name, flag, cwd=tmp_path)
@@ -30,6 +31,7 @@ def test_help_prints_usage_and_exits_0_without_starting_the_node(tmp_path, name,
     assert os.listdir(tmp_path) == []                 # the recorder wrote no npam_bag_*
 
 
+@pytest.mark.slow
 def test_estimator_help_lists_every_parameter_with_default_and_range(tmp_path):
     from npam_ros.estimator.parameters import PARAMETERS
     out = node('estimator', '--help', cwd=tmp_path).stdout
@@ -48,6 +50,7 @@ def test_estimator_help_lists_every_parameter_with_default_and_range(tmp_path):
     ('recorder', 'u_inf: 1\n', "node 'u_inf' has no ros__parameters mapping"),
     ('estimator', '- 1\n- 2\n', 'list at the top is invalid'),
 ])
+@pytest.mark.slow
 def test_an_unusable_params_file_is_one_line_and_exit_2(tmp_path, name, text, reason):
     path = tmp_path / 'my.yaml'
     if text is not None:

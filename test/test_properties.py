@@ -4,6 +4,7 @@ import math
 
 from hypothesis import assume, example, given, settings, strategies as st
 import numpy as np
+import pytest
 
 from npam_ros.models.coefficients import Coefficients
 from npam_ros.models.npam import ConvergenceError, option1, option2
@@ -39,6 +40,7 @@ def test_induced_velocity_satisfies_momentum_equations(fx, fz, h0):
     assert v.u * fx <= 0.0 and v.w * fz <= 0.0
 
 
+@pytest.mark.slow
 @settings(max_examples=80, deadline=None)
 @given(kinematics, coefficients, st.sampled_from(['constant', 'parabolic']))
 def test_option2_is_finite_and_its_means_equal_its_inputs(kin, coeffs, e_model):

@@ -72,6 +72,7 @@ def test_npam_skip_openfoam_installs_nothing(checkout):
     assert not log.exists() and 'openfoam' not in p.stdout.lower()
 
 
+@pytest.mark.slow
 def test_npam_skip_openfoam_skips_the_openfoam_tests(tmp_path):
     (tmp_path / 'test_foam.py').write_text(
         'import pytest\n\n\n@pytest.mark.openfoam\ndef test_foam():\n    pass\n')

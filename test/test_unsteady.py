@@ -141,6 +141,7 @@ def test_jones_approximation_is_close_to_theodorsen_and_has_its_limits():
     assert wagner_jones(1e4) == pytest.approx(1.0)
 
 
+@pytest.mark.slow
 def test_wagner_filter_step_response_is_jones_formula():
     dt = 0.01
     f = WagnerFilter(dt)

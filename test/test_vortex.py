@@ -207,6 +207,7 @@ def test_suction_basis_is_garricks_leading_edge_suction(impulsive_start):
     assert full.fx[late].mean() == pytest.approx(full.fz[late].mean() * math.tan(a), rel=0.01)
 
 
+@pytest.mark.slow
 def test_viscous_core_growth_keeps_kutta_joukowski_and_slows_near_wake_swirl():
     """Lamb–Oseen growth of the free cores (``diffusion``) smooths the wake, not the lift.
 
@@ -226,6 +227,7 @@ def test_viscous_core_growth_keeps_kutta_joukowski_and_slows_near_wake_swirl():
     assert abs(grown[0]) < 0.2 * abs(fresh[0])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize('kappa', [0.75, 0.5, 0.25])
 def test_relaxed_trailing_edge_scales_the_steady_lift_and_keeps_dalembert(kappa):
     """Plate at rest at 5°, trailing-edge condition κ: far from the start F̂z = κ π sin α,
@@ -241,6 +243,7 @@ def test_relaxed_trailing_edge_scales_the_steady_lift_and_keeps_dalembert(kappa)
                                               rel=1e-3)
 
 
+@pytest.mark.slow
 def test_no_circulation_leaves_the_added_mass_of_a_heaving_plate():
     """κ = 0: nothing is shed and the force is the non-circulatory one, ``F̂z = −(π/4) ḧ``
     (added mass ``π ρ c²/4``; Theodorsen 1935), with no force along the stream."""
@@ -343,6 +346,7 @@ def test_thickness_force_under_a_vortex_carried_by_the_stream(xi_v):
     assert f * (1 if xi_v > 0.3 else -1) > 0
 
 
+@pytest.mark.slow
 def test_thickness_force_vanishes_in_steady_attached_flow():
     """Plate at rest at 5° after an impulsive start: the sheet settles on its ``A0`` term
     alone and the wake leaves, so the thickness adds no steady force (d'Alembert kept)

@@ -56,6 +56,7 @@ def test_friction_factor_from_a_run_at_rest(tmp_path):
     assert factor == pytest.approx(0.0616 / (BLASIUS / math.sqrt(1000.0)), rel=1e-12)
 
 
+@pytest.mark.slow
 def test_suction_calibration_recovers_the_suction_of_a_model_run(tmp_path):
     """Round trip: a 'resolved' run made by the model with suction 0.6 gives back 0.6."""
     kin = Kinematics(h0=1e-3, k=1.41, theta_m=math.radians(5.0), theta0=0.0)
@@ -155,6 +156,7 @@ def test_disc_velocity_of_a_thrusting_symmetric_case_is_a_jet_like_momentum_theo
     assert abs(d['w_wake']) < 0.01 and abs(d['w_mt']) < 0.01
 
 
+@pytest.mark.slow
 def test_trailing_edge_calibration_recovers_the_kutta_factor_of_a_model_run(tmp_path):
     """Round trip: a 'resolved' run made by the model with κ = 0.6 gives back 0.6."""
     kin = Kinematics(h0=1e-3, k=1.41, theta_m=math.radians(5.0), theta0=0.0)
