@@ -11,6 +11,8 @@ Sub-commands (``npam <cmd> --help`` for all options):
 * ``npam compare --reference REF`` — ε_avg, ε_max, σ of Ct and Cz of a model
   (NPAM run, ``--model`` force history, or ``--bag`` recording) against a
   reference, overall and per stroke.
+* ``npam bag recover BAG`` — make a recording cut short (SIGKILL, power
+  loss) readable by every reader again.
 
 Every sub-command takes ``--json`` for machine-readable output.  Bad input
 prints one line ``npam: error: …`` and exits with status 2.
@@ -33,7 +35,7 @@ from npam_ros.analysis.comparison import compare_periods, compare_series, one_pe
 from npam_ros.analysis.fitting import fit_all
 from npam_ros.analysis.plotting import plot_ct_cz, plot_forces_periods
 from npam_ros.analysis.dns_report import default_reference_dir, write_report
-from npam_ros.cli import study
+from npam_ros.cli import bag as bag_cmd, study
 from npam_ros.cli.common import CliError, stats_rows, stroke_rows, table
 from npam_ros.cli.replay import cmd_demo, cmd_replay_test
 from npam_ros.core.conventions import thrust_coefficient, vertical_coefficient
@@ -566,6 +568,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--json', action='store_true', help='also print the numbers as JSON')
     p.set_defaults(func=cmd_report)
     study.add_parser(sub)
+    bag_cmd.add_parser(sub)
     p = sub.add_parser('params-file', help="the estimator's parameters with their defaults, as "
                        'a ROS 2 parameters file (config/estimator.yaml)')
     p.add_argument('--out', help='file to write (default: print it)')

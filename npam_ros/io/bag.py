@@ -25,7 +25,9 @@ ROS layer supplies (:mod:`npam_ros.ros.rosbag`: rclpy's serialisation).
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field
+import errno
 import json
 import os
 from pathlib import Path
@@ -33,10 +35,13 @@ import re
 import shutil
 import struct
 import time
-from typing import Any, Dict, Iterable, Iterator, List, NamedTuple, Optional, Sequence, Union
+from typing import (Any, Deque, Dict, Iterable, Iterator, List, NamedTuple, Optional, Sequence,
+                    Union)
 
 from mcap.exceptions import McapError
 from mcap.reader import make_reader, NonSeekingReader
+from mcap.records import Channel, Footer, Header, Message, Metadata, Schema
+from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 import yaml
 from zstandard import ZstdError
@@ -248,13 +253,19 @@ class _SpoolFile:
 
     Bytes that cannot be written (file not creatable, disk full, size limit)
     are kept in memory, in order, and written on the next :meth:`retry`; the
-    MCAP writer only sees a stream whose :meth:`tell` grows.
+    MCAP writer only sees a stream whose :meth:`tell` grows.  A file deleted
+    while open (its directory removed) still holds every byte written in the
+    inode the descriptor keeps alive: :meth:`check_linked` notices it and
+    :meth:`relink` re-creates the file from that descriptor.
     """
 
-    def __init__(self, path: Path, retry_period: float = 0.5):
+    def __init__(self, path: Path, retry_period: float = 0.5,
+                 events: Optional[List[str]] = None):
         self.path = path
         self.retry_period = retry_period
+        self.events = events if events is not None else []
         self.error: Optional[OSError] = None
+        self.deleted = False
         self._fd: Optional[int] = None
         self._offset = 0
         self._backlog = bytearray()
@@ -265,7 +276,8 @@ class _SpoolFile:
     def _open(self) -> bool:
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+            # read access too: a deleted file is copied back from this descriptor
+            self._fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_TRUNC, 0o644)
         except OSError as exc:
             self._fail(exc)
             return False
@@ -276,9 +288,19 @@ class _SpoolFile:
         self._next_retry = time.monotonic() + self.retry_period
 
     @property
+    def failing(self) -> bool:
+        """True while bytes wait in memory or the file could not be created."""
+        return bool(self._backlog) or (self._fd is None and not self._closed)
+
+    @property
     def pending_bytes(self) -> int:
         """Bytes held in memory, not yet on disk."""
         return len(self._backlog)
+
+    @property
+    def orphaned_bytes(self) -> int:
+        """Bytes only in a deleted file (alive while its descriptor is open)."""
+        return self._offset - len(self._backlog) if self.deleted else 0
 
     def tell(self) -> int:
         return self._offset
@@ -295,6 +317,9 @@ class _SpoolFile:
                 self._backlog += rest
         return n
 
+    def flush(self) -> None:
+        """Nothing to do: every write goes to the file descriptor at once."""
+
     def _write_fd(self, view: memoryview) -> Optional[memoryview]:
         """Write ``view``; return the unwritten tail on error, else None."""
         while len(view):
@@ -303,18 +328,73 @@ class _SpoolFile:
             except InterruptedError:
                 continue
             except OSError as exc:
+                if exc.filename is None:   # write(2) errors name no file: name it
+                    exc = type(exc)(exc.errno, exc.strerror, str(self.path))
                 self._fail(exc)
                 return view
             view = view[written:]
         return None
 
+    def check_linked(self) -> bool:
+        """False (and :attr:`deleted` set) when the open file was deleted or replaced."""
+        if self._fd is None or self._closed or self.deleted:
+            return not self.deleted
+        try:
+            st = os.fstat(self._fd)
+            cur = os.stat(self.path)
+            gone = st.st_nlink == 0 or (cur.st_ino, cur.st_dev) != (st.st_ino, st.st_dev)
+        except FileNotFoundError:
+            gone = True
+        except OSError as exc:   # e.g. a directory no longer searchable
+            self._fail(exc)
+            return True
+        if gone:
+            self.deleted = True
+            self._fail(FileNotFoundError(errno.ENOENT, 'file deleted while recording',
+                                         str(self.path)))
+        return not gone
+
+    def relink(self) -> bool:
+        """Re-create a deleted file (and its directory) from the open descriptor's bytes."""
+        size = self._offset - len(self._backlog)
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_TRUNC, 0o644)
+        except OSError as exc:
+            self._fail(exc)
+            return False
+        try:
+            pos = 0
+            while pos < size:
+                block = os.pread(self._fd, min(1 << 20, size - pos), pos)
+                if not block:
+                    raise OSError(errno.EIO, 'short read of the deleted file', str(self.path))
+                view = memoryview(block)
+                while len(view):
+                    view = view[os.write(fd, view):]
+                pos += len(block)
+        except OSError as exc:
+            os.close(fd)
+            self._fail(exc)
+            return False
+        os.close(self._fd)
+        self._fd = fd
+        self.deleted = False
+        if not self._backlog:
+            self.error = None
+        self.events.append(f'bag file {self.path} was deleted while recording: re-created it '
+                           f'from the open file ({size} bytes, nothing lost)')
+        return True
+
     def retry(self, force: bool = False) -> bool:
-        """Try to write the backlog; return True when nothing is pending."""
-        if self._closed or (not self._backlog and self._fd is not None):
+        """Try to write the backlog (re-create a deleted file); True when nothing is pending."""
+        if self._closed or (not self._backlog and self._fd is not None and not self.deleted):
             return True
         if not force and time.monotonic() < self._next_retry:
             return False
         if self._fd is None and not self._open():
+            return False
+        if self.deleted and not self.relink():
             return False
         rest = self._write_fd(memoryview(self._backlog))
         if rest is None:
@@ -324,16 +404,30 @@ class _SpoolFile:
         self._backlog = bytearray(rest)
         return False
 
-    def close(self) -> bool:
-        """Write what is pending and close; return False (keeping the backlog) on failure."""
-        if self._closed:
-            return True
-        if not self.retry(force=True):
-            return False
+    def fsync(self) -> bool:
+        """``fsync`` the file; False (the error kept) when that fails."""
+        if self._fd is None or self._closed:
+            return self._closed
         try:
             os.fsync(self._fd)
-        except OSError:
-            pass
+        except OSError as exc:
+            self._fail(exc)
+            return False
+        return True
+
+    def close(self, sync: bool = True) -> bool:
+        """Write what is pending, ``fsync`` if ``sync``, and close; False on failure."""
+        if self._closed:
+            return True
+        if not self.check_linked() and not self.relink():
+            return False    # the descriptor holds the only copy: keep it open
+        if not self.retry(force=True):
+            return False
+        if sync:
+            try:
+                os.fsync(self._fd)
+            except OSError:
+                pass
         os.close(self._fd)
         self._fd = None
         self._closed = True
@@ -356,6 +450,74 @@ class _OpenFile:
         self.finished = False
 
 
+FSYNC_POLICIES = ('never', 'close', 'flush')
+"""When :class:`BagWriter` calls ``fsync``: never, when a file is closed, or at every flush."""
+
+DROP_POLICIES = ('oldest', 'newest')
+"""Which messages a full memory spool drops: the oldest it holds, or the ones arriving."""
+
+
+def bag_metadata(topics: Iterable[TopicInfo], files: Sequence[Dict[str, Any]]
+                 ) -> Dict[str, Any]:
+    """rosbag2 metadata (version 9) of ``topics`` in ``files`` (each a rosbag2 file entry).
+
+    Every file entry holds ``path``, ``starting_time``, ``duration`` and
+    ``message_count`` as rosbag2 writes them; the bag's start, duration and
+    count follow from them.
+    """
+    starts = [e['starting_time']['nanoseconds_since_epoch'] for e in files
+              if e['message_count']]
+    ends = [e['starting_time']['nanoseconds_since_epoch'] + e['duration']['nanoseconds']
+            for e in files if e['message_count']]
+    start = min(starts) if starts else 0
+    topic_list = []
+    for info in topics:
+        topic_list.append({
+            'topic_metadata': {
+                'name': info.name, 'type': info.type,
+                'serialization_format': info.serialization_format,
+                'offered_qos_profiles': [
+                    {k: p.get(k, DEFAULT_QOS_PROFILE[k]) for k in DEFAULT_QOS_PROFILE}
+                    for p in info.offered_qos_profiles],
+                'type_description_hash': info.type_description_hash,
+            },
+            'message_count': info.message_count,
+        })
+    return {'rosbag2_bagfile_information': {
+        'version': ROSBAG2_METADATA_VERSION,
+        'storage_identifier': 'mcap',
+        'duration': {'nanoseconds': (max(ends) - start) if ends else 0},
+        'starting_time': _stamp_dict(start),
+        'message_count': sum(int(e['message_count']) for e in files),
+        'topics_with_message_count': topic_list,
+        'compression_format': '',
+        'compression_mode': '',
+        'relative_file_paths': [e['path'] for e in files],
+        'files': [dict(e) for e in files],
+        'custom_data': None,
+        'ros_distro': ROS_DISTRO,
+    }}
+
+
+def _write_yaml_atomically(path: Path, data: Dict[str, Any], sync: bool) -> None:
+    """Write ``data`` as YAML to ``path`` through a temporary file (OSError on failure)."""
+    tmp = path.with_name(path.name + '.tmp')
+    with open(tmp, 'w', encoding='utf-8') as stream:
+        # libyaml's emitter where installed: a tenth of the pure-Python one's time
+        yaml.dump(data, stream, Dumper=getattr(yaml, 'CSafeDumper', yaml.SafeDumper),
+                  default_flow_style=False, sort_keys=False)
+        if sync:
+            stream.flush()
+            os.fsync(stream.fileno())
+    os.replace(tmp, path)
+    if sync:
+        dir_fd = os.open(path.parent, os.O_RDONLY)
+        try:
+            os.fsync(dir_fd)
+        finally:
+            os.close(dir_fd)
+
+
 class BagWriter:
     """Write a rosbag2-layout MCAP bag directory, split by size or duration.
 
@@ -376,20 +538,33 @@ class BagWriter:
     max_bagfile_duration: split once a file spans this many seconds of log time (0: never).
     overwrite: remove an existing bag of the same name first.
     retry_period: seconds between attempts to write to a failing destination.
+    fsync: ``'close'`` (default: each file when it is closed), ``'flush'`` (also at
+        every :meth:`checkpoint`, with ``metadata.yaml`` and the directory) or ``'never'``.
+    max_pending_bytes: memory the bag may hold for a failing destination, in bytes
+        (0: no limit); past it messages are dropped and counted (:attr:`dropped`).
+    drop_policy: ``'oldest'`` (default: the oldest held messages make room) or
+        ``'newest'`` (arriving messages are dropped).
 
     A ``path`` ending in ``.mcap`` writes that single file instead of a
     directory (no split, no ``metadata.yaml``; the ``rosbag2`` record inside
     the file still describes it), as ``ros2 bag play FILE.mcap`` accepts.
 
-    Writing never raises for an unwritable destination or a full disk: the
-    data stay in memory (see :attr:`pending_bytes` and :attr:`error`) and
-    every later call, or :meth:`flush`, tries again.
+    ``metadata.yaml`` exists from the start and :meth:`checkpoint` keeps it
+    current; :meth:`checkpoint` also finishes the open MCAP chunk, so a
+    process killed afterwards loses nothing written before it
+    (:func:`recover_bag` then makes the bag whole again).
+
+    Writing never raises for an unwritable destination, a full disk or a
+    deleted directory: the data stay in memory (see :attr:`pending_bytes` and
+    :attr:`error`), a deleted directory is re-created with the open file
+    copied back, and every later call, or :meth:`flush`, tries again.
     """
 
     def __init__(self, path: Union[str, os.PathLike], *, compression: str = 'zstd',
                  chunk_size: int = 1024 * 1024, max_bagfile_size: int = 0,
                  max_bagfile_duration: float = 0.0, overwrite: bool = False,
-                 retry_period: float = 0.5):
+                 retry_period: float = 0.5, fsync: str = 'close', max_pending_bytes: int = 0,
+                 drop_policy: str = 'oldest'):
         """Open the bag (see the class documentation for the arguments)."""
         comp = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
                 'none': CompressionType.NONE, '': CompressionType.NONE}
@@ -406,6 +581,15 @@ class BagWriter:
         if not float(max_bagfile_duration) >= 0.0:
             raise ValueError(f'max_bagfile_duration = {max_bagfile_duration} is invalid: '
                              'allowed 0 (no split) or (0, inf) s')
+        if fsync not in FSYNC_POLICIES:
+            raise ValueError(f'fsync = {fsync!r} is invalid: allowed one of '
+                             f'{", ".join(FSYNC_POLICIES)}')
+        if int(max_pending_bytes) < 0:
+            raise ValueError(f'max_pending_bytes = {max_pending_bytes} is invalid: allowed '
+                             '0 (no limit) or [1, inf) bytes')
+        if drop_policy not in DROP_POLICIES:
+            raise ValueError(f'drop_policy = {drop_policy!r} is invalid: allowed one of '
+                             f'{", ".join(DROP_POLICIES)}')
         self.path = Path(path)
         self.single_file = self.path.suffix == '.mcap'
         if self.single_file and (int(max_bagfile_size) or float(max_bagfile_duration)):
@@ -427,18 +611,36 @@ class BagWriter:
         self.max_bagfile_size = int(max_bagfile_size)
         self.max_bagfile_duration_ns = int(float(max_bagfile_duration) * 1e9)
         self._retry_period = float(retry_period)
+        self.fsync_policy = fsync
+        self.max_pending_bytes = int(max_pending_bytes)
+        self.drop_policy = drop_policy
         self.topics: Dict[str, TopicInfo] = {}
         self._definitions: Dict[str, str] = {}
         self._closed_files: List[Dict[str, Any]] = []
+        self._closed_counts: List[Dict[str, int]] = []
         self._retired: List[_OpenFile] = []
         self._file: Optional[_OpenFile] = None
+        self._next_index = 0
         self.message_count = 0
+        self.dropped = 0
+        """Messages dropped because the memory held for a failing destination was full."""
+        self.dropped_by_topic: Dict[str, int] = {}
+        self.lost_files: List[str] = []
+        """Finished files of the bag deleted from the disk while recording."""
+        self.lost_messages = 0
+        """Messages in :attr:`lost_files`."""
+        self._queue: Deque[tuple] = deque()
+        self._queued_bytes = 0
+        self._events: List[str] = []
         self._start_ns: Optional[int] = None
         self._end_ns: Optional[int] = None
         self._closed = False
         self._metadata_stale = False
+        self._metadata_error: Optional[OSError] = None
+        self._metadata_signature: Optional[tuple] = None
         self._extra_metadata: Dict[str, Dict[str, str]] = {}
         self._open_next()
+        self._metadata_stale = not self._write_metadata_file()
 
     # ---- files
     def _file_path(self, index: int) -> Path:
@@ -447,9 +649,9 @@ class BagWriter:
         return self.path / f'{self.name}_{index}.mcap'
 
     def _open_next(self) -> None:
-        index = len(self._closed_files)  # every finished file, written out or still retrying
-        path = self._file_path(index)
-        spool = _SpoolFile(path, self._retry_period)
+        path = self._file_path(self._next_index)
+        self._next_index += 1
+        spool = _SpoolFile(path, self._retry_period, self._events)
         chunk_size = self._chunk_size
         if self.max_bagfile_size:
             # The file grows a chunk at a time: keep chunks small against the split size.
@@ -487,12 +689,13 @@ class BagWriter:
         self._file = None
         entry = self._file_entry(f)
         self._closed_files.append(entry)
+        self._closed_counts.append(dict(f.counts))
         f.writer.add_metadata('rosbag2', {
             'serialized_metadata': yaml.safe_dump(self.metadata()['rosbag2_bagfile_information'],
                                                   default_flow_style=False, sort_keys=False)})
         f.writer.finish()
         f.finished = True
-        if not f.spool.close():
+        if not f.spool.close(sync=self.fsync_policy != 'never'):
             self._retired.append(f)
 
     def add_metadata(self, name: str, data: Dict[str, str]) -> None:
@@ -510,6 +713,36 @@ class BagWriter:
         self._open_next()
         # on a failing destination the old file list stays on disk: rewrite it on recovery
         self._metadata_stale = not self._write_metadata_file()
+
+    def _check_files(self) -> None:
+        """Notice files deleted while recording; re-create the open ones from their bytes."""
+        open_files = self._retired + ([self._file] if self._file is not None else [])
+        for f in open_files:
+            if not f.spool.check_linked() and f.spool.relink():
+                self._metadata_stale = True
+        if self.single_file:
+            return
+        still_open = {f.path.name for f in open_files}
+        for i in reversed(range(len(self._closed_files))):
+            entry = self._closed_files[i]
+            if entry['path'] in still_open or (self.path / entry['path']).exists():
+                continue
+            counts = self._closed_counts.pop(i)
+            del self._closed_files[i]
+            self.lost_files.insert(0, entry['path'])
+            self.lost_messages += int(entry['message_count'])
+            for topic, n in counts.items():
+                self.topics[topic].message_count -= n
+            self._metadata_stale = True
+            self._events.append(
+                f'bag file {self.path / entry["path"]} (closed) was deleted while recording: '
+                f'its {entry["message_count"]} messages are lost')
+
+    def take_events(self) -> List[str]:
+        """What happened to the bag's files since the last call (deleted, re-created)."""
+        events = list(self._events)
+        self._events.clear()   # the list is shared with the files' spools
+        return events
 
     # ---- topics and messages
     def _check_open(self) -> None:
@@ -547,7 +780,12 @@ class BagWriter:
 
     def write(self, topic: str, data: bytes, log_time_ns: int,
               publish_time_ns: Optional[int] = None, sequence: int = 0) -> None:
-        """Append one CDR-serialised message of a declared topic."""
+        """Append one CDR-serialised message of a declared topic.
+
+        While the destination fails, messages wait in memory (at most
+        ``max_pending_bytes``, then ``drop_policy`` applies) and are written,
+        in order, once it accepts data again.
+        """
         f = self._file
         cid = f.channel_ids.get(topic) if f is not None else None
         if cid is None:
@@ -558,14 +796,23 @@ class BagWriter:
         if not (0 <= log_time_ns < 2**64 and 0 <= publish_time_ns < 2**64):
             raise ValueError(f'{topic}: log_time_ns = {log_time_ns} / publish_time_ns = '
                              f'{publish_time_ns} is invalid: allowed [0, 2^64) ns')
+        if self._queue or f.spool.failing:
+            self._enqueue((topic, data, log_time_ns, publish_time_ns, sequence))
+            self._write_queued(force=False)
+            return
+        self._append(topic, data, log_time_ns, publish_time_ns, sequence)
+
+    def _append(self, topic: str, data, log_time_ns: int, publish_time_ns: int,
+                sequence: int) -> None:
+        f = self._file
         if f.message_count and (
                 (self.max_bagfile_size and f.spool.tell() >= self.max_bagfile_size)
                 or (self.max_bagfile_duration_ns
                     and log_time_ns - f.start_ns >= self.max_bagfile_duration_ns)):
             self.split()
             f = self._file
-            cid = f.channel_ids[topic]
-        f.writer.add_message(cid, log_time_ns, data, publish_time_ns, sequence)
+        f.writer.add_message(f.channel_ids[topic], log_time_ns, data, publish_time_ns,
+                             sequence)
         if f.start_ns is None:
             f.start_ns = log_time_ns
         if self._start_ns is None:
@@ -578,8 +825,41 @@ class BagWriter:
         f.counts[topic] += 1
         self.topics[topic].message_count += 1
         self.message_count += 1
-        if f.spool._backlog:
-            f.spool.retry()
+
+    def _drop(self, topic: str) -> None:
+        self.dropped += 1
+        self.dropped_by_topic[topic] = self.dropped_by_topic.get(topic, 0) + 1
+
+    def _enqueue(self, item: tuple) -> None:
+        """Hold a message for the failing destination, within ``max_pending_bytes``."""
+        size = len(item[1])
+        limit = self.max_pending_bytes
+        if limit and self.memory_bytes + size > limit:
+            if self.drop_policy == 'oldest':
+                while self._queue and self.memory_bytes + size > limit:
+                    old = self._queue.popleft()
+                    self._queued_bytes -= len(old[1])
+                    self._drop(old[0])
+            if self.memory_bytes + size > limit:
+                self._drop(item[0])
+                return
+        self._queue.append((item[0], bytes(item[1])) + tuple(item[2:]))
+        self._queued_bytes += size
+
+    def _write_queued(self, force: bool) -> bool:
+        """Retry the open file and, once it takes data, write the held messages; True if done."""
+        f = self._file
+        if f is None:
+            return not self._queue
+        if f.spool.failing and not f.spool.retry(force=force):
+            return False
+        while self._queue:
+            if self._file.spool.failing:
+                return False
+            item = self._queue.popleft()
+            self._queued_bytes -= len(item[1])
+            self._append(*item)
+        return not self._file.spool.failing
 
     # ---- state
     @property
@@ -592,40 +872,86 @@ class BagWriter:
         return paths
 
     @property
-    def pending_bytes(self) -> int:
-        """Bytes accepted but not yet on disk because the destination failed."""
-        total = sum(f.spool.pending_bytes for f in self._retired)
+    def queued_messages(self) -> int:
+        """Messages held in memory because the destination fails (not yet in a file)."""
+        return len(self._queue)
+
+    @property
+    def memory_bytes(self) -> int:
+        """Bytes held in memory for a failing destination (file bytes and messages)."""
+        total = sum(f.spool.pending_bytes for f in self._retired) + self._queued_bytes
         if self._file is not None:
             total += self._file.spool.pending_bytes
+        return total
+
+    @property
+    def pending_bytes(self) -> int:
+        """Bytes accepted but not yet on disk: held in memory, or only in a deleted file."""
+        total = self.memory_bytes + sum(f.spool.orphaned_bytes for f in self._retired)
+        if self._file is not None:
+            total += self._file.spool.orphaned_bytes
         return total
 
     @property
     def error(self) -> Optional[OSError]:
         """The last write error not yet resolved, or None when everything reached the disk."""
         for f in self._retired + ([self._file] if self._file else []):
-            if f.spool.error is not None and (f.spool.pending_bytes or f.spool._fd is None):
+            if f.spool.error is not None and (f.spool.failing or f.spool.deleted):
                 return f.spool.error
+        if self._metadata_stale and self._metadata_error is not None:
+            return self._metadata_error
         return None
 
+    @property
+    def error_text(self) -> str:
+        """:attr:`error` in words (``No space left on device (PATH)``), or ``''``."""
+        err = self.error
+        if err is None:
+            return ''
+        text = err.strerror or str(err) or type(err).__name__
+        return f'{text} ({err.filename})' if err.filename else text
+
     def flush(self, force: bool = True) -> bool:
-        """Retry writing bytes held in memory; return True when none are pending.
+        """Retry writing what is held in memory; return True when nothing is pending.
 
         Messages still inside the open MCAP chunk are written when the chunk
-        fills or at :meth:`close`.
+        fills, at :meth:`checkpoint` or at :meth:`close`.
         """
+        self._check_files()
         ok = True
         still = []
         for f in self._retired:
-            if f.spool.close():
+            if f.spool.close(sync=self.fsync_policy != 'never'):
                 continue
             ok = False
             still.append(f)
         self._retired = still
-        if self._file is not None and not self._file.spool.retry(force=force):
+        if self._file is not None and (not self._write_queued(force=force)
+                                       or self._file.spool.deleted):
             ok = False
         if ok and (self._closed or self._metadata_stale):
             # e.g. the disk is still full: a stale metadata.yaml would hide split files
             ok = self._write_metadata_file()
+            self._metadata_stale = not ok
+        return ok
+
+    def checkpoint(self) -> bool:
+        """Put everything written so far in the file and make ``metadata.yaml`` current.
+
+        Finishes the open MCAP chunk (``mcap.writer.Writer.flush``), retries a
+        failing destination, re-creates deleted files, rewrites
+        ``metadata.yaml`` when it changed and, with ``fsync='flush'``,
+        ``fsync``s both.  After it returns True a killed process has lost
+        nothing written before the call.
+        """
+        if self._closed:
+            return self.flush()
+        self._file.writer.flush()
+        ok = self.flush(force=False)
+        if ok and self.fsync_policy == 'flush':
+            ok = self._file.spool.fsync()
+        if ok:
+            ok = self._write_metadata_file(only_if_changed=True)
             self._metadata_stale = not ok
         return ok
 
@@ -634,46 +960,23 @@ class BagWriter:
         files = list(self._closed_files)
         if self._file is not None:
             files.append(self._file_entry(self._file))
-        start = self._start_ns or 0
-        topics = []
-        for info in self.topics.values():
-            topics.append({
-                'topic_metadata': {
-                    'name': info.name, 'type': info.type,
-                    'serialization_format': info.serialization_format,
-                    'offered_qos_profiles': [
-                        {k: p.get(k, DEFAULT_QOS_PROFILE[k]) for k in DEFAULT_QOS_PROFILE}
-                        for p in info.offered_qos_profiles],
-                    'type_description_hash': info.type_description_hash,
-                },
-                'message_count': info.message_count,
-            })
-        return {'rosbag2_bagfile_information': {
-            'version': ROSBAG2_METADATA_VERSION,
-            'storage_identifier': 'mcap',
-            'duration': {'nanoseconds': (self._end_ns or start) - start},
-            'starting_time': _stamp_dict(start),
-            'message_count': self.message_count,
-            'topics_with_message_count': topics,
-            'compression_format': '',
-            'compression_mode': '',
-            'relative_file_paths': [e['path'] for e in files],
-            'files': files,
-            'custom_data': None,
-            'ros_distro': ROS_DISTRO,
-        }}
+        return bag_metadata(self.topics.values(), files)
 
-    def _write_metadata_file(self) -> bool:
+    def _write_metadata_file(self, only_if_changed: bool = False) -> bool:
         if self.single_file:
             return True
-        target = self.path / 'metadata.yaml'
-        tmp = self.path / 'metadata.yaml.tmp'
+        signature = (self.message_count, len(self.topics), len(self.files),
+                     len(self.lost_files))
+        if only_if_changed and signature == self._metadata_signature:
+            return True
         try:
-            tmp.write_text(yaml.safe_dump(self.metadata(), default_flow_style=False,
-                                          sort_keys=False), encoding='utf-8')
-            os.replace(tmp, target)
-        except OSError:
+            _write_yaml_atomically(self.path / 'metadata.yaml', self.metadata(),
+                                   self.fsync_policy == 'flush')
+        except OSError as exc:
+            self._metadata_error = exc
             return False
+        self._metadata_error = None
+        self._metadata_signature = signature
         return True
 
     def close(self) -> bool:
@@ -684,6 +987,12 @@ class BagWriter:
         """
         if self._closed:
             return self.flush()
+        self._write_queued(force=True)
+        while self._queue:     # the destination still fails: into the file's memory backlog
+            item = self._queue.popleft()
+            self._queued_bytes -= len(item[1])
+            self._append(*item)
+        self._check_files()
         self._finish_file()
         self._closed = True
         return self.flush()
@@ -703,6 +1012,60 @@ class BagWriter:
 
 
 # --------------------------------------------------------------------------- reading
+
+def yaml_error_line(exc: Exception) -> str:
+    """A YAML parser error in one line: the problem and where (line, column or position)."""
+    mark = getattr(exc, 'problem_mark', None)
+    problem = getattr(exc, 'problem', None)
+    if problem and mark is not None:
+        context = getattr(exc, 'context', None)
+        return (f'{problem} at line {mark.line + 1}, column {mark.column + 1}'
+                + (f' ({context})' if context else ''))
+    if isinstance(exc, yaml.reader.ReaderError):
+        return (f'unacceptable character #x{exc.character:04x} at position {exc.position} '
+                '(not YAML text)' if isinstance(exc.character, int)
+                else f'{exc.reason} at position {exc.position}')
+    return ' '.join(str(exc).split())
+
+
+def read_metadata_file(path: Union[str, os.PathLike]) -> Dict[str, Any]:
+    """The ``rosbag2_bagfile_information`` mapping of a ``metadata.yaml``.
+
+    Raises ValueError, one line naming the file, for a file that cannot be
+    read, is not UTF-8 text (binary), is not valid YAML (the problem with its
+    line and column), or lacks the mapping or its ``relative_file_paths``.
+    """
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise ValueError(f'{path}: rosbag2 metadata cannot be read: '
+                         f'{exc.strerror or exc}') from None
+    try:
+        text = raw.decode('utf-8')
+    except UnicodeDecodeError as exc:
+        raise ValueError(f'{path}: invalid rosbag2 metadata: binary data, not UTF-8 text '
+                         f'(byte 0x{raw[exc.start]:02x} at offset {exc.start})') from None
+    if '\x00' in text:
+        raise ValueError(f'{path}: invalid rosbag2 metadata: binary data, not YAML text '
+                         f'(a NUL byte at offset {text.index(chr(0))})')
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ValueError(f'{path}: invalid rosbag2 metadata: not valid YAML: '
+                         f'{yaml_error_line(exc)}') from None
+    info = data.get('rosbag2_bagfile_information') if isinstance(data, dict) else None
+    if not isinstance(info, dict):
+        raise ValueError(f'{path}: invalid rosbag2 metadata: allowed a mapping with key '
+                         f'rosbag2_bagfile_information, found {type(data).__name__}'
+                         + (f' with keys {", ".join(map(str, data))}'
+                            if isinstance(data, dict) else ''))
+    paths = info.get('relative_file_paths')
+    if not isinstance(paths, list) or not all(isinstance(p, str) and p for p in paths):
+        raise ValueError(f'{path}: invalid rosbag2 metadata: relative_file_paths = '
+                         f'{paths!r} is invalid: allowed a list of file names')
+    return info
+
 
 def _mcap_errors():
     # ZstdError: a corrupt zstd chunk whose CRC is not checked first (CRC 0: none recorded)
@@ -752,12 +1115,8 @@ class BagReader:
             self.metadata: Optional[Dict[str, Any]] = None
             files: List[Path] = []
             if meta_path.is_file():
-                try:
-                    self.metadata = yaml.safe_load(meta_path.read_text('utf-8'))[
-                        'rosbag2_bagfile_information']
-                    files = [self.path / p for p in self.metadata['relative_file_paths']]
-                except (yaml.YAMLError, KeyError, TypeError) as exc:
-                    raise ValueError(f'{meta_path}: invalid rosbag2 metadata: {exc}') from None
+                self.metadata = read_metadata_file(meta_path)
+                files = [self.path / p for p in self.metadata['relative_file_paths']]
             if not files:
                 files = sorted(self.path.glob('*.mcap'), key=_split_index)
             if not files:
@@ -790,7 +1149,8 @@ class BagReader:
             if self.allow_truncated:
                 return self._scan(path)
             raise ValueError(f'{path}: corrupt or truncated MCAP file ({type(exc).__name__}: '
-                             f'{exc})') from None
+                             f'{exc}); npam bag recover {self.path} keeps its intact '
+                             'messages') from None
         counts = summary.statistics.channel_message_counts
         for cid, ch in summary.channels.items():
             schema = summary.schemas.get(ch.schema_id)
@@ -830,6 +1190,24 @@ class BagReader:
                              serialization_format=ch.message_encoding)
             self.topics[ch.topic] = info
         info.message_count += count
+
+    def require_types(self, expected: Dict[str, str]) -> None:
+        """Raise ValueError (one line) unless each topic holds messages of its expected type.
+
+        ``expected`` maps topic names (resolved as :meth:`resolve_topic` does)
+        to ``pkg/msg/Type``; the error names the file, the topic, the type
+        found and the type expected.
+        """
+        for topic, want in expected.items():
+            name = self.resolve_topic(topic)
+            found = self.topics[name].type
+            try:
+                same = normalize_type_name(found) == normalize_type_name(want)
+            except ValueError:
+                same = False
+            if not same:
+                raise ValueError(f'{self.path}: topic {name} holds {found or "untyped"} '
+                                 f'messages: expected {normalize_type_name(want)}')
 
     def metadata_records(self, index: int = 0) -> Dict[str, Dict[str, str]]:
         """The MCAP metadata records of file ``index`` by name (``rosbag2`` among them)."""
@@ -934,3 +1312,275 @@ class BagReader:
 def _split_index(path: Path) -> tuple:
     m = re.search(r'_(\d+)\.mcap$', path.name)
     return (int(m.group(1)) if m else -1, path.name)
+
+
+# --------------------------------------------------------------------------- recovery
+
+@dataclass
+class FileRecovery:
+    """What :func:`recover_bag` found and did with one file of a bag."""
+
+    path: Path
+    state: str
+    """``intact`` (had its summary), ``recovered`` (rewritten), ``missing`` (listed, absent)."""
+    messages: int = 0
+    lost_bytes: int = 0
+    """Bytes after the last intact record (a torn chunk, the missing summary)."""
+    backup: Optional[Path] = None
+    """The damaged original, kept beside the rewritten file."""
+    problem: str = ''
+
+
+@dataclass
+class BagRecovery:
+    """The result of :func:`recover_bag`."""
+
+    path: Path
+    files: List[FileRecovery]
+    metadata_written: bool
+
+    @property
+    def message_count(self) -> int:
+        """Messages in the recovered bag."""
+        return sum(f.messages for f in self.files)
+
+    @property
+    def changed(self) -> bool:
+        """True when a file or ``metadata.yaml`` was rewritten."""
+        return self.metadata_written or any(f.state != 'intact' for f in self.files)
+
+
+class _FileScan:
+    """Schemas, channels, metadata records and message statistics of one MCAP file."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        self.profile = 'ros2'
+        self.library = ''
+        self.schemas: Dict[int, Any] = {}
+        self.channels: Dict[int, Any] = {}
+        self.metadata: List[Any] = []
+        self.counts: Dict[int, int] = {}
+        self.start_ns: Optional[int] = None
+        self.end_ns: Optional[int] = None
+        self.intact = False
+        self.good_bytes = 0
+        self.problem = ''
+
+    @property
+    def message_count(self) -> int:
+        return sum(self.counts.values())
+
+    def _add_message(self, channel_id: int, log_time: int) -> None:
+        self.counts[channel_id] = self.counts.get(channel_id, 0) + 1
+        self.start_ns = log_time if self.start_ns is None else min(self.start_ns, log_time)
+        self.end_ns = log_time if self.end_ns is None else max(self.end_ns, log_time)
+
+    def read_summary(self) -> bool:
+        """Take everything from the file's summary; False when it has none (or is corrupt)."""
+        try:
+            with open(self.path, 'rb') as stream:
+                reader = make_reader(stream, validate_crcs=True)
+                header = reader.get_header()
+                summary = reader.get_summary()
+                if summary is None or summary.statistics is None:
+                    return False
+                for _ in reader.iter_messages(log_time_order=False):
+                    pass   # every chunk's CRC checked
+                self.metadata = list(reader.iter_metadata())
+        except _mcap_errors() as exc:
+            self.problem = f'{type(exc).__name__}: {exc}'
+            return False
+        self.profile, self.library = header.profile, header.library
+        self.schemas = dict(summary.schemas)
+        self.channels = dict(summary.channels)
+        stats = summary.statistics
+        self.counts = {cid: n for cid, n in stats.channel_message_counts.items() if n}
+        if stats.message_count:
+            self.start_ns, self.end_ns = stats.message_start_time, stats.message_end_time
+        self.intact = True
+        self.good_bytes = self.path.stat().st_size
+        return True
+
+    def records(self) -> Iterator[Any]:
+        """The file's intact records in order, up to the first damage (noted in ``problem``)."""
+        with open(self.path, 'rb') as stream:
+            reader = StreamReader(stream, validate_crcs=True)
+            it = reader.records
+            while True:
+                try:
+                    record = next(it)
+                except StopIteration:
+                    return
+                except _mcap_errors() as exc:
+                    self.problem = self.problem or f'{type(exc).__name__}: {exc}'
+                    return
+                if isinstance(record, Header):
+                    self.profile, self.library = record.profile, record.library
+                self.good_bytes = stream.tell()
+                if isinstance(record, Footer):
+                    return
+                yield record
+
+    def scan(self) -> None:
+        """Statistics of a file without a usable summary, from its intact records."""
+        for record in self.records():
+            if isinstance(record, Message):
+                if record.channel_id in self.channels:
+                    self._add_message(record.channel_id, record.log_time)
+            elif isinstance(record, Schema):
+                self.schemas.setdefault(record.id, record)
+            elif isinstance(record, Channel):
+                self.channels.setdefault(record.id, record)
+            elif isinstance(record, Metadata) and record.name != 'rosbag2':
+                self.metadata.append(record)
+
+    def topics(self) -> List[TopicInfo]:
+        """One :class:`TopicInfo` per channel with its message count."""
+        out = []
+        for cid, ch in self.channels.items():
+            schema = self.schemas.get(ch.schema_id)
+            try:
+                qos = qos_profiles_from_yaml(ch.metadata.get('offered_qos_profiles', ''))
+            except (ValueError, yaml.YAMLError):
+                qos = []
+            out.append(TopicInfo(name=ch.topic, type=schema.name if schema else '',
+                                 offered_qos_profiles=qos,
+                                 type_description_hash=ch.metadata.get('topic_type_hash', ''),
+                                 serialization_format=ch.message_encoding,
+                                 message_count=self.counts.get(cid, 0)))
+        return out
+
+    def entry(self) -> Dict[str, Any]:
+        """The file's rosbag2 metadata entry."""
+        start = self.start_ns or 0
+        return {'path': self.path.name, 'starting_time': _stamp_dict(start),
+                'duration': {'nanoseconds': (self.end_ns or start) - start},
+                'message_count': self.message_count}
+
+    def rewrite(self, target: Path, rosbag2_yaml: str) -> int:
+        """Write the intact records as a complete MCAP file at ``target``; messages written."""
+        written = 0
+        wanted = self.message_count
+        with open(target, 'wb') as out:
+            writer = Writer(out, compression=CompressionType.ZSTD)
+            writer.start(profile=self.profile or 'ros2',
+                         library=(self.library + '; ' if self.library else '')
+                         + 'recovered by npam bag recover')
+            schema_ids: Dict[int, int] = {}
+            channel_ids: Dict[int, int] = {}
+            for record in self.records():
+                if isinstance(record, Schema) and record.id not in schema_ids:
+                    schema_ids[record.id] = writer.register_schema(record.name, record.encoding,
+                                                                   record.data)
+                elif isinstance(record, Channel) and record.id not in channel_ids:
+                    channel_ids[record.id] = writer.register_channel(
+                        record.topic, record.message_encoding,
+                        schema_ids.get(record.schema_id, 0), dict(record.metadata))
+                elif isinstance(record, Message) and record.channel_id in channel_ids:
+                    if written == wanted:
+                        break
+                    writer.add_message(channel_ids[record.channel_id], record.log_time,
+                                       record.data, record.publish_time, record.sequence)
+                    written += 1
+            for record in self.metadata:
+                writer.add_metadata(record.name, dict(record.metadata))
+            writer.add_metadata('rosbag2', {'serialized_metadata': rosbag2_yaml})
+            writer.finish()
+            out.flush()
+            os.fsync(out.fileno())
+        return written
+
+
+def recover_bag(path: Union[str, os.PathLike], backup: bool = True) -> BagRecovery:
+    """Make a bag whose recording was cut short (SIGKILL, power loss) whole again.
+
+    Every ``.mcap`` file of the bag (a rosbag2 directory, or one file) that
+    lacks its summary, or whose data are damaged, is rewritten from its intact
+    records — every message up to the first torn or corrupt record, with its
+    schemas, channels and metadata records — as a complete MCAP file with a
+    ``rosbag2`` record; the damaged original is kept as ``NAME.mcap.crashed``
+    unless ``backup`` is False.  A directory's ``metadata.yaml`` is written
+    again from the files' contents when anything was rewritten or it is
+    missing, unreadable or disagrees with them.  Files listed in
+    ``metadata.yaml`` but absent are reported as ``missing`` and left out.
+    Raises ValueError naming the path when it is not a bag.
+    """
+    path = Path(path)
+    if path.is_dir():
+        meta_path = path / 'metadata.yaml'
+        listed: List[str] = []
+        meta_ok = False
+        if meta_path.is_file():
+            try:
+                listed = list(read_metadata_file(meta_path)['relative_file_paths'])
+                meta_ok = True
+            except ValueError:
+                listed = []
+        names = list(dict.fromkeys(listed + [p.name for p in sorted(
+            path.glob('*.mcap'), key=_split_index)]))
+        if not names:
+            raise ValueError(f'{path}: no .mcap file in bag directory')
+        candidates = sorted((path / n for n in names), key=_split_index)
+    elif path.is_file():
+        meta_path, listed, meta_ok = None, [], True
+        candidates = [path]
+    else:
+        raise ValueError(f'{path}: no such bag file or directory')
+    results: List[FileRecovery] = []
+    scans: List[_FileScan] = []
+    for f in candidates:
+        if not f.is_file():
+            results.append(FileRecovery(f, 'missing', problem='listed in metadata.yaml, absent'))
+            continue
+        scan = _FileScan(f)
+        if not scan.read_summary():
+            problem = scan.problem
+            scan = _FileScan(f)
+            scan.scan()
+            scan.problem = scan.problem or problem or 'no summary section'
+        scans.append(scan)
+    topics: Dict[str, TopicInfo] = {}
+    for scan in scans:
+        for info in scan.topics():
+            if info.name in topics:
+                topics[info.name].message_count += info.message_count
+            else:
+                topics[info.name] = info
+    metadata = bag_metadata(topics.values(), [s.entry() for s in scans])
+    record_yaml = yaml.safe_dump(metadata['rosbag2_bagfile_information'],
+                                 default_flow_style=False, sort_keys=False)
+    for scan in scans:
+        f = scan.path
+        if scan.intact:
+            results.append(FileRecovery(f, 'intact', scan.message_count))
+            continue
+        size = f.stat().st_size
+        tmp = f.with_name(f.name + '.recovering')
+        written = scan.rewrite(tmp, record_yaml)
+        saved = None
+        if backup:
+            saved = f.with_name(f.name + '.crashed')
+            os.replace(f, saved)
+        os.replace(tmp, f)
+        results.append(FileRecovery(f, 'recovered', written, max(0, size - scan.good_bytes),
+                                    saved, scan.problem))
+    results.sort(key=lambda r: _split_index(r.path))
+    metadata_written = False
+    if meta_path is not None:
+        current = None
+        if meta_ok:
+            try:
+                current = read_metadata_file(meta_path)
+            except ValueError:
+                current = None
+        fresh = metadata['rosbag2_bagfile_information']
+        if (current is None or any(r.state != 'intact' for r in results)
+                or current.get('relative_file_paths') != fresh['relative_file_paths']
+                or current.get('message_count') != fresh['message_count']):
+            _write_yaml_atomically(meta_path, metadata, True)
+            metadata_written = True
+        stale = path / 'metadata.yaml.tmp'
+        if stale.exists():
+            stale.unlink()
+    return BagRecovery(path, results, metadata_written)

@@ -30,6 +30,10 @@ from npam_ros.core.kinematics import Kinematics
 PLUNGE_TOPIC = '/plunge_state'
 REFERENCE_TOPIC = '/dns/wrench'
 MODEL_TOPIC = '/wrench'
+JOINT_STATE = 'sensor_msgs/msg/JointState'
+WRENCH_STAMPED = 'geometry_msgs/msg/WrenchStamped'
+FIELD_TYPES = {'position': JOINT_STATE, 'wrench': WRENCH_STAMPED}
+"""The message type each kind of series is read from."""
 
 
 def _reader(path) -> BagReader:
@@ -60,7 +64,11 @@ def kinematics_from_provenance(prov: dict) -> Optional[Kinematics]:
 
 
 def _series(reader, topic: str, field: str) -> Tuple[np.ndarray, np.ndarray]:
-    """Stamps [ns] and values of a topic (JointState position or Wrench force x/z)."""
+    """Stamps [ns] and values of a topic (JointState position or Wrench force x/z).
+
+    ValueError (one line) when the topic holds another message type.
+    """
+    reader.require_types({topic: FIELD_TYPES['position' if field == 'position' else 'wrench']})
     stamps, values = [], []
     for m in reader.messages([topic], decode=False):
         try:

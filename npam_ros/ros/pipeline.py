@@ -361,6 +361,10 @@ def run_pipeline(bag, out_dir, params_file: Optional[str] = None, rate: float = 
     bag, out_dir = Path(bag), Path(out_dir)
     reader = BagReader(bag)  # a missing, truncated or corrupt bag: ValueError, nothing started
     state = [reader.resolve_topic(t) for t in STATE_TOPICS]
+    # a bag of other types would replay into no subscriber: say so before anything starts
+    reader.require_types({t: 'sensor_msgs/msg/JointState' for t in state})
+    if '/dns/wrench' in reader.topics:
+        reader.require_types({'/dns/wrench': 'geometry_msgs/msg/WrenchStamped'})
     for _ in reader.messages(sorted(reader.topics), decode=False):
         pass  # every chunk read once: its CRC checked before any process starts
     env = ros_env(domain_id)
