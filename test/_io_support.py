@@ -3,11 +3,15 @@
 Run as a script in a child process::
 
     python test/_io_support.py publish --count N --rate HZ [--odom] [--start-index I]
-    python test/_io_support.py subscribe --out FILE.json --expect N [--clock] TOPIC:TYPE ...
+                                       [--best-effort] [--subscribers N]
+    python test/_io_support.py subscribe --out FILE.json --expect N [--clock] [--best-effort]
+                                         TOPIC:TYPE ...
 
 ``publish`` sends ``N`` JointState on ``plunge_state`` (effort[0] = index) and
 ``N`` WrenchStamped on ``wrench`` (force.x = index) once each topic has a
-subscriber, printing ``published K`` every 100 samples and ``done N``.
+subscriber (``--subscribers N``: N matched subscriptions), printing ``published K``
+every 100 samples and ``done N``; ``--best-effort`` offers best effort, as
+sensor drivers do.
 ``subscribe`` records what it receives (decoded fields) to JSON, printing
 ``ready`` when its subscriptions exist.
 """
@@ -76,7 +80,9 @@ def _publish(opts) -> int:
     node = rclpy.create_node('io_test_publisher')
     # the writer history holds the whole test stream: a reliable keep-last writer that a
     # busy reader lags by more than its depth overwrites unacknowledged samples
-    qos = QoSProfile(depth=max(1000, int(opts.count)), reliability=ReliabilityPolicy.RELIABLE)
+    qos = QoSProfile(depth=max(1000, int(opts.count)),
+                     reliability=ReliabilityPolicy.BEST_EFFORT if opts.best_effort
+                     else ReliabilityPolicy.RELIABLE)
     pubs = {'plunge_state': node.create_publisher(JointState, 'plunge_state', qos),
             'wrench': node.create_publisher(WrenchStamped, 'wrench', qos)}
     odom = None
@@ -84,7 +90,7 @@ def _publish(opts) -> int:
         from nav_msgs.msg import Odometry
         odom = node.create_publisher(Odometry, 'odom', qos)
     deadline = time.monotonic() + 30.0
-    while any(p.get_subscription_count() < 1 for p in pubs.values()):
+    while any(p.get_subscription_count() < opts.subscribers for p in pubs.values()):
         if time.monotonic() > deadline:
             print('no subscriber', flush=True)
             return 1
@@ -133,7 +139,8 @@ def _subscribe(opts) -> int:
     from npam_ros.ros import rosbag as mcap_io
     rclpy.init()
     node = rclpy.create_node('io_test_subscriber')
-    qos = QoSProfile(depth=10000, reliability=ReliabilityPolicy.RELIABLE)
+    qos = QoSProfile(depth=10000, reliability=ReliabilityPolicy.BEST_EFFORT if opts.best_effort
+                     else ReliabilityPolicy.RELIABLE)
     got: Dict[str, list] = {}
     t_first: List[float] = []
 
@@ -203,12 +210,15 @@ def main() -> int:
     p.add_argument('--start-index', type=int, default=0)
     p.add_argument('--odom', action='store_true')
     p.add_argument('--linger', type=float, default=0.5)
+    p.add_argument('--best-effort', action='store_true')
+    p.add_argument('--subscribers', type=int, default=1)
     s = sub.add_parser('subscribe')
     s.add_argument('topics', nargs='+')
     s.add_argument('--out', required=True)
     s.add_argument('--expect', type=int, default=0)
     s.add_argument('--clock', action='store_true')
     s.add_argument('--timeout', type=float, default=30.0)
+    s.add_argument('--best-effort', action='store_true')
     opts = parser.parse_args()
     try:
         return _publish(opts) if opts.cmd == 'publish' else _subscribe(opts)

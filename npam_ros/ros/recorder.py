@@ -6,17 +6,32 @@ the installed ``.msg`` files, ``cdr`` messages, each channel's
 ``offered_qos_profiles`` and the ``rosbag2`` metadata record, chunked and
 split by size or duration.
 
-* Topics are subscribed raw (CDR bytes, no Python decoding) as soon as a
-  publisher appears; their type is taken from the graph.
+* Topics are subscribed raw (CDR bytes, no Python decoding) once a
+  publisher appears, as rosbag2 does: a name that only has subscribers is
+  not recorded until a publisher comes.  The type and the QoS are taken from
+  the publishers (``qos_reliability``); a publisher that appears later with
+  an incompatible QoS is reported on ``diagnostics`` (WARN) and, with
+  ``qos_reliability = auto``, the topic is subscribed again with a QoS that
+  matches every publisher (best effort, volatile).
 * Messages are taken in a tight loop after each executor wake-up, so the
   node records far more than the executor's per-callback rate.
-* SIGINT and SIGTERM stop the node; everything already in the DDS queues is
-  taken, the bag is closed and the counts are logged, so every message the
-  node received is on disk.
+* SIGINT, SIGTERM and SIGHUP stop the node; everything already in the DDS
+  queues is taken, the bag is closed and the counts are logged, so every
+  message the node received is on disk.
+* Crash safety: every ``flush_period`` the open MCAP chunk is finished and
+  written and ``metadata.yaml`` (present from the start) is brought up to
+  date, so a recorder killed outright (SIGKILL, power cut with
+  ``fsync = flush``) loses at most the last ``flush_period`` of messages;
+  ``npam bag recover BAG`` then makes the bag whole for any reader.
 * A topic whose type is not installed gives a WARN (log and
   ``diagnostics``); the node keeps recording the others.
 * An unwritable destination or a full disk gives an ERROR; messages stay in
-  memory and are written as soon as the destination accepts them again.
+  memory (at most ``max_pending_bytes``; beyond it ``drop_policy`` drops
+  messages and counts them) and are written as soon as the destination
+  accepts them again.  A bag directory deleted while recording is an ERROR
+  at the next flush; the directory is re-created and the open file copied
+  back from its still-open descriptor (files already closed are lost, and
+  reported).
 
 Usage::
 
@@ -45,14 +60,25 @@ qos_reliability    auto                       auto (as rosbag2: reliable if ever
 discovery_period   0.5                        s between looks for topics not seen yet
 retry_period       1.0                        s between retries of a failing destination
 shutdown_timeout   5.0                        s to keep retrying at exit before giving up
+flush_period       1.0                        s between chunk flushes and metadata.yaml
+                                              updates (the most a crash can lose)
+fsync              close                      never, close (each file as it closes), flush
+                                              (also at every flush: survives power loss)
+max_pending_bytes  268435456                  bytes held in memory for a failing
+                                              destination (0: no limit)
+drop_policy        oldest                     past max_pending_bytes drop the oldest held
+                                              messages, or the newest arriving ones
 =================  =========================  ==========================================
 
 The log time of a message is its reception time (wall clock, or the ROS
 clock with ``use_sim_time``); its publish time is the DDS source timestamp.
 At exit the node logs ``received N messages, written N to BAG`` and exits 0,
-or 1 when bytes could not reach the destination within ``shutdown_timeout``.
-It publishes its status at 1 Hz on ``diagnostics`` (name ``npam_recorder``:
-OK, WARN for uninstalled types, ERROR while the destination fails).
+or 1 when bytes could not reach the destination within ``shutdown_timeout``
+or messages were dropped or lost.  It publishes its status at 1 Hz on
+``diagnostics`` (name ``npam_recorder``: OK, WARN for uninstalled types and
+incompatible publishers, ERROR while the destination fails and once messages
+were dropped or lost), and an ERROR at once for each file deleted while
+recording.
 """
 
 from __future__ import annotations
@@ -69,9 +95,11 @@ import rclpy
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType)
 from rclpy.exceptions import ParameterException
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSPolicyKind, QoSProfile,
+                       ReliabilityPolicy)
 from rclpy.signals import SignalHandlerOptions
 
 from npam_ros.ros import dds_profile, rosbag
@@ -98,11 +126,14 @@ class Recorder(Node):
         self.qos_reliability = str(p('qos_reliability').value)
         self.shutdown_timeout = float(p('shutdown_timeout').value)
         self.batch_delay = float(p('batch_delay').value)
+        self.flush_period = float(p('flush_period').value)
         self.writer = rosbag.BagWriter(
             output, compression=p('compression').value, chunk_size=int(p('chunk_size').value),
             max_bagfile_size=int(p('max_bag_size').value),
             max_bagfile_duration=float(p('max_bag_duration').value),
-            retry_period=float(p('retry_period').value))
+            retry_period=float(p('retry_period').value), fsync=str(p('fsync').value),
+            max_pending_bytes=int(p('max_pending_bytes').value),
+            drop_policy=str(p('drop_policy').value))
         # Log time: wall clock, or the ROS clock (e.g. /clock from npam-replay) with use_sim_time.
         if self.get_parameter('use_sim_time').value:
             clock = self.get_clock()
@@ -112,8 +143,16 @@ class Recorder(Node):
         self.received = 0
         self.received_by_topic: Dict[str, int] = {t: 0 for t in self.topics}
         self._subs: Dict[str, object] = {}
+        self._qos: Dict[str, QoSProfile] = {}
+        self.subs_version = 0
+        """Counts changes of the subscriptions (the spin loop rebuilds its wait set)."""
         self._unavailable: Dict[str, str] = {}
+        self._incompatible: List[tuple] = []
+        self._qos_problems: Dict[str, str] = {}
+        self.qos_events = 0
         self._disk_error: Optional[str] = None
+        self._reported_drops = 0
+        self._next_checkpoint = time.monotonic() + self.flush_period
         self._diag_pub = self.create_publisher(DiagnosticArray, 'diagnostics', 100)
         self._diag_timer = self.create_timer(1.0, self.publish_status)
         self._discover_timer = self.create_timer(float(p('discovery_period').value),
@@ -123,7 +162,8 @@ class Recorder(Node):
             f'recording {", ".join(self.topics)} to {self.writer.path} '
             f'(compression {p("compression").value}, split at '
             f'{self.writer.max_bagfile_size or "no"} bytes / '
-            f'{p("max_bag_duration").value or "no"} s)')
+            f'{p("max_bag_duration").value or "no"} s; flush every {self.flush_period:g} s, '
+            f'fsync {self.writer.fsync_policy})')
         self.discover()
 
     def _declare_parameters(self) -> None:
@@ -176,6 +216,24 @@ class Recorder(Node):
             'At exit, seconds to keep retrying a failing destination before giving up.',
             ParameterType.PARAMETER_DOUBLE,
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=3600.0)]))
+        self.declare_parameter('flush_period', 1.0, desc(
+            'Seconds between flushes: the open MCAP chunk is finished and written and '
+            'metadata.yaml updated, so a crash loses at most this much.',
+            ParameterType.PARAMETER_DOUBLE,
+            floating_point_range=[FloatingPointRange(from_value=0.01, to_value=3600.0)]))
+        self.declare_parameter('fsync', 'close', desc(
+            'When to fsync: never, close (each file as it is closed) or flush (also at every '
+            'flush, so that a power loss loses at most flush_period).',
+            ParameterType.PARAMETER_STRING, additional_constraints='one of never, close, flush'))
+        self.declare_parameter('max_pending_bytes', 256 * 1024 * 1024, desc(
+            'Bytes of messages held in memory while the destination fails (0: no limit); '
+            'beyond it drop_policy applies and the dropped messages are counted.',
+            ParameterType.PARAMETER_INTEGER,
+            integer_range=[IntegerRange(from_value=0, to_value=2**62, step=1)]))
+        self.declare_parameter('drop_policy', 'oldest', desc(
+            'Which messages to drop when max_pending_bytes is reached: oldest (the oldest held) '
+            'or newest (the arriving ones).', ParameterType.PARAMETER_STRING,
+            additional_constraints='one of oldest, newest'))
         reliability = self.get_parameter('qos_reliability').value
         if reliability not in ('auto', 'reliable', 'best_effort'):
             raise ValueError(f'qos_reliability = {reliability!r} is invalid: allowed auto, '
@@ -183,10 +241,15 @@ class Recorder(Node):
 
     # ------------------------------------------------------------------ discovery
     def _subscription_qos(self, endpoints) -> QoSProfile:
+        """The QoS to subscribe with to a topic whose publishers are ``endpoints``.
+
+        ``auto``: reliable when every publisher is reliable, else best effort
+        (which matches both); transient local when every publisher is.
+        """
         profiles = [e.qos_profile for e in endpoints]
         if self.qos_reliability == 'reliable':
             reliability = ReliabilityPolicy.RELIABLE
-        elif self.qos_reliability == 'best_effort' or not all(
+        elif self.qos_reliability == 'best_effort' or not profiles or not all(
                 q.reliability == ReliabilityPolicy.RELIABLE for q in profiles):
             reliability = ReliabilityPolicy.BEST_EFFORT
         else:
@@ -198,17 +261,22 @@ class Recorder(Node):
                           reliability=reliability, durability=durability)
 
     def discover(self) -> None:
-        """Subscribe to every configured topic that now has a publisher."""
+        """Subscribe to every configured topic that now has a publisher.
+
+        As rosbag2 does, a topic is subscribed only once a publisher appears
+        (a name that only has subscribers, such as the estimator's inputs, is
+        waited for), with its type and a QoS chosen from its publishers.
+        """
         pending = [t for t in self.topics if t not in self._subs]
         if not pending:
             self._discover_timer.cancel()
             return
-        types = dict(self.get_topic_names_and_types())
         for topic in pending:
-            type_names = types.get(topic)
-            if not type_names:
+            endpoints = self.get_publishers_info_by_topic(topic)
+            if not endpoints:
                 continue
-            type_name = type_names[0]
+            type_name = endpoints[0].topic_type
+            others = sorted({e.topic_type for e in endpoints} - {type_name})
             try:
                 msg_class = rosbag.get_message_class(type_name)
                 definition = rosbag.message_definition(type_name)
@@ -221,17 +289,72 @@ class Recorder(Node):
                                              f'{topic}: type {type_name} not installed',
                                              topic=topic, type=type_name, error=str(exc))
                 continue
-            endpoints = self.get_publishers_info_by_topic(topic)
             qos = self._subscription_qos(endpoints)
-            self.writer.add_topic(topic, type_name,
-                                  [e.qos_profile for e in endpoints] or None,
+            self.writer.add_topic(topic, type_name, [e.qos_profile for e in endpoints],
                                   definition=definition)
-            self._subs[topic] = self.create_subscription(
-                msg_class, topic, self._make_callback(topic), qos, raw=True)
+            self._subscribe(topic, msg_class, qos)
             self._unavailable.pop(topic, None)
             self.get_logger().info(
                 f'recording {topic} [{type_name}] from {len(endpoints)} publisher(s), '
-                f'{qos.reliability.name.lower()} depth {qos.depth}')
+                f'{qos.reliability.name.lower()} depth {qos.depth}'
+                + (f' (publishers of other types not recorded: {", ".join(others)})'
+                   if others else ''))
+
+    def _subscribe(self, topic: str, msg_class, qos: QoSProfile) -> None:
+        def on_incompatible(info) -> None:
+            self._incompatible.append((topic, info.total_count_change,
+                                       int(info.last_policy_kind)))
+
+        self._subs[topic] = self.create_subscription(
+            msg_class, topic, self._make_callback(topic), qos, raw=True,
+            event_callbacks=SubscriptionEventCallbacks(incompatible_qos=on_incompatible))
+        self._qos[topic] = qos
+        self.subs_version += 1
+
+    def handle_qos_events(self) -> None:
+        """Report publishers with an incompatible QoS; with ``auto``, subscribe again to match.
+
+        Runs after the executor (never inside the event's own callback): the
+        old subscription's queue is taken first, then it is replaced by one
+        whose QoS matches every current publisher (best effort, volatile).
+        """
+        while self._incompatible:
+            topic, count, kind = self._incompatible.pop(0)
+            self.qos_events += 1
+            try:
+                policy = QoSPolicyKind(kind).name.lower()
+            except ValueError:
+                policy = str(kind)
+            current = self._qos[topic]
+            endpoints = self.get_publishers_info_by_topic(topic)
+            wanted = self._subscription_qos(endpoints)
+            text = (f'{topic}: {max(count, 1)} publisher(s) offer a QoS incompatible with the '
+                    f'recorder\'s {current.reliability.name.lower()} / '
+                    f'{current.durability.name.lower()} subscription (policy {policy})')
+            resubscribe = self.qos_reliability == 'auto' and (
+                wanted.reliability, wanted.durability) != (current.reliability,
+                                                           current.durability)
+            if resubscribe:
+                self.drain(limit=10**9)
+                sub = self._subs.pop(topic)
+                msg_class = sub.msg_type
+                self.destroy_subscription(sub)
+                self._subscribe(topic, msg_class, wanted)
+                info = self.writer.topics.get(topic)
+                if info is not None:
+                    info.offered_qos_profiles = [rosbag.qos_profile_from_rclpy(e.qos_profile)
+                                                 for e in endpoints]
+                text += (f'; subscribed again {wanted.reliability.name.lower()} / '
+                         f'{wanted.durability.name.lower()}, which matches all '
+                         f'{len(endpoints)} publisher(s)')
+                self._qos_problems.pop(topic, None)
+            else:
+                text += ('; their messages are not recorded (qos_reliability = '
+                         f'{self.qos_reliability})')
+                self._qos_problems[topic] = text
+            self.get_logger().warning(text)
+            self._publish_diagnostic(DiagnosticStatus.WARN, text, topic=topic, policy=policy,
+                                     incompatible_publishers=str(max(count, 1)))
 
     def _make_callback(self, topic: str) -> Callable[[bytes], None]:
         def callback(data: bytes) -> None:
@@ -278,41 +401,94 @@ class Recorder(Node):
         self._diag_pub.publish(msg)
 
     def publish_status(self) -> None:
-        """1 Hz status: ERROR while the disk fails, WARN for uninstalled types, else OK."""
-        values = {'received': self.received, 'written_to_bag': self.writer.message_count,
-                  'pending_bytes': self.writer.pending_bytes,
+        """1 Hz status: ERROR while the disk fails or once data were lost, WARN, else OK."""
+        w = self.writer
+        values = {'received': self.received, 'written_to_bag': w.message_count,
+                  'pending_bytes': w.pending_bytes, 'queued_messages': w.queued_messages,
+                  'dropped': w.dropped, 'lost_files': ' '.join(w.lost_files),
+                  'lost_messages': w.lost_messages, 'qos_events': self.qos_events,
                   'recording': ' '.join(self._subs),
                   'waiting_for': ' '.join(t for t in self.topics if t not in self._subs)}
         for topic, type_name in self._unavailable.items():
             values[f'not_installed {topic}'] = type_name
         if self._disk_error is not None:
             self._publish_diagnostic(DiagnosticStatus.ERROR, self._disk_error, **values)
-        elif self._unavailable:
+        elif w.dropped or w.lost_files:
+            self._publish_diagnostic(DiagnosticStatus.ERROR, self._loss_text(), **values)
+        elif self._unavailable or self._qos_problems:
             self._publish_diagnostic(
-                DiagnosticStatus.WARN, 'type not installed: ' + ', '.join(
-                    f'{t} [{ty}]' for t, ty in self._unavailable.items()), **values)
+                DiagnosticStatus.WARN, '; '.join(
+                    [f'type not installed: {t} [{ty}]' for t, ty in self._unavailable.items()]
+                    + list(self._qos_problems.values())), **values)
         else:
             self._publish_diagnostic(DiagnosticStatus.OK, 'recording', **values)
 
-    def check_disk(self) -> None:
-        """Retry a failing destination; log ERROR while it fails, INFO when it recovers."""
-        ok = self.writer.flush(force=False)
-        err = self.writer.error
+    def _loss_text(self) -> str:
+        """What is missing from the bag for good (dropped messages, deleted files), or ''."""
+        w = self.writer
+        parts = []
+        if w.dropped:
+            parts.append(
+                f'{w.dropped} messages dropped: the memory held for the failing destination '
+                f'reached max_pending_bytes = {w.max_pending_bytes} (drop_policy '
+                f'{w.drop_policy}; ' + ', '.join(
+                    f'{t}: {n}' for t, n in w.dropped_by_topic.items()) + ')')
+        if w.lost_files:
+            parts.append(f'{len(w.lost_files)} closed file(s) deleted while recording '
+                         f'({", ".join(w.lost_files)}): {w.lost_messages} messages lost')
+        return '; '.join(parts)
+
+    def _report_writer(self, ok: bool) -> None:
+        """Log and publish what happened to the bag: files deleted, write errors, drops."""
+        w = self.writer
+        for event in w.take_events():
+            self.get_logger().error(event)
+            self._publish_diagnostic(DiagnosticStatus.ERROR, event, path=str(w.path))
+        if w.dropped > self._reported_drops:
+            self._reported_drops = w.dropped
+            self.get_logger().error(self._loss_text(), throttle_duration_sec=10.0)
+        err = w.error
         if not ok and err is not None:
-            text = (f'cannot write bag {self.writer.path}: {err.strerror or err} '
-                    f'({err.filename}); {self.writer.message_count} messages recorded, '
-                    f'{self.writer.pending_bytes} bytes held in memory for the disk, retrying '
-                    f'every {self._retry_timer.timer_period_ns * 1e-9:g} s')
+            orphaned = w.pending_bytes - w.memory_bytes
+            text = (f'cannot write bag {w.path}: {w.error_text}; {w.message_count} messages '
+                    f'recorded, {w.memory_bytes} bytes held in memory for the disk'
+                    + (f', {orphaned} only in a deleted file' if orphaned else '')
+                    + f', retrying every {self._retry_timer.timer_period_ns * 1e-9:g} s')
             self.get_logger().error(text, throttle_duration_sec=10.0)
             if self._disk_error is None:
                 self._publish_diagnostic(DiagnosticStatus.ERROR, text, path=str(err.filename),
-                                         error=str(err),
-                                         pending_bytes=str(self.writer.pending_bytes))
+                                         error=w.error_text,
+                                         pending_bytes=str(w.pending_bytes))
             self._disk_error = text
         elif ok and self._disk_error is not None:
             self._disk_error = None
-            self.get_logger().info(f'bag {self.writer.path} writable again; backlog written')
+            self.get_logger().info(f'bag {w.path} writable again; backlog written')
             self._publish_diagnostic(DiagnosticStatus.OK, 'destination writable again')
+
+    def check_disk(self) -> None:
+        """Retry a failing destination; log ERROR while it fails, INFO when it recovers."""
+        self._report_writer(self.writer.flush(force=False))
+
+    def time_to_checkpoint(self) -> float:
+        """Seconds until the next flush is due (<= 0: due now)."""
+        return self._next_checkpoint - time.monotonic()
+
+    def maybe_checkpoint(self) -> None:
+        """Flush when due: finish the open chunk, update ``metadata.yaml``, report.
+
+        A flush starts every 0.9 ``flush_period`` (at most 0.1 s early), so
+        that with the loop's own latency (a batch being taken, the flush
+        itself) no received message waits in memory longer than
+        ``flush_period``.
+        """
+        now = time.monotonic()
+        if now < self._next_checkpoint:
+            return
+        self._next_checkpoint = now + self.flush_period - min(0.1, 0.1 * self.flush_period)
+        ok = self.writer.checkpoint()
+        self.get_logger().debug(f'flushed: {self.received} messages received, '
+                                f'{self.writer.message_count} in the bag, on disk: {ok}')
+        self._report_writer(ok)
 
     def finish(self) -> bool:
         """Take what is queued, close the bag, log the counts; True when all is on disk."""
@@ -322,17 +498,25 @@ class Recorder(Node):
         while not ok and time.monotonic() < deadline:
             time.sleep(min(0.2, self.shutdown_timeout))
             ok = self.writer.flush()
+        w = self.writer
+        for event in w.take_events():
+            self.get_logger().error(event)
         per_topic = ', '.join(f'{t}: {n}' for t, n in self.received_by_topic.items() if n)
+        loss = self._loss_text()
         if ok:
-            self.get_logger().info(
-                f'received {self.received} messages, written {self.writer.message_count} to '
-                f'{self.writer.path} ({len(self.writer.files)} file(s)) [{per_topic}]')
+            line = (f'received {self.received} messages, written {w.message_count} to '
+                    f'{w.path} ({len(w.files)} file(s)) [{per_topic}]')
+            if loss:
+                self.get_logger().error(f'{line}; {loss}')
+            else:
+                self.get_logger().info(line)
         else:
             self.get_logger().error(
-                f'received {self.received} messages, written {self.writer.message_count} but '
-                f'{self.writer.pending_bytes} bytes could not reach {self.writer.path}: '
-                f'{self.writer.error}')
-        return ok
+                f'received {self.received} messages, written {w.message_count} but '
+                f'{w.pending_bytes} bytes could not reach {w.path}: '
+                f'{w.error_text or "the destination did not accept them"}'
+                + (f'; {loss}' if loss else ''))
+        return ok and not loss
 
 
 def spin(node: Recorder, executor: SingleThreadedExecutor, stop: Callable[[], bool],
@@ -342,27 +526,33 @@ def spin(node: Recorder, executor: SingleThreadedExecutor, stop: Callable[[], bo
     The subscriptions are waited on with a wait set of their own (as
     :func:`rclpy.wait_for_message` does) and drained in one go after every
     wake-up, which costs a few microseconds per message instead of one
-    executor round per message; timers, discovery and services still run
-    through ``executor``, polled every ``period`` seconds.
+    executor round per message; timers, discovery, QoS events and services
+    still run through ``executor``, polled every ``period`` seconds.  The
+    bag is flushed every ``flush_period`` whatever the message rate.
     """
     wait_set = None
-    subs: list = []
+    version = -1
     next_poll = 0.0
     while not stop() and rclpy.ok(context=node.context):
         now = time.monotonic()
-        if now >= next_poll or not subs:
-            executor.spin_once(timeout_sec=0.0 if subs else period)
+        if now >= next_poll or wait_set is None:
+            executor.spin_once(timeout_sec=0.0 if wait_set is not None else min(
+                period, max(0.0, node.time_to_checkpoint())))
+            node.handle_qos_events()
             next_poll = now + period
-        if len(subs) != len(node._subs):
+        node.maybe_checkpoint()
+        if version != node.subs_version:
             subs = list(node._subs.values())
-            wait_set = SubscriptionWaitSet(subs, node.context)
-        if not subs:
+            wait_set = SubscriptionWaitSet(subs, node.context) if subs else None
+            version = node.subs_version
+        if wait_set is None:
             continue
-        ready = wait_set.wait(int(period * 1e9))
+        timeout = min(period, max(0.0, node.time_to_checkpoint()))
+        ready = wait_set.wait(int(timeout * 1e9))
         if node.batch_delay and ready:
             time.sleep(node.batch_delay)
-        while node.drain(limit=5000) >= 5000 and not stop():
-            pass
+        while node.drain(limit=1000) >= 1000 and not stop():
+            node.maybe_checkpoint()   # a flush is never held up by a long backlog
 
 
 def help_text() -> str:
@@ -370,11 +560,11 @@ def help_text() -> str:
     doc = __doc__
     usage = doc[doc.index('Usage::'):doc.index('The log time')].replace('Usage::', 'usage:')
     return (doc.splitlines()[0] + '\n\n' + textwrap.dedent(usage).rstrip()
-            + '\n\nRecords until SIGINT or SIGTERM (exit 0).\n')
+            + '\n\nRecords until SIGINT, SIGTERM or SIGHUP (exit 0).\n')
 
 
 def main(args: Optional[List[str]] = None) -> int:
-    """Entry point of ``npam-recorder``: record until SIGINT or SIGTERM."""
+    """Entry point of ``npam-recorder``: record until SIGINT, SIGTERM or SIGHUP."""
     stop_requested = []
 
     def request_stop(signum, _frame) -> None:
@@ -394,8 +584,8 @@ def main(args: Optional[List[str]] = None) -> int:
             rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
         except RuntimeError as exc:   # rcl's RCLError: e.g. a parameters file it cannot read
             return refuse('npam-recorder', rcl_error_line(exc))
-        signal.signal(signal.SIGINT, request_stop)
-        signal.signal(signal.SIGTERM, request_stop)
+        for signum in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+            signal.signal(signum, request_stop)
         try:
             node = Recorder()
         except (ValueError, ParameterException) as exc:

@@ -18,7 +18,7 @@ Usage::
                     [--wait-timeout S] [--qos-depth D]
                     [--ros-args ...]
 
-Exits 0 when the bag has been played (or on SIGINT / SIGTERM), 1 when
+Exits 0 when the bag has been played (or on SIGINT / SIGTERM / SIGHUP), 1 when
 subscribers did not appear in time, 2 on a bad argument or an unreadable bag.
 """
 
@@ -253,8 +253,8 @@ def main(args: Optional[List[str]] = None) -> int:
     profile = dds_profile.install()  # a high-rate publisher: larger Fast DDS transports
     try:
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-        signal.signal(signal.SIGINT, request_stop)
-        signal.signal(signal.SIGTERM, request_stop)
+        for signum in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+            signal.signal(signum, request_stop)
         try:
             node = BagPlayer(reader, topics, opts.qos_depth, opts.clock)
         except ValueError as exc:
