@@ -1,0 +1,89 @@
+"""The vortex model marched step by step: cost per step and what bounding the wake costs.
+
+Usage: ``python benchmarks/bench_vortex_march.py [--bounds 20,8,6,4] [--max-vortices 0,200]``
+
+Prints, for the compiled marcher (:class:`npam_ros.models.vortex_march.CompiledMarcher`):
+
+* the first-start cost: numba's compilation, or its load from the on-disk
+  cache (:data:`~npam_ros.models.vortex_march.CACHE_DIR`);
+* for each wake bound (``far_wake`` in chords, and ``max_vortices``): the
+  thread CPU time per step (p50, p99, max; in-process, so scheduling jitter
+  of the VM is not counted), the largest free-vortex count, and the mean
+  ε_avg of Ct and Cz over the 18 grid cases and the three off-grid runs
+  against our OpenFOAM data (shipped constants, 125 steps per period, four
+  periods, phase average from the second), beside the shipped periodic
+  ``simulate`` figures.
+
+The real-time budget at 30 Hz flapping with 125 steps per period is
+1/3750 s = 0.27 ms per step.
+"""
+
+import argparse
+from dataclasses import replace
+import json
+import sys
+import time
+
+import numpy as np
+
+from npam_ros.analysis.extended_fit import load_reference_cases, score
+from npam_ros.core.resources import OFFGRID_DIR, REFERENCE_DIR
+from npam_ros.models.constants import DEFAULT_VORTEX, load_vortex
+from npam_ros.models.vortex_march import CompiledMarcher, warm_up
+
+
+def run(case, prm, max_vortices, times):
+    """One case marched on its harmonic states; its (Ct, Cz) ε_avg and largest wake."""
+    kin = case.kin
+    n = prm.steps_per_period
+    dt = kin.period / n
+    t = np.arange(n * prm.periods) * dt
+    h, hd, th, thd = kin.plunge(t), kin.plunge_rate(t), kin.pitch(t), kin.pitch_rate(t)
+    m = CompiledMarcher(prm, case.pivot, kin.beta, dt, max_vortices=max_vortices or None)
+    out, nv = np.empty((t.size, 3)), 0
+    for i in range(t.size):
+        a = time.thread_time_ns()
+        out[i] = m.step(t[i], h[i], hd[i], th[i], thd[i])
+        times.append(time.thread_time_ns() - a)
+        nv = max(nv, m.nv)
+    avg = out[prm.average_from * n:].reshape(-1, n, 3).mean(axis=0)
+    s = score(case, kin.period_samples(n), -2.0 * avg[:, 0], 2.0 * avg[:, 1])
+    return (s.ct.eps_avg, s.cz.eps_avg), nv
+
+
+def main() -> int:
+    """Print the figures."""
+    p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    p.add_argument('--bounds', default='20,8,6,4', help='far_wake values [chords]')
+    p.add_argument('--max-vortices', default='0', help='max_vortices values (0 = none)')
+    a = p.parse_args()
+    print(f'first start (compile or cache load): {warm_up():.2f} s')
+    shipped = load_vortex()
+    cases = load_reference_cases(REFERENCE_DIR)
+    off = load_reference_cases(OFFGRID_DIR, names=())
+    print('| far_wake [c] | max_vortices | CPU per step p50 / p99 / max [ms] | vortices | '
+          'grid Ct / Cz | off-grid Ct / Cz |')
+    print('|---|---|---|---|---|---|')
+    for fw in (float(x) for x in a.bounds.split(',')):
+        for mv in (int(x) for x in a.max_vortices.split(',')):
+            prm = replace(shipped, far_wake=fw)
+            times, grid, offg, nv = [], [], [], 0
+            for c in cases + off:
+                s, n = run(c, prm, mv, times)
+                (offg if c in off else grid).append(s)
+                nv = max(nv, n)
+            ms = np.array(times) * 1e-6
+            g, o = np.mean(grid, axis=0), np.mean(offg, axis=0)
+            print(f'| {fw:g} | {mv or "–"} | {np.percentile(ms, 50):.3f} / '
+                  f'{np.percentile(ms, 99):.3f} / {ms.max():.3f} | {nv} | {g[0]:.3f} / '
+                  f'{g[1]:.3f} | {o[0]:.3f} / {o[1]:.3f} |', flush=True)
+    with open(DEFAULT_VORTEX, encoding='utf-8') as f:
+        ref = json.load(f)['provenance']['scores']
+    print(f'shipped periodic simulate (central differences, far_wake 20): grid '
+          f'{ref["in_sample_ct"]:.3f} / {ref["in_sample_cz"]:.3f}, off-grid '
+          f'{ref["offgrid_ct"]:.3f} / {ref["offgrid_cz"]:.3f}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
