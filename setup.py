@@ -51,6 +51,7 @@ setup(
         ('share/' + package_name + '/config', _files('config/*.yaml')),
         ('share/' + package_name + '/launch', _files('launch/*.py')),
         ('share/' + package_name + '/bags', _files('bags/*')),
+        ('share/' + package_name + '/sweeps', _files('sweeps/*.yaml')),
     ],
     python_requires='>=3.10',
     install_requires=[
@@ -62,6 +63,12 @@ setup(
         'matplotlib',
         'PyYAML',
         'tqdm',
+        # the CFD sweep engine (npam sweep, npam calibrate): Dask's distributed scheduler, its
+        # Slurm/PBS clusters and the dashboard (bokeh); off-board only, never imported onboard
+        'dask>=2024.1',
+        'distributed>=2024.1',
+        'dask-jobqueue>=0.8',
+        'bokeh>=3.1',
     ],
     extras_require={
         'test': [

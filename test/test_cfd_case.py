@@ -398,8 +398,8 @@ def _finished_synthetic_run(name, periods=2):
 
 @pytest.mark.slow
 def test_queue_jobs_locks_and_failures(tmp_path, monkeypatch, capsys):
-    """--jobs 2 processes every case; a case locked by another queue is skipped; a failed
-    pimpleFoam is reported and the others go on (exit 1)."""
+    """--jobs 2 processes every case (two Dask workers); a case locked by another queue is
+    skipped; a failed pimpleFoam is retried, reported, and the others go on (exit 1)."""
     monkeypatch.setenv('NPAM_RUNS', str(tmp_path / 'runs'))
     monkeypatch.setattr(Q, 'reference_dir', lambda: str(tmp_path / 'ref'))
     done = [_finished_synthetic_run(n) for n in ('0002', '1003', '2000')]
@@ -418,13 +418,14 @@ def test_queue_jobs_locks_and_failures(tmp_path, monkeypatch, capsys):
     assert 'another queue is running it' in capsys.readouterr().out
     # an unfinished case whose pimpleFoam fails: reported, the finished one still processed
 
-    def boom(cfg, progress=True, position=0):
+    def boom(cfg, progress=True, position=0, report=None):
         raise RuntimeError('pimpleFoam failed (rc 1), see log')
     monkeypatch.setattr(Q, 'run_case', boom)
     assert queue_main(['--cases', '0003', '0002', '--periods', '2', '--no-progress']) == 1
     out = capsys.readouterr().out
     assert '[queue] failed L0/0003: pimpleFoam failed (rc 1)' in out
-    assert '[queue] finished L0/0002' in out
+    assert '[sweep] failed L0/0003' in out
+    assert '[sweep] skipped L0/0002: result current' in out     # finished before: not re-run
     with pytest.raises(SystemExit):
         queue_main(['--cases', '0002', '--jobs', '0'])
 

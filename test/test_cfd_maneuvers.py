@@ -221,7 +221,7 @@ def test_the_queue_command_runs_maneuvers_by_name_and_resumes(tmp_path, monkeypa
     monkeypatch.setattr(Q, 'reference_dir', lambda: str(tmp_path / 'ref'))
     ran = []
 
-    def fake_run(cfg, progress=True, position=0):
+    def fake_run(cfg, progress=True, position=0, report=None):
         ran.append(cfg.case)
         n = round(cfg.end_time / cfg.dt)
         t = cfg.dt * np.arange(1, n + 1)
@@ -238,9 +238,11 @@ def test_the_queue_command_runs_maneuvers_by_name_and_resumes(tmp_path, monkeypa
         assert os.path.isfile(tmp_path / 'ref' / 'maneuvers' / f'{name}.csv')
     ran.clear()
     assert npam(['study', 'cfd', '--cases', 'k-down', 'from-rest', '--no-progress']) == 0
-    assert ran == []                                # finished: skipped, post-processed again
+    assert ran == []                                # finished: skipped
     out = capsys.readouterr().out
-    assert '[queue] finished L0/k-down' in out
+    assert '[sweep] skipped L0/k-down: result current' in out
+    assert npam(['study', 'cfd', '--cases', 'k-down', '--force', '--no-progress']) == 0
+    assert ran == [] and '[queue] finished L0/k-down' in capsys.readouterr().out
     assert npam(['study', 'cfd', '--cases', 'k-down', '--status']) == 0
     assert re.search(r'k-down\s+t=\s*31\.19\d/ 31\.19\d \(6\.15 periods\) FINISHED csv',
                      capsys.readouterr().out)

@@ -29,7 +29,7 @@ import math
 import multiprocessing
 import os
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Callable, Dict, Iterable, List, Optional, Sequence, Tuple
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -196,14 +196,17 @@ def add_viscous(run: Stored, case: ReferenceCase, params: VortexParams) -> Run:
 
 def simulate_grid(cases: Sequence[ReferenceCase], lesps: Sequence[float],
                   params: VortexParams = VortexParams(), jobs: int = 1,
-                  cache=None, progress: bool = False) -> Dict[Tuple[str, float], Run]:
+                  cache=None, progress: bool = False,
+                  mapper: Optional[Callable[[Callable, Sequence], Iterable]] = None
+                  ) -> Dict[Tuple[str, float], Run]:
     """Every case at every ``LESP_c`` of ``lesps``: ``{(case, lesp): (t̂, F̂x, F̂z)}``.
 
     The vortex dynamics are simulated inviscid with the whole suction and
     the friction and lost suction of ``params`` added (:func:`add_viscous`).
     Runs already in ``cache`` (an ``.npz`` path) are read, the others
-    simulated on ``jobs`` processes and added to it after each one
-    (checkpoint), with a progress bar if ``progress``.
+    simulated on ``jobs`` processes — or by ``mapper(func, jobs)``, an
+    unordered map such as the sweep engine's on a Dask cluster — and added
+    to it after each one (checkpoint), with a progress bar if ``progress``.
     """
     stored = load_cache(cache)
     inviscid = replace(params, friction=0.0, suction=1.0)
@@ -216,9 +219,12 @@ def simulate_grid(cases: Sequence[ReferenceCase], lesps: Sequence[float],
         if progress:
             bar = tqdm(total=len(todo), desc='vortex runs', unit='run')
         pool = None
-        if jobs > 1:
-            pool = multiprocessing.get_context('spawn').Pool(jobs)
-        it = pool.imap_unordered(_simulate, todo) if pool else map(_simulate, todo)
+        if mapper is not None:
+            it = mapper(_simulate, todo)
+        else:
+            if jobs > 1:
+                pool = multiprocessing.get_context('spawn').Pool(jobs)
+            it = pool.imap_unordered(_simulate, todo) if pool else map(_simulate, todo)
         try:
             for key, run in it:
                 stored[key] = run

@@ -1,4 +1,4 @@
-"""OpenFOAM (v1912) case writer for the plunging-and-pitching NACA 0012 cases.
+"""OpenFOAM (v1912) case writer for plunging-and-pitching symmetric NACA 4-digit sections.
 
 The 18 cases of the thesis's table 3.1 (:data:`CASES`), off-grid and
 calibration runs (:data:`OFF_GRID`, :data:`CALIBRATION`) and maneuvers
@@ -20,8 +20,11 @@ Frames and signs
   for every harmonic motion and ramp); OpenFOAM maps a mesh point by
   ``x' = R(x - CofG) + CofG + d(t)``.
 
-Nondimensionalisation: c = U∞ = ρ = 1, ν = 1 / Re = 1e-3, so OpenFOAM time
-is t̂ and forces per unit span are F̂.
+Nondimensionalisation: c = U∞ = ρ = 1, ν = 1 / Re (1e-3 for the database's
+Re = 1000), so OpenFOAM time is t̂ and forces per unit span are F̂.  The
+section is the NACA 0012 unless a configuration gives another t/c
+(:attr:`CaseConfig.thickness`); Re enters through ν only
+(:attr:`CaseConfig.reynolds`).
 """
 
 from __future__ import annotations
@@ -35,7 +38,8 @@ import numpy as np
 
 from npam_ros.core.kinematics import Kinematics
 from npam_ros.core.motion import Motion, Ramp, Setting, check_motion, end_of
-from npam_ros.core.validation import InvalidValue
+from npam_ros.core.section import check_thickness, SECTION_THICKNESS
+from npam_ros.core.validation import check_range, InvalidValue
 from npam_ros.cfd.mesh import LEVELS, MeshLevel, build_polymesh, write_polymesh
 
 #: The 18 cases of the thesis's table 3.1: name -> (θm [deg], φ [deg]).
@@ -49,6 +53,9 @@ H0 = 1.0          # plunge semi-amplitude h0 / c
 K_RED = 1.41      # reduced frequency k
 THETA0_DEG = 30.0  # pitch amplitude [deg]
 NU = 1e-3         # kinematic viscosity (Re = 1000 with c = U = 1)
+REYNOLDS = 1.0 / NU
+REYNOLDS_RANGE = (10.0, 1.0e5)
+"""Chord Reynolds numbers a configuration may have (laminar 2-D runs; ν = 1/Re)."""
 
 
 #: Off-grid validation cases (not in the thesis): name -> (h0/c, k, θm, θ0, φ [deg]).
@@ -183,6 +190,10 @@ class CaseConfig:
     motion: a motion of one's own (:class:`~npam_ros.core.motion.Motion`, e.g. a
         :class:`~npam_ros.core.motion.TableMotion`) run under the name ``case``;
         None: the named case's motion.
+    thickness: t/c of the symmetric NACA 4-digit section (0.12: the NACA 0012).
+    reynolds: chord Reynolds number U∞ c / ν (ν = 1 / Re in the case).
+    group: sub-directory of the runs root the run directory lives in ('' = the
+        root's ``<level>/<run_name>``, as the shipped database); a sweep's name.
     """
 
     case: str
@@ -194,9 +205,17 @@ class CaseConfig:
     table_per_period: int = 1000
     checkpoints_per_period: int = 4
     motion: Optional[Motion] = None
+    thickness: float = SECTION_THICKNESS
+    reynolds: float = REYNOLDS
+    group: str = ''
 
     def __post_init__(self):
         """Resolve the motion; check a maneuver's length; raise InvalidValue naming the field."""
+        object.__setattr__(self, 'thickness',
+                           check_thickness('thickness (t/c of the section)', self.thickness))
+        object.__setattr__(self, 'reynolds',
+                           check_range('reynolds (chord Reynolds number)', self.reynolds,
+                                       *REYNOLDS_RANGE))
         if self.motion is None:
             object.__setattr__(self, 'motion', case_motion(self.case))
         else:
@@ -285,13 +304,22 @@ class CaseConfig:
         return n * self.dt
 
     @property
+    def nu(self) -> float:
+        """Kinematic viscosity ``1 / Re`` (c = U∞ = 1)."""
+        return 1.0 / self.reynolds
+
+    @property
     def run_name(self) -> str:
-        """Directory / output name: the case, plus suffixes for non-default pivot or Δt."""
+        """Directory / output name: the case, suffixed by a non-default pivot, Δt, section, Re."""
         name = self.case
         if abs(self.pivot - 0.25) > 1e-12:
             name += f'_pivot{self.pivot:.4g}'
         if self.steps_per_period and self.steps_per_period != self.default_steps_per_period:
             name += f'_spp{self.steps_per_period}'
+        if abs(self.thickness - SECTION_THICKNESS) > 1e-12:
+            name += f'_tc{self.thickness:.4g}'
+        if abs(self.reynolds - REYNOLDS) > 1e-9:
+            name += f'_re{self.reynolds:.6g}'
         return name
 
 
@@ -560,12 +588,13 @@ def write_case(cfg: CaseConfig, case_dir: str, mesh: bool = True) -> str:
         os.makedirs(os.path.join(case_dir, sub), exist_ok=True)
     if mesh:
         theta_init = float(cfg.motion.pitch(0.0))
-        write_polymesh(build_polymesh(cfg.mesh_level, cfg.span, theta_init, cfg.pivot), case_dir)
+        write_polymesh(build_polymesh(cfg.mesh_level, cfg.span, theta_init, cfg.pivot,
+                                      cfg.thickness), case_dir)
     write_control(cfg, case_dir)
     _foam_file(os.path.join(case_dir, 'system', 'fvSchemes'), 'dictionary', FV_SCHEMES)
     _foam_file(os.path.join(case_dir, 'system', 'fvSolution'), 'dictionary', FV_SOLUTION)
     _foam_file(os.path.join(case_dir, 'constant', 'transportProperties'), 'dictionary',
-               f'transportModel  Newtonian;\nnu              {NU:g};\n')
+               f'transportModel  Newtonian;\nnu              {cfg.nu:.12g};\n')
     _foam_file(os.path.join(case_dir, 'constant', 'turbulenceProperties'), 'dictionary',
                'simulationType  laminar;\n')
     _foam_file(os.path.join(case_dir, 'constant', 'dynamicMeshDict'), 'dictionary',

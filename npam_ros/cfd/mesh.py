@@ -1,4 +1,4 @@
-"""NACA 0012 O-grid generator writing an OpenFOAM ``constant/polyMesh`` directly.
+"""O-grid generator of a symmetric NACA 4-digit section writing ``constant/polyMesh`` directly.
 
 Geometry (chord ``c = 1``, lengths in chords): the airfoil lies in the
 OpenFOAM x-y plane with the leading edge at ``(0, 0)`` and the trailing
@@ -10,8 +10,10 @@ The O-grid is marched outward from the airfoil: each new layer is the
 previous one offset along its smoothed outward normals by a geometrically
 growing step, then its points are gradually redistributed toward uniform
 arc length so the far field is nearly a circle with even spacing.  The
-airfoil is a closed-trailing-edge NACA 0012 (last thickness coefficient
-``-0.1036`` instead of ``-0.1015``), so the O-grid has no blunt base.
+airfoil is a closed-trailing-edge symmetric NACA 4-digit section of any t/c
+in :data:`~npam_ros.core.section.THICKNESS_RANGE` (default the database's
+NACA 0012; last thickness coefficient ``-0.1036`` instead of ``-0.1015``),
+so the O-grid has no blunt base.
 
 Index layout: ``N`` points around (index ``i``, counter-clockwise, ``i = 0``
 at the trailing edge, upper surface first), ``M + 1`` layers (index ``j``,
@@ -28,7 +30,7 @@ from typing import Dict, List, Tuple
 
 import numpy as np
 
-from npam_ros.core.section import naca_thickness
+from npam_ros.core.section import check_thickness, naca_thickness, SECTION_THICKNESS
 
 
 @dataclass(frozen=True)
@@ -71,27 +73,29 @@ LEVELS: Dict[str, MeshLevel] = {
 }
 
 
-def _naca_loop(beta: np.ndarray) -> np.ndarray:
+def _naca_loop(beta: np.ndarray, thickness: float = SECTION_THICKNESS) -> np.ndarray:
     """Airfoil points for loop parameter ``beta`` in [0, 2π): (n, 2) array.
 
-    ``x = (1 + cos β) / 2``; ``y = +y_t`` for ``β <= π`` (upper), ``-y_t`` beyond.
+    ``x = (1 + cos β) / 2``; ``y = +y_t`` for ``β <= π`` (upper), ``-y_t`` beyond;
+    ``y_t`` of the section of t/c ``thickness``.
     """
     x = 0.5 * (1.0 + np.cos(beta))
-    y = naca_thickness(x) * np.where(np.mod(beta, 2 * np.pi) <= np.pi, 1.0, -1.0)
+    y = naca_thickness(x, thickness) * np.where(np.mod(beta, 2 * np.pi) <= np.pi, 1.0, -1.0)
     return np.column_stack([x, y])
 
 
 def airfoil_points(n: int, le_cluster: float = 3.0, te_cluster: float = 4.0,
-                   width: float = 0.05) -> np.ndarray:
+                   width: float = 0.05, thickness: float = SECTION_THICKNESS) -> np.ndarray:
     """``n`` airfoil surface points, counter-clockwise from the trailing edge.
 
     Spacing follows an arc-length density ``1 + a_le g(d_le) + a_te g(d_te)``
     with Gaussian ``g(d) = exp(-(d / width)^2)`` of the arc distance ``d`` to
     the leading / trailing edge, so both edges are refined without the
-    vanishing cosine spacing at the trailing edge.
+    vanishing cosine spacing at the trailing edge; ``thickness`` is t/c.
     """
+    thickness = check_thickness('thickness (t/c of the section)', thickness)
     beta = np.linspace(0.0, 2 * np.pi, 20001)
-    dense = _naca_loop(beta)
+    dense = _naca_loop(beta, thickness)
     seg = np.linalg.norm(np.diff(dense, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(seg)])
     perim = s[-1]
@@ -103,7 +107,7 @@ def airfoil_points(n: int, le_cluster: float = 3.0, te_cluster: float = 4.0,
     cdf = np.concatenate([[0.0], np.cumsum(0.5 * (dens[1:] + dens[:-1]) * seg)])
     targets = np.arange(n) * (cdf[-1] / n)
     beta_n = np.interp(targets, cdf, beta)
-    return _naca_loop(beta_n)
+    return _naca_loop(beta_n, thickness)
 
 
 def _normals(loop: np.ndarray) -> np.ndarray:
@@ -152,14 +156,15 @@ def growth_ratio(first: float, total: float, n: int) -> float:
     return 0.5 * (lo + hi)
 
 
-def ogrid_points_2d(level: MeshLevel, margin: float = 0.5) -> np.ndarray:
-    """2-D O-grid node coordinates, shape ``(M + 1, N, 2)`` [c].
+def ogrid_points_2d(level: MeshLevel, margin: float = 0.5,
+                    thickness: float = SECTION_THICKNESS) -> np.ndarray:
+    """2-D O-grid node coordinates around the section of t/c ``thickness``, ``(M + 1, N, 2)`` [c].
 
     The marching distance is ``far_field + margin`` so that the smoothed
     outer boundary still stays at least ``far_field`` from the airfoil.
     """
     n, m = level.n_around, level.n_layers
-    surf = airfoil_points(n, level.le_cluster, level.te_cluster)
+    surf = airfoil_points(n, level.le_cluster, level.te_cluster, thickness=thickness)
     q = growth_ratio(level.first_cell, level.far_field + margin, m)
     steps = level.first_cell * q ** np.arange(m)
     dist = np.concatenate([[0.0], np.cumsum(steps)])
@@ -227,14 +232,15 @@ def rotate_nose_up(xy: np.ndarray, theta: float, pivot: float) -> np.ndarray:
 
 
 def build_polymesh(level: MeshLevel, span: float = 0.1, theta_init: float = 0.0,
-                   pivot: float = 0.25) -> PolyMesh:
+                   pivot: float = 0.25, thickness: float = SECTION_THICKNESS) -> PolyMesh:
     """Build the 2-D (one cell thick) O-grid polyMesh for ``level``.
 
-    The grid is built at zero incidence and then pitched nose-up by
-    ``theta_init`` [rad] about ``(pivot, 0)``: the initial pose of the case,
-    so that the first time step does not jump by θ(0).
+    The grid is built around the section of t/c ``thickness`` at zero
+    incidence and then pitched nose-up by ``theta_init`` [rad] about
+    ``(pivot, 0)``: the initial pose of the case, so that the first time
+    step does not jump by θ(0).
     """
-    grid = ogrid_points_2d(level)
+    grid = ogrid_points_2d(level, thickness=thickness)
     if theta_init != 0.0:
         grid = rotate_nose_up(grid, theta_init, pivot)
     m1, n, _ = grid.shape

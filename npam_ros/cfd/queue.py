@@ -1,42 +1,41 @@
-"""Resumable OpenFOAM queue for the reference cases (one core per running case).
+"""One OpenFOAM case from set-up to result: run, resume, lock, post-process.
 
-Usage::
+This module is the unit of work; scheduling many cases is the Dask engine's
+(:mod:`npam_ros.cfd.engine`, ``npam sweep`` and its front end ``npam study
+cfd``), which calls :func:`process_case` once per case on a worker.
 
-    npam study cfd --cases all --periods 6 --jobs 2
-    npam study cfd --cases 1003 2000 --periods 6 --level L1
-    npam study cfd --status --cases all
-
-``--jobs N`` runs N cases at once (one pimpleFoam, one core, each); every
-case is run under a lock in its run directory, so queues started with
-overlapping case lists share the work instead of running a case twice.  A
-case whose pimpleFoam fails is reported and the others go on (exit 1).
-
-Each case runs in ``$NPAM_RUNS/<level>/<run_name>`` (default
+Each case runs in ``$NPAM_RUNS[/<group>]/<level>/<run_name>`` (default
 ``/var/tmp/npam_runs``, outside the git work tree).  A case is set up once;
-afterwards pimpleFoam restarts from the latest complete time directory.  A
-case whose latest time reaches its end time is finished; its forces are then
-written to ``npam_ros/data/reference/<case>.csv`` + ``.json`` (base level L0,
+afterwards pimpleFoam restarts from the latest complete time directory (time
+directories cut short by a kill are deleted first).  Every case runs under a
+lock in its run directory, so two sweeps given overlapping cases never run
+the same case at once.  A case whose latest time reaches its end time is
+finished; its post-processed forces (CSV, wall-shear part, provenance JSON)
+are written beside a stem: by default the database's
+``npam_ros/data/reference/<case>.csv`` + ``.json`` (base level L0,
 quarter-chord pivot, default Δt; off-grid, calibration and maneuver cases in
 ``offgrid/``, ``calibration/`` and ``maneuvers/`` there) or
 ``npam_ros/data/reference/studies/<level>/<run_name>.csv`` + ``.json`` (any
-other configuration, and a motion of one's own).
+other configuration, and a motion of one's own); a sweep gives its own.
 """
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
+import ctypes
 import fcntl
+import hashlib
 import json
 import math
 import os
-import queue
 import shutil
+import signal
+import socket
 import subprocess
 import sys
 import threading
 import time
-from typing import Dict, Iterator, List
+from typing import Callable, Dict, Iterator, List, Optional
 
 import numpy as np
 from tqdm import tqdm
@@ -46,6 +45,7 @@ from npam_ros.cfd.case import (CALIBRATION, CaseConfig, MANEUVERS, OFF_GRID, cas
                                checkpoint_interval, every_whole, write_case, write_control)
 from npam_ros.core.motion import Ramp, motion_dict
 from npam_ros.core.resources import REFERENCE_DIR
+from npam_ros.core.section import SECTION_THICKNESS, section_name
 from npam_ros.io.force_history import viscous_file
 
 #: Base (production) configuration whose results go to ``reference/<case>.*``.
@@ -63,8 +63,52 @@ def runs_root() -> str:
 
 
 def run_dir(cfg: CaseConfig) -> str:
-    """Run directory of a configuration."""
+    """Run directory of a configuration: ``<runs root>[/<group>]/<level>/<run_name>``."""
+    if cfg.group:
+        return os.path.join(runs_root(), cfg.group, cfg.level, cfg.run_name)
     return os.path.join(runs_root(), cfg.level, cfg.run_name)
+
+
+def config_key(cfg: CaseConfig) -> str:
+    """Digest of everything that shapes a run but its length: motion, mesh, Δt, section, Re.
+
+    Stored in every result's JSON; a result with the same key and at least
+    the periods asked for is current (:func:`result_is_current`).
+    """
+    d = {'motion': motion_dict(cfg.motion), 'level': cfg.level, 'pivot': cfg.pivot,
+         'steps_per_period': cfg.n_steps_period, 'span': cfg.span,
+         'table_per_period': cfg.table_per_period,
+         'checkpoints_per_period': cfg.checkpoints_per_period,
+         'thickness': cfg.thickness, 'reynolds': cfg.reynolds}
+    return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def result_is_current(cfg: CaseConfig, stem: str) -> bool:
+    """True when ``stem.csv`` and ``stem.json`` hold this configuration's result.
+
+    The JSON's ``config_key`` must be :func:`config_key` of ``cfg`` and its
+    end time at least ``cfg.end_time`` (a JSON written before those keys
+    existed: same mesh level, Δt and pivot, the database's section and Re,
+    and at least ``cfg.periods`` periods).
+    """
+    if not (os.path.isfile(stem + '.csv') and os.path.isfile(stem + '.json')):
+        return False
+    try:
+        with open(stem + '.json', encoding='utf-8') as fh:
+            info = json.load(fh)
+    except (OSError, ValueError):
+        return False
+    if 'config_key' in info:
+        same = info['config_key'] == config_key(cfg)
+        if 'end_time' in info:
+            return same and float(info['end_time']) >= cfg.end_time - 0.5 * cfg.dt
+    else:
+        same = (info.get('mesh_level') == cfg.level
+                and abs(float(info.get('dt', -1.0)) - cfg.dt) < 1e-12
+                and abs(float(info.get('pivot_x_over_c', -1.0)) - cfg.pivot) < 1e-12
+                and abs(cfg.thickness - SECTION_THICKNESS) < 1e-12
+                and abs(cfg.reynolds - 1000.0) < 1e-9)
+    return same and int(info.get('periods', 0)) >= cfg.periods
 
 
 def reference_dir() -> str:
@@ -186,7 +230,22 @@ def solver_version(case_dir: str) -> str:
 
 
 _STOP = threading.Event()
-"""Set by :func:`main` on Ctrl-C: every running case stops its pimpleFoam and saves its state."""
+"""Set by the engine on Ctrl-C: every case running in this process stops its pimpleFoam and
+saves its state."""
+PR_SET_PDEATHSIG = 1
+"""prctl(2) option: the signal a process receives when its parent thread dies (Linux)."""
+
+
+def _die_with_parent() -> None:  # pragma: no cover - runs in the child before exec
+    """Ask Linux to SIGKILL this process when the worker that started it dies.
+
+    So a killed Dask worker leaves no orphaned pimpleFoam writing into the
+    run directory that the retried task resumes from.
+    """
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+    except (OSError, AttributeError):
+        pass
 
 
 @contextmanager
@@ -210,8 +269,13 @@ def case_lock(cfg: CaseConfig) -> Iterator[bool]:
             fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
 
 
-def run_case(cfg: CaseConfig, progress: bool = True, position: int = 0) -> float:
-    """Run (or resume) one case to ``cfg.end_time``; returns wall time of this segment [s]."""
+def run_case(cfg: CaseConfig, progress: bool = True, position: int = 0,
+             report: Optional[Callable[[int], None]] = None) -> float:
+    """Run (or resume) one case to ``cfg.end_time``; returns wall time of this segment [s].
+
+    ``report(step)``, if given, is called with the latest time step every
+    few seconds (the engine's progress events).
+    """
     cdir = run_dir(cfg)
     if not os.path.isfile(os.path.join(cdir, 'constant', 'polyMesh', 'owner')):
         write_case(cfg, cdir)
@@ -227,7 +291,7 @@ def run_case(cfg: CaseConfig, progress: bool = True, position: int = 0) -> float
     # The segment is recorded at once and its wall time refreshed every minute,
     # so a killed session (SIGKILL) loses at most a minute of the cost record.
     seg = {'start': t0, 'end': t0, 'wall_s': 0.0, 'returncode': None,
-           'log': os.path.basename(log_path)}
+           'log': os.path.basename(log_path), 'host': socket.gethostname()}
     state['segments'].append(seg)
     _save_state(cdir, state)
     env = dict(os.environ, WM_PROJECT_DIR=os.environ.get('WM_PROJECT_DIR',
@@ -240,13 +304,16 @@ def run_case(cfg: CaseConfig, progress: bool = True, position: int = 0) -> float
     wall0 = time.time()
     with open(log_path, 'w', encoding='ascii') as log:
         proc = subprocess.Popen(['pimpleFoam', '-case', cdir], stdout=log,
-                                stderr=subprocess.STDOUT, env=env)
+                                stderr=subprocess.STDOUT, env=env,
+                                preexec_fn=_die_with_parent if sys.platform == 'linux' else None)
         last_save = time.time()
         try:
             while proc.poll() is None:
                 if _STOP.wait(5):
                     raise KeyboardInterrupt
                 t_log = _log_time(log_path)
+                if report is not None:
+                    report(round(t_log / cfg.dt))
                 if bar is not None:
                     bar.update(max(0, round(t_log / cfg.dt) - bar.n))
                 if time.time() - last_save > 60:
@@ -299,8 +366,11 @@ def stride_for(steps_per_period: int, samples: int = SAMPLES_PER_PERIOD) -> int:
     return every_whole(steps_per_period, samples)
 
 
-def postprocess_case(cfg: CaseConfig, samples: int = SAMPLES_PER_PERIOD) -> str:
-    """Write the CSV + JSON of a finished run; returns the CSV path.
+def postprocess_case(cfg: CaseConfig, samples: int = SAMPLES_PER_PERIOD,
+                     stem: Optional[str] = None) -> str:
+    """Write the CSV + JSON of a finished run beside ``stem`` (default :func:`output_stem`).
+
+    Returns the CSV path.
 
     A harmonic run's CSV has ``t_hat, fx_hat, fz_hat, h_hat, theta`` (and
     ``m_hat``) and its kinematics as metadata; any other motion's (a
@@ -308,8 +378,10 @@ def postprocess_case(cfg: CaseConfig, samples: int = SAMPLES_PER_PERIOD) -> str:
     the motion by the metadata key ``motion`` (docs/force_history_format.md),
     and its JSON has per-stroke instead of per-period means.
     """
+    stem = stem or output_stem(cfg)
+    os.makedirs(os.path.dirname(stem) or '.', exist_ok=True)
     if not cfg.harmonic:
-        return _postprocess_motion(cfg, samples)
+        return _postprocess_motion(cfg, samples, stem)
     cdir = run_dir(cfg)
     kin = cfg.kinematics
     t, f, fx, fz, mask, sel = _run_forces(cfg, stride_for(cfg.n_steps_period, samples))
@@ -319,7 +391,6 @@ def postprocess_case(cfg: CaseConfig, samples: int = SAMPLES_PER_PERIOD) -> str:
             'theta_m_deg': f'{math.degrees(kin.theta_m):g}',
             'theta0_deg': f'{math.degrees(kin.theta0):g}', 'phi_deg': f'{math.degrees(kin.phi):g}',
             'source': _source(cfg, version)}
-    stem = output_stem(cfg)
     m_hat = _moment(cfg, cdir, ts, f[mask, 0], meta)
     csv = pp.write_force_history(stem + '.csv', ts, fxs, fzs, kin.plunge(ts), kin.pitch(ts), meta,
                                  m_hat)
@@ -357,8 +428,12 @@ def _run_forces(cfg: CaseConfig, stride: int):
 
 
 def _source(cfg: CaseConfig, version: str) -> str:
-    return (f'{version}, mesh {cfg.level} ({cfg.mesh_level.n_cells} cells), '
+    """The CSV's ``source`` line; section and Re named where they are not the database's."""
+    text = (f'{version}, mesh {cfg.level} ({cfg.mesh_level.n_cells} cells), '
             f'dt {cfg.dt:.6g}, pivot x/c {cfg.pivot:g}')
+    if abs(cfg.thickness - SECTION_THICKNESS) > 1e-12 or abs(cfg.reynolds - 1000.0) > 1e-9:
+        text += f', {section_name(cfg.thickness)}, Re {cfg.reynolds:g}'
+    return text
 
 
 def _moment(cfg: CaseConfig, cdir: str, ts: np.ndarray, fx_of: np.ndarray,
@@ -385,6 +460,9 @@ def _run_info(cfg: CaseConfig, version: str, n_done: int) -> Dict[str, object]:
         'pivot_x_over_c': cfg.pivot, 'span': cfg.span, 'wall_time_s': wall,
         'wall_time_per_period_s': wall / max(n_done, 1),
         'segments': state['segments'], 'run_dir': run_dir(cfg),
+        'section': section_name(cfg.thickness), 'thickness': cfg.thickness,
+        'reynolds': cfg.reynolds, 'nu': cfg.nu, 'config_key': config_key(cfg),
+        'end_time': cfg.end_time,
     }
 
 
@@ -399,8 +477,8 @@ def stroke_means(t: np.ndarray, y: np.ndarray, strokes: np.ndarray) -> np.ndarra
     return np.array([np.mean(y[idx == n]) for n in range(n_full) if np.any(idx == n)])
 
 
-def _postprocess_motion(cfg: CaseConfig, samples: int) -> str:
-    """CSV + JSON of a run of a non-harmonic motion (a maneuver, a table)."""
+def _postprocess_motion(cfg: CaseConfig, samples: int, stem: str) -> str:
+    """CSV + JSON of a run of a non-harmonic motion (a maneuver, a table) beside ``stem``."""
     cdir = run_dir(cfg)
     motion = cfg.motion
     steps_short = int(round(cfg.shortest_period / cfg.dt))
@@ -413,7 +491,6 @@ def _postprocess_motion(cfg: CaseConfig, samples: int) -> str:
     if man is not None:
         meta['maneuver'] = man.description
     meta.update({'motion': json.dumps(motion_dict(motion)), 'source': _source(cfg, version)})
-    stem = output_stem(cfg)
     m_hat = _moment(cfg, cdir, ts, f[mask, 0], meta)
     csv = pp.write_force_history(stem + '.csv', ts, fx[mask], fz[mask], motion.plunge(ts),
                                  motion.pitch(ts), meta, m_hat, motion.plunge_rate(ts),
@@ -443,11 +520,11 @@ def _postprocess_motion(cfg: CaseConfig, samples: int) -> str:
     return csv
 
 
-def status_line(cfg: CaseConfig) -> str:
-    """One-line status of a configuration."""
+def status_line(cfg: CaseConfig, stem: Optional[str] = None) -> str:
+    """One-line status of a configuration (its result looked for beside ``stem``)."""
     cdir = run_dir(cfg)
     t = latest_time(cdir)
-    done = os.path.isfile(output_stem(cfg) + '.csv')
+    done = os.path.isfile((stem or output_stem(cfg)) + '.csv')
     return (f'{cfg.level:3s} {cfg.run_name:18s} t={t:8.3f}/{cfg.end_time:7.3f} '
             f'({float(cfg.strokes(t)):4.2f} periods) '
             f'{"FINISHED" if is_finished(cfg) else "pending"}{" csv" if done else ""}')
@@ -476,45 +553,17 @@ def write_viscous_part(cdir: str, cfg: CaseConfig, stem: str, mask: np.ndarray,
                                   h_dot=rates[0], theta_dot=rates[1])
 
 
-def run_queue(cfgs: List[CaseConfig], jobs: int = 1, samples: int = SAMPLES_PER_PERIOD,
-              postprocess_only: bool = False, progress: bool = True) -> int:
-    """Run ``cfgs``, ``jobs`` at once (one pimpleFoam, one core, each); 1 if any failed."""
-    if jobs < 1:
-        raise ValueError(f'--jobs = {jobs} is invalid: allowed >= 1')
-    slots = queue.Queue()
-    for i in range(jobs):
-        slots.put(i)
-
-    def one(cfg: CaseConfig) -> str:
-        slot = slots.get()
-        try:
-            return process_case(cfg, samples, postprocess_only, progress, slot)
-        finally:
-            slots.put(slot)
-    results: List[str] = []
-    with ThreadPoolExecutor(jobs) as pool:
-        futures = [pool.submit(one, cfg) for cfg in cfgs]
-        try:
-            for fut in futures:
-                while not fut.done():
-                    time.sleep(0.2)     # the main thread stays responsive to Ctrl-C
-                results.append(fut.result())
-        except KeyboardInterrupt:
-            _STOP.set()
-            for fut in futures:
-                fut.cancel()
-            raise
-    return 1 if any(r == 'failed' for r in results) else 0
-
-
 def process_case(cfg: CaseConfig, samples: int = SAMPLES_PER_PERIOD,
                  postprocess_only: bool = False, progress: bool = True,
-                 position: int = 0) -> str:
+                 position: int = 0, stem: Optional[str] = None,
+                 report: Optional[Callable[[int], None]] = None) -> str:
     """Run (unless finished) and post-process one case under its lock.
 
-    Returns ``'finished'``, ``'unfinished'`` (``postprocess_only`` on a partial
-    run), ``'busy'`` (another queue holds the case) or ``'failed'`` (pimpleFoam
-    exited non-zero; the other cases go on).
+    Results are written beside ``stem`` (default :func:`output_stem`);
+    ``report`` is passed to :func:`run_case`.  Returns ``'finished'``,
+    ``'unfinished'`` (``postprocess_only`` on a partial run), ``'busy'``
+    (another sweep holds the case) or ``'failed'`` (pimpleFoam exited
+    non-zero).
     """
     with case_lock(cfg) as mine:
         if not mine:
@@ -524,12 +573,12 @@ def process_case(cfg: CaseConfig, samples: int = SAMPLES_PER_PERIOD,
         if not (postprocess_only or is_finished(cfg)):
             print(f'[queue] running {status_line(cfg)}', flush=True)
             try:
-                run_case(cfg, progress=progress, position=position)
+                run_case(cfg, progress=progress, position=position, report=report)
             except RuntimeError as exc:
                 print(f'[queue] failed {cfg.level}/{cfg.run_name}: {exc}', flush=True)
                 return 'failed'
         if is_finished(cfg):
-            path = postprocess_case(cfg, samples)
+            path = postprocess_case(cfg, samples, stem)
             print(f'[queue] finished {cfg.level}/{cfg.run_name} -> {path}', flush=True)
             return 'finished'
         print(f'[queue] not finished: {status_line(cfg)}', flush=True)

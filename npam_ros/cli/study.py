@@ -6,10 +6,12 @@
   the vortex model's LESP criterion and score it
   (:mod:`npam_ros.analysis.vortex_fit`);
 * ``npam study moment --out MD --img DIR [--write-constants JSON]
-  [--write-npam-cop CSV]`` — the pitching moment, power and efficiency of
+  [--write-npam-cop CSV] [--write-vortex-moment JSON]`` — the pitching
+  moment, power and efficiency of
   every model against the DNS (:mod:`npam_ros.analysis.moment_fit`);
-* ``npam study cfd --cases … [--jobs N]`` — run and post-process OpenFOAM
-  reference cases (:mod:`npam_ros.cfd.queue`);
+* ``npam study cfd --cases … [--jobs N] [--scheduler ADDRESS]`` — run and
+  post-process named OpenFOAM reference cases into the database: a front end
+  of the sweep engine (:mod:`npam_ros.cfd.engine`) that ``npam sweep`` runs;
 * ``npam study cfd-status [--update-doc MD]`` — the status table of the runs
   (:mod:`npam_ros.cfd.report`).
 
@@ -30,9 +32,11 @@ import numpy as np
 from npam_ros.analysis import extended_fit as xf
 from npam_ros.analysis import moment_fit as mf
 from npam_ros.analysis import vortex_fit as vf
+from npam_ros.cfd import engine as ce
 from npam_ros.cfd import queue as cq
 from npam_ros.cfd.case import CASES, MANEUVERS
 from npam_ros.cfd import report as cr
+from npam_ros.cli import sweep as sweep_cmd
 from npam_ros.core.resources import CALIBRATION_DIR, OFFGRID_DIR, REFERENCE_DIR
 from npam_ros.core.section import SECTION_THICKNESS
 from npam_ros.io.force_history import viscous_file
@@ -116,6 +120,7 @@ def _moment(a) -> int:
     head = mf.write_report(cases, off, a.out, a.img, vortex=vortex, calibration=calib,
                            jobs=a.jobs, cache=a.cache or None,
                            constants_path=a.write_constants, npam_cop_path=a.write_npam_cop,
+                           vortex_moment_path=a.write_vortex_moment,
                            sensitivity=not a.no_sensitivity, reference_dir=a.reference_dir,
                            progress=not a.no_progress)
     print(json.dumps(head, indent=1, default=str))
@@ -131,7 +136,15 @@ def _cfd(a) -> int:
         for cfg in cfgs:
             print(cq.status_line(cfg))
         return 0
-    return cq.run_queue(cfgs, a.jobs, a.samples, a.postprocess_only, not a.no_progress)
+    tasks = ce.tasks_for((cfg, cq.output_stem(cfg)) for cfg in cfgs)
+    with ce.open_client(a.jobs, a.scheduler, processes=False) as client:
+        if a.scheduler:
+            print(f'[sweep] scheduler {a.scheduler}; dashboard {ce.dashboard_address(client)}',
+                  flush=True)
+        status = ce.run_cases(tasks, client, a.samples, a.postprocess_only, a.force,
+                              not a.no_progress, to_log=bool(a.scheduler))
+    print(f'[sweep] {ce.summary(status)}', flush=True)
+    return ce.exit_code(status)
 
 
 def _cfd_status(a) -> int:
@@ -151,7 +164,12 @@ def _positive_int(text: str) -> int:
 
 
 def add_parser(sub) -> None:
-    """Add ``study`` and its sub-commands to the ``npam`` sub-parsers ``sub``."""
+    """Add ``study`` and its sub-commands, ``sweep`` and ``calibrate`` to the sub-parsers ``sub``.
+
+    ``npam sweep`` and ``npam calibrate`` (:mod:`npam_ros.cli.sweep`) are the
+    research jobs of a wing of one's own and sit beside ``npam study``.
+    """
+    sweep_cmd.add_parser(sub)
     study = sub.add_parser('study', help='research jobs: model fits and studies, CFD runs',
                            description=__doc__.split('\n')[0])
     jobs = study.add_subparsers(dest='study', required=True)
@@ -228,6 +246,10 @@ def add_parser(sub) -> None:
     p.add_argument('--write-npam-cop', metavar='CSV',
                    help="write NPAM's per-case centre of pressure table here (the shipped one: "
                         'npam_ros/data/npam_cop_constants.csv)')
+    p.add_argument('--write-vortex-moment', metavar='JSON',
+                   help='write the selected moment law on the vortex force into this vortex '
+                        'file (the shipped one: npam_ros/data/vortex_constants.json; run after '
+                        'npam study vortex)')
     p.set_defaults(func=_moment)
 
     p = jobs.add_parser('cfd', help='run and post-process OpenFOAM reference cases',
@@ -247,7 +269,12 @@ def add_parser(sub) -> None:
                    help='rewrite CSV/JSON of finished runs without running')
     p.add_argument('--no-progress', action='store_true')
     p.add_argument('--jobs', type=_positive_int, default=1,
-                   help='cases run at once, one pimpleFoam (one core) each (default 1)')
+                   help='cases run at once, one pimpleFoam (one core) each: the workers of '
+                        'the local Dask cluster, threads of this process (default 1)')
+    p.add_argument('--scheduler', metavar='ADDRESS', default=None,
+                   help='run on an existing Dask scheduler (e.g. tcp://head:8786) instead')
+    p.add_argument('--force', action='store_true',
+                   help='also run (post-process) cases whose result is current')
     p.set_defaults(func=_cfd)
 
     p = jobs.add_parser('cfd-status', help='status table of the CFD reference runs')

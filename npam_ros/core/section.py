@@ -8,9 +8,12 @@ chords, ``0 ≤ ξ ≤ 1`` from the leading edge.
 
 from __future__ import annotations
 
+import re
 from typing import Tuple
 
 import numpy as np
+
+from npam_ros.core.validation import check_range, InvalidValue
 
 NACA_COEFFS_OPEN = (0.2969, -0.1260, -0.3516, 0.2843, -0.1015)
 """NACA 4-digit thickness coefficients, open trailing edge (the classical set)."""
@@ -18,6 +21,42 @@ NACA_COEFFS_CLOSED = (0.2969, -0.1260, -0.3516, 0.2843, -0.1036)
 """Closed trailing-edge variant (last coefficient −0.1036): ``y_t(1) = 0``; the mesh's section."""
 SECTION_THICKNESS = 0.12
 """t/c of the reference database's section, the NACA 0012."""
+THICKNESS_RANGE = (0.04, 0.30)
+"""t/c of the symmetric sections the O-grid generator is checked for (NACA 0004 … 0030)."""
+
+
+def check_thickness(name: str, thickness) -> float:
+    """``thickness`` (t/c) as a float in :data:`THICKNESS_RANGE`; InvalidValue naming ``name``."""
+    return float(check_range(name, thickness, *THICKNESS_RANGE))
+
+
+def parse_section(name: str, text) -> float:
+    """t/c of a symmetric NACA 4-digit section given as ``'NACA 0009'``, ``'0009'`` or ``0.09``.
+
+    The last two digits are the maximum thickness in percent of the chord
+    (Abbott & von Doenhoff 1959, §6.4); the first two must be ``00``
+    (symmetric: no camber).  InvalidValue naming ``name`` otherwise.
+    """
+    if isinstance(text, bool):
+        raise InvalidValue(name, f'{name} = {text!r} is invalid: allowed a symmetric NACA '
+                                 "4-digit name such as 'NACA 0009' or t/c as a number")
+    if isinstance(text, (int, float)):
+        return check_thickness(name, text)
+    m = re.fullmatch(r'\s*(?:naca\s*)?(\d{4})\s*', str(text), flags=re.I)
+    if m is None or not m.group(1).startswith('00'):
+        raise InvalidValue(name, f'{name} = {text!r} is invalid: allowed a symmetric NACA '
+                                 "4-digit name 'NACA 00xx' (xx = t/c in percent, "
+                                 f'{round(100 * THICKNESS_RANGE[0]):02d}-'
+                                 f'{round(100 * THICKNESS_RANGE[1]):02d}) or t/c as a number')
+    return check_thickness(name, int(m.group(1)[2:]) / 100.0)
+
+
+def section_name(thickness: float) -> str:
+    """``'NACA 0012'`` for t/c 0.12 (t/c in whole percent), else ``'NACA 00xx (t/c = …)'``."""
+    pct = 100.0 * float(thickness)
+    if abs(pct - round(pct)) < 1e-9:
+        return f'NACA 00{int(round(pct)):02d}'
+    return f'NACA 4-digit symmetric, t/c = {float(thickness):g}'
 
 
 def naca_thickness(x: np.ndarray, t: float = SECTION_THICKNESS,
