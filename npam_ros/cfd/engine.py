@@ -96,10 +96,10 @@ def case_task(cfg: CaseConfig, samples: int = cq.SAMPLES_PER_PERIOD,
 
     The queue's messages go to ``sweep.log`` in the run directory (with
     ``to_log``; to this process's output otherwise, as for workers that are
-    threads of the client); the
-    result is post-processed into ``result/`` there and returned as bytes (``files``: suffix → content, :data:`RESULT_FILES`),
-    so the worker never writes the sweep's output.  Raises
-    :class:`CaseFailed` when pimpleFoam exits non-zero.
+    threads of the client); the result is post-processed into ``result/``
+    there and returned as bytes (``files``: suffix → content,
+    :data:`RESULT_FILES`), so the worker never writes the sweep's output.
+    Raises :class:`CaseFailed` when pimpleFoam exits non-zero.
     """
     stage = os.path.join(cq.run_dir(cfg), 'result', cfg.case)
     t0 = time.time()
