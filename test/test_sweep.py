@@ -48,8 +48,8 @@ def test_the_database_sweep_is_the_shipped_database_case_for_case(monkeypatch):
     assert sorted(rest) == sorted(C.CALIBRATION)
     for name, cfg in rest.items():
         assert cfg.motion == C.case_kinematics(name) and cfg.periods == 4
-    assert [(c.name, c.cfg.level) for c in sweep.by_kind('mesh-study')] == [('1003', 'L1'),
-                                                                             ('2000', 'L1')]
+    mesh = [(c.name, c.cfg.level) for c in sweep.by_kind('mesh-study')]
+    assert mesh == [('1003', 'L1'), ('2000', 'L1')]
 
 
 def test_a_grid_over_the_thesis_values_is_the_18_cases(tmp_path):
@@ -86,8 +86,8 @@ def test_designs_fill_the_ranges_reproducibly():
               'theta_m_deg': (0.0, 20.0), 'phi_deg': (30.0, 130.0)}
     for method in ('lhs', 'sobol', 'halton'):
         pts = design_points(method, 8, 19, ranges)
-        assert pts == design_points(method, 8, 19, ranges) != design_points(method, 8, 20,
-                                                                              ranges)
+        assert pts == design_points(method, 8, 19, ranges)
+        assert pts != design_points(method, 8, 20, ranges)
         for p in PARAMS:
             v = np.array([q[p] for q in pts])
             assert np.all(v >= ranges[p][0] - 1e-9) and np.all(v <= ranges[p][1] + 1e-9)
@@ -239,8 +239,8 @@ def _synthetic_run(cfg):
 
 
 @pytest.mark.slow
-def test_the_engine_writes_results_into_the_output_and_skips_them_next_time(tmp_path,
-                                                                             monkeypatch):
+def test_the_engine_writes_results_into_the_output_and_skips_them_next_time(
+        tmp_path, monkeypatch):
     """Two synthetic finished cases through `npam sweep` (workers as threads): CSV, viscous part
     and provenance (section, Re, key) in the sweep's output; a second run skips them."""
     monkeypatch.setenv('NPAM_RUNS', str(tmp_path / 'runs'))
@@ -277,7 +277,7 @@ def test_a_task_returns_its_files_and_the_client_writes_them(tmp_path, monkeypat
     res = E.case_task(cfg)
     assert res['status'] == 'finished' and set(res['files']) == {'.csv', '.json', 'viscous'}
     paths = E.write_result(str(tmp_path / 'o' / 'x'), res['files'])
-    assert sorted(os.path.relpath(p, tmp_path / 'o') for p in paths) == ['viscous/x.csv',
-                                                                          'x.csv', 'x.json']
+    rel = sorted(os.path.relpath(p, tmp_path / 'o') for p in paths)
+    assert rel == ['viscous/x.csv', 'x.csv', 'x.json']
     assert 'task on' in Path(Q.run_dir(cfg), 'sweep.log').read_text()
     assert math.isclose(json.loads(res['files']['.json'])['nu'], 1e-3)
