@@ -42,6 +42,21 @@
     # vortex-model parameters (JSON, npam_ros.models.constants); '' = the shipped choice on our
     #   OpenFOAM cases (model vortex)
     vortex_file: ''
+    # how model vortex runs onboard: table (the periodic correction of the identified harmonic
+    #   motion, computed in the background, added at the plunge phase) | march (the vortex
+    #   model time-marched on the measured states: no periodic assumption, follows a motion
+    #   that changes every stroke)
+    vortex_path: table
+    # vortex_path march: chords downstream beyond which vortices are frozen (they keep
+    #   circulation and impulse and move with U_inf): bounds the wake and the cost per step
+    march_far_wake: 8.0
+    # vortex_path march: model steps per period of the identified motion (a step is taken at
+    #   the first sample at least that far from the previous one)
+    march_steps_per_period: 125
+    # plunge and pitch accelerations of the extended model's added mass: harmonic (from the
+    #   identified motion: no delay, exact for harmonic motion) | causal (backward differences
+    #   of the measured rates, smoothed over two samples: any motion)
+    accelerations: harmonic
     # kinematic viscosity nu of the fluid: the vortex model's skin friction uses Re = U_inf c /
     #   nu [m^2/s]
     kinematic_viscosity: 1.5e-05

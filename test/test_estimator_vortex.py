@@ -149,3 +149,42 @@ def test_equal_keys_give_the_same_table():
     a = compute_table(*upd.table)
     b = compute_table(*upd.table)
     assert a is b and np.isfinite(a.dfx).all() and a.n == 125
+
+
+@pytest.mark.slow
+def test_the_marched_path_publishes_the_marched_vortex_model():
+    """vortex_path = march: at every sample where the model steps, the published force is
+    the vortex model marched on the same states (an independent marcher, here), no table is
+    requested, every sample gets a wrench, and the path is said in the update."""
+    import math
+    from dataclasses import replace
+    from npam_ros.core.conventions import to_wing_frame
+    from npam_ros.estimator import SampleForce
+    from npam_ros.models.vortex_march import CompiledMarcher
+    from test_estimator_core import feed
+    cfg = EstimatorConfig(model='vortex', vortex_path='march')
+    core = EstimatorCore(cfg)
+    events = feed(core, 1200)
+    forces = [e for e in events if isinstance(e, SampleForce)]
+    assert len(forces) == 1200 and core.active.table is None
+    assert core.active.case.startswith('vortex march:')
+    sc, kin = core.active.scale, core.active.kinematics
+    prm = replace(cfg.vortex_params(), reynolds=sc.u_inf * sc.chord / cfg.kinematic_viscosity,
+                  far_wake=cfg.march_far_wake)
+    period = 2 * math.pi / (2 * math.pi * kin.frequency * sc.time_unit)
+    ref = CompiledMarcher(prm, cfg.pivot, cfg.beta, period / cfg.march_steps_per_period)
+    w, dt_step, nxt, checked = 2 * math.pi * 3.74, period / cfg.march_steps_per_period, None, 0
+    for i, f in enumerate(forces):
+        tau = i * 1e-3
+        t = (f.stamp_ns - forces[0].stamp_ns) * 1e-9 / sc.time_unit
+        if nxt is None or t >= nxt:
+            nxt = t + dt_step if nxt is None else max(nxt + dt_step, t)
+            h, hd = 0.03 * math.sin(w * tau + 0.4), w * 0.03 * math.cos(w * tau + 0.4)
+            th = math.radians(10) + math.radians(30) * math.sin(w * tau + 0.4 + math.pi / 2)
+            thd = w * math.radians(30) * math.cos(w * tau + 0.4 + math.pi / 2)
+            vx, vz, _ = ref.step(t, h / sc.chord, hd / sc.u_inf, th, thd * sc.time_unit)
+            if i > 10:
+                want = to_wing_frame(vx * sc.force_unit, vz * sc.force_unit)
+                assert f.force == pytest.approx(want, rel=1e-9, abs=1e-15)
+                checked += 1
+    assert checked > 540          # 125 steps per period on average, 4.5 periods

@@ -49,7 +49,8 @@ from npam_ros.estimator.parameters import EstimatorConfig, SPECS
 from npam_ros.estimator.streams import Pairer, PairedSample, StampOutlier, StreamsRestarted, \
     StrokeDetector
 from npam_ros.estimator.updates import compute_update, ExtendedSampler, \
-    extrapolation_message, identify_and_update, ModelUpdate, TableState
+    extrapolation_message, identify_and_update, MarchSampler, ModelUpdate, TableState
+from npam_ros.models.vortex_march import CompiledMarcher
 from npam_ros.models.vortex_table import compute_requested, VortexSampler, VortexTable
 
 _NEVER = 2 ** 63 - 1
@@ -139,10 +140,13 @@ class EstimatorCore:
         self.u_inf_topic: Optional[Tuple[float, float]] = None  # (value, receipt time)
         self._pending: Optional[Tuple[int, Future]] = None
         self._requested_ns = 0
+        self._marcher = None          # (key, CompiledMarcher) of vortex_path = march
+        self._t_origin: Optional[int] = None   # stamp of t̂ = 0 for time-domain samplers
         self.update = compute_update(self.config, self.config.nominal_kinematics, 'nominal')
         early: List[Event] = []
         if self.update.state is not None and self.update.table is not None:
             self.update = self._with_table(self.update, 0, early)
+        self.update = self._with_march(self.update)
         self._active = self.update if self.update.state is not None else None
         self.history: Deque[Tuple[int, ModelUpdate]] = deque([(0, self.update)], maxlen=1000)
         self.startup_events: List[Event] = [UpdateApplied(0, self.update)] + early
@@ -324,6 +328,7 @@ class EstimatorCore:
                 self._reset_strokes()
                 self._prev_stamp = {'plunge': None, 'pitch': None}
                 self._silent = {'plunge': False, 'pitch': False}
+                self._restart_time()
             else:
                 kind = 'stamp_outlier' if isinstance(ev, StampOutlier) else 'stamp'
                 out.append(Fault(f'{ev.stream}.{kind}', ev.message + '; sample dropped'))
@@ -377,13 +382,14 @@ class EstimatorCore:
         events: List[Event] = []
         if upd.state is not None and upd.table is not None:
             upd = self._with_table(upd, stamp_ns, events)
+        upd = self._with_march(upd)
         self.update = upd
         self.history.append((stamp_ns, upd))
         events.insert(0, UpdateApplied(stamp_ns, upd))
         if upd.state is not None:
-            if isinstance(upd.state, (ExtendedSampler, VortexSampler)) and \
+            if isinstance(upd.state, (ExtendedSampler, VortexSampler, MarchSampler)) and \
                     self._active is not None:
-                upd.state.inherit(getattr(self._active.state, 'base', self._active.state))
+                upd.state.inherit(self._active.state)
             self._active = upd
         if upd.error:
             level = 'ERROR' if upd.state is None else 'WARN'
@@ -394,6 +400,31 @@ class EstimatorCore:
         if upd.state is not None and not upd.near_thesis_kinematics:
             events.append(Fault('kinematics.extrapolated', extrapolation_message(upd)))
         return events
+
+    # ------------------------------------------------------------------ vortex marching
+    def _with_march(self, upd: ModelUpdate) -> ModelUpdate:
+        """``upd`` with its extended sampler wrapped by the marcher (``vortex_path = march``)."""
+        if upd.state is None or upd.model != 'vortex' or self.config.vortex_path != 'march' \
+                or not isinstance(upd.state, ExtendedSampler):
+            return upd
+        return replace(upd, state=MarchSampler(upd.state, self._marcher_for(upd),
+                                               upd.kinematics_period_hat
+                                               / self.config.march_steps_per_period))
+
+    def _marcher_for(self, upd: ModelUpdate):
+        """The marcher of ``upd``'s wing and flow: the one in use, or a fresh one.
+
+        A new one starts whenever the vortex parameters, the scale (the time
+        unit of t̂) or the pivot change; otherwise the wake carries on.
+        """
+        cfg, sc = self.config, upd.scale
+        re = sc.u_inf * sc.chord / cfg.kinematic_viscosity
+        prm = replace(cfg.vortex_params(), reynolds=re, far_wake=cfg.march_far_wake)
+        key = (prm, sc, cfg.pivot, cfg.beta)
+        if self._marcher is None or self._marcher[0] != key:
+            dt = upd.kinematics_period_hat / cfg.march_steps_per_period
+            self._marcher = (key, CompiledMarcher(prm, cfg.pivot, cfg.beta, dt))
+        return self._marcher[1]
 
     # ------------------------------------------------------------------ vortex tables
     def _with_table(self, upd: ModelUpdate, stamp_ns: int, events: List[Event]) -> ModelUpdate:
@@ -525,8 +556,11 @@ class EstimatorCore:
         if act is not None:
             sc = act.scale
             if act.model != 'npam':
-                fx_hat, fz_hat = act.state.force_sample(s.h / sc.chord, s.hdot / sc.u_inf,
-                                                        s.theta, s.thetadot * sc.time_unit)
+                if self._t_origin is None:
+                    self._t_origin = s.stamp_ns
+                fx_hat, fz_hat = act.state.force_sample(
+                    s.h / sc.chord, s.hdot / sc.u_inf, s.theta, s.thetadot * sc.time_unit,
+                    (s.stamp_ns - self._t_origin) * 1e-9 / sc.time_unit)
             else:
                 fx_hat, fz_hat = act.state.force_scalar(s.hdot / sc.u_inf, s.theta)
             unit = sc.force_unit
@@ -577,6 +611,15 @@ class EstimatorCore:
                     f'{self.config.reversal_hysteresis:g} m/s): no plunge motion (h0 -> 0) or '
                     f'a stroke that never reverses; keeping the current update')))
         return events
+
+    def _restart_time(self) -> None:
+        """Stamps went back (a bag loop): t̂ starts again, and so does a marched wake."""
+        self._t_origin = None
+        act = self._active
+        if act is not None and isinstance(act.state, MarchSampler):
+            self._marcher = None
+            fresh = MarchSampler(act.state.base, self._marcher_for(act), act.state.dt_step)
+            self._active = replace(act, state=fresh)
 
     def _stroke_mean(self, stamp_ns: int, t0: int, n: int) -> List[Event]:
         """The stroke's time-weighted mean force (trapezoidal), and a fault if it has a gap."""

@@ -35,6 +35,8 @@ U_INF_SOURCES = ('parameter', 'topic')
 RELIABILITIES = ('best_effort', 'reliable')
 UPDATE_WORKERS = ('process', 'thread', 'inline')
 UPDATE_AT = ('next_stroke', 'delay')
+VORTEX_PATHS = ('table', 'march')
+ACCELERATIONS = ('harmonic', 'causal')
 
 
 @dataclass(frozen=True)
@@ -96,6 +98,21 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
               "'' = the shipped fit on our OpenFOAM cases"),
     ParamSpec('vortex_file', '', 'vortex-model parameters (JSON, npam_ros.models.constants); '
               "'' = the shipped choice on our OpenFOAM cases (model vortex)"),
+    ParamSpec('vortex_path', 'table', 'how model vortex runs onboard: table (the periodic '
+              'correction of the identified harmonic motion, computed in the background, '
+              'added at the plunge phase) | march (the vortex model time-marched on the '
+              'measured states: no periodic assumption, follows a motion that changes every '
+              'stroke)', choices=VORTEX_PATHS),
+    ParamSpec('march_far_wake', 8.0, 'vortex_path march: chords downstream beyond which '
+              'vortices are frozen (they keep circulation and impulse and move with U_inf): '
+              'bounds the wake and the cost per step', 1.0, 100.0),
+    ParamSpec('march_steps_per_period', 125, 'vortex_path march: model steps per period of '
+              'the identified motion (a step is taken at the first sample at least that far '
+              'from the previous one)', 16, 1000),
+    ParamSpec('accelerations', 'harmonic', 'plunge and pitch accelerations of the extended '
+              'model\'s added mass: harmonic (from the identified motion: no delay, exact '
+              'for harmonic motion) | causal (backward differences of the measured rates, '
+              'smoothed over two samples: any motion)', choices=ACCELERATIONS),
     ParamSpec('kinematic_viscosity', 1.5e-5, 'kinematic viscosity nu of the fluid: the '
               'vortex model\'s skin friction uses Re = U_inf c / nu', 1e-9, 1.0,
               unit='m^2/s'),

@@ -93,6 +93,26 @@ class ModelUpdate:
     """The fault key of :attr:`error`: ``model.<Exception>`` or ``identification.<quantity>``."""
 
     @property
+    def model_path(self) -> str:
+        """Which path produces the published force (npam, extended, vortex table/march)."""
+        st = self.state
+        if isinstance(st, MarchSampler):
+            return 'vortex march (time-marched on the measured states)'
+        if self.model == 'vortex':
+            return ('vortex table (periodic correction at the plunge phase)'
+                    if self.vortex is TableState.APPLIED else
+                    'extended (the vortex table is not in use yet)')
+        if self.model == 'extended':
+            return 'extended (' + ('causal' if getattr(st, 'causal', False) else 'harmonic') \
+                + ' accelerations)'
+        return 'npam'
+
+    @property
+    def kinematics_period_hat(self) -> float:
+        """Period of the update's kinematics in c/U∞ (``2π/k``)."""
+        return 2.0 * math.pi / self.k
+
+    @property
     def k(self) -> float:
         """Reduced frequency ``k = 2π f c / U∞`` (eq. 2.30)."""
         return 2.0 * math.pi * self.kinematics.frequency * self.scale.time_unit
@@ -130,6 +150,15 @@ class ModelUpdate:
             kv.append(('cl0', repr(self.cl0)))
         if self.vortex is not TableState.NONE:
             kv.append(('vortex_table', self.vortex.value + self.vortex_detail))
+        kv.append(('model_path', self.model_path))
+        st = self.state
+        if isinstance(st, MarchSampler):
+            # inline: never behind real time; the share of real time a step costs
+            budget = st.dt_step * self.scale.time_unit
+            kv += [('march_steps', str(st.steps)), ('march_vortices', str(st.marcher.nv)),
+                   ('march_step_cpu_ms', f'{st.cpu_s * 1e3:.3f}'),
+                   ('march_real_time_load', f'{st.cpu_s / budget:.3f}' if budget > 0 else '0'),
+                   ('march_behind_s', '0')]
         if self.identification is not None:
             ident = self.identification
             kv += [('identification_valid', str(ident.valid).lower()),
@@ -182,34 +211,113 @@ class ExtendedSampler:
     (:meth:`inherit`); the first one starts on the period-mean circulation
     (:meth:`~npam_ros.models.unsteady.ExtendedModel.mean_circulation`), so its slow
     pole (≈ 2.5 periods) has no start-up transient of the mean.
+
+    With ``causal`` (``accelerations = causal``) the accelerations are
+    instead the backward differences of the measured rates over the actual
+    sample interval, smoothed by a first-order low pass of two nominal
+    intervals (:class:`~npam_ros.models.unsteady.CausalDerivative`'s law): any
+    motion, at the cost of a delay of about 2.5 samples and noise.
     """
 
-    __slots__ = ('state', 'k2', 'h_off', 'theta_m')
+    __slots__ = ('state', 'k2', 'h_off', 'theta_m', 'causal', 'tau', 'last', 'acc')
 
     def __init__(self, state: ExtendedState, k: float, h_off: float, theta_m: float,
-                 circulation: float = 0.0):
+                 circulation: float = 0.0, causal: bool = False, dt: float = 0.0):
         """Sample the extended model through ``state`` at reduced frequency ``k``.
 
         ``h_off`` is the plunge offset ĥ, ``theta_m`` the mean pitch [rad]; the
-        lag starts on ``circulation`` (Γ̂).
+        lag starts on ``circulation`` (Γ̂); ``dt`` the nominal sample interval
+        [c/U∞] of the causal accelerations' smoothing.
         """
         self.state = state
         self.k2 = k * k
         self.h_off = h_off
         self.theta_m = theta_m
+        self.causal = causal
+        self.tau = 2.0 * dt
+        self.last: Optional[Tuple[float, float, float]] = None   # (t̂, ḣ, θ̇)
+        self.acc = (0.0, 0.0)
         state.reset(circulation)
 
-    def force_sample(self, h: float, hdot: float, theta: float,
-                     thetadot: float) -> Tuple[float, float]:
-        """``(F̂x, F̂z)`` of one sample (model frame, nondimensional)."""
+    def _causal(self, t: float, hdot: float, thetadot: float) -> Tuple[float, float]:
+        last, self.last = self.last, (t, hdot, thetadot)
+        if last is None or not t > last[0]:
+            return self.acc
+        dt = t - last[0]
+        a = math.exp(-dt / self.tau) if self.tau > 0.0 else 0.0
+        ah, at = self.acc
+        self.acc = (a * ah + (1.0 - a) * (hdot - last[1]) / dt,
+                    a * at + (1.0 - a) * (thetadot - last[2]) / dt)
+        return self.acc
+
+    def force_sample(self, h: float, hdot: float, theta: float, thetadot: float,
+                     t: float = 0.0) -> Tuple[float, float]:
+        """``(F̂x, F̂z)`` of one sample at time ``t`` [c/U∞] (model frame, nondimensional)."""
+        if self.causal:
+            hdd, tdd = self._causal(t, hdot, thetadot)
+            return self.state.force_scalar(hdot, hdd, theta, thetadot, tdd)
         k2 = self.k2
         return self.state.force_scalar(hdot, -k2 * (h - self.h_off), theta, thetadot,
                                        -k2 * (theta - self.theta_m))
 
     def inherit(self, other) -> None:
-        """Continue the Wagner-lag states of the previous update's sampler."""
+        """Continue the Wagner-lag states (and the causal derivatives) of the previous one."""
+        other = getattr(other, 'base', other)
         if isinstance(other, ExtendedSampler):
             self.state.x1, self.state.x2 = other.state.x1, other.state.x2
+            self.last, self.acc = other.last, other.acc
+
+
+class MarchSampler:
+    """Per-sample force of ``model = vortex``, ``vortex_path = march``: the marched model.
+
+    ``base`` is the update's :class:`ExtendedSampler`; ``marcher`` a
+    :class:`~npam_ros.models.vortex_march.CompiledMarcher` that lives across
+    updates (the wake is carried from step to step, whatever the motion).
+    The marcher steps at the first sample at or after each time of the
+    schedule ``t0 + j dt_step`` [c/U∞] (uneven steps of whole sample
+    intervals, on average ``dt_step``); every sample gets the extended model's force plus
+    the difference ``ΔF̂ = F̂_vortex − F̂_extended`` of the newest step (zero
+    delay at a step; between steps the extended model carries the fast part).
+    """
+
+    __slots__ = ('base', 'marcher', 'dt_step', 't_step', 'delta', 'steps', 'cpu_s')
+    # t_step: the next scheduled step time [c/U∞]
+
+    def __init__(self, base: ExtendedSampler, marcher, dt_step: float):
+        """Wrap ``base`` with ``marcher``, stepping every ``dt_step`` [c/U∞] or more."""
+        self.base = base
+        self.marcher = marcher
+        self.dt_step = float(dt_step)
+        self.t_step: Optional[float] = None
+        self.delta = (0.0, 0.0)
+        self.steps = 0
+        self.cpu_s = 0.0
+        """Exponentially averaged CPU time of a step [s] (diagnostics)."""
+
+    def force_sample(self, h: float, hdot: float, theta: float, thetadot: float,
+                     t: float = 0.0) -> Tuple[float, float]:
+        """``(F̂x, F̂z)`` of one sample at time ``t`` [c/U∞] (model frame, nondimensional)."""
+        fx, fz = self.base.force_sample(h, hdot, theta, thetadot, t)
+        ts = self.t_step
+        if ts is None or t >= ts:
+            c0 = time.thread_time()
+            vx, vz, _ = self.marcher.step(t, h, hdot, theta, thetadot)
+            self.cpu_s += 0.05 * (time.thread_time() - c0 - self.cpu_s)
+            # the next step on the schedule t0 + j dt_step (on average steps_per_period)
+            self.t_step = t + self.dt_step if ts is None else max(ts + self.dt_step, t)
+            self.steps += 1
+            if self.steps >= 3:        # the impulse history holds a derivative from here
+                self.delta = (vx - fx, vz - fz)
+        dx, dz = self.delta
+        return fx + dx, fz + dz
+
+    def inherit(self, other) -> None:
+        """Continue the previous update's marcher, its step clock and its difference."""
+        self.base.inherit(getattr(other, 'base', other))
+        if isinstance(other, MarchSampler):
+            self.marcher, self.t_step = other.marcher, other.t_step
+            self.delta, self.steps, self.cpu_s = other.delta, other.steps, other.cpu_s
 
 
 def _extended(config: EstimatorConfig, kin_hat, means, identification, scale: Scale,
@@ -220,11 +328,13 @@ def _extended(config: EstimatorConfig, kin_hat, means, identification, scale: Sc
                         max_iter=config.max_iterations)
     h_off = (identification.h_offset / scale.chord
              if identification is not None and identification.valid else 0.0)
-    state = model.state(res.induced, sample_dt / scale.time_unit, kin_hat.beta)
+    dt_hat = sample_dt / scale.time_unit
+    state = model.state(res.induced, dt_hat, kin_hat.beta)
     # the lag starts on its settled mean, not a transient
     gamma = (model.mean_circulation(kin_hat, res.induced) if model.terms.wagner != 'none'
              else 0.0)
-    return res, ExtendedSampler(state, kin_hat.k, h_off, kin_hat.theta_m, gamma)
+    return res, ExtendedSampler(state, kin_hat.k, h_off, kin_hat.theta_m, gamma,
+                                config.accelerations == 'causal', dt_hat)
 
 
 def compute_update(config: EstimatorConfig, kin: KinematicsSI, source: str = 'nominal',
@@ -260,7 +370,9 @@ def compute_update(config: EstimatorConfig, kin: KinematicsSI, source: str = 'no
             label = 'extended:' + (config.extended_file or 'shipped')
             res, state = _extended(config, kin_hat, means, identification, scale, sample_dt)
             cl0 = None
-            if config.model == 'vortex':
+            if config.model == 'vortex' and config.vortex_path == 'march':
+                label = 'vortex march:' + (config.vortex_file or 'shipped') + '+' + label
+            elif config.model == 'vortex':
                 label = 'vortex:' + (config.vortex_file or 'shipped') + '+' + label
                 re = scale.u_inf * scale.chord / config.kinematic_viscosity
                 # the sampler's own model (this wing's pivot)

@@ -170,10 +170,10 @@ class VortexSampler:
         p = math.atan2((h - self.h_off) * self.k, hdot)
         return p + 2.0 * math.pi if p < 0.0 else p
 
-    def force_sample(self, h: float, hdot: float, theta: float,
-                     thetadot: float) -> Tuple[float, float]:
-        """``(F̂x, F̂z)`` of one sample (model frame, nondimensional)."""
-        fx, fz = self.base.force_sample(h, hdot, theta, thetadot)
+    def force_sample(self, h: float, hdot: float, theta: float, thetadot: float,
+                     t: float = 0.0) -> Tuple[float, float]:
+        """``(F̂x, F̂z)`` of one sample at time ``t`` [c/U∞] (model frame, nondimensional)."""
+        fx, fz = self.base.force_sample(h, hdot, theta, thetadot, t)
         x = self.phase(h, hdot) * self.scale
         j = int(x)
         if j >= self.n:
