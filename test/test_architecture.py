@@ -20,8 +20,8 @@ ALLOWED = {
     'models': {'core', 'models'},
     'io': {'core', 'io'},
     'estimator': {'core', 'models', 'estimator'},
-    'analysis': {'core', 'models', 'io', 'analysis'},
-    'cfd': {'core', 'models', 'io', 'analysis', 'cfd'},
+    'analysis': {'core', 'models', 'io', 'estimator', 'analysis'},
+    'cfd': {'core', 'models', 'io', 'estimator', 'analysis', 'cfd'},
     'ros': {'core', 'models', 'io', 'estimator', 'ros'},
     'cli': {'core', 'models', 'io', 'estimator', 'analysis', 'cfd', 'ros', 'cli'},
 }

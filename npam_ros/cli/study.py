@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from npam_ros.analysis import extended_fit as xf
+from npam_ros.analysis import maneuvers as man
 from npam_ros.analysis import moment_fit as mf
 from npam_ros.analysis import vortex_fit as vf
 from npam_ros.cfd import engine as ce
@@ -145,6 +146,17 @@ def _cfd(a) -> int:
                               not a.no_progress, to_log=bool(a.scheduler))
     print(f'[sweep] {ce.summary(status)}', flush=True)
     return ce.exit_code(status)
+
+
+def _maneuvers(a) -> int:
+    results = man.write_report(a.reference_dir, a.out, a.img)
+    for name, res in results.items():
+        for label, r in res.items():
+            print(f'{name:12s} {label:36s} Ct {r["ct"].eps_avg:.3f}  Cz {r["cz"].eps_avg:.3f}  '
+                  f'during/after {r["during_over_after"]["ct"]:.2f} '
+                  f'{r["during_over_after"]["cz"]:.2f}')
+    print(f'report written to {a.out} (figures in {a.img})')
+    return 0
 
 
 def _cfd_status(a) -> int:
@@ -276,6 +288,15 @@ def add_parser(sub) -> None:
     p.add_argument('--force', action='store_true',
                    help='also run (post-process) cases whose result is current')
     p.set_defaults(func=_cfd)
+
+    p = jobs.add_parser('maneuvers', help='onboard models against the OpenFOAM maneuvers, '
+                        'sample by sample in time')
+    p.add_argument('--reference-dir', default=str(REFERENCE_DIR / 'maneuvers'),
+                   help='maneuver force histories (every *.csv)')
+    p.add_argument('--out', required=True,
+                   help='Markdown report to write (e.g. docs/maneuver_results.md)')
+    p.add_argument('--img', required=True, help='figure directory (e.g. docs/img/maneuvers)')
+    p.set_defaults(func=_maneuvers)
 
     p = jobs.add_parser('cfd-status', help='status table of the CFD reference runs')
     p.add_argument('--update-doc', default=None,

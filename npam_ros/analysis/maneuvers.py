@@ -1,0 +1,254 @@
+"""Models against our OpenFOAM maneuvers, sample by sample in time (no phase folding).
+
+A maneuver (:mod:`npam_ros.core.motion`: a ramp of the flapping parameters
+between two settings) does not repeat, so phase averaging is wrong for it:
+the model's force history is compared with the reference's sample by sample
+on the reference's times.  Two views:
+
+* :func:`onboard_history` — what the estimator would publish
+  (:func:`npam_ros.estimator.core.run_offline`, its exact offline twin) for
+  state samples of the maneuver at 1 kHz at the bundled bags' scale, in the
+  model's nondimensional frame;
+* :func:`stroke_errors` — ε_avg of Ct and Cz per stroke (a stroke ends at a
+  plunge reversal, thesis §2.1), each stroke labelled before, during or
+  after the change, so a figure shows how the error moves through it.
+
+Statistics are the thesis's (:func:`npam_ros.analysis.statistics.error_stats`)
+on ``Ct = −2 F̂x`` and ``Cz = 2 F̂z``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from npam_ros.analysis.plotting import plt
+from npam_ros.analysis.statistics import error_stats, ErrorStats
+from npam_ros.core.conventions import thrust_coefficient, vertical_coefficient
+from npam_ros.core.units import Scale
+from npam_ros.estimator.core import run_offline
+from npam_ros.estimator.parameters import EstimatorConfig
+from npam_ros.io.force_history import ForceHistory, motion_from_metadata, read_force_history
+
+SAMPLE_RATE = 1000.0
+"""State samples per second fed to the estimator [Hz]."""
+
+
+def state_samples(motion, scale: Scale, t_end: float, rate: float = SAMPLE_RATE):
+    """``(joint, stamp_ns, position, velocity)`` of a motion sampled at ``rate`` [Hz] in SI.
+
+    Plunge ``h = ĥ c`` [m] and ``ḣ`` [m/s], pitch θ [rad] and ``θ̇`` [rad/s],
+    from ``t̂ = 0`` to ``t_end`` [c/U∞]; stamps from 0 ns.
+    """
+    tu = scale.time_unit
+    n = int(t_end * tu * rate)
+    t = np.arange(n) / rate
+    th = t / tu
+    h, hd = motion.plunge(th) * scale.chord, motion.plunge_rate(th) * scale.u_inf
+    p, pd = motion.pitch(th), motion.pitch_rate(th) / tu
+    stamps = np.round(t * 1e9).astype(np.int64)
+    for i in range(n):
+        yield 'plunge', int(stamps[i]), float(h[i]), float(hd[i])
+        yield 'pitch', int(stamps[i]), float(p[i]), float(pd[i])
+
+
+def onboard_history(reference: ForceHistory, config: EstimatorConfig) -> ForceHistory:
+    """The estimator's published force for the reference's maneuver, nondimensional.
+
+    ``config``'s scale (chord, span, ρ, U∞) sets the SI samples; the result is
+    in the model frame on the estimator's stamps (t̂ from the motion's 0).
+    """
+    motion = motion_from_metadata(reference.metadata, 'reference')
+    if motion is None:
+        raise ValueError('reference metadata motion is invalid: allowed a maneuver or '
+                         'harmonic motion (force-history metadata)')
+    sc = config.scale
+    run = run_offline(config, state_samples(motion, sc, float(reference.t_hat[-1])))
+    t_hat = run.stamps_ns.astype(float) * 1e-9 / sc.time_unit
+    unit = sc.force_unit
+    return ForceHistory(t_hat, -run.forces[:, 0] / unit, run.forces[:, 2] / unit,
+                        metadata={'source': f'estimator ({config.model})'})
+
+
+def on_reference_times(model: ForceHistory, reference: ForceHistory,
+                       t_from: float = 0.0) -> Tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                     np.ndarray, np.ndarray]:
+    """``(t̂, Ct_model, Cz_model, Ct_ref, Cz_ref)`` on the reference's samples after ``t_from``.
+
+    The model is interpolated linearly onto the reference's times inside its
+    own span (the comparison is sample by sample in time).
+    """
+    t = reference.t_hat
+    keep = (t >= t_from) & (t >= model.t_hat[0]) & (t <= model.t_hat[-1])
+    t = t[keep]
+    ct = np.interp(t, model.t_hat, model.ct)
+    cz = np.interp(t, model.t_hat, model.cz)
+    return t, ct, cz, reference.ct[keep], reference.cz[keep]
+
+
+@dataclass(frozen=True)
+class StrokeError:
+    """ε of Ct and Cz over one stroke ``[t_start, t_end]`` [c/U∞] and where it lies."""
+
+    index: int
+    t_start: float
+    t_end: float
+    phase: str
+    ct: ErrorStats
+    cz: ErrorStats
+
+
+def stroke_errors(t, ct, cz, ct_ref, cz_ref, hdot_ref,
+                  change: Tuple[float, float]) -> List[StrokeError]:
+    """Per-stroke ε of sample-by-sample series; strokes end where ``hdot_ref`` changes sign.
+
+    ``change = (t̂_a, t̂_b)``: a stroke overlapping it is ``during``, one before
+    ``before``, one after ``after``.
+    """
+    sign = np.sign(hdot_ref)
+    ends = np.flatnonzero(sign[1:] * sign[:-1] < 0) + 1
+    edges = [0] + list(ends) + [t.size]
+    out = []
+    for i, (a, b) in enumerate(zip(edges, edges[1:])):
+        if b - a < 4:
+            continue
+        t0, t1 = float(t[a]), float(t[b - 1])
+        phase = 'before' if t1 < change[0] else 'after' if t0 > change[1] else 'during'
+        out.append(StrokeError(i, t0, t1, phase, error_stats(ct[a:b], ct_ref[a:b]),
+                               error_stats(cz[a:b], cz_ref[a:b])))
+    return out
+
+
+def change_window(reference: ForceHistory) -> Tuple[float, float]:
+    """``(t̂_a, t̂_b)`` of the maneuver's change (the ramp's), from its metadata."""
+    motion = motion_from_metadata(reference.metadata, 'reference')
+    return float(getattr(motion, 't_a', 0.0)), float(getattr(motion, 't_b', 0.0))
+
+
+def _ratio(num: float, den: float) -> float:
+    """``num / den``, NaN when either is NaN or ``den`` is 0 (no strokes, or exact)."""
+    return num / den if den > 0 and math.isfinite(num) else float('nan')
+
+
+def score_maneuver(model: ForceHistory, reference: ForceHistory,
+                   settle_periods: float = 1.0) -> Dict[str, object]:
+    """ε over the run after ``settle_periods`` reference periods, and per stroke.
+
+    Returns ``ct``, ``cz`` (:class:`ErrorStats`), ``strokes``
+    (:class:`StrokeError` list) and ``during_over_after`` — the mean Ct and Cz
+    ε_avg of the strokes during the change over those after it.
+    """
+    motion = motion_from_metadata(reference.metadata, 'reference')
+    t, ct, cz, ctr, czr = on_reference_times(model, reference,
+                                             settle_periods * motion.period)
+    strokes = stroke_errors(t, ct, cz, ctr, czr, motion.plunge_rate(t),
+                            change_window(reference))
+
+    def mean(phase, what):
+        vals = [getattr(s, what).eps_avg for s in strokes if s.phase == phase]
+        return float(np.mean(vals)) if vals else float('nan')
+    ratio = {w: _ratio(mean('during', w), mean('after', w)) for w in ('ct', 'cz')}
+    return {'ct': error_stats(ct, ctr), 'cz': error_stats(cz, czr), 'strokes': strokes,
+            'during_over_after': ratio}
+
+
+def plot_stroke_errors(results: Dict[str, Dict[str, object]], title: str,
+                       change: Tuple[float, float], path) -> str:
+    """Per-stroke ε_avg of Ct and Cz over the run, one line per model; the change shaded."""
+    fig, axes = plt.subplots(2, 1, figsize=(8.0, 6.4), sharex=True)
+    for label, res in results.items():
+        mid = [0.5 * (s.t_start + s.t_end) for s in res['strokes']]
+        for ax, what in zip(axes, ('ct', 'cz')):
+            ax.plot(mid, [getattr(s, what).eps_avg for s in res['strokes']], 'o-', ms=3,
+                    label=f'{label} (run: Ct {res["ct"].eps_avg:.3f}, '
+                          f'Cz {res["cz"].eps_avg:.3f})' if what == 'ct' else None)
+    for ax, what in zip(axes, ('Ct', 'Cz')):
+        ax.axvspan(change[0], change[1], color='0.9', label='change' if what == 'Ct' else None)
+        ax.set_ylabel(f'ε_avg {what} per stroke')
+        ax.grid(alpha=0.3)
+    axes[1].set_xlabel('t U∞ / c')
+    axes[0].set_title(title)
+    fig.legend(loc='lower center', ncol=2, fontsize=7, frameon=False)
+    fig.tight_layout(rect=(0, 0.12, 1, 1))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return str(path)
+
+
+def thrust_vertical(fx, fz) -> Tuple[np.ndarray, np.ndarray]:
+    """``(Ct, Cz)`` of model-frame F̂ (:mod:`npam_ros.core.conventions`)."""
+    return thrust_coefficient(np.asarray(fx)), vertical_coefficient(np.asarray(fz))
+
+
+MODELS: Sequence[Tuple[str, Dict[str, object]]] = (
+    ('NPAM (table)', {'model': 'npam', 'coefficient_source': 'table'}),
+    ('extended, harmonic accelerations', {'model': 'extended'}),
+    ('extended, causal accelerations', {'model': 'extended', 'accelerations': 'causal'}),
+    ('vortex, periodic table', {'model': 'vortex', 'update_worker': 'inline'}),
+    ('vortex, time-marched', {'model': 'vortex', 'vortex_path': 'march'}),
+)
+"""The onboard variants a maneuver report compares (estimator parameters)."""
+
+
+def compare_onboard(reference: ForceHistory, base: Optional[EstimatorConfig] = None,
+                    models=MODELS) -> Dict[str, Dict[str, object]]:
+    """:func:`score_maneuver` of each onboard variant on one maneuver reference."""
+    base = base or EstimatorConfig(update_worker='inline')
+    out = {}
+    for label, values in models:
+        model = onboard_history(reference, base.with_values(dict(values)))
+        out[label] = score_maneuver(model, reference)
+    return out
+
+
+def write_report(reference_dir, out, img_dir, models=MODELS) -> Dict[str, Dict[str, object]]:
+    """``npam study maneuvers``: every maneuver's onboard variants, a table and figures.
+
+    For each ``<reference_dir>/*.csv`` maneuver: ε_avg / ε_max / σ of Ct and Cz
+    after the first period and the during/after ratio per model, and a figure
+    of the per-stroke ε_avg through the change (``<img_dir>/<name>.png``).
+    """
+    out, img_dir = Path(out), Path(img_dir)
+    img_dir.mkdir(parents=True, exist_ok=True)
+    lines = ['# Onboard models against our OpenFOAM maneuvers', '',
+             'Generated by `npam study maneuvers` from `npam_ros/data/reference/maneuvers` '
+             '(OpenFOAM L0, c/4 pivot; docs/cfd.md).  Each row is what the estimator '
+             'publishes (`run_offline`, its exact offline twin) for the maneuver\'s states '
+             'sampled at 1 kHz at the bundled bags\' scale, compared with the reference '
+             '**sample by sample in time** after the first period (a maneuver does not '
+             'repeat: no phase folding).  "during / after" is the mean ε_avg of the strokes '
+             'during the change over that of the strokes after it.  Goals: ε_avg ≤ 0.30 '
+             '(Ct), ≤ 0.70 (Cz), during / after ≤ 1.3.', '']
+    results = {}
+    for path in sorted(Path(reference_dir).glob('*.csv')):
+        ref = read_force_history(path)
+        res = compare_onboard(ref, models=models)
+        results[path.stem] = res
+        lines += [f'## {path.stem}: {ref.metadata.get("maneuver", "")}', '',
+                  '| model | ε_avg Ct | ε_max Ct | σ Ct | ε_avg Cz | ε_max Cz | σ Cz | '
+                  'during / after Ct | during / after Cz |',
+                  '|---|---|---|---|---|---|---|---|---|']
+        for label, r in res.items():
+            ct, cz, da = r['ct'], r['cz'], r['during_over_after']
+            lines.append(f'| {label} | {ct.eps_avg:.3f} | {ct.eps_max:.3f} | {ct.sigma:.3f} | '
+                         f'{cz.eps_avg:.3f} | {cz.eps_max:.3f} | {cz.sigma:.3f} | '
+                         f'{da["ct"]:.2f} | {da["cz"]:.2f} |')
+        fig = plot_stroke_errors(res, f'{path.stem}: ε_avg per stroke', change_window(ref),
+                                 img_dir / f'{path.stem}.png')
+        lines += ['', f'![per-stroke errors, {path.stem}]({Path(fig).relative_to(out.parent)})',
+                  '']
+    if results:
+        lines += ['## Mean over the maneuvers', '', '| model | ε_avg Ct | ε_avg Cz | worst '
+                  'during / after (Ct, Cz) |', '|---|---|---|---|']
+        for label, _ in models:
+            rows = [results[m][label] for m in results]
+            lines.append(f'| {label} | {np.mean([r["ct"].eps_avg for r in rows]):.3f} | '
+                         f'{np.mean([r["cz"].eps_avg for r in rows]):.3f} | '
+                         f'{max(r["during_over_after"]["ct"] for r in rows):.2f}, '
+                         f'{max(r["during_over_after"]["cz"] for r in rows):.2f} |')
+    out.write_text('\n'.join(lines) + '\n', encoding='utf-8')
+    return results

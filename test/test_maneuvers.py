@@ -1,0 +1,57 @@
+"""Models against maneuvers sample by sample in time (npam_ros.analysis.maneuvers)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from npam_ros.analysis import maneuvers as M
+from npam_ros.core.motion import motion_dict, Ramp, Setting
+from npam_ros.core.resources import REFERENCE_DIR
+from npam_ros.estimator import EstimatorConfig
+from npam_ros.io.force_history import ForceHistory, read_force_history
+
+RAMP = Ramp(Setting.from_degrees(1.0, 1.41, 10, 30, 90), Setting.from_degrees(1.0, 1.10, 10,
+                                                                              30, 90),
+            8.9, 18.9)
+
+
+def _reference(model: ForceHistory) -> ForceHistory:
+    import json
+    return ForceHistory(model.t_hat, model.fx_hat, model.fz_hat,
+                        metadata={'motion': json.dumps(motion_dict(RAMP))})
+
+
+def test_a_model_against_itself_scores_zero_and_strokes_follow_the_reversals():
+    """The estimator's own output as the reference: ε = 0 overall and per stroke; the
+    strokes end at the plunge reversals and are labelled before / during / after."""
+    cfg = EstimatorConfig(update_worker='inline', model='extended')
+    first = M.onboard_history(_reference(ForceHistory(np.linspace(0, 30, 400), np.zeros(400),
+                                                      np.zeros(400))), cfg)
+    ref = _reference(first)
+    r = M.score_maneuver(first, ref)
+    assert r['ct'].eps_avg == 0.0 and r['cz'].eps_max == 0.0
+    assert math.isnan(r['during_over_after']['ct'])      # 0 / 0: no ratio, not an error
+    phases = [s.phase for s in r['strokes']]
+    assert phases[0] == 'before' and 'during' in phases and phases[-1] == 'after'
+    assert phases == sorted(phases, key=['before', 'during', 'after'].index)
+    # one stroke per π of the ramp's phase ψ(t̂) after the first period (the first and
+    # last may be cut short by the window)
+    t0 = RAMP.period
+    psi = RAMP.phase(np.array([t0, first.t_hat[-1]]))
+    assert abs(len(r['strokes']) - (psi[1] - psi[0]) / math.pi) <= 1.5
+    for s in r['strokes']:
+        assert abs(float(RAMP.plunge_rate(np.array([0.5 * (s.t_start + s.t_end)]))[0])) > 0
+
+
+@pytest.mark.slow
+def test_the_marched_vortex_model_meets_the_goals_on_a_frequency_ramp():
+    """k 1.41 → 1.10 (OpenFOAM L0): the time-marched vortex path onboard has ε_avg ≤ 0.30
+    (Ct) and ≤ 0.70 (Cz) after the first period, and its strokes during the change are no
+    worse than 1.3 × those after it (measured 0.145 / 0.371, 1.06 / 1.10)."""
+    path = REFERENCE_DIR / 'maneuvers' / 'k-down.csv'
+    ref = read_force_history(path)
+    cfg = EstimatorConfig(update_worker='inline', model='vortex', vortex_path='march')
+    r = M.score_maneuver(M.onboard_history(ref, cfg), ref)
+    assert r['ct'].eps_avg <= 0.30 and r['cz'].eps_avg <= 0.70
+    assert r['during_over_after']['ct'] <= 1.3 and r['during_over_after']['cz'] <= 1.3
