@@ -281,3 +281,20 @@ def test_a_task_returns_its_files_and_the_client_writes_them(tmp_path, monkeypat
     assert rel == ['viscous/x.csv', 'x.csv', 'x.json']
     assert 'task on' in Path(Q.run_dir(cfg), 'sweep.log').read_text()
     assert math.isclose(json.loads(res['files']['.json'])['nu'], 1e-3)
+
+
+def test_the_slurm_configuration_of_the_docs_makes_one_worker_per_core_job_script():
+    """The dask-jobqueue configuration docs/cfd.md shows: each Slurm job (a node) runs 32
+    single-threaded workers with the sweep's scratch directory in its environment."""
+    import dask
+    from dask_jobqueue import SLURMCluster
+    conf = {'jobqueue.slurm.cores': 32, 'jobqueue.slurm.processes': 32,
+            'jobqueue.slurm.memory': '64GB', 'jobqueue.slurm.walltime': '08:00:00',
+            'jobqueue.slurm.queue': 'compute',
+            'jobqueue.slurm.job-script-prologue': ['export NPAM_RUNS=/scratch/u/npam_runs']}
+    with dask.config.set(conf):
+        with SLURMCluster(scheduler_options={'dashboard_address': ':0'}) as cluster:
+            script = cluster.job_script()
+    assert '#SBATCH -p compute' in script and '#SBATCH -t 08:00:00' in script
+    assert 'export NPAM_RUNS=/scratch/u/npam_runs' in script
+    assert '--nworkers 32' in script and '--nthreads 1' in script
