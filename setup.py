@@ -63,6 +63,9 @@ setup(
         'matplotlib',
         'PyYAML',
         'tqdm',
+        # the time-marched vortex model onboard (vortex_path march): one compiled step,
+        # imported only when that path is configured, its machine code cached on disk
+        'numba>=0.59',
         # the CFD sweep engine (npam sweep, npam calibrate): Dask's distributed scheduler, its
         # Slurm/PBS clusters and the dashboard (bokeh); off-board only, never imported onboard
         'dask>=2024.1',
