@@ -113,7 +113,8 @@ def test_recover_makes_a_killed_split_recording_whole_for_rosbags(tmp_path, caps
     for f in files:                                   # every file complete, with a summary
         with open(f, 'rb') as stream:
             assert make_reader(stream).get_summary() is not None
-    print(f'recovered {len(got)} of 4600 messages, {len(indexes)} of 2300 plunge samples')
+    with capsys.disabled():
+        print(f'recovered {len(got)} of 4600 messages, {len(indexes)} of 2300 plunge samples')
 
     assert npam(['bag', 'recover', str(crashed)]) == 0   # a second run changes nothing
     assert 'nothing to recover' in capsys.readouterr().out

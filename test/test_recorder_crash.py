@@ -119,9 +119,11 @@ def test_after_sigkill_everything_flushed_is_kept_and_recover_makes_it_readable(
     assert re.search(r'bag_0\.mcap +recovered 6000 messages', out), out
     msgs = check_bag(bag, 6000)               # three readers, every message
     assert assert_in_order_without_gaps(msgs) == 3000 and len(msgs['/wrench']) == 3000
-    print(f'metadata.yaml message counts while recording: {seen}')
+    with capsys.disabled():
+        print(f'metadata.yaml message counts while recording: {seen}')
 
 
+@pytest.mark.slow
 def test_bag_directory_deleted_while_recording_is_recreated_at_once(tmp_path):
     bag = tmp_path / 'bag'
     rec = start(recorder_cmd(bag, '[plunge_state,wrench,diagnostics]',
@@ -153,6 +155,7 @@ def test_bag_directory_deleted_while_recording_is_recreated_at_once(tmp_path):
     print(f'deleted directory reported on /diagnostics {delay:.2f} s after the deletion')
 
 
+@pytest.mark.slow
 def test_full_disk_with_a_memory_cap_drops_the_oldest_and_counts_them(tmp_path, small_disk):
     disk = small_disk
     bag = disk.path / 'bag'

@@ -119,6 +119,7 @@ def test_an_incompatible_publisher_is_reported_and_recorded_after_resubscribing(
           '1000 recorded')
 
 
+@pytest.mark.slow
 def test_with_reliable_forced_an_incompatible_publisher_is_reported_not_recorded(tmp_path):
     bag = tmp_path / 'bag'
     rec = start(recorder_cmd(bag, TOPICS, extra=['-p', 'qos_reliability:=reliable']), DOMAIN,
