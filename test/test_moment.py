@@ -170,6 +170,29 @@ def test_old_extended_files_load_with_theory_moment_constants(tmp_path):
         model_from_dict({'terms': {'cop_law': 'x'}, 'constants': {}})
 
 
+def test_vortex_file_moment_law_round_trip(tmp_path):
+    """A vortex file without a moment law gives None (the angular-impulse moment); a law
+    written into it loads back, and the parameters are kept."""
+    from npam_ros.models.constants import (DEFAULT_VORTEX, load_vortex, load_vortex_moment,
+                                           save_vortex_moment)
+    from npam_ros.models.moment import MomentLaw
+    p = tmp_path / 'v.json'
+    doc = json.loads(DEFAULT_VORTEX.read_text())
+    doc.pop('moment', None)
+    p.write_text(json.dumps(doc))
+    assert load_vortex_moment(p) is None
+    law = MomentLaw(0.29, 0.16, 0.0, 'sin2')
+    save_vortex_moment(p, law, {'note': 'test'})
+    assert load_vortex_moment(p) == law and load_vortex(p) == load_vortex(DEFAULT_VORTEX)
+    doc = json.loads(p.read_text())
+    doc['moment']['xcp1'] = 0.1
+    p.write_text(json.dumps(doc))
+    with pytest.raises(ValueError, match='xcp1'):
+        load_vortex_moment(p)
+    with pytest.raises(ValueError, match='cop law'):
+        MomentLaw(cop_law='cubic')
+
+
 def test_npam_moment_extension_and_its_table(tmp_path):
     """NPAM's moment: its whole normal force at x_cp± per sign of α_eff; the table round trip."""
     cop = NpamCop('1003', 0.35, 0.45)

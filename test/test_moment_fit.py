@@ -14,7 +14,7 @@ from npam_ros.analysis.statistics import ErrorStats
 from npam_ros.core.conventions import fx_from_thrust
 from npam_ros.io.force_history import ForceHistory, write_force_history
 from npam_ros.models.cases import thesis_case
-from npam_ros.models.constants import load_extended
+from npam_ros.models.constants import load_extended, load_vortex_moment
 from npam_ros.models.moment import normal_force, npam_cop_table
 from npam_ros.models.unsteady import ExtendedConstants
 
@@ -65,6 +65,24 @@ def test_extended_moment_constants_are_recovered_leave_one_case_out():
     assert rows[0].mean() < 1e-7 and rows[1].mean() > 0.01 and rows[0].kind == 'LOCO'
     assert fits['all']['values']['xcp0'] == pytest.approx(TRUE['xcp0'], abs=1e-8)
     assert off[0].scores[cases[0].name].cm.eps_avg < 1e-7
+
+
+def test_the_moment_law_on_the_vortex_force_is_the_models_pure_function():
+    """The study's fit basis on a vortex run and ``force_law_moment`` give the same moment."""
+    from npam_ros.models.moment import MomentLaw
+    from npam_ros.models.unsteady import force_law_moment, Motion
+    from npam_ros.models.vortex import periodic_wrench, VortexParams
+    case = _synthetic('1003', load_extended().model)
+    prm = VortexParams(steps_per_period=40, periods=2, lesp_crit=0.2)
+    run = periodic_wrench(case.kin, prm, case.pivot)
+    pred = mf.vortex_prediction(case, run, 'abs_sin')
+    law = MomentLaw(0.3, 0.2, 0.4, 'abs_sin')
+    got = mf.extended_wrench(pred, {'xcp0': 0.3, 'xcp_sep': 0.2, 'g_am_moment': 0.4}).m
+    direct = force_law_moment(Motion.from_kinematics(case.kin, run[0]), run[1], run[2], law,
+                              case.pivot)
+    np.testing.assert_allclose(got, direct, atol=1e-14)
+    np.testing.assert_allclose(periodic_wrench(case.kin, prm, case.pivot, law)[3], direct,
+                               atol=1e-12)
 
 
 def test_npam_centre_of_pressure_is_recovered_per_sign_of_alpha():
@@ -167,12 +185,13 @@ def test_the_study_writes_its_report_on_a_small_synthetic_reference(tmp_path):
                '--calibration-dir', str(cal), '--out', str(out), '--img',
                str(tmp_path / 'docs' / 'img'), '--cache', str(tmp_path / 'runs.npz'),
                '--vortex-file', str(vortex), '--write-constants', str(ext_file),
-               '--write-npam-cop', str(cop_file), '--no-progress'])
+               '--write-npam-cop', str(cop_file), '--write-vortex-moment', str(vortex),
+               '--no-progress'])
     assert rc == 0
     text = out.read_text()
     for head in ('## The rule, stated before the results', '## 18-case means',
                  '## Per case', '## Off the grid', '## Power and efficiency', '## Figures',
-                 'Centre of pressure measured at rest', 'vortex model (shipped'):
+                 'Centre of pressure measured at rest', mf.VORTEX, mf.VORTEX_LAWS[0].label):
         assert head in text, head
     for fig in ('moment_1003.png', 'moment_2000.png', 'moment_1003-k0.8.png',
                 'moment_errors.png', 'moment_power.png'):
@@ -182,5 +201,42 @@ def test_the_study_writes_its_report_on_a_small_synthetic_reference(tmp_path):
     assert written.provenance['moment']['fitted_on'] == ['0002', '1003', '2000']
     assert written.model.constants.cd0 == load_extended().model.constants.cd0   # force kept
     assert written.model.constants != ExtendedConstants()
+    law = load_vortex_moment(vortex)
+    assert law is not None and json.loads(vortex.read_text())['params']['steps_per_period'] == 40
     table = npam_cop_table(cop_file)
     assert set(table) <= {'0002', '1003', '2000'} and table
+
+
+def test_shipped_moment_constants_say_how_they_were_chosen():
+    """The shipped files carry the study's choices: the extended moment (centre of pressure
+    fitted, no non-circulatory moment), the moment law on the vortex force, NPAM's table of
+    the 18 cases; the force constants are the extended study's."""
+    from npam_ros.models.constants import load_vortex
+    ext = load_extended()
+    assert ext.provenance['moment']['variant'] == mf.EXTENDED_MOMENTS[6].label
+    assert ext.model.constants.g_am_moment == 0.0
+    assert 0.25 < ext.model.constants.xcp0 < 0.4 and 0.0 < ext.model.constants.xcp_sep < 0.3
+    assert ext.provenance['fitted'] == ['cd0', 'cd2']
+    law = load_vortex_moment()
+    assert law is not None and law.g_am_moment == 0.0 and 0.25 < law.xcp0 < 0.35
+    assert load_vortex().lesp_crit == 0.2
+    table = npam_cop_table()
+    assert sorted(table) == sorted(c.name for c in xf.load_reference_cases(mf.vf.DATA))
+    assert all(0.2 < c.xcp_pos < 0.5 and 0.2 < c.xcp_neg < 0.6 for c in table.values())
+
+
+@pytest.mark.slow
+def test_shipped_vortex_moment_law_off_the_grid_is_within_the_goal():
+    """The three OpenFOAM runs no fit has seen: the vortex model with the shipped moment law
+    scores ε_avg(C_m) ≤ 0.15 on average (measured 0.113; its own angular-impulse moment
+    0.122, zero moment 0.212)."""
+    from npam_ros.models.constants import load_vortex
+    from npam_ros.models.vortex import periodic_wrench
+    cases = xf.load_reference_cases(mf.vf.DATA / 'offgrid', names=())
+    prm, law = load_vortex(), load_vortex_moment()
+    eps = []
+    for c in cases:
+        t, fx, fz, m = periodic_wrench(c.kin, prm, c.pivot, law)
+        eps.append(mf.score_wrench(c, mf.Wrench(t, fx, fz, m)).cm.eps_avg)
+    assert np.mean(eps) <= 1.5 * mf.GOAL_CM
+    assert np.mean(eps) < np.mean([np.mean(np.abs(c.cm)) for c in cases])

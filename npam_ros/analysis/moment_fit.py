@@ -54,12 +54,13 @@ from npam_ros.core.conventions import (moment_coefficient, power_coefficient,
 from npam_ros.core.kinematics import Kinematics
 from npam_ros.io.force_history import read_force_history
 from npam_ros.models.cases import nearest_case
-from npam_ros.models.constants import load_extended, save_extended
-from npam_ros.models.moment import (normal_force, npam_moment, NpamCop, separation_shape,
-                                    write_npam_cop_table)
+from npam_ros.models.constants import load_extended, save_extended, save_vortex_moment
+from npam_ros.models.moment import (MomentLaw, normal_force, npam_moment, NpamCop,
+                                    separation_shape, write_npam_cop_table)
 from npam_ros.models.npam import predict as npam_predict
-from npam_ros.models.unsteady import (ExtendedModel, Motion, moment_basis,
-                                      noncirculatory_moment, theodorsen_garrick)
+from npam_ros.models.momentum import InducedVelocity
+from npam_ros.models.unsteady import (added_mass_force, ExtendedModel, Motion, moment_basis,
+                                      noncirculatory_moment, Terms, theodorsen_garrick)
 from npam_ros.models.vortex import VortexParams
 
 GOAL_CM = 0.10
@@ -70,7 +71,7 @@ GOAL_POWER = 0.10
 GOAL_ETA = 0.05
 """Mean |Δη| over the cases where the DNS and the model both define η ≤ 0.05."""
 MOMENT_NAMES = ('g_am_moment', 'xcp0', 'xcp_sep')
-VORTEX = 'vortex model (shipped; no moment constant)'
+VORTEX = 'vortex model, its angular-impulse moment (no moment constant)'
 
 
 # ---------------------------------------------------------------------------
@@ -109,21 +110,33 @@ def dns_power(case: xf.ReferenceCase) -> PowerMeans:
     return power_means(case.kin, case.t, case.fx, case.fz, case.m)
 
 
+def power_parts(case: xf.ReferenceCase, t, fx, fz, m) -> Tuple[float, float]:
+    """The plunge part ``−2⟨F̂·ṙ_p⟩`` and the pitch part ``−2⟨M̂ θ̇⟩`` of C̄_P over a period."""
+    kin, t = case.kin, np.asarray(t, dtype=float)
+    zero = 0.0 * t
+    return (float(np.mean(power_coefficient(fx, fz, zero, kin.plunge_rate(t), zero, kin.beta))),
+            float(np.mean(power_coefficient(zero, zero, m, zero, kin.pitch_rate(t)))))
+
+
 @dataclass(frozen=True)
 class MomentScore:
-    """A model on a case: C_m statistics, its C_m on the case's phases and its power means."""
+    """A model on a case: C_m statistics, its C_m on the case's phases, its power means.
+
+    ``parts``: the plunge and pitch parts of its C̄_P (:func:`power_parts`).
+    """
 
     cm: ErrorStats
     cm_model: np.ndarray = field(repr=False)
     power: PowerMeans
     note: str = ''
+    parts: Tuple[float, float] = (math.nan, math.nan)
 
 
 def score_wrench(case: xf.ReferenceCase, w: Wrench) -> MomentScore:
     """Score a model's period against a case: C_m (periodic interpolation) and power means."""
     cm = interpolate_onto(w.t, moment_coefficient(w.m), case.t, case.kin.period)
     return MomentScore(error_stats(cm, case.cm), cm, power_means(case.kin, w.t, w.fx, w.fz, w.m),
-                       w.note)
+                       w.note, power_parts(case, w.t, w.fx, w.fz, w.m))
 
 
 @dataclass(eq=False)
@@ -270,10 +283,17 @@ EXTENDED_MOMENTS = (
 
 @dataclass(frozen=True)
 class ForcePrediction:
-    """The extended model's period for a case and the moment basis of that force."""
+    """A model's force over a period (``t, fx, fz``) and the moment basis of that force.
 
-    result: object
+    ``basis``: :func:`npam_ros.models.unsteady.moment_basis` (the moment per
+    unit value of each moment constant, and its fixed part).
+    """
+
+    t: np.ndarray
+    fx: np.ndarray
+    fz: np.ndarray
     basis: Dict[str, np.ndarray]
+    note: str = ''
 
 
 def force_prediction(case: xf.ReferenceCase, spec: xf.ModelSpec, fit: xf.FitOutcome,
@@ -284,7 +304,25 @@ def force_prediction(case: xf.ReferenceCase, spec: xf.ModelSpec, fit: xf.FitOutc
     am = r.contributions.get('added_mass', (0.0, 0.0))
     basis = moment_basis(Motion.from_kinematics(case.kin, r.t), terms, r.induced,
                          r.fx - am[0], r.fz - am[1], case.pivot, case.kin.beta)
-    return ForcePrediction(r, basis)
+    return ForcePrediction(r.t, r.fx, r.fz, basis, xf._note(r))
+
+
+def vortex_prediction(case: xf.ReferenceCase, run, cop_law: str = 'sin2') -> ForcePrediction:
+    """The vortex model's force with the extended model's moment law (:func:`moment_basis`).
+
+    The vortex model's force less the plate's added-mass force
+    (:func:`npam_ros.models.unsteady.added_mass_force`, which its impulse
+    holds) acts at the centre of pressure of the law, at the quasi-steady
+    α_eff (no induced velocity: the wake is resolved), plus the
+    non-circulatory moment: the extended model's moment on a better force.
+    """
+    t, fx, fz, _ = run
+    motion = Motion.from_kinematics(case.kin, t)
+    ax, az = added_mass_force(motion, case.pivot, case.kin.beta)
+    basis = moment_basis(motion, Terms(added_mass=True, cop_law=cop_law),
+                         InducedVelocity(0.0, 0.0), fx - ax, fz - az, case.pivot,
+                         case.kin.beta)
+    return ForcePrediction(t, fx, fz, basis)
 
 
 def moment_values(spec: MomentSpec, measured: Optional[Tuple[float, float]] = None
@@ -318,12 +356,11 @@ def fit_moment_constants(cases: Sequence[xf.ReferenceCase],
         b = preds[c.name].basis
         known = b['fixed'] + sum(values[k] * b[k] for k in MOMENT_NAMES
                                  if k in b and k not in names)
-        cols = [np.interp(c.t, preds[c.name].result.t, b.get(k, 0.0 * known),
+        cols = [np.interp(c.t, preds[c.name].t, b.get(k, 0.0 * known),
                           period=c.kin.period) for k in names]
         w = 1.0 / math.sqrt(c.n)
         rows.append(w * np.column_stack(cols))
-        rhs.append(w * (c.m - np.interp(c.t, preds[c.name].result.t, known,
-                                        period=c.kin.period)))
+        rhs.append(w * (c.m - np.interp(c.t, preds[c.name].t, known, period=c.kin.period)))
     x, *_ = np.linalg.lstsq(np.vstack(rows), np.concatenate(rhs), rcond=None)
     values.update({n: float(v) for n, v in zip(names, x)})
     return values
@@ -333,8 +370,7 @@ def extended_wrench(pred: ForcePrediction, values: Dict[str, float]) -> Wrench:
     """The extended model's force and its moment with the constants ``values``."""
     b = pred.basis
     m = b['fixed'] + sum(values[k] * b[k] for k in MOMENT_NAMES if k in b)
-    r = pred.result
-    return Wrench(r.t, r.fx, r.fz, m, xf._note(r))
+    return Wrench(pred.t, pred.fx, pred.fz, m, pred.note)
 
 
 def measured_centre_of_pressure(paths: Sequence, law: str = 'sin2', pivot: float = 0.25
@@ -499,6 +535,37 @@ def gain_rows(label: str, cases: Sequence[xf.ReferenceCase], offgrid,
     return loco, off, g
 
 
+VORTEX_LAWS = (
+    MomentSpec('vortex force + moment law: centre of pressure fitted (x_cp0, x_sep)',
+               fit=('xcp0', 'xcp_sep')),
+    MomentSpec('vortex force + moment law: all three fitted', fit=MOMENT_NAMES),
+    MomentSpec('vortex force + moment law: centre of pressure fitted, no non-circulatory '
+               'moment', fit=('xcp0', 'xcp_sep'), fixed={'g_am_moment': 0.0}),
+)
+"""The extended model's moment law on the vortex model's force (:func:`vortex_prediction`)."""
+
+
+def law_rows(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.ReferenceCase],
+             preds: Dict[str, ForcePrediction], specs: Sequence[MomentSpec]
+             ) -> Tuple[List[Row], List[Row]]:
+    """Rows of a moment law on fixed forces ``preds`` (no force constant): LOCO, off the grid."""
+    loco_rows, off_rows = [], []
+    for s in specs:
+        row = Row(s.label, kind='LOCO' if s.fit else 'none', n_fitted=len(s.fit),
+                  constants=_constants_text(s))
+        for c in cases:
+            vals = fit_moment_constants([o for o in cases if o.name != c.name], preds, s)
+            row.scores[c.name] = score_wrench(c, extended_wrench(preds[c.name], vals))
+        vals = fit_moment_constants(cases, preds, s)
+        row.fitted = ', '.join(f'{k} = {vals[k]:.3f}' for k in MOMENT_NAMES)
+        off = Row(s.label, kind=row.kind, n_fitted=row.n_fitted)
+        for c in offgrid:
+            off.scores[c.name] = score_wrench(c, extended_wrench(preds[c.name], vals))
+        loco_rows.append(row)
+        off_rows.append(off)
+    return loco_rows, off_rows
+
+
 # ---------------------------------------------------------------------------
 # The selection rule
 
@@ -575,7 +642,7 @@ def power_summary(cases, rows: Sequence[Row]) -> Dict[str, Dict]:
 def plot_moments(case: xf.ReferenceCase, series: Dict[str, Tuple[np.ndarray, np.ndarray]],
                  path) -> str:
     """C_m over a period: the DNS (thick black) against each model ``{label: (t, C_m)}``."""
-    fig, ax = plt.subplots(figsize=(8.0, 3.8))
+    fig, ax = plt.subplots(figsize=(9.0, 5.2))
     period = case.kin.period
     ax.plot(case.t / period, case.cm, 'k-', lw=2.2, label='DNS (OpenFOAM)')
     for label, (t, cm) in series.items():
@@ -589,7 +656,7 @@ def plot_moments(case: xf.ReferenceCase, series: Dict[str, Tuple[np.ndarray, np.
     ax.set_ylabel('C_m about the pivot (nose up > 0)')
     ax.set_title(f'Case {case.name}: pitching moment over a period')
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
+    ax.legend(fontsize=7, ncol=2, loc='upper center', bbox_to_anchor=(0.5, -0.14))
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -619,7 +686,7 @@ def plot_case_errors(names: Sequence[str], rows: Sequence[Row], path) -> str:
 
 def plot_power(cases: Sequence[xf.ReferenceCase], rows: Sequence[Row], path) -> str:
     """C̄_P and η of each row against the DNS's, per case (the diagonal is agreement)."""
-    fig, axes = plt.subplots(1, 2, figsize=(10.0, 4.2))
+    fig, axes = plt.subplots(1, 2, figsize=(11.0, 4.6))
     d = [dns_power(c) for c in cases]
     for r in rows:
         p = [r.scores[c.name].power for c in cases if c.name in r.scores]
@@ -627,12 +694,13 @@ def plot_power(cases: Sequence[xf.ReferenceCase], rows: Sequence[Row], path) -> 
         axes[0].plot([x.cp for x in dd], [x.cp for x in p], 'o', ms=4, label=r.label)
         axes[1].plot([x.eta for x in dd], [x.eta for x in p], 'o', ms=4, label=r.label)
     for ax, name in zip(axes, ('C̄_P', 'η')):
-        lo, hi = ax.get_xlim()
+        lo = min(ax.get_xlim()[0], ax.get_ylim()[0])
+        hi = max(ax.get_xlim()[1], ax.get_ylim()[1])
         ax.plot([lo, hi], [lo, hi], 'k-', lw=0.6)
         ax.set_xlabel(f'{name}, DNS')
         ax.set_ylabel(f'{name}, model')
         ax.grid(True, alpha=0.3)
-    axes[0].legend(fontsize=7)
+    axes[0].legend(fontsize=6, loc='upper left')
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -657,8 +725,9 @@ def mesh_spread(reference_dir, cases: Sequence[xf.ReferenceCase]) -> Dict[str, f
 def write_report(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.ReferenceCase],
                  out_md, img_dir, vortex: Optional[VortexParams] = None,
                  calibration: Sequence = (), jobs: int = 1, cache=None,
-                 constants_path=None, npam_cop_path=None, sensitivity: bool = True,
-                 reference_dir=None, progress: bool = False) -> Dict[str, object]:
+                 constants_path=None, npam_cop_path=None, vortex_moment_path=None,
+                 sensitivity: bool = True, reference_dir=None, progress: bool = False
+                 ) -> Dict[str, object]:
     """Score every model's moment, power and efficiency; write the report and figures.
 
     ``vortex``: the vortex model's parameters (None: no vortex rows);
@@ -666,7 +735,9 @@ def write_report(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.Referen
     measured law (:func:`measured_centre_of_pressure`); ``constants_path``:
     write the selected extended moment (fitted on every case) into that
     extended-model file; ``npam_cop_path``: write NPAM's per-case centre of
-    pressure table there.  Returns the headline numbers.
+    pressure table there; ``vortex_moment_path``: write the selected moment
+    law on the vortex model's force into that vortex file.  Returns the
+    headline numbers.
     """
     cases, offgrid = [c for c in cases if c.m is not None], [c for c in offgrid if c.m is not None]
     names = [c.name for c in cases]
@@ -739,6 +810,8 @@ def write_report(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.Referen
     # vortex model
     v_head = {}
     runs = runs_off = None
+    v_laws: Dict[str, Row] = {}
+    preds: Dict[str, ForcePrediction] = {}
     if vortex is not None:
         runs = vortex_runs(cases, vortex, jobs, cache, progress)
         runs_off = vortex_runs(offgrid, vortex, jobs, cache, progress) if offgrid else {}
@@ -759,6 +832,11 @@ def write_report(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.Referen
         rows.append(lo)
         off_rows[label] = of
         v_head = {'gain': float(g[0]), 'split_gains': [float(x) for x in g2]}
+        preds = {c.name: vortex_prediction(c, both[c.name]) for c in list(cases) + list(offgrid)}
+        lr, lo_ = law_rows(cases, offgrid, preds, VORTEX_LAWS)
+        rows += lr
+        off_rows.update({r.label: r for r in lo_})
+        v_laws = {r.label: r for r in lr}
 
     # the numerics' spread: the vortex model at 250 steps; the DNS: the finer mesh
     spread_parts = {}
@@ -777,7 +855,17 @@ def write_report(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.Referen
     best_off = off_rows.get(best.label)
 
     # shipped files
-    e_best = best_model([r for r in e_rows], spread)
+    e_best = best_model(e_rows, spread)
+    v_best = best_model(list(v_laws.values()), spread) if vortex is not None else None
+    if vortex_moment_path is not None and v_best is not None:
+        spec = next(s for s in VORTEX_LAWS if s.label == v_best.label)
+        vals = fit_moment_constants(cases, preds, spec)
+        law = MomentLaw(vals['xcp0'], vals['xcp_sep'], vals['g_am_moment'], spec.cop_law)
+        save_vortex_moment(vortex_moment_path, law, {
+            'generated_by': 'npam study moment --write-vortex-moment', 'variant': v_best.label,
+            'fitted_on': names, 'loco_eps_avg_cm': v_best.mean(),
+            'rule': 'the best moment law on the vortex force by the rule of '
+                    'docs/moment_results.md; constants on every case listed'})
     if constants_path is not None:
         fit = e_fits[e_best.label]
         write_extended_moment(constants_path, fit['values'], fit['cop_law'], e_best.label,
@@ -891,6 +979,14 @@ def write_report(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.Referen
     if p_best.label != best.label:
         lines += ['', f'Per case, the model best in power ({p_best.label}):', '']
         lines += power_table(cases, p_best)[0]
+    lines += ['', f'Where the power is (best model in C_m, {best.label}): the plunge part '
+              '−2⟨F̂·ṙ_p⟩ and the pitch part −2⟨M̂ θ̇⟩ of C̄_P.', '',
+              '| case | plunge DNS | plunge model | pitch DNS | pitch model |',
+              '|---|---|---|---|---|']
+    for c in cases:
+        if c.name in best.scores:
+            d, m = power_parts(c, c.t, c.fx, c.fz, c.m), best.scores[c.name].parts
+            lines.append(f'| {c.name} | {d[0]:.3f} | {m[0]:.3f} | {d[1]:.3f} | {m[1]:.3f} |')
     # figures
     figs = []
     show = [r for r in rows if r.label in (theo.label, npam_row.label, e_best.label,
@@ -917,7 +1013,8 @@ def write_report(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.Referen
             'spread': spread, 'extended_shipped': e_best.label,
             'extended_loco_cm': e_best.mean(names=names),
             'power_rel_cp': best_power['rel_cp'], 'power_eta': best_power['eta'],
-            'power_best': p_best.label, 'rows': {r.label: r.mean(names=names) for r in rows},
+            'power_best': p_best.label, 'vortex_law': v_best.label if v_best else '',
+            'rows': {r.label: r.mean(names=names) for r in rows},
             'offgrid': {k: r.mean(names=off_names) for k, r in off_rows.items()
                         if r.scores and off_names}, 'power': psum}
     head.update(v_head)
@@ -928,14 +1025,15 @@ def write_report(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.Referen
 
 def _short(label: str) -> str:
     """A short column name for a row label."""
+    for prefix, specs in (('E', EXTENDED_MOMENTS), ('V+law', VORTEX_LAWS)):
+        labels = [x.label for x in specs]
+        if label in labels:
+            return f'{prefix}{1 + labels.index(label)}'
     for key, short in (('zero', 'zero'), ('Theodorsen', 'Theod.'), ('per case', 'NPAM+CoP'),
                        ('one x_cp', 'NPAM+CoP glob.'), ('× one gain', 'V×g'),
                        ('vortical parts', 'V split'), ('vortex model', 'vortex')):
         if key in label:
             return short
-    if label.startswith('E: '):
-        return 'E' + str(1 + [s.label for s in EXTENDED_MOMENTS].index(label)) \
-            if label in [s.label for s in EXTENDED_MOMENTS] else label[:8]
     return label[:10]
 
 

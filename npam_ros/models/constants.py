@@ -14,7 +14,15 @@ layout (JSON object)::
 (:class:`~npam_ros.models.vortex.VortexParams`) as chosen by ``npam study
 vortex`` (:mod:`npam_ros.analysis.vortex_fit`)::
 
-    {"model": "vortex (LDVM)", "params": {VortexParams fields}, "provenance": {...}}
+    {"model": "vortex (LDVM)", "params": {VortexParams fields}, "provenance": {...},
+     "moment": {MomentLaw fields, "provenance": {...}}}
+
+The optional ``moment`` object is the moment law on the vortex model's
+force chosen by ``npam study moment --write-vortex-moment``
+(:func:`load_vortex_moment`; absent: the angular-impulse moment).  The
+extended file's moment constants (``g_am_moment``, ``xcp0``, ``xcp_sep``,
+``terms.cop_law``) are written by ``npam study moment --write-constants``;
+files without them load with the theory values (¼, 0, 1, ``sin2``).
 
 All constants are nondimensional (docs/conventions.md); the files are
 validated on load and every error names the field and what is allowed.
@@ -32,6 +40,7 @@ from pathlib import Path
 from typing import Any, Callable, Dict, Optional, Tuple, Union
 
 from npam_ros.core.resources import data_file
+from npam_ros.models.moment import MomentLaw
 from npam_ros.models.unsteady import ExtendedConstants, ExtendedModel, Terms
 from npam_ros.models.vortex import VortexParams
 
@@ -140,6 +149,41 @@ def load_vortex(path: Optional[Union[str, Path]] = None) -> VortexParams:
     return VortexParams(**raw)
 
 
+def load_vortex_moment(path: Optional[Union[str, Path]] = None) -> Optional[MomentLaw]:
+    """The moment law of a vortex file (default: the shipped one), or None if it has none.
+
+    None means the vortex model's own angular-impulse moment; ValueError
+    naming the field on a bad ``moment`` object.
+    """
+    path = path or DEFAULT_VORTEX
+    try:
+        with open(path, encoding='utf-8') as f:
+            doc = json.load(f)
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f'vortex constants file {str(path)!r} is invalid: {exc}') from None
+    raw = doc.get('moment') if isinstance(doc, dict) else None
+    if raw is None:
+        return None
+    if not isinstance(raw, dict):
+        raise ValueError(f"vortex constants file {str(path)!r}: moment = {raw!r} is invalid: "
+                         'allowed a JSON object of MomentLaw fields')
+    law = {k: v for k, v in raw.items() if k != 'provenance'}
+    try:
+        return MomentLaw(**_fields(MomentLaw, law, 'moment'))
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f'vortex constants file {str(path)!r}: {exc}') from None
+
+
+def save_vortex_moment(path: Union[str, Path], law: MomentLaw, provenance: dict) -> None:
+    """Add (or replace) the ``moment`` object of the vortex file at ``path``; the rest is kept."""
+    with open(path, encoding='utf-8') as f:
+        doc = json.load(f)
+    doc['moment'] = {**asdict(law), 'provenance': dict(provenance)}
+    with open(path, 'w', encoding='utf-8') as f:
+        json.dump(doc, f, indent=1, ensure_ascii=False)
+        f.write('\n')
+
+
 def _load_fresh(load: Callable[[Optional[str]], Any], path: str, default) -> Any:
     """``load(path or None)`` ('' = the shipped ``default``), re-read when the file changes."""
     try:
@@ -165,5 +209,6 @@ def load_extended_fresh(path: str) -> ExtendedDefaults:
 
 
 __all__ = ['DEFAULT_PATH', 'DEFAULT_VORTEX', 'ExtendedDefaults', 'load_extended',
-           'load_extended_fresh', 'load_vortex', 'load_vortex_fresh', 'model_from_dict',
-           'model_to_dict', 'save_extended', 'save_vortex']
+           'load_extended_fresh', 'load_vortex', 'load_vortex_fresh', 'load_vortex_moment',
+           'model_from_dict', 'model_to_dict', 'save_extended', 'save_vortex',
+           'save_vortex_moment']

@@ -18,6 +18,9 @@ part acts along the chord line, through the pivot, and adds nothing.
   separates towards the mid-chord of a plate normal to the stream (the
   Kirchhoff-flow trend of the static moment, e.g. Leishman 2006 §7.8);
   used by the extended model (:mod:`npam_ros.models.unsteady`).
+* :class:`MomentLaw` — those constants as one object, for a force computed
+  elsewhere (the vortex model's: :func:`npam_ros.models.unsteady.force_law_moment`,
+  :func:`npam_ros.models.vortex.periodic_wrench`).
 * **NPAM's moment — an extension of ours, not the thesis's** (the thesis has
   no moment): the whole NPAM force, whose chord-normal part acts at a
   centre of pressure ``x_cp±`` per sign of α_eff, fitted on the DNS of each
@@ -65,6 +68,29 @@ def centre_of_pressure(alpha, xcp0: float = 0.25, xcp_sep: float = 0.0, law: str
     effective angle of attack [rad].
     """
     return xcp0 + xcp_sep * separation_shape(alpha, law)
+
+
+@dataclass(frozen=True)
+class MomentLaw:
+    """A moment law: centre of pressure ``x_cp = xcp0 + xcp_sep f(α)`` and a non-circulatory gain.
+
+    The chord-normal part of a force less its added-mass part acts at
+    ``x_cp`` (chords from the leading edge; ``f`` by ``cop_law``, one of
+    :data:`COP_LAWS`), and ``g_am_moment`` times the non-circulatory moment
+    is added (:func:`npam_ros.models.unsteady.force_law_moment`).  Theory:
+    ``(¼, 0, 1)``.
+    """
+
+    xcp0: float = 0.25
+    xcp_sep: float = 0.0
+    g_am_moment: float = 1.0
+    cop_law: str = 'sin2'
+
+    def __post_init__(self):
+        """Validate: finite constants, a known law."""
+        for name in ('xcp0', 'xcp_sep', 'g_am_moment'):
+            check_finite(name, getattr(self, name))
+        separation_shape(0.0, self.cop_law)
 
 
 def normal_force(fx, fz, theta):
@@ -174,6 +200,6 @@ def write_npam_cop_table(path: Union[str, Path], rows, header_lines=()) -> str:
     return str(path)
 
 
-__all__ = ['COP_LAWS', 'NPAM_COP_FILE', 'separation_shape', 'centre_of_pressure',
+__all__ = ['COP_LAWS', 'NPAM_COP_FILE', 'separation_shape', 'centre_of_pressure', 'MomentLaw',
            'normal_force', 'moment_of_normal_force', 'NpamCop', 'npam_moment',
            'npam_cop_table', 'npam_cop', 'write_npam_cop_table']

@@ -53,7 +53,7 @@ from scipy import special
 
 from npam_ros.core.conventions import ForceCoefficients, moment_coefficient
 from npam_ros.core.kinematics import Kinematics
-from npam_ros.models.moment import COP_LAWS, separation_shape
+from npam_ros.models.moment import COP_LAWS, MomentLaw, separation_shape
 from npam_ros.models.momentum import induced_velocity, InducedVelocity, MomentumDomainError
 from npam_ros.core.validation import check_finite, check_positive, check_range
 
@@ -791,6 +791,28 @@ def moment_basis(motion: Motion, terms: Terms, induced: InducedVelocity, fx_c, f
     return out
 
 
+def force_law_moment(motion: Motion, fx, fz, law: MomentLaw, pivot: float = 0.25,
+                     beta: float = 0.0, induced: Optional[InducedVelocity] = None) -> np.ndarray:
+    """The extended model's moment law on any force that holds the plate's added mass.
+
+    ``M̂ = (x_p − x_cp(α_eff)) (F̂ − F̂_am)·e_n + g_am_moment M̂_nc`` about the
+    pivot, nose up > 0, ``M/(ρ U∞² c²)``: ``fx, fz`` a force F̂ over
+    ``motion`` (e.g. the vortex model's, whose impulse holds the added mass),
+    ``F̂_am`` the plate's added-mass force (:func:`added_mass_force`), the
+    centre of pressure and gain of ``law``
+    (:class:`npam_ros.models.moment.MomentLaw`) at the α_eff of ``induced``
+    (default none: a resolved wake has no momentum-theory velocity) — the
+    same terms as :func:`moment_basis`.
+    """
+    induced = InducedVelocity(0.0, 0.0) if induced is None else induced
+    ax, az = added_mass_force(motion, pivot, beta)
+    b = moment_basis(motion, Terms(added_mass=True, cop_law=law.cop_law), induced,
+                     np.asarray(fx, dtype=float) - ax, np.asarray(fz, dtype=float) - az,
+                     pivot, beta)
+    return (b['fixed'] + law.xcp0 * b['xcp0'] + law.xcp_sep * b['xcp_sep']
+            + law.g_am_moment * b['g_am_moment'])
+
+
 MOMENT_CONTRIBUTION_OF = {'fixed': 'circulatory', 'xcp0': 'circulatory',
                           'xcp_sep': 'circulatory', 'g_am_moment': 'noncirculatory'}
 """Which part of the moment each key of :func:`moment_basis` belongs to."""
@@ -1142,6 +1164,7 @@ __all__ = ['ADDED_MASS', 'JONES_A', 'JONES_B', 'Motion', 'harmonic_accelerations
            'CausalDerivative', 'normal_velocity', 'added_mass_force',
            'theodorsen_noncirculatory_lift', 'added_mass_moment', 'ADDED_INERTIA',
            'noncirculatory_moment', 'effective_angle', 'moment_basis', 'MOMENT_CONTRIBUTION_OF',
+           'force_law_moment',
            'rotational_circulation', 'theodorsen',
            'jones_transfer', 'wagner_jones', 'periodic_filter', 'periodic_jones_travel',
            'WagnerFilter',

@@ -109,6 +109,8 @@ import numpy as np
 from npam_ros.core.kinematics import Kinematics
 from npam_ros.core.section import naca_thickness_slope
 from npam_ros.core.validation import check_positive, check_range
+from npam_ros.models.moment import MomentLaw
+from npam_ros.models.unsteady import force_law_moment, Motion
 
 N_THETA = 64
 """Midpoint nodes in ϑ ∈ (0, π) on the chord (Fourier integrals, bound vortices)."""
@@ -572,15 +574,22 @@ def periodic_forces(kin: Kinematics, params: VortexParams = VortexParams(),
     return t, fx, fz
 
 
-def periodic_wrench(kin: Kinematics, params: VortexParams = VortexParams(), pivot: float = 0.25
+def periodic_wrench(kin: Kinematics, params: VortexParams = VortexParams(), pivot: float = 0.25,
+                    law: Optional[MomentLaw] = None
                     ) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``(t̂, F̂x, F̂z, M̂)`` of the periodic response over one period (phase-averaged).
 
     The force of :func:`periodic_forces` and the pitching moment about the
-    pivot ``x_p = pivot`` (``M̂ = M/(ρ U∞² c²)``, nose up > 0; the angular
-    impulse of the module doc) on the same phases ``t̂ = j T̂/n``,
-    ``n = steps_per_period``.
+    pivot ``x_p = pivot`` (``M̂ = M/(ρ U∞² c²)``, nose up > 0) on the same
+    phases ``t̂ = j T̂/n``, ``n = steps_per_period``: the angular impulse of
+    the module doc, or with ``law`` the moment law on this force
+    (:func:`npam_ros.models.unsteady.force_law_moment`; the shipped law:
+    :func:`npam_ros.models.constants.load_vortex_moment`).
     """
     r = simulate(kin, params, pivot)
     fx, fz, *_ = phase_average(r, params)
-    return kin.period_samples(params.steps_per_period), fx, fz, phase_average_moment(r, params)
+    t = kin.period_samples(params.steps_per_period)
+    if law is None:
+        return t, fx, fz, phase_average_moment(r, params)
+    return t, fx, fz, force_law_moment(Motion.from_kinematics(kin, t), fx, fz, law, pivot,
+                                       kin.beta)
