@@ -1,12 +1,14 @@
 """The vortex model marched step by step: cost per step and what bounding the wake costs.
 
-Usage: ``python benchmarks/bench_vortex_march.py [--bounds 20,8,6,4] [--max-vortices 0,200]``
+Usage: ``python benchmarks/bench_vortex_march.py [--bounds 20,8] [--max-vortices 0,200]
+[--merge 0,1]``
 
 Prints, for the compiled marcher (:class:`npam_ros.models.vortex_march.CompiledMarcher`):
 
 * the first-start cost: numba's compilation, or its load from the on-disk
   cache (:data:`~npam_ros.models.vortex_march.CACHE_DIR`);
-* for each wake bound (``far_wake`` in chords, and ``max_vortices``): the
+* for each wake bound (``far_wake`` in chords, ``max_vortices`` and the
+  amalgamation distance ``merge_distance`` in chords): the
   thread CPU time per step (p50, p99, max; in-process, so scheduling jitter
   of the VM is not counted), the largest free-vortex count, and the mean
   ε_avg of Ct and Cz over the 18 grid cases and the three off-grid runs
@@ -32,14 +34,15 @@ from npam_ros.models.constants import DEFAULT_VORTEX, load_vortex
 from npam_ros.models.vortex_march import CompiledMarcher, warm_up
 
 
-def run(case, prm, max_vortices, times):
+def run(case, prm, max_vortices, merge, times):
     """One case marched on its harmonic states; its (Ct, Cz) ε_avg and largest wake."""
     kin = case.kin
     n = prm.steps_per_period
     dt = kin.period / n
     t = np.arange(n * prm.periods) * dt
     h, hd, th, thd = kin.plunge(t), kin.plunge_rate(t), kin.pitch(t), kin.pitch_rate(t)
-    m = CompiledMarcher(prm, case.pivot, kin.beta, dt, max_vortices=max_vortices or None)
+    m = CompiledMarcher(prm, case.pivot, kin.beta, dt, max_vortices=max_vortices or None,
+                        merge_distance=merge or None)
     out, nv = np.empty((t.size, 3)), 0
     for i in range(t.size):
         a = time.thread_time_ns()
@@ -54,29 +57,31 @@ def run(case, prm, max_vortices, times):
 def main() -> int:
     """Print the figures."""
     p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    p.add_argument('--bounds', default='20,8,6,4', help='far_wake values [chords]')
+    p.add_argument('--bounds', default='20,8', help='far_wake values [chords]')
     p.add_argument('--max-vortices', default='0', help='max_vortices values (0 = none)')
+    p.add_argument('--merge', default='0,0.5', help='merge_distance values [chords] (0 = none)')
     a = p.parse_args()
     print(f'first start (compile or cache load): {warm_up():.2f} s')
     shipped = load_vortex()
     cases = load_reference_cases(REFERENCE_DIR)
     off = load_reference_cases(OFFGRID_DIR, names=())
-    print('| far_wake [c] | max_vortices | CPU per step p50 / p99 / max [ms] | vortices | '
-          'grid Ct / Cz | off-grid Ct / Cz |')
-    print('|---|---|---|---|---|---|')
-    for fw in (float(x) for x in a.bounds.split(',')):
-        for mv in (int(x) for x in a.max_vortices.split(',')):
-            prm = replace(shipped, far_wake=fw)
-            times, grid, offg, nv = [], [], [], 0
-            for c in cases + off:
-                s, n = run(c, prm, mv, times)
-                (offg if c in off else grid).append(s)
-                nv = max(nv, n)
-            ms = np.array(times) * 1e-6
-            g, o = np.mean(grid, axis=0), np.mean(offg, axis=0)
-            print(f'| {fw:g} | {mv or "–"} | {np.percentile(ms, 50):.3f} / '
-                  f'{np.percentile(ms, 99):.3f} / {ms.max():.3f} | {nv} | {g[0]:.3f} / '
-                  f'{g[1]:.3f} | {o[0]:.3f} / {o[1]:.3f} |', flush=True)
+    print('| far_wake [c] | max_vortices | merge_distance [c] | CPU per step p50 / p99 / max '
+          '[ms] | vortices | grid Ct / Cz | off-grid Ct / Cz |')
+    print('|---|---|---|---|---|---|---|')
+    configs = [(float(fw), int(mv), float(md)) for fw in a.bounds.split(',')
+               for mv in a.max_vortices.split(',') for md in a.merge.split(',')]
+    for fw, mv, md in configs:
+        prm = replace(shipped, far_wake=fw)
+        times, grid, offg, nv = [], [], [], 0
+        for c in cases + off:
+            s, n = run(c, prm, mv, md, times)
+            (offg if c in off else grid).append(s)
+            nv = max(nv, n)
+        ms = np.array(times) * 1e-6
+        g, o = np.mean(grid, axis=0), np.mean(offg, axis=0)
+        print(f'| {fw:g} | {mv or "–"} | {md or "–"} | {np.percentile(ms, 50):.3f} / '
+              f'{np.percentile(ms, 99):.3f} / {ms.max():.3f} | {nv} | {g[0]:.3f} / '
+              f'{g[1]:.3f} | {o[0]:.3f} / {o[1]:.3f} |', flush=True)
     with open(DEFAULT_VORTEX, encoding='utf-8') as f:
         ref = json.load(f)['provenance']['scores']
     print(f'shipped periodic simulate (central differences, far_wake 20): grid '

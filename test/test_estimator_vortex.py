@@ -172,7 +172,8 @@ def test_the_marched_path_publishes_the_marched_vortex_model():
     prm = replace(cfg.vortex_params(), reynolds=sc.u_inf * sc.chord / cfg.kinematic_viscosity,
                   far_wake=cfg.march_far_wake)
     period = 2 * math.pi / (2 * math.pi * kin.frequency * sc.time_unit)
-    ref = CompiledMarcher(prm, cfg.pivot, cfg.beta, period / cfg.march_steps_per_period)
+    ref = CompiledMarcher(prm, cfg.pivot, cfg.beta, period / cfg.march_steps_per_period,
+                          merge_distance=cfg.march_merge_distance)
     w, dt_step, nxt, checked = 2 * math.pi * 3.74, period / cfg.march_steps_per_period, None, 0
     for i, f in enumerate(forces):
         tau = i * 1e-3

@@ -1,6 +1,7 @@
 """The vortex model marched on measured states (npam_ros.models.vortex_march)."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -8,7 +9,7 @@ import pytest
 from npam_ros.core.kinematics import Kinematics
 from npam_ros.models.constants import load_vortex
 from npam_ros.models.vortex import simulate, VortexParams
-from npam_ros.models.vortex_march import CompiledMarcher, VortexMarcher
+from npam_ros.models.vortex_march import CompiledMarcher, merge_allowed, VortexMarcher
 
 KIN = Kinematics.from_degrees(1.0, 1.41, 10, 30, 90)
 PRM = load_vortex()
@@ -66,15 +67,80 @@ def test_the_wake_is_bounded_and_times_must_increase():
         VortexMarcher(PRM, max_vortices=2)
 
 
+def _wake(m, x, gam, le, t=3.0):
+    n = len(x)
+    m.pos[:n] = np.asarray(x) + 0.1j * np.arange(n)
+    m.gam[:n], m.from_le[:n], m.count[:n], m.nv = gam, le, 1.0, n
+    return m.pos[:n].copy(), m.gam[:n].copy()
+
+
+def _invariants(m, t=3.0):
+    p, g = m.pos[:m.nv], m.gam[:m.nv]
+    return (g.sum(), (g * p).sum(), 0.5 * (g * np.abs(p - t) ** 2).sum() + m.frozen_s2)
+
+
+def test_merging_keeps_circulation_and_impulse_and_follows_the_rule():
+    """Amalgamation: Γ, Σ Γ r and ½ Σ Γ |r − t|² (free + the frozen offset) unchanged; with
+    D = 1 the vortices between 2 and 3 c merge in same-sign pairs of one edge, those nearer
+    than 2 c and neighbours of opposite sign or other edges never."""
+    m = VortexMarcher(PRM, merge_distance=1.0)
+    x = [1.5, 1.6, 1.7] + list(np.linspace(2.1, 2.9, 8)) + [2.2, 2.4, 2.6]
+    gam = [0.1, 0.1, 0.1] + [0.05] * 8 + [0.2, -0.2, 0.2]
+    le = [False] * 11 + [True] * 3
+    _wake(m, x, gam, le)
+    before = _invariants(m)
+    m._merge()
+    after = _invariants(m)
+    np.testing.assert_allclose(np.array(after, dtype=complex), np.array(before, dtype=complex),
+                               rtol=1e-14, atol=1e-15)
+    assert m.nv == 3 + 4 + 3                 # 8 TEVs in pairs; near and alternating ones kept
+    assert sorted(m.count[:m.nv]) == [1.0] * 6 + [2.0] * 4
+    # the rule: within 1 + D of the pivot or over the count, no merging
+    assert not merge_allowed(1.9, 2.5, 1.0, 1.0, 1.0, 1.0, 1.0)
+    assert merge_allowed(3.05, 3.1, 1.0, 1.0, 2.0, 1.0, 1.0)
+    assert not merge_allowed(3.05, 3.1, 1.0, 1.0, 2.0, 2.0, 1.0)
+    assert not merge_allowed(3.05, 3.1, 1.0, -1.0, 1.0, 1.0, 1.0)
+    with pytest.raises(ValueError, match='merge_distance'):
+        VortexMarcher(PRM, merge_distance=0.0)
+
+
+def test_a_merged_wake_counts_every_shed_vortex_and_changes_the_force_little():
+    """Six periods, no freezing (far_wake 1000 c): the merged wake's counts add up to every
+    vortex shed (one TEV a step, one LEV a step past the critical LESP), it holds under a
+    third as many vortices, and its force and moment over the last period differ from the
+    unmerged model's by a small fraction of their amplitude (no jumps: the impulse is kept)."""
+    prm = replace(PRM, far_wake=1000.0)
+    n = prm.steps_per_period
+    dt = KIN.period / n
+    t = np.arange(6 * n) * dt
+    h, hd, th, thd = KIN.plunge(t), KIN.plunge_rate(t), KIN.pitch(t), KIN.pitch_rate(t)
+    plain = VortexMarcher(prm, 0.25, 0.0, dt)
+    merged = VortexMarcher(prm, 0.25, 0.0, dt, merge_distance=1.0)
+    out, shed = {}, 0
+    for m in (plain, merged):
+        rows = []
+        for i in range(t.size):
+            rows.append(m.step(t[i], h[i], hd[i], th[i], thd[i]))
+            shed += m is merged and (1 + m.lev)
+        out[m] = np.array(rows)
+    assert merged.count[:merged.nv].sum() == shed == plain.nv
+    assert merged.nv < plain.nv / 3
+    last = slice(5 * n, 6 * n)
+    for col in range(3):
+        d = np.abs(out[merged][last, col] - out[plain][last, col]).mean()
+        assert d < 0.05 * np.ptp(out[plain][last, col])
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize('max_vortices', [None, 80])
-def test_the_compiled_step_is_the_interpreted_one(max_vortices):
+@pytest.mark.parametrize('max_vortices,merge', [(None, None), (80, None), (None, 0.5)])
+def test_the_compiled_step_is_the_interpreted_one(max_vortices, merge):
     """One numba-compiled function per step: equal to VortexMarcher to 1e-9 over 100 steps
-    (round-off thereafter grows with the wake's chaos), bounded wakes alike."""
+    (round-off thereafter grows with the wake's chaos), bounded and merged wakes alike."""
     dt = KIN.period / PRM.steps_per_period
-    _, a, _, _ = _march(VortexMarcher(PRM, 0.25, 0.0, dt, max_vortices=max_vortices), KIN,
-                        110, dt)
-    compiled = CompiledMarcher(PRM, 0.25, 0.0, dt, max_vortices=max_vortices)
+    _, a, _, _ = _march(VortexMarcher(PRM, 0.25, 0.0, dt, max_vortices=max_vortices,
+                                      merge_distance=merge), KIN, 110, dt)
+    compiled = CompiledMarcher(PRM, 0.25, 0.0, dt, max_vortices=max_vortices,
+                               merge_distance=merge)
     _, b, _, _ = _march(compiled, KIN, 110, dt)
     np.testing.assert_allclose(b[:100], a[:100], rtol=0, atol=1e-9)
     with pytest.raises(ValueError, match='diffusion'):

@@ -415,15 +415,18 @@ class EstimatorCore:
         """The marcher of ``upd``'s wing and flow: the one in use, or a fresh one.
 
         A new one starts whenever the vortex parameters, the scale (the time
-        unit of t̂) or the pivot change; otherwise the wake carries on.
+        unit of t̂), the pivot or the merge distance change; otherwise the wake
+        carries on.
         """
         cfg, sc = self.config, upd.scale
         re = sc.u_inf * sc.chord / cfg.kinematic_viscosity
         prm = replace(cfg.vortex_params(), reynolds=re, far_wake=cfg.march_far_wake)
-        key = (prm, sc, cfg.pivot, cfg.beta)
+        key = (prm, sc, cfg.pivot, cfg.beta, cfg.march_merge_distance)
         if self._marcher is None or self._marcher[0] != key:
             dt = upd.kinematics_period_hat / cfg.march_steps_per_period
-            self._marcher = (key, CompiledMarcher(prm, cfg.pivot, cfg.beta, dt))
+            self._marcher = (key, CompiledMarcher(prm, cfg.pivot, cfg.beta, dt,
+                                                  merge_distance=cfg.march_merge_distance
+                                                  or None))
         return self._marcher[1]
 
     # ------------------------------------------------------------------ vortex tables

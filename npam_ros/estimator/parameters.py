@@ -106,6 +106,10 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     ParamSpec('march_far_wake', 8.0, 'vortex_path march: chords downstream beyond which '
               'vortices are frozen (they keep circulation and impulse and move with U_inf): '
               'bounds the wake and the cost per step', 1.0, 100.0),
+    ParamSpec('march_merge_distance', 0.5, 'vortex_path march: D [chords] of the wake\'s '
+              'amalgamation: successive same-sign vortices of one edge more than 1 + D '
+              'chords downstream merge (circulation and impulse kept) while they stand for '
+              'at most 1 + floor((x - 1)/D) shed vortices; 0 = no merging', 0.0, 100.0),
     ParamSpec('march_steps_per_period', 125, 'vortex_path march: model steps per period of '
               'the identified motion (a step is taken at the first sample at least that far '
               'from the previous one)', 16, 1000),

@@ -10,7 +10,9 @@ uneven) interval — so it follows a motion that changes every stroke.  Each
    the velocity they had there (explicit Euler, as ``simulate``), freezes
    those beyond ``far_wake`` and, with ``max_vortices``, the oldest ones
    past that count (a frozen vortex keeps its circulation, impulse and
-   angular impulse and moves with U∞: a bounded wake);
+   angular impulse and moves with U∞: a bounded wake); with
+   ``merge_distance`` D it amalgamates neighbours of the old wake
+   (:func:`merge_allowed`);
 2. solves the sheet, the new trailing-edge vortex and, past the critical
    LESP, the new leading-edge vortex (Ramesh et al. 2014; module doc of
    :mod:`npam_ros.models.vortex` for every equation);
@@ -63,6 +65,31 @@ def warm_up() -> float:
     return time.perf_counter() - t0
 
 
+def merge_allowed(x_a: float, x_b: float, g_a: float, g_b: float, n_a: float, n_b: float,
+                  distance: float) -> bool:
+    """Whether two successive vortices shed from the same edge are amalgamated.
+
+    Vortex amalgamation of the far wake (Spalart 1988): two neighbours of
+    the same sign merge into one at their circulation-weighted centroid (Γ
+    and the impulse Σ Γ r kept exactly) when both lie more than ``1 + D``
+    chords downstream of the pitch axis (x [c], body frame) and they stand
+    for at most ``1 + ⌊(x − 1)/D⌋`` shed vortices together (``n_a + n_b``,
+    x the nearer one's): the spacing of the wake's vortices grows linearly
+    downstream and their number only logarithmically with the wake's length.
+    """
+    x = min(x_a, x_b) - 1.0
+    return x > distance and g_a * g_b > 0.0 and n_a + n_b <= 1.0 + math.floor(x / distance)
+
+
+def _check_bounds(max_vortices, merge_distance):
+    """``max_vortices`` after checking it and ``merge_distance`` [c] (one-line errors)."""
+    if max_vortices is not None:
+        check_range('max_vortices', max_vortices, 4, 1e6)
+    if merge_distance is not None:
+        check_range('merge_distance (c)', merge_distance, 0.0, 100.0, low_open=True)
+    return max_vortices
+
+
 class VortexMarcher:
     """The vortex model advanced one measured state at a time (see the module docstring).
 
@@ -77,19 +104,21 @@ class VortexMarcher:
     dt: the nominal step Δt̂ [c/U∞] that sets the vortex core ``core · dt``.
     max_vortices: the free vortices that induce velocity at most (the oldest
         beyond it are frozen); ``None``: only ``far_wake`` bounds the wake.
+    merge_distance: D [c] of the wake's amalgamation (:func:`merge_allowed`);
+        ``None``: no merging.
     """
 
     def __init__(self, params: VortexParams, pivot: float = 0.25, beta: float = 0.0,
-                 dt: float = 0.04, max_vortices: Optional[int] = None, capacity: int = 4096):
+                 dt: float = 0.04, max_vortices: Optional[int] = None, capacity: int = 4096,
+                 merge_distance: Optional[float] = None):
         """Start with a plate at rest in a fluid at rest (no vortices)."""
         self.params = params
         self.pivot = check_range('pivot x_p (fraction of chord)', pivot, 0.0, 1.0)
         self.beta = check_finite('beta [rad]', beta)
         self.delta = params.core * check_range('dt (nominal step, c/U inf)', dt, 0.0, None,
                                                low_open=True)
-        if max_vortices is not None:
-            check_range('max_vortices', max_vortices, 4, 1e6)
-        self.max_vortices = max_vortices
+        self.max_vortices = _check_bounds(max_vortices, merge_distance)
+        self.merge_distance = merge_distance
         self._velocity = blob_velocity
         self._grow = LAMB_OSEEN * params.diffusion / params.reynolds
         self._ep = complex(math.sin(beta), math.cos(beta))
@@ -98,6 +127,7 @@ class VortexMarcher:
         self.gam = np.zeros(cap)
         self.from_le = np.zeros(cap, dtype=bool)
         self.born = np.zeros(cap)
+        self.count = np.ones(cap)
         self.nv = 0
         self.frozen_g, self.frozen_imp = 0.0, np.zeros(2)
         self.frozen_s1, self.frozen_s2 = 0j, 0.0
@@ -125,14 +155,34 @@ class VortexMarcher:
         self.frozen_s2 += 0.5 * float(gf @ (pff.real * pff.real + pff.imag * pff.imag))
         keep = ~mask
         k = int(keep.sum())
-        for arr in (self.pos, self.gam, self.from_le, self.born):
+        for arr in (self.pos, self.gam, self.from_le, self.born, self.count):
             arr[:k] = arr[:nv][keep]
         self.nv = k
 
+    def _merge(self) -> None:
+        """Amalgamate old wake neighbours (:func:`merge_allowed`), keeping the impulse."""
+        pos, gam, le, born, cnt = self.pos, self.gam, self.from_le, self.born, self.count
+        last = [-1, -1]                 # the newest kept vortex of each edge so far
+        k = 0
+        for j in range(self.nv):
+            edge = int(le[j])
+            i = last[edge]
+            if i >= 0 and merge_allowed(pos[i].real, pos[j].real, gam[i], gam[j], cnt[i],
+                                        cnt[j], self.merge_distance):
+                g = gam[i] + gam[j]
+                self.frozen_s2 += 0.5 * gam[i] * gam[j] / g * abs(pos[i] - pos[j]) ** 2
+                pos[i] = (gam[i] * pos[i] + gam[j] * pos[j]) / g
+                gam[i], cnt[i], born[i] = g, cnt[i] + cnt[j], born[j]
+                continue
+            pos[k], gam[k], le[k], born[k], cnt[k] = pos[j], gam[j], le[j], born[j], cnt[j]
+            last[edge] = k
+            k += 1
+        self.nv = k
+
     def _grow_capacity(self) -> None:
-        for name in ('pos', 'gam', 'from_le', 'born'):
+        for name in ('pos', 'gam', 'from_le', 'born', 'count'):
             arr = getattr(self, name)
-            setattr(self, name, np.concatenate([arr, np.zeros_like(arr)]))
+            setattr(self, name, np.concatenate([arr, np.ones_like(arr)]))
 
     def _convect(self, t: float) -> None:
         dt = t - self.t
@@ -147,6 +197,8 @@ class VortexMarcher:
             old = np.zeros(self.nv, dtype=bool)
             old[:self.nv - self.max_vortices] = True      # the oldest ones
             self._freeze(old, t)
+        if self.merge_distance:
+            self._merge()
 
     # ------------------------------------------------------------------ step
     def step(self, t: float, h: float, hdot: float, theta: float,
@@ -200,11 +252,13 @@ class VortexMarcher:
             a = a_base + g_tev * a_t + g_lev * a_l
         self.a0 = float(a[0])
         self.pos[nv], self.gam[nv], self.from_le[nv], self.born[nv] = p_tev, g_tev, False, t
+        self.count[nv] = 1.0
         nv += 1
         self._last_tev = p_tev
         self.lev = g_lev != 0.0
         if self.lev:
             self.pos[nv], self.gam[nv], self.from_le[nv], self.born[nv] = p_lev, g_lev, True, t
+            self.count[nv] = 1.0
             nv += 1
             self._last_lev = p_lev
         else:
@@ -271,37 +325,18 @@ _TABLES = (XI, vortex._COS, vortex._SIN, np.cos(vortex._TH), np.sin(vortex._TH),
 """Node positions, Fourier bases, sheet shapes and slope weights of the compiled step."""
 
 
-def _vel_at_py(tx, tz, px, pz, g, n_src, d4, ox, oz):
-    """Blob velocity at points ``(tx, tz)`` of sources ``0..n_src-1`` into ``ox, oz``.
-
-    Vatistas (n = 2) blobs of core ``d4 = δ⁴`` (:func:`~npam_ros.models.vortex.blob_velocity`).
-    """
-    for i in range(tx.size):
-        u = 0.0
-        w = 0.0
-        for j in range(n_src):
-            dx = tx[i] - px[j]
-            dz = tz[i] - pz[j]
-            d2 = dx * dx + dz * dz
-            f = g[j] * 0.5 / math.pi / math.sqrt(d2 * d2 + d4)
-            u += f * dz
-            w -= f * dx
-        ox[i] = u
-        oz[i] = w
-
-
-_vel_at = _vel_at_py
-
-
-def _march_step(st, px, pz, gam, born, vx, vz, hist, t, h, hdot, theta, thetadot,
-                prm, xi, cosm, sinm, cos_th, sin_th, le_shape, te_shape, slope, dth):
+def _march_step(st, px, pz, gam, born, vx, vz, edge, cnt, kf, hist, t, h, hdot, theta,
+                thetadot, prm, xi, cosm, sinm, cos_th, sin_th, le_shape, te_shape, slope, dth):
     """One step of :class:`CompiledMarcher` (the same algorithm as :meth:`VortexMarcher.step`).
 
     ``st``: scalar state [nv, t_prev, frozen_g, frozen_ix, frozen_iz, frozen_s1x,
     frozen_s1z, frozen_s2, has_tev, tev_x, tev_z, has_lev, lev_x, lev_z, n_hist, a0,
-    lev, extra_x, extra_z]; ``hist``: (3, 6) rows (t, ix, iz, s1x, s1z, s2);
+    lev, extra_x, extra_z]; ``edge`` 1 for a leading-edge vortex, ``cnt`` the shed
+    vortices each stands for; ``kf`` (N_THETA, ≥ nv + 2) work space of the node-vortex
+    kernel; ``hist``: (3, 6) rows (t, ix, iz, s1x, s1z, s2);
     ``prm``: [pivot, beta, delta, lesp_crit, lesp_local, kutta, friction, reynolds,
-    suction, thickness, far_wake, max_vortices, core]; returns (fx, fz, m).
+    suction, thickness, far_wake, max_vortices, core, merge_distance (0: none)];
+    returns (fx, fz, m).
     """
     pivot, beta, delta = prm[0], prm[1], prm[2]
     nv = int(st[0])
@@ -329,8 +364,42 @@ def _march_step(st, px, pz, gam, born, vx, vz, hist, t, h, hdot, theta, thetadot
                 pz[k] = pz[j]
                 gam[k] = gam[j]
                 born[k] = born[j]
+                edge[k] = edge[j]
+                cnt[k] = cnt[j]
                 k += 1
         nv = k
+        if prm[13] > 0.0:                    # amalgamation of the old wake (merge_allowed)
+            last0 = -1
+            last1 = -1
+            k = 0
+            for j in range(nv):
+                i = last1 if edge[j] > 0.0 else last0
+                if i >= 0:
+                    xm = min(px[i], px[j]) - 1.0
+                    if (xm > prm[13] and gam[i] * gam[j] > 0.0
+                            and cnt[i] + cnt[j] <= 1.0 + math.floor(xm / prm[13])):
+                        g = gam[i] + gam[j]
+                        dx = px[i] - px[j]
+                        dz = pz[i] - pz[j]
+                        st[7] += 0.5 * gam[i] * gam[j] / g * (dx * dx + dz * dz)
+                        px[i] = (gam[i] * px[i] + gam[j] * px[j]) / g
+                        pz[i] = (gam[i] * pz[i] + gam[j] * pz[j]) / g
+                        gam[i] = g
+                        cnt[i] += cnt[j]
+                        born[i] = born[j]
+                        continue
+                px[k] = px[j]
+                pz[k] = pz[j]
+                gam[k] = gam[j]
+                born[k] = born[j]
+                edge[k] = edge[j]
+                cnt[k] = cnt[j]
+                if edge[j] > 0.0:
+                    last1 = k
+                else:
+                    last0 = k
+                k += 1
+            nv = k
     ep_x, ep_z = math.sin(beta), math.cos(beta)
     s, c = math.sin(theta), math.cos(theta)
     etx, etz = c, -s
@@ -356,13 +425,21 @@ def _march_step(st, px, pz, gam, born, vx, vz, hist, t, h, hdot, theta, thetadot
     else:
         plx, plz = lex + 0.5 * dtn * vlex, lez + 0.5 * dtn * vlez
     # 2. the sheet, the new trailing- and leading-edge vortices
-    ux = np.empty(nn)
-    uz = np.empty(nn)
     d44 = delta ** 4
-    _vel_at(nx, nz, px, pz, gam, nv, d44, ux, uz)
+    n_prev = nv
     proj = np.empty((nn, 3))
     for i in range(nn):
-        proj[i, 0] = ux[i] * enx + uz[i] * enz + w_kin[i]
+        u = 0.0
+        w = 0.0
+        for j in range(nv):
+            dx = nx[i] - px[j]
+            dz = nz[i] - pz[j]
+            d2 = dx * dx + dz * dz
+            f = 0.5 / math.pi / math.sqrt(d2 * d2 + d44)
+            kf[i, j] = f                 # the node-vortex kernel, reused in 4. and 5.
+            u += gam[j] * f * dz
+            w -= gam[j] * f * dx
+        proj[i, 0] = u * enx + w * enz + w_kin[i]
         for col in range(2):
             qx = ptx if col == 0 else plx
             qz = ptz if col == 0 else plz
@@ -402,12 +479,12 @@ def _march_step(st, px, pz, gam, born, vx, vz, hist, t, h, hdot, theta, thetadot
         g_lev = (m00 * r1 - r0 * m10) / det
         a = coef[:, 0] + g_tev * coef[:, 1] + g_lev * coef[:, 2]
     st[15] = a[0]
-    px[nv], pz[nv], gam[nv], born[nv] = ptx, ptz, g_tev, t
+    px[nv], pz[nv], gam[nv], born[nv], edge[nv], cnt[nv] = ptx, ptz, g_tev, t, 0.0, 1.0
     nv += 1
     st[8], st[9], st[10] = 1.0, ptx, ptz
     st[16] = 0.0
     if g_lev != 0.0:
-        px[nv], pz[nv], gam[nv], born[nv] = plx, plz, g_lev, t
+        px[nv], pz[nv], gam[nv], born[nv], edge[nv], cnt[nv] = plx, plz, g_lev, t, 1.0, 1.0
         nv += 1
         st[11], st[12], st[13] = 1.0, plx, plz
         st[16] = 1.0
@@ -456,18 +533,17 @@ def _march_step(st, px, pz, gam, born, vx, vz, hist, t, h, hdot, theta, thetadot
         for k in range(3):
             sk += a[1 + k] * sinm[k, i]
         node_g[i] = dth * (val + sk * sin_th[i])
-    kf = np.empty((nn, nv))
-    kx = np.empty((nn, nv))
-    kz = np.empty((nn, nv))
     for i in range(nn):
-        for j in range(nv):
+        for j in range(n_prev, nv):       # the new vortices' kernel columns
             dx = nx[i] - px[j]
             dz = nz[i] - pz[j]
             d2 = dx * dx + dz * dz
-            f = 0.5 / math.pi / math.sqrt(d2 * d2 + d44)
-            kf[i, j], kx[i, j], kz[i, j] = f, dx, dz
-            vx[j] -= node_g[i] * f * dz
-            vz[j] += node_g[i] * f * dx
+            kf[i, j] = 0.5 / math.pi / math.sqrt(d2 * d2 + d44)
+        ng = node_g[i]
+        for j in range(nv):
+            f = ng * kf[i, j]
+            vx[j] -= f * (nz[i] - pz[j])
+            vz[j] += f * (nx[i] - px[j])
     # 5. the pressure force on the thickness (first order in t/c)
     f_thick = 0.0
     if prm[9] > 0.0:
@@ -477,7 +553,8 @@ def _march_step(st, px, pz, gam, born, vx, vz, hist, t, h, hdot, theta, thetadot
             ucv = 0.0
             for j in range(nv):
                 gf = gam[j] * kf[i, j]
-                dx, dz = kx[i, j], kz[i, j]
+                dx = nx[i] - px[j]
+                dz = nz[i] - pz[j]
                 u0x += gf * dz
                 u0z -= gf * dx
                 ucv += gf * (vx[j] * dz - vz[j] * dx)
@@ -533,6 +610,9 @@ def _march_step(st, px, pz, gam, born, vx, vz, hist, t, h, hdot, theta, thetadot
 
 
 _STEP = []
+FASTMATH = {'contract', 'reassoc', 'arcp', 'afn', 'nsz'}
+"""LLVM's fast-math flags of the compiled step: fused multiply-add, reassociated sums,
+reciprocals; not ``nnan`` / ``ninf`` (the step tests NaN: the first step has no previous)."""
 
 
 def _compiled_step():
@@ -544,8 +624,7 @@ def _compiled_step():
         except ImportError:
             _STEP.append(_march_step)
         else:
-            globals()['_vel_at'] = numba.njit(cache=True)(_vel_at_py)
-            _STEP.append(numba.njit(cache=True)(_march_step))
+            _STEP.append(numba.njit(cache=True, fastmath=FASTMATH)(_march_step))
     return _STEP[0]
 
 
@@ -558,23 +637,25 @@ class CompiledMarcher:
     """
 
     def __init__(self, params: VortexParams, pivot: float = 0.25, beta: float = 0.0,
-                 dt: float = 0.04, max_vortices: Optional[int] = None, capacity: int = 4096):
+                 dt: float = 0.04, max_vortices: Optional[int] = None, capacity: int = 4096,
+                 merge_distance: Optional[float] = None):
         """Start with a plate at rest in a fluid at rest (see :class:`VortexMarcher`)."""
         if params.diffusion:
             raise ValueError(f'diffusion = {params.diffusion!r} is invalid for the compiled '
                              'marcher: allowed 0 (use VortexMarcher)')
         check_range('pivot x_p (fraction of chord)', pivot, 0.0, 1.0)
         check_range('dt (nominal step, c/U inf)', dt, 0.0, None, low_open=True)
-        if max_vortices is not None:
-            check_range('max_vortices', max_vortices, 4, 1e6)
+        _check_bounds(max_vortices, merge_distance)
         self.params = params
         self._prm = np.array([pivot, check_finite('beta [rad]', beta), params.core * dt,
                               params.lesp_crit, 1.0 if params.lesp_local else 0.0,
                               params.kutta, params.friction, params.reynolds, params.suction,
                               params.thickness, params.far_wake,
-                              float(max_vortices or 0), params.core])
+                              float(max_vortices or 0), params.core,
+                              float(merge_distance or 0.0)])
         cap = int(capacity)
-        self._arrays = [np.zeros(cap) for _ in range(6)]   # px, pz, gam, born, vx, vz
+        self._arrays = [np.zeros(cap) for _ in range(8)]   # px pz gam born vx vz edge cnt
+        self._kf = np.empty((N_THETA, cap + 2))
         self._st = np.zeros(19)
         self._st[1] = np.nan
         self._hist = np.zeros((3, 6))
@@ -608,7 +689,6 @@ class CompiledMarcher:
                              '(c/U inf)')
         if st[0] + 2 > self._arrays[0].size:
             self._arrays = [np.concatenate([a, np.zeros_like(a)]) for a in self._arrays]
-        px, pz, gam, born, vx, vz = self._arrays
-        return _compiled_step()(st, px, pz, gam, born, vx, vz, self._hist, float(t), float(h),
-                                float(hdot), float(theta), float(thetadot), self._prm,
-                                *_TABLES)
+            self._kf = np.empty((N_THETA, self._arrays[0].size + 2))
+        return _compiled_step()(st, *self._arrays, self._kf, self._hist, float(t), float(h),
+                                float(hdot), float(theta), float(thetadot), self._prm, *_TABLES)
