@@ -189,3 +189,16 @@ def test_the_marched_path_publishes_the_marched_vortex_model():
                 assert f.force == pytest.approx(want, rel=1e-9, abs=1e-15)
                 checked += 1
     assert checked > 540          # 125 steps per period on average, 4.5 periods
+
+
+def test_the_marched_step_is_compiled_before_the_first_sample_and_before_a_switch():
+    """vortex_path march: the core compiles (or loads) the step when it is built and when a
+    configuration with it is prepared — off the sample path — so no sample waits for numba."""
+    from npam_ros.models import vortex_march
+    vortex_march._WARM.clear()
+    core = EstimatorCore(EstimatorConfig(model='extended'))
+    assert core.march_start_s == 0.0 and not vortex_march._WARM
+    cfg, upd = core.prepare_config(EstimatorConfig(model='vortex', vortex_path='march'))
+    assert len(vortex_march._WARM) == 1 and vortex_march._WARM[0] > 0.0
+    core.adopt_config(cfg, upd)
+    assert EstimatorCore(cfg).march_start_s == 0.0        # once per process

@@ -50,7 +50,7 @@ from npam_ros.estimator.streams import Pairer, PairedSample, StampOutlier, Strea
     StrokeDetector
 from npam_ros.estimator.updates import compute_update, ExtendedSampler, \
     extrapolation_message, identify_and_update, MarchSampler, ModelUpdate, TableState
-from npam_ros.models.vortex_march import CompiledMarcher
+from npam_ros.models.vortex_march import CompiledMarcher, warm_up
 from npam_ros.models.vortex_table import compute_requested, VortexSampler, VortexTable
 
 _NEVER = 2 ** 63 - 1
@@ -78,6 +78,13 @@ def _done(value) -> Future:
 
 def _call_inline(fn: Callable, *args) -> Future:
     return _done(fn(*args))
+
+
+def _ready_to_march(config: EstimatorConfig) -> float:
+    """Compile (or load) the marched vortex path's step if ``config`` uses it; seconds taken."""
+    if config.model == 'vortex' and config.vortex_path == 'march':
+        return warm_up()
+    return 0.0
 
 
 class EstimatorCore:
@@ -141,6 +148,8 @@ class EstimatorCore:
         self._pending: Optional[Tuple[int, Future]] = None
         self._requested_ns = 0
         self._marcher = None          # (key, CompiledMarcher) of vortex_path = march
+        self.march_start_s = _ready_to_march(self.config)
+        """Seconds the marched path's compiled step took to compile or load (0: not used)."""
         self._t_origin: Optional[int] = None   # stamp of t̂ = 0 for time-domain samplers
         self.update = compute_update(self.config, self.config.nominal_kinematics, 'nominal')
         early: List[Event] = []
@@ -176,6 +185,7 @@ class EstimatorCore:
         the nominal ones before any identification.
         """
         config = config.validate()
+        _ready_to_march(config)
         act = self._active
         if act is not None and act.source != 'nominal':
             kin, source = act.kinematics, 'reconfigured'

@@ -52,17 +52,24 @@ CACHE_DIR = Path(os.environ.get('XDG_CACHE_HOME', Path.home() / '.cache')) / 'np
 
 
 def warm_up() -> float:
-    """Compile the step, or load it from the cache, now; the seconds it took.
+    """Compile the step, or load it from the cache, now; the seconds it took (0 if done).
 
     The first compilation takes seconds; afterwards numba loads the cached
-    machine code.  The estimator calls this before it subscribes, so the
-    first wrench is never delayed by it.
+    machine code.  The estimator calls this before it subscribes and before
+    it adopts a configuration with the marched path, so the first wrench is
+    never delayed by it.
     """
+    if _WARM:
+        return 0.0
     t0 = time.perf_counter()
     marcher = CompiledMarcher(VortexParams(thickness=0.12), dt=0.04)
     for i in range(3):
         marcher.step(0.04 * i, 0.0, 0.1, 0.1, 0.0)
-    return time.perf_counter() - t0
+    _WARM.append(time.perf_counter() - t0)
+    return _WARM[0]
+
+
+_WARM: list = []
 
 
 def merge_allowed(x_a: float, x_b: float, g_a: float, g_b: float, n_a: float, n_b: float,

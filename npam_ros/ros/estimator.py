@@ -251,6 +251,10 @@ class EstimatorNode(Node):
         self.core = EstimatorCore(config, self._pool.submit,
                                   table_submit=self._submit_table) if self._pool else \
             EstimatorCore(config)
+        if self.core.march_start_s:
+            self.get_logger().info(f'vortex_path march: compiled step ready in '
+                                   f'{self.core.march_start_s:.1f} s (numba; cached on disk '
+                                   'after the first compilation)')
         # model vortex: the nominal motion's table is ready before anything is subscribed
         table_events = (self.core.wait_for_table(TABLE_STARTUP_TIMEOUT)
                         if config.model == 'vortex' else [])
