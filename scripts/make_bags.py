@@ -28,12 +28,22 @@ deterministic; re-run after reference data land to regenerate::
     .venv/bin/python scripts/make_bags.py            # 0002 1003 2000 1003-k0.8 1003-a20
     .venv/bin/python scripts/make_bags.py --cases 1003 --periods 8
 
-The script also rewrites the generated table in ``bags/README.md``.
+Maneuver bags (``bags/maneuver_<name>.mcap``, :func:`make_maneuver_bag`):
+one per OpenFOAM maneuver reference ``npam_ros/data/reference/maneuvers/
+<name>.csv`` present when the script runs (so rerunning it adds the bags
+of maneuvers that arrived since; ``--maneuvers k-down k-up`` makes only
+those, ``--maneuvers`` with no name none), the states from the motion in
+the reference's metadata (a ramp: it does not repeat) over the whole run
+from t̂ = 0, at the same rate and scale, ``/dns/wrench`` from the OpenFOAM
+forces.
+
+The script also rewrites the generated tables in ``bags/README.md``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 from pathlib import Path
 import sys
@@ -47,8 +57,11 @@ sys.path.insert(0, str(REPO))
 from npam_ros.ros import rosbag as mcap_io  # noqa: E402
 from npam_ros.models.cases import reference_path, thesis_case  # noqa: E402
 from npam_ros.core.units import Scale  # noqa: E402
-from npam_ros.io.force_history import read_force_history, whole_periods  # noqa: E402
+from npam_ros.io.force_history import (motion_from_metadata, read_force_history,  # noqa: E402
+                                       whole_periods)
 from npam_ros.core.kinematics import Kinematics  # noqa: E402
+from npam_ros.core.motion import motion_dict  # noqa: E402
+from npam_ros.core.resources import REFERENCE_DIR  # noqa: E402
 
 DEFAULT_CASES = ('0002', '1003', '2000', '1003-k0.8', '1003-a20')
 """The three grid cases of issue 6's figures and two off-grid runs (k = 0.8; θ0 = 20°)."""
@@ -60,6 +73,10 @@ FRAME_ID = 'wing'
 STATE_QOS = {'history': 'keep_last', 'depth': 1000, 'reliability': 'reliable',
              'durability': 'volatile'}
 BEGIN, END = '<!-- BEGIN GENERATED (scripts/make_bags.py) -->', '<!-- END GENERATED -->'
+BEGIN_MANEUVERS = '<!-- BEGIN GENERATED MANEUVERS (scripts/make_bags.py) -->'
+END_MANEUVERS = '<!-- END GENERATED MANEUVERS -->'
+MANEUVER_DIR = REFERENCE_DIR / 'maneuvers'
+"""Where the OpenFOAM maneuver references are (one bag each, ``maneuver_<name>.mcap``)."""
 
 
 def _typestore():
@@ -107,6 +124,30 @@ def _display_path(path: Path) -> str:
         return str(path)
 
 
+def _write_bag(path: Path, stamps, states, wrench, provenance: Dict[str, str]) -> None:
+    """One bag: the two state topics at ``stamps`` [ns] and, when given, ``/dns/wrench``.
+
+    ``states = (h [m], ḣ [m/s], θ [rad], θ̇ [rad/s])`` per stamp; ``wrench =
+    (force.x [N], force.z [N], covered)`` in the wing frame, written at the
+    stamps where ``covered``.
+    """
+    h, hdot, theta, thetadot = states
+    ser = _Serializer()
+    with mcap_io.BagWriter(path, overwrite=True, compression='zstd') as bag:
+        bag.add_topic('/plunge_state', 'sensor_msgs/msg/JointState', [STATE_QOS])
+        bag.add_topic('/pitch_state', 'sensor_msgs/msg/JointState', [STATE_QOS])
+        if wrench is not None:
+            bag.add_topic('/dns/wrench', 'geometry_msgs/msg/WrenchStamped', [STATE_QOS])
+            fx_n, fz_n, covered = wrench
+        bag.add_metadata('npam_provenance', provenance)
+        for i in range(len(stamps)):
+            s = int(stamps[i])
+            bag.write('/plunge_state', ser.joint_state(s, 'plunge', h[i], hdot[i]), s)
+            bag.write('/pitch_state', ser.joint_state(s, 'pitch', theta[i], thetadot[i]), s)
+            if wrench is not None and covered[i]:
+                bag.write('/dns/wrench', ser.wrench(s, fx_n[i], fz_n[i]), s)
+
+
 def make_bag(case: str, out_dir: Path, periods: int = 6,
              reference: Optional[Path] = None) -> Dict[str, object]:
     """Write ``out_dir/case_<case>.mcap``; return a summary for the README table."""
@@ -141,39 +182,116 @@ def make_bag(case: str, out_dir: Path, periods: int = 6,
         fz_n = SCALE.force_n(np.interp(t_hat, history.t_hat, history.fz_hat))
 
     path = out_dir / f'case_{case}.mcap'
-    ser = _Serializer()
-    with mcap_io.BagWriter(path, overwrite=True, compression='zstd') as bag:
-        bag.add_topic('/plunge_state', 'sensor_msgs/msg/JointState', [STATE_QOS])
-        bag.add_topic('/pitch_state', 'sensor_msgs/msg/JointState', [STATE_QOS])
-        if history is not None:
-            bag.add_topic('/dns/wrench', 'geometry_msgs/msg/WrenchStamped', [STATE_QOS])
-        provenance = {
-            'generator': 'scripts/make_bags.py', 'case': case,
-            'chord_m': repr(SCALE.chord), 'span_m': repr(SCALE.span),
-            'rho_kg_m3': repr(SCALE.rho),
-            'u_inf_m_s': repr(SCALE.u_inf), 'nu_m2_s': repr(NU_AIR),
-            'reynolds': f'{SCALE.reynolds(NU_AIR):.6g}', 'k': repr(kin.k),
-            'h0_over_c': repr(kin.h0),
-            'theta_m_deg': f'{math.degrees(kin.theta_m):.6g}',
-            'theta0_deg': f'{math.degrees(kin.theta0):.6g}',
-            'phi_deg': f'{math.degrees(kin.phi):.6g}', 'frequency_hz': f'{1.0 / period_s:.9g}',
-            'rate_hz': str(RATE_HZ), 'periods': str(periods), 'wrench_frame': FRAME_ID,
-            'reference': (_display_path(reference) if reference is not None
-                          else 'none (kinematics only)'),
-            'reference_source': (history.metadata.get('source', '') if history is not None
-                                 else ''),
-        }
-        bag.add_metadata('npam_provenance', provenance)
-        for i in range(n):
-            s = int(stamps[i])
-            bag.write('/plunge_state', ser.joint_state(s, 'plunge', h[i], hdot[i]), s)
-            bag.write('/pitch_state', ser.joint_state(s, 'pitch', theta[i], thetadot[i]), s)
-            if history is not None and covered[i]:
-                bag.write('/dns/wrench', ser.wrench(s, fx_n[i], fz_n[i]), s)
+    provenance = {
+        'generator': 'scripts/make_bags.py', 'case': case,
+        'chord_m': repr(SCALE.chord), 'span_m': repr(SCALE.span),
+        'rho_kg_m3': repr(SCALE.rho),
+        'u_inf_m_s': repr(SCALE.u_inf), 'nu_m2_s': repr(NU_AIR),
+        'reynolds': f'{SCALE.reynolds(NU_AIR):.6g}', 'k': repr(kin.k),
+        'h0_over_c': repr(kin.h0),
+        'theta_m_deg': f'{math.degrees(kin.theta_m):.6g}',
+        'theta0_deg': f'{math.degrees(kin.theta0):.6g}',
+        'phi_deg': f'{math.degrees(kin.phi):.6g}', 'frequency_hz': f'{1.0 / period_s:.9g}',
+        'rate_hz': str(RATE_HZ), 'periods': str(periods), 'wrench_frame': FRAME_ID,
+        'reference': (_display_path(reference) if reference is not None
+                      else 'none (kinematics only)'),
+        'reference_source': (history.metadata.get('source', '') if history is not None
+                             else ''),
+    }
+    _write_bag(path, stamps, (h, hdot, theta, thetadot),
+               (fx_n, fz_n, covered) if history is not None else None, provenance)
     return {'case': case, 'file': path.name, 'size': path.stat().st_size, 'samples': n,
             'wrench': int(covered.sum()), 'periods': periods, 'freq': 1.0 / period_s,
             'kin': kin, 'reference': provenance['reference'],
             'source': provenance['reference_source']}
+
+
+def maneuver_references(names: Optional[List[str]] = None) -> List[Path]:
+    """The maneuver references to make bags of: ``names``, or every one present.
+
+    Every ``npam_ros/data/reference/maneuvers/<name>.csv`` (the OpenFOAM
+    maneuvers, written by ``npam study cfd`` as their runs finish), so a rerun
+    adds the bags of maneuvers that arrived since.  ValueError (one line) for
+    a named maneuver without its reference.
+    """
+    present = {p.stem: p for p in sorted(MANEUVER_DIR.glob('*.csv'))}
+    if names is None:
+        return list(present.values())
+    missing = [n for n in names if n not in present]
+    if missing:
+        raise ValueError(f'--maneuvers {missing[0]} is invalid: allowed one of '
+                         f'{", ".join(present) or "(none present)"} (references in '
+                         f'{_display_path(MANEUVER_DIR)})')
+    return [present[n] for n in names]
+
+
+def make_maneuver_bag(reference: Path, out_dir: Path) -> Dict[str, object]:
+    """Write ``out_dir/maneuver_<name>.mcap`` from a maneuver reference; return a summary.
+
+    The states are the reference metadata's motion (``motion``, a ramp of
+    npam_ros.core.motion) at :data:`RATE_HZ` from t̂ = 0 (stamp
+    :data:`EPOCH_NS`) to the reference's last sample: ``h = c ĥ(t̂)``,
+    ``ḣ = U∞ dĥ/dt̂``, ``θ``, ``θ̇ = (U∞/c) dθ/dt̂`` at ``t̂ = t U∞/c``.
+    ``/dns/wrench`` is the OpenFOAM force ``F = F̂ ρ U∞² c b`` (wing frame:
+    ``force.x = −F̂x ρ U∞² c b``) linearly interpolated to the stamps the
+    reference covers.  The provenance records the motion (JSON of
+    ``motion_dict``) and ``time_origin_ns``, the stamp of t̂ = 0 (a maneuver
+    has no phase to align by), and no harmonic kinematics keys.
+    """
+    history = read_force_history(reference)
+    motion = motion_from_metadata(history.metadata, str(reference))
+    if motion is None or isinstance(motion, Kinematics):
+        raise ValueError(f'{_display_path(reference)}: metadata motion is invalid: allowed a '
+                         'maneuver (a ramp of npam_ros.core.motion)')
+    name = Path(reference).stem
+    end_s = float(history.t_hat[-1]) * SCALE.time_unit
+    n = int(math.floor(end_s * RATE_HZ + 1e-9)) + 1
+    stamps = EPOCH_NS + np.arange(n, dtype=np.int64) * (10**9 // RATE_HZ)
+    t_hat = (stamps - EPOCH_NS).astype(float) * 1e-9 / SCALE.time_unit
+    states = (SCALE.chord * motion.plunge(t_hat), SCALE.u_inf * motion.plunge_rate(t_hat),
+              motion.pitch(t_hat), motion.pitch_rate(t_hat) / SCALE.time_unit)
+    covered = (t_hat >= history.t_hat[0]) & (t_hat <= history.t_hat[-1])
+    fx_n = -SCALE.force_n(np.interp(t_hat, history.t_hat, history.fx_hat))  # wing x = -x
+    fz_n = SCALE.force_n(np.interp(t_hat, history.t_hat, history.fz_hat))
+    path = out_dir / f'maneuver_{name}.mcap'
+    provenance = {
+        'generator': 'scripts/make_bags.py', 'case': name,
+        'maneuver': history.metadata.get('maneuver', ''),
+        'motion': json.dumps(motion_dict(motion), sort_keys=True),
+        'time_origin_ns': str(EPOCH_NS),
+        'chord_m': repr(SCALE.chord), 'span_m': repr(SCALE.span),
+        'rho_kg_m3': repr(SCALE.rho), 'u_inf_m_s': repr(SCALE.u_inf),
+        'nu_m2_s': repr(NU_AIR), 'reynolds': f'{SCALE.reynolds(NU_AIR):.6g}',
+        'period_hat': repr(motion.period), 'duration_s': f'{(n - 1) / RATE_HZ:.3f}',
+        'rate_hz': str(RATE_HZ), 'wrench_frame': FRAME_ID,
+        'reference': _display_path(reference),
+        'reference_source': history.metadata.get('source', ''),
+    }
+    _write_bag(path, stamps, states, (fx_n, fz_n, covered), provenance)
+    return {'case': name, 'file': path.name, 'size': path.stat().st_size, 'samples': n,
+            'wrench': int(covered.sum()), 'motion': motion,
+            'maneuver': provenance['maneuver'], 'duration': (n - 1) / RATE_HZ,
+            'reference': provenance['reference'], 'source': provenance['reference_source']}
+
+
+def _maneuver_table(rows: List[Dict[str, object]]) -> str:
+    lines = [BEGIN_MANEUVERS, '',
+             '| bag | maneuver | start → end (k, h0/c, θm [°], θ0 [°], φ [°]) | change '
+             't U∞/c | duration [s] | samples per state topic | `dns/wrench` | size | '
+             'reference |',
+             '|---|---|---|---|---|---|---|---|---|']
+    for r in rows:
+        m = r['motion']
+
+        def setting(st):
+            return (f'{st.k:g}, {st.h0:g}, {math.degrees(st.theta_m):g}, '
+                    f'{math.degrees(st.theta0):g}, {math.degrees(st.phi):g}')
+        ref = r['reference'] + (f' ({r["source"]})' if r['source'] else '')
+        lines.append(f'| `{r["file"]}` | {r["maneuver"]} | {setting(m.start)} → '
+                     f'{setting(m.end)} | {m.t_a:.3f}–{m.t_b:.3f} | {r["duration"]:.3f} | '
+                     f'{r["samples"]} | {r["wrench"]} | {r["size"] / 1024:.0f} KiB | {ref} |')
+    lines += ['', END_MANEUVERS]
+    return '\n'.join(lines)
 
 
 def _table(rows: List[Dict[str, object]]) -> str:
@@ -193,16 +311,23 @@ def _table(rows: List[Dict[str, object]]) -> str:
     return '\n'.join(lines)
 
 
-def update_readme(readme: Path, rows: List[Dict[str, object]]) -> None:
-    """Replace the generated table between the markers of ``readme`` (append if absent)."""
+def update_readme(readme: Path, rows: List[Dict[str, object]],
+                  maneuver_rows: Optional[List[Dict[str, object]]] = None) -> None:
+    """Replace the generated tables between their markers of ``readme`` (append if absent).
+
+    The maneuvers' table is rewritten only when ``maneuver_rows`` is given.
+    """
     text = readme.read_text(encoding='utf-8') if readme.is_file() else ''
-    table = _table(rows)
-    if BEGIN in text and END in text:
-        head, rest = text.split(BEGIN, 1)
-        tail = rest.split(END, 1)[1]
-        text = head + table + tail
-    else:
-        text = text.rstrip('\n') + '\n\n' + table + '\n'
+    pairs = [(BEGIN, END, _table(rows))]
+    if maneuver_rows is not None:
+        pairs.append((BEGIN_MANEUVERS, END_MANEUVERS, _maneuver_table(maneuver_rows)))
+    for begin, end, table in pairs:
+        if begin in text and end in text:
+            head, rest = text.split(begin, 1)
+            tail = rest.split(end, 1)[1]
+            text = head + table + tail
+        else:
+            text = text.rstrip('\n') + '\n\n' + table + '\n'
     readme.write_text(text, encoding='utf-8')
 
 
@@ -212,6 +337,9 @@ def main(argv: Optional[List[str]] = None) -> int:
     parser.add_argument('--cases', nargs='+', default=list(DEFAULT_CASES))
     parser.add_argument('--periods', type=int, default=6, help='whole periods (>= 5)')
     parser.add_argument('--out', type=Path, default=REPO / 'bags')
+    parser.add_argument('--maneuvers', nargs='*', default=None, metavar='NAME',
+                        help='maneuver bags to make (default: one per reference in '
+                             'npam_ros/data/reference/maneuvers; none when given no name)')
     parser.add_argument('--no-readme', action='store_true', help='do not touch README.md')
     opts = parser.parse_args(argv)
     if opts.periods < 5:
@@ -228,8 +356,20 @@ def main(argv: Optional[List[str]] = None) -> int:
         rows.append(row)
         print(f'{opts.out / row["file"]}: {row["samples"]} samples x 2 state topics, '
               f'dns/wrench {row["wrench"] or "absent"}, {row["size"]} bytes')
+    maneuver_rows = []
+    try:
+        references = maneuver_references(opts.maneuvers)
+        for ref in references:
+            row = make_maneuver_bag(ref, opts.out)
+            maneuver_rows.append(row)
+            print(f'{opts.out / row["file"]}: {row["samples"]} samples x 2 state topics, '
+                  f'dns/wrench {row["wrench"]}, {row["size"]} bytes ({row["maneuver"]})')
+    except ValueError as exc:
+        print(f'make_bags: {exc}', file=sys.stderr)
+        return 1
     if not opts.no_readme:
-        update_readme(opts.out / 'README.md', rows)
+        update_readme(opts.out / 'README.md', rows,
+                      maneuver_rows if opts.maneuvers != [] else None)
     return 0
 
 

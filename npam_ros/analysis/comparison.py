@@ -17,6 +17,19 @@ Every ``npam`` command that prints ε_avg, ε_max and σ (``predict
    there (:func:`npam_ros.analysis.statistics.compare_coefficients`), with
    the two strokes of the period each on its own.
 
+That is right for a periodic motion only.  A reference whose motion does
+not repeat (a maneuver: its metadata ``motion`` is a ramp of
+:mod:`npam_ros.core.motion`, not a harmonic motion) is compared **in the
+time domain** instead (:func:`compare_in_time`): the model is interpolated
+linearly onto the reference's own samples after the first period of the
+motion (:data:`SETTLE_PERIODS`; the estimator's warm-up on its nominal
+kinematics), ε = |model − reference| of Ct and Cz is summarised over those
+samples, and over each stroke (strokes end at the plunge reversals, thesis
+§2.1, each labelled before, during or after the change).
+:func:`compare_histories` picks the method from the motion, and
+:func:`time_method_text` says it beside the figures as :func:`method_text`
+does for the folded one.
+
 A prediction over one period at 2000 samples is its own one-period
 series, so ``predict --reference``, ``compare`` and ``compare --model
 predicted.csv`` give the same figures; a replayed recording and the
@@ -32,17 +45,25 @@ at its own sampling (docs/dns_report.md).
 from __future__ import annotations
 
 from dataclasses import replace
+import math
 import re
-from typing import Tuple
+from typing import Dict, List, Optional, Tuple, Union
 
 import numpy as np
 
-from npam_ros.analysis.statistics import compare_coefficients, CoefficientComparison
+from npam_ros.analysis.statistics import (compare_coefficients, CoefficientComparison,
+                                          error_stats, StrokeStats)
 from npam_ros.core.conventions import fx_from_thrust, fz_from_vertical
 from npam_ros.core.kinematics import Kinematics
-from npam_ros.io.force_history import ForceHistory, phase_average, whole_periods
+from npam_ros.core.motion import Motion
+from npam_ros.io.force_history import (ForceHistory, motion_from_metadata, phase_average,
+                                       whole_periods)
 from npam_ros.models.npam import DEFAULT_SAMPLES
 
+SETTLE_PERIODS = 1.0
+"""Periods of a maneuver's motion (its start setting's T̂) left out of a time-domain comparison."""
+MIN_STROKE_SAMPLES = 4
+"""Fewest compared samples of a stroke that gets its own statistics (time domain)."""
 REFERENCE_PERIODS = 5
 """Most whole periods averaged into one (the thesis's five, section 3.2.1)."""
 PHASE_POINTS = DEFAULT_SAMPLES
@@ -124,3 +145,140 @@ def reference_label(hist: ForceHistory, where: str, extra: str = '') -> str:
     how = (f'{n} periods phase-averaged' if n > 1 else 'one period' if n == 1
            else 'as given')
     return f'{reference_kind(hist, extra)} ({where}; {how})'
+
+
+# ---------------------------------------------------------------------------
+# Motions that do not repeat: the time-domain comparison
+
+
+def reference_motion(ref: ForceHistory, source: str = 'reference') -> Optional[Motion]:
+    """The motion of a reference: its metadata ``motion`` (a ramp), else its kinematics.
+
+    None when neither is known.  ValueError (one line, naming ``source``) on a
+    malformed ``motion``.
+    """
+    motion = motion_from_metadata(ref.metadata, source)
+    return motion if motion is not None else ref.kinematics
+
+
+def is_periodic(motion) -> bool:
+    """True for a harmonic motion (:class:`Kinematics`, phase folding applies)."""
+    return isinstance(motion, Kinematics)
+
+
+def change_window(motion_or_reference: Union[Motion, ForceHistory]) -> Tuple[float, float]:
+    """``(t̂_a, t̂_b)`` [c/U∞] of a maneuver's change (a ramp's), ``(0, 0)`` if none.
+
+    Takes the motion, or a reference whose metadata describes it.
+    """
+    motion = motion_or_reference
+    if isinstance(motion, ForceHistory):
+        motion = reference_motion(motion)
+    return float(getattr(motion, 't_a', 0.0)), float(getattr(motion, 't_b', 0.0))
+
+
+def on_reference_times(model: ForceHistory, reference: ForceHistory,
+                       t_from: float = 0.0) -> Tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                     np.ndarray, np.ndarray]:
+    """``(t̂, Ct_model, Cz_model, Ct_ref, Cz_ref)`` on the reference's samples after ``t_from``.
+
+    Times t̂ = t U∞/c from the motion's origin; ``Ct = −2 F̂x``, ``Cz = 2 F̂z``
+    (eqs. 2.46–2.47).  The model is interpolated linearly onto the
+    reference's times inside its own span (sample by sample in time, no
+    folding).
+    """
+    t = reference.t_hat
+    keep = (t >= t_from) & (t >= model.t_hat[0]) & (t <= model.t_hat[-1])
+    t = t[keep]
+    ct = np.interp(t, model.t_hat, model.ct)
+    cz = np.interp(t, model.t_hat, model.cz)
+    return t, ct, cz, reference.ct[keep], reference.cz[keep]
+
+
+StrokeError = StrokeStats
+"""A stroke of a time-domain comparison (:class:`StrokeStats` with its ``phase``)."""
+
+
+def stroke_errors(t, ct, cz, ct_ref, cz_ref, hdot_ref,
+                  change: Tuple[float, float]) -> List[StrokeStats]:
+    """Per-stroke ε of sample-by-sample series; strokes end where ``hdot_ref`` changes sign.
+
+    ``hdot_ref`` is dĥ/dt̂ [U∞] of the motion at ``t`` (a stroke is a run of
+    one sign of it, thesis §2.1; samples where it is zero join the stroke
+    they are in).  ``change = (t̂_a, t̂_b)``: a stroke overlapping it is
+    ``during``, one before ``before``, one after ``after``.  Strokes of fewer
+    than :data:`MIN_STROKE_SAMPLES` samples (the window's cut ends) are left
+    out.
+    """
+    sign = np.sign(hdot_ref)
+    ends = np.flatnonzero(sign[1:] * sign[:-1] < 0) + 1
+    edges = [0] + list(ends) + [int(np.size(t))]
+    out = []
+    for i, (a, b) in enumerate(zip(edges, edges[1:])):
+        if b - a < MIN_STROKE_SAMPLES:
+            continue
+        t0, t1 = float(t[a]), float(t[b - 1])
+        phase = 'before' if t1 < change[0] else 'after' if t0 > change[1] else 'during'
+        up = float(np.sum(sign[a:b])) >= 0.0
+        out.append(StrokeStats(i, 'up' if up else 'down', t0, t1,
+                               error_stats(ct[a:b], ct_ref[a:b]),
+                               error_stats(cz[a:b], cz_ref[a:b]), phase))
+    return out
+
+
+def _ratio(num: float, den: float) -> float:
+    """``num / den``, NaN when either is NaN or ``den`` is 0 (no strokes, or exact)."""
+    return num / den if den > 0 and math.isfinite(num) else float('nan')
+
+
+def during_over_after(strokes: List[StrokeStats]) -> Dict[str, float]:
+    """Mean ε_avg of the strokes during the change over that of those after it, Ct and Cz.
+
+    NaN where a side has no strokes or the strokes after are exact.
+    """
+    def mean(phase, what):
+        vals = [getattr(s, what).eps_avg for s in strokes if s.phase == phase]
+        return float(np.mean(vals)) if vals else float('nan')
+    return {w: _ratio(mean('during', w), mean('after', w)) for w in ('ct', 'cz')}
+
+
+def time_method_text(t_from: float, samples: int) -> str:
+    """The time-domain method in one line: from when [c/U∞] and over how many samples."""
+    return (f'time domain, sample by sample after the first period (t U_inf/c >= '
+            f'{t_from:.4g}; {samples} reference samples, not phase-folded: the motion does not '
+            'repeat)')
+
+
+def compare_in_time(model: ForceHistory, ref: ForceHistory, motion: Motion,
+                    settle_periods: float = SETTLE_PERIODS) -> CoefficientComparison:
+    """ε_avg, ε_max, σ of ``model`` against ``ref`` sample by sample after the first period.
+
+    The reference's samples from ``t̂ = settle_periods · T̂`` (T̂ the motion's
+    reference period, its start setting's) that the model spans are
+    compared (:func:`on_reference_times`); the strokes (:func:`stroke_errors`)
+    follow the motion's plunge reversals and its change window.  ValueError
+    (one line) when the model does not reach past the settle time.
+    """
+    t_from = float(settle_periods) * float(motion.period)
+    t, ct, cz, ctr, czr = on_reference_times(model, ref, t_from)
+    if t.size < 2:
+        raise ValueError(f'model t_hat spans [{model.t_hat[0]:.6g}, {model.t_hat[-1]:.6g}] is '
+                         f'invalid: allowed to overlap the reference after its first period '
+                         f'(t_hat >= {t_from:.6g}, up to {ref.t_hat[-1]:.6g})')
+    strokes = stroke_errors(t, ct, cz, ctr, czr, motion.plunge_rate(t), change_window(motion))
+    return CoefficientComparison(t_hat=t, ct_model=ct, ct_ref=ctr, cz_model=cz, cz_ref=czr,
+                                 ct=error_stats(ct, ctr), cz=error_stats(cz, czr),
+                                 strokes=strokes, method=time_method_text(t_from, t.size))
+
+
+def compare_histories(model: ForceHistory, ref: ForceHistory,
+                      motion: Union[Motion, Kinematics]) -> CoefficientComparison:
+    """The one comparison: folded onto one period for a harmonic motion, else in time.
+
+    :func:`compare_periods` when ``motion`` is a :class:`Kinematics`,
+    :func:`compare_in_time` (after :data:`SETTLE_PERIODS`) otherwise; the
+    result's ``method`` says which.
+    """
+    if is_periodic(motion):
+        return compare_periods(model, ref, motion)
+    return compare_in_time(model, ref, motion)

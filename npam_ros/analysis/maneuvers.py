@@ -9,9 +9,12 @@ on the reference's times.  Two views:
   (:func:`npam_ros.estimator.core.run_offline`, its exact offline twin) for
   state samples of the maneuver at 1 kHz at the bundled bags' scale, in the
   model's nondimensional frame;
-* :func:`stroke_errors` — ε_avg of Ct and Cz per stroke (a stroke ends at a
-  plunge reversal, thesis §2.1), each stroke labelled before, during or
-  after the change, so a figure shows how the error moves through it.
+* :func:`score_maneuver` — the time-domain comparison of every ``npam``
+  figure (:func:`npam_ros.analysis.comparison.compare_in_time`, with
+  :func:`~npam_ros.analysis.comparison.stroke_errors`: ε_avg of Ct and Cz
+  per stroke, a stroke ending at a plunge reversal, thesis §2.1, each
+  labelled before, during or after the change), so a figure
+  (:func:`plot_stroke_errors`) shows how the error moves through it.
 
 Statistics are the thesis's (:func:`npam_ros.analysis.statistics.error_stats`)
 on ``Ct = −2 F̂x`` and ``Cz = 2 F̂z``.
@@ -19,20 +22,27 @@ on ``Ct = −2 F̂x`` and ``Cz = 2 F̂z``.
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Dict, Optional, Sequence, Tuple
 
 import numpy as np
 
+from npam_ros.analysis.comparison import (change_window, compare_in_time, during_over_after,
+                                          on_reference_times, SETTLE_PERIODS, StrokeError,
+                                          stroke_errors)
 from npam_ros.analysis.plotting import plt
-from npam_ros.analysis.statistics import error_stats, ErrorStats
+from npam_ros.analysis.statistics import ErrorStats
 from npam_ros.core.conventions import thrust_coefficient, vertical_coefficient
 from npam_ros.core.units import Scale
 from npam_ros.estimator.core import run_offline
 from npam_ros.estimator.parameters import EstimatorConfig
 from npam_ros.io.force_history import ForceHistory, motion_from_metadata, read_force_history
+
+__all__ = ['change_window', 'on_reference_times', 'StrokeError', 'stroke_errors',
+           'ErrorStats', 'state_samples', 'onboard_history', 'score_maneuver',
+           'plot_stroke_errors', 'plot_in_time', 'thrust_vertical', 'MODELS',
+           'compare_onboard', 'write_report', 'SAMPLE_RATE']
+"""Public names; the comparison's are re-exported from :mod:`npam_ros.analysis.comparison`."""
 
 SAMPLE_RATE = 1000.0
 """State samples per second fed to the estimator [Hz]."""
@@ -74,86 +84,20 @@ def onboard_history(reference: ForceHistory, config: EstimatorConfig) -> ForceHi
                         metadata={'source': f'estimator ({config.model})'})
 
 
-def on_reference_times(model: ForceHistory, reference: ForceHistory,
-                       t_from: float = 0.0) -> Tuple[np.ndarray, np.ndarray, np.ndarray,
-                                                     np.ndarray, np.ndarray]:
-    """``(t̂, Ct_model, Cz_model, Ct_ref, Cz_ref)`` on the reference's samples after ``t_from``.
-
-    The model is interpolated linearly onto the reference's times inside its
-    own span (the comparison is sample by sample in time).
-    """
-    t = reference.t_hat
-    keep = (t >= t_from) & (t >= model.t_hat[0]) & (t <= model.t_hat[-1])
-    t = t[keep]
-    ct = np.interp(t, model.t_hat, model.ct)
-    cz = np.interp(t, model.t_hat, model.cz)
-    return t, ct, cz, reference.ct[keep], reference.cz[keep]
-
-
-@dataclass(frozen=True)
-class StrokeError:
-    """ε of Ct and Cz over one stroke ``[t_start, t_end]`` [c/U∞] and where it lies."""
-
-    index: int
-    t_start: float
-    t_end: float
-    phase: str
-    ct: ErrorStats
-    cz: ErrorStats
-
-
-def stroke_errors(t, ct, cz, ct_ref, cz_ref, hdot_ref,
-                  change: Tuple[float, float]) -> List[StrokeError]:
-    """Per-stroke ε of sample-by-sample series; strokes end where ``hdot_ref`` changes sign.
-
-    ``change = (t̂_a, t̂_b)``: a stroke overlapping it is ``during``, one before
-    ``before``, one after ``after``.
-    """
-    sign = np.sign(hdot_ref)
-    ends = np.flatnonzero(sign[1:] * sign[:-1] < 0) + 1
-    edges = [0] + list(ends) + [t.size]
-    out = []
-    for i, (a, b) in enumerate(zip(edges, edges[1:])):
-        if b - a < 4:
-            continue
-        t0, t1 = float(t[a]), float(t[b - 1])
-        phase = 'before' if t1 < change[0] else 'after' if t0 > change[1] else 'during'
-        out.append(StrokeError(i, t0, t1, phase, error_stats(ct[a:b], ct_ref[a:b]),
-                               error_stats(cz[a:b], cz_ref[a:b])))
-    return out
-
-
-def change_window(reference: ForceHistory) -> Tuple[float, float]:
-    """``(t̂_a, t̂_b)`` of the maneuver's change (the ramp's), from its metadata."""
-    motion = motion_from_metadata(reference.metadata, 'reference')
-    return float(getattr(motion, 't_a', 0.0)), float(getattr(motion, 't_b', 0.0))
-
-
-def _ratio(num: float, den: float) -> float:
-    """``num / den``, NaN when either is NaN or ``den`` is 0 (no strokes, or exact)."""
-    return num / den if den > 0 and math.isfinite(num) else float('nan')
-
-
 def score_maneuver(model: ForceHistory, reference: ForceHistory,
-                   settle_periods: float = 1.0) -> Dict[str, object]:
+                   settle_periods: float = SETTLE_PERIODS) -> Dict[str, object]:
     """ε over the run after ``settle_periods`` reference periods, and per stroke.
 
-    Returns ``ct``, ``cz`` (:class:`ErrorStats`), ``strokes``
-    (:class:`StrokeError` list) and ``during_over_after`` — the mean Ct and Cz
-    ε_avg of the strokes during the change over those after it.
+    The time-domain comparison of every ``npam`` figure
+    (:func:`npam_ros.analysis.comparison.compare_in_time`).  Returns ``ct``,
+    ``cz`` (:class:`ErrorStats`), ``strokes`` (:class:`StrokeError` list),
+    ``during_over_after`` — the mean Ct and Cz ε_avg of the strokes during
+    the change over those after it — and ``comparison`` (the whole result).
     """
     motion = motion_from_metadata(reference.metadata, 'reference')
-    t, ct, cz, ctr, czr = on_reference_times(model, reference,
-                                             settle_periods * motion.period)
-    strokes = stroke_errors(t, ct, cz, ctr, czr, motion.plunge_rate(t),
-                            change_window(reference))
-
-    def mean(phase, what):
-        vals = [getattr(s, what).eps_avg for s in strokes if s.phase == phase]
-        return float(np.mean(vals)) if vals else float('nan')
-    ratio = {w: _ratio(mean('during', w), mean('after', w)) for w in ('ct', 'cz')}
-    return {'ct': error_stats(ct, ctr), 'cz': error_stats(cz, czr), 'strokes': strokes,
-            'during_over_after': ratio}
+    comp = compare_in_time(model, reference, motion, settle_periods)
+    return {'ct': comp.ct, 'cz': comp.cz, 'strokes': comp.strokes,
+            'during_over_after': during_over_after(comp.strokes), 'comparison': comp}
 
 
 def plot_stroke_errors(results: Dict[str, Dict[str, object]], title: str,
@@ -169,6 +113,35 @@ def plot_stroke_errors(results: Dict[str, Dict[str, object]], title: str,
     for ax, what in zip(axes, ('Ct', 'Cz')):
         ax.axvspan(change[0], change[1], color='0.9', label='change' if what == 'Ct' else None)
         ax.set_ylabel(f'ε_avg {what} per stroke')
+        ax.grid(alpha=0.3)
+    axes[1].set_xlabel('t U∞ / c')
+    axes[0].set_title(title)
+    fig.legend(loc='lower center', ncol=2, fontsize=7, frameon=False)
+    fig.tight_layout(rect=(0, 0.12, 1, 1))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return str(path)
+
+
+def plot_in_time(series: Dict[str, Tuple[np.ndarray, np.ndarray, np.ndarray]], title: str,
+                 change: Tuple[float, float], path, reference_label: Optional[str] = None) -> str:
+    """Ct and Cz over the run against t U∞/c, one line per series; the change shaded.
+
+    ``series`` maps a label to ``(t̂, Ct, Cz)`` (``Ct = −2 F̂x``, ``Cz = 2 F̂z``,
+    eqs. 2.46–2.47); the one named ``reference_label`` is drawn thick and
+    black.  Returns the path.
+    """
+    fig, axes = plt.subplots(2, 1, figsize=(9.0, 6.4), sharex=True)
+    for label, (t, ct, cz) in series.items():
+        style = dict(color='k', lw=1.8, zorder=3) if label == reference_label else \
+            dict(lw=1.1, zorder=4)
+        axes[0].plot(t, ct, label=label, **style)
+        axes[1].plot(t, cz, **style)
+    for ax, what in zip(axes, ('Ct', 'Cz')):
+        if change[1] > change[0]:
+            ax.axvspan(change[0], change[1], color='0.9',
+                       label='change' if what == 'Ct' else None)
+        ax.set_ylabel(what)
         ax.grid(alpha=0.3)
     axes[1].set_xlabel('t U∞ / c')
     axes[0].set_title(title)

@@ -4,7 +4,10 @@ The recording's ``wrench`` (:func:`npam_ros.io.bag_forces.model_from_bag`) is
 compared with the reference — the source bag's ``dns/wrench``, a
 ``--reference`` force history or bag, else the bundled reference of the
 bag's case — one phase-averaged period of each, as every ``npam`` command
-compares (:mod:`npam_ros.analysis.comparison`).
+compares (:mod:`npam_ros.analysis.comparison`); a maneuver (a reference or
+bag whose motion does not repeat) sample by sample in time after its first
+period instead (:func:`compare_recording_in_time`), with a figure of Ct and
+Cz over the run and one of ε_avg per stroke through the change.
 """
 
 from __future__ import annotations
@@ -14,15 +17,16 @@ import math
 from pathlib import Path
 from typing import Dict, List, Optional
 
-from npam_ros.analysis.comparison import averaged_periods, compare_periods, one_period, \
-    reference_label
+from npam_ros.analysis.comparison import averaged_periods, change_window, compare_in_time, \
+    compare_periods, during_over_after, is_periodic, one_period, reference_kind, \
+    reference_label, reference_motion, SETTLE_PERIODS
 from npam_ros.analysis.plotting import plot_ct_cz
 from npam_ros.analysis.statistics import CoefficientComparison
 from npam_ros.core.kinematics import Kinematics
 from npam_ros.io.bag import BagReader
 from npam_ros.io.bag_forces import (bag_provenance, check_bag_period, kinematics_from_provenance,
-                                    MODEL_TOPIC, model_from_bag, reference_from_bag,
-                                    REFERENCE_TOPIC)
+                                    MODEL_TOPIC, model_from_bag, motion_from_provenance,
+                                    reference_from_bag, REFERENCE_TOPIC, time_origin_ns)
 from npam_ros.io.force_history import check_reference, ForceHistory, read_force_history
 from npam_ros.models.cases import reference_path, thesis_case
 from npam_ros.models.npam import predict
@@ -47,6 +51,10 @@ class ReplayComparison:
     """The reference over one period (what was compared)."""
     reference_label: Optional[str] = None
     """What the reference is, for plots and tables."""
+    motion: Optional[object] = None
+    """A maneuver's motion when the comparison was in the time domain, else None."""
+    stroke_plot: Optional[str] = None
+    """The per-stroke ε figure of a time-domain comparison."""
 
 
 MODEL_NAMES = {'npam': 'NPAM', 'extended': 'extended model', 'vortex': 'vortex model'}
@@ -106,6 +114,12 @@ def compare_recording(bag, recorded, reference: Optional[str] = None,
     run = ReplayComparison(Path(bag), Path(recorded))
     ref, run.reference_source = resolve_reference(run.bag, reference)
     prov = bag_provenance(run.bag)
+    motion = reference_motion(ref, f'reference {run.reference_source}') \
+        if ref is not None else None
+    motion = motion or motion_from_provenance(prov, str(run.bag))
+    if motion is not None and not is_periodic(motion):
+        return compare_recording_in_time(run, ref, motion, plot, settle_periods, topic, label,
+                                         bool(reference))
     kin = ref.kinematics if ref is not None and ref.kinematics is not None else None
     kin = kin or kinematics_from_provenance(prov)
     if kin is None and prov.get('case'):
@@ -155,6 +169,59 @@ def compare_recording(bag, recorded, reference: Optional[str] = None,
     return run
 
 
+def compare_recording_in_time(run: ReplayComparison, ref: Optional[ForceHistory], motion,
+                              plot: Optional[str] = None, settle_periods: float = 0.0,
+                              topic: str = MODEL_TOPIC, label: str = 'estimator',
+                              reference_given: bool = False) -> ReplayComparison:
+    """:func:`compare_recording` for a maneuver: sample by sample in time, not folded.
+
+    The recording's time origin is the source bag's (its provenance
+    ``time_origin_ns``, else the motion's first upward plunge crossing,
+    :func:`npam_ros.io.bag_forces.time_origin_ns`), so the estimate and the
+    reference share t̂.  Compared after ``max(settle_periods, 1)`` periods
+    of the motion (:func:`npam_ros.analysis.comparison.compare_in_time`).
+    ``plot`` gets Ct and Cz over the run, ``<plot stem>_strokes.png`` the
+    per-stroke ε_avg through the change.
+    """
+    from npam_ros.analysis.maneuvers import plot_in_time, plot_stroke_errors
+    origin = time_origin_ns(run.bag, motion)
+    model = model_from_bag(run.recorded, None, topic=topic, origin_ns=origin)
+    run.model, run.motion = model, motion
+    if ref is None:
+        run.notes.append('no reference for the maneuver: comparison skipped')
+        return run
+    settle = max(float(settle_periods or 0.0), SETTLE_PERIODS)
+    if not (math.isfinite(settle) and settle * motion.period < float(ref.t_hat[-1])):
+        raise ValueError(f'--settle-periods = {settle_periods:g} is invalid: allowed 0 to '
+                         f'{float(ref.t_hat[-1]) / motion.period - 1.0:.3g} (the maneuver '
+                         f'spans {float(ref.t_hat[-1]) / motion.period:.3g} of its start '
+                         'periods)')
+    run.reference = ref
+    run.comparison = compare_in_time(model, ref, motion, settle)
+    if settle > SETTLE_PERIODS:
+        run.notes.append(f'first {settle:g} period(s) of the maneuver left out (estimator '
+                         'warm-up)')
+    extra = bag_provenance(run.bag).get('reference_source', '') if not reference_given else ''
+    run.reference_label = f'{reference_kind(ref, extra)} ({run.reference_source}; in time)'
+    if plot:
+        change = change_window(motion)
+        c = run.comparison
+        run.plot = plot_in_time({f'{label} ({topic})': (c.t_hat, c.ct_model, c.cz_model),
+                                 run.reference_label: (c.t_hat, c.ct_ref, c.cz_ref)},
+                                f'{run.bag.name}: {label} vs reference, in time', change, plot,
+                                run.reference_label)
+        stem = Path(plot)
+        run.stroke_plot = plot_stroke_errors(
+            {f'{label} ({topic})': {'ct': run.comparison.ct, 'cz': run.comparison.cz,
+                                    'strokes': run.comparison.strokes}},
+            f'{run.bag.name}: {label}, ε_avg per stroke', change,
+            stem.with_name(f'{stem.stem}_strokes{stem.suffix or ".png"}'))
+    run.notes.append('during / after the change (mean stroke ε_avg): Ct '
+                     f'{during_over_after(run.comparison.strokes)["ct"]:.3g}, Cz '
+                     f'{during_over_after(run.comparison.strokes)["cz"]:.3g}')
+    return run
+
+
 def _periods(one: ForceHistory) -> str:
     n = averaged_periods(one)
     return f'{n} periods phase-averaged' if n > 1 else 'one period'
@@ -171,6 +238,16 @@ def plot_models(runs: Dict[str, ReplayComparison], path: str, title: str) -> Opt
     if not done:
         return None
     first = next(iter(done.values()))
+    if first.motion is not None:        # a maneuver: each model against the reference in time
+        from npam_ros.analysis.maneuvers import plot_in_time
+        c0 = first.comparison
+        series = {first.reference_label: (c0.t_hat, c0.ct_ref, c0.cz_ref)}
+        for name, r in done.items():
+            c = r.comparison
+            series[f'{MODEL_NAMES.get(name, name)} onboard: eps_avg Ct {c.ct.eps_avg:.3f}, '
+                   f'Cz {c.cz.eps_avg:.3f}'] = (c.t_hat, c.ct_model, c.cz_model)
+        return plot_in_time(series, title.replace('one period', 'in time'),
+                            change_window(first.motion), path, first.reference_label)
     kin = first.kinematics
     r1 = first.reference_period
     series = {first.reference_label: (r1.t_hat, r1.ct, r1.cz)}

@@ -108,6 +108,9 @@ class StrokeStats:
     direction: ``'up'`` (dĥ/dt̂ > 0) or ``'down'`` (dĥ/dt̂ < 0).
     t_start, t_end: first and last sample time of the stroke [c/U∞].
     ct, cz: statistics of C_t and C_z over the stroke.
+    phase: for a motion that changes (a maneuver, compared in the time
+        domain): ``'before'``, ``'during'`` or ``'after'`` the change; ``''``
+        for a periodic motion.
     """
 
     index: int
@@ -116,11 +119,15 @@ class StrokeStats:
     t_end: float
     ct: ErrorStats
     cz: ErrorStats
+    phase: str = ''
 
     def as_dict(self) -> dict:
         """Return the stroke statistics as a JSON-friendly dict."""
-        return {'index': self.index, 'direction': self.direction, 't_start': self.t_start,
-                't_end': self.t_end, 'ct': self.ct.as_dict(), 'cz': self.cz.as_dict()}
+        out = {'index': self.index, 'direction': self.direction, 't_start': self.t_start,
+               't_end': self.t_end, 'ct': self.ct.as_dict(), 'cz': self.cz.as_dict()}
+        if self.phase:
+            out['phase'] = self.phase
+        return out
 
 
 @dataclass(frozen=True)

@@ -26,10 +26,11 @@ def stats_rows(comp) -> List[Tuple[str, str]]:
 
 
 def stroke_rows(comp) -> List[Tuple[str, str]]:
-    """One row per stroke of a comparison: Ct and Cz ε_avg/ε_max/σ."""
+    """One row per stroke of a comparison: Ct and Cz ε_avg/ε_max/σ (and the change phase)."""
     rows = []
     for s in comp.strokes:
-        rows.append((f'stroke {s.index} ({s.direction})',
+        phase = f', {s.phase}' if getattr(s, 'phase', '') else ''
+        rows.append((f'stroke {s.index} ({s.direction}{phase})',
                      f'Ct {s.ct.eps_avg:.4f}/{s.ct.eps_max:.4f}/{s.ct.sigma:.4f}  '
                      f'Cz {s.cz.eps_avg:.4f}/{s.cz.eps_max:.4f}/{s.cz.sigma:.4f}'))
     return rows

@@ -10,7 +10,9 @@ Sub-commands (``npam <cmd> --help`` for all options):
   history (docs/force_history_format.md).
 * ``npam compare --reference REF`` — ε_avg, ε_max, σ of Ct and Cz of a model
   (NPAM run, ``--model`` force history, or ``--bag`` recording) against a
-  reference, overall and per stroke.
+  reference, overall and per stroke; folded onto one period for a periodic
+  reference, sample by sample in time after the first period for a maneuver
+  (the onboard estimator run offline on its states by default).
 * ``npam bag recover BAG`` — make a recording cut short (SIGKILL, power
   loss) readable by every reader again.
 
@@ -30,8 +32,9 @@ from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from npam_ros.analysis.comparison import compare_periods, compare_series, one_period, \
-    reference_kind, reference_label
+from npam_ros.analysis.comparison import compare_in_time, compare_periods, compare_series, \
+    during_over_after, change_window, is_periodic, one_period, reference_kind, \
+    reference_label, reference_motion
 from npam_ros.analysis.fitting import fit_all
 from npam_ros.analysis.plotting import plot_ct_cz, plot_forces_periods
 from npam_ros.analysis.dns_report import default_reference_dir, write_report
@@ -40,8 +43,9 @@ from npam_ros.cli.common import CliError, stats_rows, stroke_rows, table
 from npam_ros.cli.replay import cmd_demo, cmd_replay_test
 from npam_ros.core.conventions import thrust_coefficient, vertical_coefficient
 from npam_ros.core.kinematics import Kinematics
+from npam_ros.core.motion import motion_dict
 from npam_ros.io.bag_forces import bag_provenance, check_bag_period, \
-    kinematics_from_provenance, model_from_bag, reference_from_bag
+    kinematics_from_provenance, model_from_bag, reference_from_bag, time_origin_ns
 from npam_ros.io.force_history import (check_reference, ForceHistory, last_periods,
                                        read_force_history, whole_periods,
                                        write_force_history)
@@ -409,15 +413,123 @@ def cmd_fit(args) -> int:
     return 0
 
 
+def estimator_config(params: Sequence[str]):
+    """The offline estimator's configuration from ``NAME:=VALUE`` items (YAML values).
+
+    Checked as the node checks its start-up values
+    (:func:`npam_ros.estimator.parameters.check_overrides`); stroke updates
+    inline (offline, one process).  CliError (one line) names the refused one.
+    """
+    import yaml
+    from npam_ros.estimator.parameters import check_overrides, EstimatorConfig
+    values = {}
+    for item in params or ():
+        name, sep, text = item.partition(':=')
+        if not sep or not name.strip():
+            raise CliError(f'--param {item!r} is invalid: allowed NAME:=VALUE (an estimator '
+                           'parameter, e.g. model:=vortex)')
+        try:
+            values[name.strip()] = yaml.safe_load(text) if text.strip() else ''
+        except yaml.YAMLError:
+            values[name.strip()] = text
+    values.setdefault('update_worker', 'inline')
+    refused = check_overrides(values)
+    if refused:
+        raise CliError('estimator parameter refused: ' + '; '.join(r for _, r in refused))
+    return EstimatorConfig().with_values(values)
+
+
+def _compare_maneuver(args, ref: ForceHistory, motion, out: dict) -> int:
+    """``npam compare`` of a maneuver reference: sample by sample in time after one period.
+
+    The model is a ``--bag`` recording (its time origin the bag's,
+    :func:`npam_ros.io.bag_forces.time_origin_ns`), a ``--model`` force history
+    on the motion's t̂, or by default the onboard estimator run offline on the
+    maneuver's states (``--param`` sets its parameters); ``--plot`` draws the
+    per-stroke ε_avg through the change.
+    """
+    from npam_ros.analysis.maneuvers import onboard_history, plot_stroke_errors
+    given = [f'--{f.replace("_", "-")}' for f in KIN_FLAGS + COEFF_FLAGS + ('case',)
+             if getattr(args, f, None) is not None]
+    if given:
+        raise CliError(f'{given[0]} is invalid with a maneuver reference: allowed none (the '
+                       "reference's metadata motion is the motion compared)")
+    if args.bag:
+        origin = time_origin_ns(Path(args.reference), motion) \
+            if Path(args.reference).suffix == '.mcap' or Path(args.reference).is_dir() \
+            else time_origin_ns(Path(args.bag), motion)
+        model = model_from_bag(Path(args.bag), None, origin_ns=origin)
+        label = f'recorded wrench of {Path(args.bag).name}'
+    elif args.model:
+        model = read_force_history(args.model)
+        other = reference_motion(model, f'model {args.model}')
+        if other is not None and motion_dict(other) != motion_dict(motion):
+            raise CliError(f'model {args.model}: metadata motion = {motion_dict(other)} is '
+                           f'invalid: allowed the reference\'s {motion_dict(motion)}')
+        label = args.model
+    else:
+        cfg = estimator_config(args.param)
+        model = onboard_history(ref, cfg)
+        label = (f'onboard estimator offline (run_offline), model {cfg.model}'
+                 + (f', vortex_path {cfg.vortex_path}' if cfg.model == 'vortex' else '')
+                 + (f', accelerations {cfg.accelerations}' if cfg.model != 'npam' else ''))
+    comp = compare_in_time(model, ref, motion)
+    ratio = during_over_after(comp.strokes)
+    out.update(model=label, maneuver=ref.metadata.get('maneuver', ''),
+               comparison=dict(comp.as_dict(), during_over_after=ratio))
+    if args.plot:
+        out['plot'] = plot_stroke_errors({label: {'ct': comp.ct, 'cz': comp.cz,
+                                                  'strokes': comp.strokes}},
+                                         f'{Path(args.reference).name}: ε_avg per stroke',
+                                         change_window(motion), args.plot)
+    if args.json:
+        print(json.dumps(out, indent=2))
+    else:
+        rows = [('model', label), ('reference', f'{args.reference} ({reference_kind(ref)}'
+                                                + (f'; {out["maneuver"]})' if out['maneuver']
+                                                   else ')'))]
+        rows += stats_rows(comp) + [('during / after', f'Ct {ratio["ct"]:.3f}, Cz '
+                                                       f'{ratio["cz"]:.3f} (mean stroke '
+                                                       'eps_avg during the change over after '
+                                                       'it)')]
+        rows += stroke_rows(comp)
+        if args.plot:
+            rows.append(('plot written to', out['plot']))
+        print(table(rows))
+    return _thresholds(args, comp)
+
+
+def _thresholds(args, comp) -> int:
+    """1 (and one ``npam: FAIL`` line) past ``--max-eps-ct/--max-eps-cz``, else 0."""
+    failed = []
+    if args.max_eps_ct is not None and comp.ct.eps_avg > args.max_eps_ct:
+        failed.append(f'Ct eps_avg {comp.ct.eps_avg:.4f} > {args.max_eps_ct}')
+    if args.max_eps_cz is not None and comp.cz.eps_avg > args.max_eps_cz:
+        failed.append(f'Cz eps_avg {comp.cz.eps_avg:.4f} > {args.max_eps_cz}')
+    if failed:
+        print('npam: FAIL: ' + '; '.join(failed), file=sys.stderr)
+        return 1
+    return 0
+
+
 def cmd_compare(args) -> int:
     """``npam compare``: model (NPAM, --model file, or --bag) against a reference.
 
-    Every model is compared as :mod:`npam_ros.analysis.comparison` says: both
-    reduced to one period, compared at the reference's phase points.
+    Every model is compared as :mod:`npam_ros.analysis.comparison` says: for a
+    periodic reference both reduced to one period, compared at the
+    reference's phase points; for a maneuver (metadata motion not harmonic)
+    sample by sample in time after the first period (:func:`_compare_maneuver`).
     """
     ref = _load_reference(args.reference)
-    name, kin, coeffs = model_from_args(args, ref)
     out = {'reference': args.reference}
+    motion = reference_motion(ref, f'reference {args.reference}')
+    if motion is not None and not is_periodic(motion):
+        return _compare_maneuver(args, ref, motion, out)
+    if args.param:
+        raise CliError(f'--param {args.param[0]} is invalid with a periodic reference: allowed '
+                       'only with a maneuver reference (the estimator run offline on its '
+                       'states)')
+    name, kin, coeffs = model_from_args(args, ref)
     if args.bag:
         prov = bag_provenance(Path(args.bag))
         bag_kin = kinematics_from_provenance(prov) or (
@@ -460,15 +572,7 @@ def cmd_compare(args) -> int:
         if args.plot:
             rows.append(('plot written to', out['plot']))
         print(table(rows))
-    failed = []
-    if args.max_eps_ct is not None and comp.ct.eps_avg > args.max_eps_ct:
-        failed.append(f'Ct eps_avg {comp.ct.eps_avg:.4f} > {args.max_eps_ct}')
-    if args.max_eps_cz is not None and comp.cz.eps_avg > args.max_eps_cz:
-        failed.append(f'Cz eps_avg {comp.cz.eps_avg:.4f} > {args.max_eps_cz}')
-    if failed:
-        print('npam: FAIL: ' + '; '.join(failed), file=sys.stderr)
-        return 1
-    return 0
+    return _thresholds(args, comp)
 
 
 def cmd_report(args) -> int:
@@ -526,6 +630,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--bag', help='recorded bag whose `wrench` is the model')
     p.add_argument('--max-eps-ct', type=float, help='exit 1 if Ct eps_avg exceeds this')
     p.add_argument('--max-eps-cz', type=float, help='exit 1 if Cz eps_avg exceeds this')
+    p.add_argument('--param', action='append', metavar='NAME:=VALUE',
+                   help='maneuver reference without --model/--bag: an estimator parameter of '
+                        'the offline run (e.g. --param model:=vortex --param '
+                        'vortex_path:=march)')
     _add_model_args(p)
     _add_output_args(p)
     p.set_defaults(func=cmd_compare)

@@ -13,6 +13,7 @@ from pathlib import Path
 import sys
 from typing import Dict, Optional, Tuple
 
+from npam_ros.analysis.comparison import during_over_after
 from npam_ros.analysis.replay import compare_recording, plot_models, ReplayComparison
 from npam_ros.cli.common import CliError, stats_rows, stroke_rows, table
 from npam_ros.core.resources import bundled_bag
@@ -50,6 +51,8 @@ def _model_text(cfg) -> str:
         return (f'npam (NPAM Option {cfg.option}, E {cfg.e_model}, constants '
                 f'{cfg.coefficient_source}' + (f' {cfg.case}' if cfg.coefficient_source == 'case'
                                                else '') + ')')
+    if cfg.model == 'vortex' and getattr(cfg, 'vortex_path', 'table') == 'march':
+        return 'vortex (extended model + the vortex model time-marched on the measured states)'
     return {'extended': 'extended (NPAM momentum core + added mass, rotation, Wagner lag)',
             'vortex': 'vortex (extended model + the vortex model\'s periodic correction)'
             }.get(cfg.model, cfg.model)
@@ -65,10 +68,13 @@ def _pipeline_report(run: PipelineRun, cmps: Dict[str, ReplayComparison], args,
          'dropped': run.state_count - run.wrench_count,
          'bag_messages': run.bag_counts, 'recorded_messages': run.recorded_counts,
          'reference': cmp.reference_source, 'plot': cmp.plot, 'notes': notes,
+         'stroke_plot': cmp.stroke_plot,
          'last_update': first.last_update,
          'logs': {k: str(v) for k, v in run.logs.items()}}
     if cmp.comparison is not None:
         d['comparison'] = cmp.comparison.as_dict()
+        if cmp.motion is not None:      # a maneuver: how the error moves through the change
+            d['comparison']['during_over_after'] = during_over_after(cmp.comparison.strokes)
     others = run.estimators[1:]
     if others:
         d['other_models'] = {e.model: {
@@ -105,6 +111,8 @@ def _pipeline_report(run: PipelineRun, cmps: Dict[str, ReplayComparison], args,
     rows += [('note', n) for n in notes]
     if cmp.plot:
         rows.append(('plot written to', cmp.plot))
+    if cmp.stroke_plot:
+        rows.append(('strokes plotted in', cmp.stroke_plot))
     if figure:
         rows.append(('models compared in', figure))
     rows.append(('logs in', str(Path(args.out))))

@@ -8,13 +8,19 @@ frame, z up).  This module turns a wrench topic into a nondimensional
 kinematics' time origin: ``t0`` is an upward zero crossing of the recorded
 plunge ``h`` (``/plunge_state``), found by linear interpolation, so bags
 recorded on a bench or in flight align by phase with a reference without any
-shared clock.  The scale comes from the bag's ``npam_provenance`` metadata
-record when present (bundled bags), else from the caller (defaults: the
-bundled bags' scale, ``config/estimator.yaml``).
+shared clock.  A motion that does not repeat (a maneuver bag: provenance
+``motion``, :func:`motion_from_provenance`) has no phase to align by: its
+time origin is the provenance's ``time_origin_ns`` (the stamp of t̂ = 0),
+and for a recording without provenance the first upward crossing of its
+plunge is put where the motion's own first upward crossing is
+(:func:`motion_origin_ns`).  The scale comes from the bag's
+``npam_provenance`` metadata record when present (bundled bags), else from
+the caller (defaults: the bundled bags' scale, ``config/estimator.yaml``).
 """
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 from typing import Optional, Tuple
@@ -26,6 +32,7 @@ from npam_ros.io.bag import BagReader
 from npam_ros.io.cdr import parse_joint_state, parse_wrench_stamped
 from npam_ros.io.force_history import ForceHistory, PERIOD_RTOL, upward_crossing_period
 from npam_ros.core.kinematics import Kinematics
+from npam_ros.core.motion import Motion, motion_from_dict
 
 PLUNGE_TOPIC = '/plunge_state'
 REFERENCE_TOPIC = '/dns/wrench'
@@ -61,6 +68,20 @@ def kinematics_from_provenance(prov: dict) -> Optional[Kinematics]:
     return Kinematics.from_degrees(float(prov['h0_over_c']), float(prov['k']),
                                    float(prov['theta_m_deg']), float(prov['theta0_deg']),
                                    float(prov['phi_deg']))
+
+
+def motion_from_provenance(prov: dict, source: str = 'bag') -> Optional[Motion]:
+    """The maneuver a bag's provenance describes (key ``motion``, JSON), or None.
+
+    ValueError (one line, naming ``source``) when the description is malformed.
+    """
+    if 'motion' not in prov:
+        return None
+    try:
+        return motion_from_dict(json.loads(prov['motion']))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f'{source}: provenance motion is invalid: {exc} (allowed '
+                         'npam_ros.core.motion.motion_dict JSON)') from None
 
 
 def _series(reader, topic: str, field: str) -> Tuple[np.ndarray, np.ndarray]:
@@ -103,6 +124,55 @@ def plunge_origin_ns(reader, topic: str = PLUNGE_TOPIC) -> int:
     return int(stamps[i] + round(frac * (stamps[i + 1] - stamps[i])))
 
 
+def _first_up_crossing(t, h) -> Optional[float]:
+    """Time of the first upward crossing of ``h = 0`` (``h[i] <= 0 < h[i+1]``), linear."""
+    up = np.flatnonzero((h[:-1] <= 0.0) & (h[1:] > 0.0))
+    if up.size == 0:
+        return None
+    i = int(up[0])
+    return float(t[i] + (t[i + 1] - t[i]) * (-h[i] / (h[i + 1] - h[i])))
+
+
+CROSSING_STEPS = 20000
+"""Samples per reference period at which a motion's first upward crossing is located."""
+
+
+def motion_origin_ns(reader, motion: Motion, scale: Scale, topic: str = PLUNGE_TOPIC) -> int:
+    """Stamp [ns] of the motion's t̂ = 0 in a recording of it without a recorded origin.
+
+    The recording's first upward plunge crossing (:func:`plunge_origin_ns`) is
+    put at the motion's own first upward crossing of ``ĥ = 0`` (located at
+    ``T̂/20000`` steps): 0 for a motion that starts mid-stroke going up, the
+    end of the rest for a start from rest (exact to one sample there: the
+    wing at rest has ``ĥ = 0``).
+    """
+    step = motion.period / CROSSING_STEPS
+    t_end = float(getattr(motion, 't_b', 0.0)) + 2.0 * motion.period
+    t = np.arange(int(math.ceil(t_end / step)) + 1) * step
+    t_cross = _first_up_crossing(t, motion.plunge(t))
+    if t_cross is None:
+        raise ValueError(f'motion = {type(motion).__name__} never crosses h = 0 upward by '
+                         f't_hat {t_end:.4g}: allowed a motion with an upstroke through '
+                         'mid-stroke')
+    return plunge_origin_ns(reader, topic) - int(round(t_cross * scale.time_unit * 1e9))
+
+
+def time_origin_ns(path, motion: Optional[Motion] = None, scale: Optional[Scale] = None,
+                   topic: str = PLUNGE_TOPIC) -> int:
+    """Stamp [ns] of a bag's t̂ = 0: provenance ``time_origin_ns``, else from the plunge.
+
+    Without the provenance key: the first upward plunge crossing for a
+    harmonic motion (or none given), :func:`motion_origin_ns` for a maneuver.
+    """
+    reader = _reader(path)
+    prov = reader.metadata_records().get('npam_provenance', {})
+    if 'time_origin_ns' in prov:
+        return int(prov['time_origin_ns'])
+    if motion is None or isinstance(motion, Kinematics):
+        return plunge_origin_ns(reader, topic)
+    return motion_origin_ns(reader, motion, scale_from_provenance(prov, scale), topic)
+
+
 def plunge_period_hat(path, scale: Optional[Scale] = None,
                       topic: str = PLUNGE_TOPIC) -> Optional[float]:
     """Period of the recorded plunge (upward zero crossings), in c/U∞; None if < 2."""
@@ -134,23 +204,38 @@ def wrench_history(path, topic: str, scale: Optional[Scale] = None,
     scale = scale_from_provenance(prov, scale)
     if kin is None:    # a bag without them: the caller resolves metadata['case']
         kin = kinematics_from_provenance(prov)
-    t0 = plunge_origin_ns(reader) if origin_ns is None else origin_ns
+    if origin_ns is not None:
+        t0 = origin_ns
+    elif 'time_origin_ns' in prov:      # a maneuver bag: t_hat = 0 recorded
+        t0 = int(prov['time_origin_ns'])
+    else:
+        t0 = plunge_origin_ns(reader)
     stamps, f = _series(reader, reader.resolve_topic(topic), 'wrench')
     keep = np.concatenate(([True], np.diff(stamps) > 0))  # drop duplicate stamps
     t_hat = (stamps[keep] - t0).astype(float) * 1e-9 / scale.time_unit
     meta = {'source': f'{Path(path).name}:{topic}'}
-    if prov.get('case'):
-        meta['case'] = prov['case']
+    for key in ('case', 'motion', 'maneuver'):
+        if prov.get(key):
+            meta[key] = prov[key]
     return ForceHistory(t_hat, -f[keep, 0] / scale.force_unit, f[keep, 1] / scale.force_unit,
                         metadata=meta, kinematics=kin)
 
 
 def reference_from_bag(path, scale: Optional[Scale] = None) -> ForceHistory:
-    """The reference force ``dns/wrench`` of a bag (e.g. a bundled case bag)."""
+    """The reference force ``dns/wrench`` of a bag (e.g. a bundled case or maneuver bag).
+
+    A maneuver bag's history carries the provenance's ``motion`` in its
+    metadata (:func:`npam_ros.io.force_history.motion_from_metadata` reads it).
+    """
     return wrench_history(path, REFERENCE_TOPIC, scale)
 
 
 def model_from_bag(path, kin: Optional[Kinematics] = None,
-                   scale: Optional[Scale] = None, topic: str = MODEL_TOPIC) -> ForceHistory:
-    """The estimator's recorded ``wrench`` of a bag (or another of its wrench topics)."""
-    return wrench_history(path, topic, scale, kin)
+                   scale: Optional[Scale] = None, topic: str = MODEL_TOPIC,
+                   origin_ns: Optional[int] = None) -> ForceHistory:
+    """The estimator's recorded ``wrench`` of a bag (or another of its wrench topics).
+
+    ``origin_ns``: the stamp of t̂ = 0 (:func:`time_origin_ns`); default the
+    bag's own (provenance, else its first upward plunge crossing).
+    """
+    return wrench_history(path, topic, scale, kin, origin_ns)
