@@ -109,8 +109,8 @@ def main() -> None:
 def estimator_path() -> None:
     """The estimator's own per-sample cost: model npam vs extended, model call and whole core.
 
-    The model call is ``WingState.force_scalar`` against
-    ``ExtendedSampler.force_sample`` (which also derives ḧ, θ̈ from the
+    The model call is ``NpamSampler.wrench_sample`` against
+    ``ExtendedSampler.wrench_sample`` (force and moment; it also derives ḧ, θ̈ from the
     identified harmonic kinematics); the whole core is ``add_plunge`` +
     ``add_pitch`` of :class:`npam_ros.estimator.core.EstimatorCore` (pairing,
     stream checks, force, stroke tracking) over 0.2 s of 1 kHz samples with
@@ -126,17 +126,17 @@ def estimator_path() -> None:
                 0.6 * math.cos(0.1 * i)) for i in range(1000)]
 
     def run_npam():
-        f = npam.force_scalar
+        f = npam.wrench_sample
         for h, hd, th, thd in samples:
-            f(hd, th)
+            f(h, hd, th, thd)
 
     def run_ext():
-        f = ext.force_sample
+        f = ext.wrench_sample
         for h, hd, th, thd in samples:
             f(h, hd, th, thd)
 
     def run_vortex():
-        f = vortex.force_sample
+        f = vortex.wrench_sample
         for h, hd, th, thd in samples:
             f(h, hd, th, thd)
     a, b = best_pair_us(run_npam, run_ext, 15)

@@ -17,7 +17,8 @@
     # span b the force is reported for [m]
     span: 0.1
     # pitch axis (fraction of chord from the leading edge); NPAM forces do not depend on it,
-    #   the extended model's added-mass and rotational terms do; torque is reported as zero
+    #   the extended model's added-mass and rotational terms do; the torque is the pitching
+    #   moment about it
     pivot: 0.25
     # fluid density [kg/m^3]
     rho: 1.2

@@ -114,7 +114,7 @@ def test_stroke_means_updates_and_identified_kinematics(update_at):
     for t, h, a in zip(ns, hd, th):
         upd = [u for s, u in hist if s <= t][-1]
         sc = upd.scale
-        fx, fz, _ = upd.state.force(np.array([h / sc.u_inf]), np.array([a]))
+        fx, fz, _ = upd.state.state.force(np.array([h / sc.u_inf]), np.array([a]))
         assert forces[t][0] == pytest.approx(-fx[0] * sc.force_unit, rel=1e-12)
         assert forces[t][2] == pytest.approx(fz[0] * sc.force_unit, rel=1e-12)
 

@@ -8,7 +8,7 @@ import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import WrenchStamped
+from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 import numpy as np
 import pytest
 from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
@@ -82,6 +82,7 @@ def get_params(driver, node, names):
 def test_stream_gives_library_forces_strokes_and_diagnostics(driver, estimator):
     wrenches = driver.collect(WrenchStamped, 'wrench')
     strokes = driver.collect(WrenchStamped, 'stroke_wrench')
+    powers = driver.collect(Vector3Stamped, 'stroke_power')
     diags = driver.collect(DiagnosticArray, 'diagnostics')
     pub_h = driver.publisher(JointState, 'plunge_state')
     pub_t = driver.publisher(JointState, 'pitch_state')
@@ -104,7 +105,7 @@ def test_stream_gives_library_forces_strokes_and_diagnostics(driver, estimator):
     assert wait_until(lambda: len(wrenches) >= N_SAMPLES, 15)
     time.sleep(0.3)
     with driver.lock:
-        got, got_strokes = list(wrenches), list(strokes)
+        got, got_strokes, got_powers = list(wrenches), list(strokes), list(powers)
         got_diags = [s for m in diags for s in m.status]
 
     # offline: the same samples through the library with the configured parameters
@@ -116,15 +117,16 @@ def test_stream_gives_library_forces_strokes_and_diagnostics(driver, estimator):
     expected = [e for e in events if isinstance(e, SampleForce)]
     assert len(got) == len(expected) == N_SAMPLES  # every paired sample, none dropped
     hist = list(core.history)
-    for msg, (ns, h, hd, th, thd) in zip(got, sent):
+    for msg, (ns, h, hd, th, thd), e in zip(got, sent, expected):
         assert stamp(msg) == ns and msg.header.frame_id == 'wing'
         upd = [u for s, u in hist if s <= ns][-1]  # the update in effect at this stamp
         sc = upd.scale
-        fx, fz, _ = upd.state.force(np.array([hd / sc.u_inf]), np.array([th]))
+        fx, fz, _ = upd.state.state.force(np.array([hd / sc.u_inf]), np.array([th]))
         f, t = msg.wrench.force, msg.wrench.torque
         assert f.x == pytest.approx(-fx[0] * sc.force_unit, rel=1e-9)  # thrust positive
         assert f.z == pytest.approx(fz[0] * sc.force_unit, rel=1e-9)
-        assert f.y == 0.0 and (t.x, t.y, t.z) == (0.0, 0.0, 0.0)
+        assert f.y == 0.0 and (t.x, t.z) == (0.0, 0.0)
+        assert t.y == pytest.approx(e.torque[1], rel=1e-9) and t.y != 0.0  # the moment
 
     # before the first update: the nominal case straight from the library
     scale = Scale(0.03, 0.1, 1.2, 0.5, 0.25)
@@ -148,6 +150,21 @@ def test_stream_gives_library_forces_strokes_and_diagnostics(driver, estimator):
         assert stamp(m) == e.stamp_ns
         assert m.wrench.force.x == pytest.approx(e.force[0], rel=1e-9)
         assert m.wrench.force.z == pytest.approx(e.force[2], rel=1e-9)
+        assert m.wrench.torque.y == pytest.approx(e.torque[1], rel=1e-9)
+    assert len(got_powers) == len(exp_strokes)
+    for m, e in zip(got_powers, exp_strokes):
+        assert stamp(m) == e.stamp_ns and m.header.frame_id == 'wing'
+        assert (m.vector.x, m.vector.y) == pytest.approx((e.power, e.force[0]), rel=1e-9)
+        assert m.vector.x > 0.0          # the flapping wing costs power
+        assert (math.isnan(m.vector.z) and math.isnan(e.efficiency)) or \
+            m.vector.z == pytest.approx(e.efficiency, rel=1e-9)
+
+    def stroke_power_beats():
+        return [float(diag_values(s)['stroke_power_w']) for s in heartbeats()
+                if diag_values(s).get('stroke_power_w', 'nan') != 'nan']
+    last = exp_strokes[-1].power
+    assert wait_until(lambda: stroke_power_beats()[-1:] == [pytest.approx(last, rel=1e-9)],
+                      5), f'no heartbeat with the last stroke power {last}'
 
     # one diagnostics per update, with the identified kinematics
     updates = [diag_values(s) for s in got_diags if s.name == 'estimator: update'

@@ -52,9 +52,9 @@ def test_sample_is_extended_plus_the_table_at_the_plunge_phase(fed):
         assert s.phase(h, hd) == pytest.approx((kin.k * tt) % (2 * math.pi), abs=1e-9)
         th, thd = kin.pitch(tt), kin.pitch_rate(tt)
         lag = s.base.state.x1, s.base.state.x2      # the Jones lag is stateful
-        fx, fz = s.force_sample(h, hd, float(th), float(thd))
+        fx, fz, _ = s.wrench_sample(h, hd, float(th), float(thd))
         s.base.state.x1, s.base.state.x2 = lag
-        bx, bz = s.base.force_sample(h, hd, float(th), float(thd))
+        bx, bz, _ = s.base.wrench_sample(h, hd, float(th), float(thd))
         x = np.interp(s.phase(h, hd) * s.n / (2 * math.pi), np.arange(s.n + 1),
                       np.append(s.table.dfx, s.table.dfx[0]))
         z = np.interp(s.phase(h, hd) * s.n / (2 * math.pi), np.arange(s.n + 1),

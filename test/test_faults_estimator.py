@@ -590,7 +590,7 @@ def test_core_option1_means_outside_momentum_theory_keep_the_previous_update():
     good = core.active
     assert good.option == 2 and good.source == 'identified'
     ns, h, hd, th, thd = motion(1499)
-    fx, fz = good.state.force_scalar(hd / 0.5, th)
+    fx, fz = good.state.state.force_scalar(hd / 0.5, th)
     last = [e for e in events if isinstance(e, SampleForce)][-1]
     assert last.force == pytest.approx((-fx * good.scale.force_unit, 0.0,
                                         fz * good.scale.force_unit), rel=1e-12)
@@ -721,7 +721,7 @@ def test_core_an_implausible_wrench_is_not_published():
             ns, 0.2, 0.0)
     faults = [e for e in events if isinstance(e, Fault) and e.key == 'wrench.implausible']
     assert faults and core.implausible_wrenches == len(faults)
-    assert 'not published' in faults[0].message and 'allowed finite and within' in \
+    assert 'not published' in faults[0].message and 'allowed finite, force within' in \
         faults[0].message
     assert all(abs(c) <= env.force for e in events if isinstance(e, SampleForce)
                for c in e.force)

@@ -66,11 +66,16 @@ def test_replay_of_a_maneuver_bag_passes_and_equals_the_offline_twin(tmp_path, b
     cfg = EstimatorConfig() if model == 'npam' else EstimatorConfig(model='vortex',
                                                                     vortex_path='march')
     offline = run_offline(cfg, samples)
-    rec = {_stamp(m.msg): m.msg.wrench.force
+    rec = {_stamp(m.msg): m.msg.wrench
            for m in BagReader(tmp_path / 'recorded.mcap').messages(['/wrench'])}
     assert len(rec) == len(offline.stamps_ns) == n
-    got = np.array([[rec[s].x, rec[s].y, rec[s].z] for s in offline.stamps_ns])
+    got = np.array([[rec[s].force.x, rec[s].force.y, rec[s].force.z]
+                    for s in offline.stamps_ns])
     np.testing.assert_allclose(got, offline.forces, rtol=1e-9, atol=1e-15)
+    tq = np.array([[rec[s].torque.x, rec[s].torque.y, rec[s].torque.z]
+                   for s in offline.stamps_ns])
+    np.testing.assert_allclose(tq, offline.torques, rtol=1e-9, atol=1e-18)
+    assert np.abs(tq[:, 1]).max() > 0.0            # the moment is published
     diag = [m.msg for m in BagReader(tmp_path / 'recorded.mcap').messages(['/diagnostics'])]
     values = {kv.key: kv.value for m in diag for s in m.status for kv in s.values}
     assert values.get('model') == cfg.model

@@ -57,11 +57,16 @@ def test_demo_pipeline_equals_offline_library_and_compares_with_dns(tmp_path):
     samples = [(m.topic.strip('/').split('_')[0], _stamp(m.msg), m.msg.position[0],
                 m.msg.velocity[0]) for m in bag.messages(['/plunge_state', '/pitch_state'])]
     offline = run_offline(EstimatorConfig(), samples)
-    rec = {_stamp(m.msg): m.msg.wrench.force
+    rec = {_stamp(m.msg): m.msg.wrench
            for m in BagReader(tmp_path / 'recorded.mcap').messages(['/wrench'])}
     assert len(rec) == len(offline.stamps_ns) == 1605
-    got = np.array([[rec[s].x, rec[s].y, rec[s].z] for s in offline.stamps_ns])
+    got = np.array([[rec[s].force.x, rec[s].force.y, rec[s].force.z]
+                    for s in offline.stamps_ns])
     np.testing.assert_allclose(got, offline.forces, rtol=1e-9, atol=1e-15)
+    tq = np.array([[rec[s].torque.x, rec[s].torque.y, rec[s].torque.z]
+                   for s in offline.stamps_ns])
+    np.testing.assert_allclose(tq, offline.torques, rtol=1e-9, atol=1e-18)
+    assert np.abs(tq[:, 1]).max() > 0.0            # the moment is published
     assert d['reference'].endswith('(/dns/wrench)')
     cmp = d['comparison']
     assert cmp['method'] == ('one period at 2000 phase points; model: last 5 periods '
@@ -135,10 +140,15 @@ def _replay_equals_offline(tmp_path, model, domain):
     samples = [(m.topic.strip('/').split('_')[0], _stamp(m.msg), m.msg.position[0],
                 m.msg.velocity[0]) for m in bag.messages(['/plunge_state', '/pitch_state'])]
     offline = run_offline(EstimatorConfig(model=model), samples)
-    rec = {_stamp(m.msg): m.msg.wrench.force
+    rec = {_stamp(m.msg): m.msg.wrench
            for m in BagReader(tmp_path / 'recorded.mcap').messages(['/wrench'])}
-    got = np.array([[rec[s].x, rec[s].y, rec[s].z] for s in offline.stamps_ns])
+    got = np.array([[rec[s].force.x, rec[s].force.y, rec[s].force.z]
+                    for s in offline.stamps_ns])
     np.testing.assert_allclose(got, offline.forces, rtol=1e-9, atol=1e-15)
+    tq = np.array([[rec[s].torque.x, rec[s].torque.y, rec[s].torque.z]
+                   for s in offline.stamps_ns])
+    np.testing.assert_allclose(tq, offline.torques, rtol=1e-9, atol=1e-18)
+    assert np.abs(tq[:, 1]).max() > 0.0            # the moment is published
     diag = [m.msg for m in BagReader(tmp_path / 'recorded.mcap').messages(['/diagnostics'])]
     values = {kv.key: kv.value for m in diag for s in m.status for kv in s.values}
     return offline, samples, values

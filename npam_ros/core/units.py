@@ -5,11 +5,12 @@ density ``ρ`` [kg/m³], span ``b`` [m].  Then
 
 * ``t̂ = t U∞ / c``, ``ĥ = h / c``, ``dĥ/dt̂ = ḣ / U∞``, ``dθ/dt̂ = θ̇ c / U∞``;
 * ``k = ω c / U∞ = 2π f c / U∞`` (eq. 2.30);
-* ``F = F̂ ρ U∞² c b`` [N] (the thesis's ``F̂ = F / (ρ U∞² c)`` per unit span).
+* ``F = F̂ ρ U∞² c b`` [N] (the thesis's ``F̂ = F / (ρ U∞² c)`` per unit span);
+* ``M = M̂ ρ U∞² c² b`` [N m], the pitching moment about the pivot;
+* ``P = P̂ ρ U∞³ c b`` [W], a power (``P̂ = C_P / 2``).
 
 The pivot (fraction of the chord from the leading edge) is the point whose
-plunge is measured; NPAM treats the airfoil as one element, so it changes no
-force, and the estimator reports zero pitching moment about it.
+plunge is measured and about which the pitching moment is taken.
 """
 
 from __future__ import annotations
@@ -50,6 +51,16 @@ class Scale:
     def force_unit(self) -> float:
         """Newtons per unit of F̂: ``ρ U∞² c b``."""
         return self.rho * self.u_inf ** 2 * self.chord * self.span
+
+    @property
+    def moment_unit(self) -> float:
+        """Newton metres per unit of M̂: ``ρ U∞² c² b``."""
+        return self.force_unit * self.chord
+
+    @property
+    def power_unit(self) -> float:
+        """Watts per unit of nondimensional power ``P̂ = P / (ρ U∞³ c b)``."""
+        return self.force_unit * self.u_inf
 
     def reynolds(self, nu: float = 1.5e-5) -> float:
         """Reynolds number ``U∞ c / ν`` for kinematic viscosity ``nu`` [m²/s]."""

@@ -41,7 +41,8 @@ from typing import Callable, Deque, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from npam_ros.core.conventions import to_wing_frame
+from npam_ros.core.conventions import propulsive_efficiency, to_wing_frame, \
+    torque_to_wing_frame
 from npam_ros.core.validation import interval, InvalidValue
 from npam_ros.estimator.events import Event, Fault, SampleForce, StrokeMean, UpdateApplied, \
     WORKER_FAULT
@@ -50,6 +51,7 @@ from npam_ros.estimator.streams import Pairer, PairedSample, StampOutlier, Strea
     StrokeDetector
 from npam_ros.estimator.updates import compute_update, ExtendedSampler, \
     extrapolation_message, identify_and_update, MarchSampler, ModelUpdate, TableState
+from npam_ros.models.unsteady import ScalarMomentLaw
 from npam_ros.models.vortex_march import CompiledMarcher, warm_up
 from npam_ros.models.vortex_table import compute_requested, VortexSampler, VortexTable
 
@@ -128,11 +130,14 @@ class EstimatorCore:
         self.detector = StrokeDetector(config.reversal_hysteresis)
         self._strokes: Deque[List[Tuple[int, float, float, float, float]]] = deque(maxlen=2)
         self._current: List[Tuple[int, float, float, float, float]] = []
-        self._int = [0.0, 0.0]   # ∫ F dt over the stroke so far [N ns], trapezoidal
+        self._int = [0.0] * 4    # ∫ (Fx, Fz, τy, P) dt over the stroke [N ns, N m ns, W ns]
+        self._ep = (math.sin(self.config.beta), math.cos(self.config.beta))   # plunge e_p
         self._gap_ns = 0         # the stroke's longest interval between estimated samples
-        self._edge: Optional[Tuple[int, float, float]] = None   # last estimated sample
+        self._edge: Optional[Tuple[int, float, float, float, float]] = None   # last estimate
         self._stroke_t0: Optional[int] = None   # stamp the stroke's integral starts at
         self.strokes = 0
+        self.last_stroke: Optional[StrokeMean] = None
+        """The newest complete stroke's means (wrench, power, efficiency)."""
         self.late_updates = 0
         self.skipped_updates = 0
         self._late: Optional[Tuple[int, Future]] = None   # (stroke-end stamp, future) past due
@@ -151,6 +156,7 @@ class EstimatorCore:
         self.march_start_s = _ready_to_march(self.config)
         """Seconds the marched path's compiled step took to compile or load (0: not used)."""
         self._t_origin: Optional[int] = None   # stamp of t̂ = 0 for time-domain samplers
+        self._units: tuple = (None,)            # (scale, its per-sample factors) in use
         self.update = compute_update(self.config, self.config.nominal_kinematics, 'nominal')
         early: List[Event] = []
         if self.update.state is not None and self.update.table is not None:
@@ -198,6 +204,7 @@ class EstimatorCore:
         old = self.config
         self.config = config
         self._envelope = config.envelope
+        self._ep = (math.sin(config.beta), math.cos(config.beta))
         if config.pairing_tolerance != old.pairing_tolerance:
             self.pairer.tolerance_ns = int(round(config.pairing_tolerance * 1e9))
         self.detector.hysteresis = config.reversal_hysteresis
@@ -419,7 +426,13 @@ class EstimatorCore:
             return upd
         return replace(upd, state=MarchSampler(upd.state, self._marcher_for(upd),
                                                upd.kinematics_period_hat
-                                               / self.config.march_steps_per_period))
+                                               / self.config.march_steps_per_period,
+                                               self._vortex_law()))
+
+    def _vortex_law(self) -> ScalarMomentLaw:
+        """The vortex model's moment law about this wing's pivot (``vortex_file``)."""
+        cfg = self.config
+        return ScalarMomentLaw(cfg.vortex_moment_law(), cfg.pivot, cfg.beta)
 
     def _marcher_for(self, upd: ModelUpdate):
         """The marcher of ``upd``'s wing and flow: the one in use, or a fresh one.
@@ -453,7 +466,7 @@ class EstimatorCore:
         if isinstance(table, VortexTable):
             sc = upd.scale
             state = VortexSampler(upd.state, table, upd.k, upd.kinematics.h0 / sc.chord,
-                                  upd.state.h_off)
+                                  upd.state.h_off, self._vortex_law())
             return replace(upd, state=state, table=None,
                            vortex=TableState.APPLIED,
                            vortex_detail=f' ({table.n} phases, computed in '
@@ -567,39 +580,50 @@ class EstimatorCore:
             self._reset_strokes()
         act = self._active
         if act is not None:
-            sc = act.scale
-            if act.model != 'npam':
-                if self._t_origin is None:
-                    self._t_origin = s.stamp_ns
-                fx_hat, fz_hat = act.state.force_sample(
-                    s.h / sc.chord, s.hdot / sc.u_inf, s.theta, s.thetadot * sc.time_unit,
-                    (s.stamp_ns - self._t_origin) * 1e-9 / sc.time_unit)
-            else:
-                fx_hat, fz_hat = act.state.force_scalar(s.hdot / sc.u_inf, s.theta)
-            unit = sc.force_unit
+            units = self._units
+            if units[0] is not act.scale:          # conversion factors of this scale, once
+                sc = act.scale
+                units = self._units = (sc, 1.0 / sc.chord, 1.0 / sc.u_inf, sc.time_unit,
+                                       1e-9 / sc.time_unit, sc.force_unit, sc.moment_unit)
+            _, per_chord, per_speed, time_unit, ns_to_hat, unit, m_unit = units
+            if self._t_origin is None:
+                self._t_origin = s.stamp_ns
+            fx_hat, fz_hat, m_hat = act.state.wrench_sample(
+                s.h * per_chord, s.hdot * per_speed, s.theta, s.thetadot * time_unit,
+                (s.stamp_ns - self._t_origin) * ns_to_hat)
             force = to_wing_frame(fx_hat * unit, fz_hat * unit)
-            limit = self._envelope.force
-            if not (abs(force[0]) <= limit and abs(force[2]) <= limit):   # NaN fails too
+            torque = torque_to_wing_frame(m_hat * m_unit)
+            env = self._envelope
+            if not (abs(force[0]) <= env.force and abs(force[2]) <= env.force
+                    and abs(torque[1]) <= env.torque):          # NaN fails too
                 self.implausible_wrenches += 1
                 events.append(Fault('wrench.implausible', (
-                    f'wrench force = ({force[0]:.6g}, {force[2]:.6g}) N at stamp {s.stamp_ns} '
-                    f'ns is invalid: allowed finite and within +-{limit:.6g} N '
-                    f'(plausibility_factor = {self.config.plausibility_factor:g} x the '
-                    'configured scale); not published')))
+                    f'wrench (force x, force z, torque y) = ({force[0]:.6g} N, '
+                    f'{force[2]:.6g} N, {torque[1]:.6g} N m) at stamp {s.stamp_ns} ns is '
+                    f'invalid: allowed finite, force within +-{env.force:.6g} N and torque '
+                    f'within +-{env.torque:.6g} N m (plausibility_factor = '
+                    f'{self.config.plausibility_factor:g} x the configured scale); not '
+                    'published')))
                 act = None
                 self._edge = None
         if act is not None:
-            events.append(SampleForce(s.stamp_ns, force))
+            events.append(SampleForce(s.stamp_ns, force, torque))
             self.wrenches += 1
             self._last_wrench = self._clock()
+            # P = −(F·e_p ḣ + M θ̇) [W]: the power the wing's actuators supply
+            sb, cb = self._ep
+            power = -(unit * (fx_hat * sb + fz_hat * cb) * s.hdot + m_hat * m_unit * s.thetadot)
             edge = self._edge
             if edge is not None:
                 dt = s.stamp_ns - edge[0]
-                self._int[0] += 0.5 * (force[0] + edge[1]) * dt
-                self._int[1] += 0.5 * (force[2] + edge[2]) * dt
+                acc = self._int
+                acc[0] += 0.5 * (force[0] + edge[1]) * dt
+                acc[1] += 0.5 * (force[2] + edge[2]) * dt
+                acc[2] += 0.5 * (torque[1] + edge[3]) * dt
+                acc[3] += 0.5 * (power + edge[4]) * dt
                 if dt > self._gap_ns:
                     self._gap_ns = dt
-            self._edge = (s.stamp_ns, force[0], force[2])
+            self._edge = (s.stamp_ns, force[0], force[2], torque[1], power)
             self._stroke_forces += 1
         else:
             self._edge = None           # no mean across a stretch without estimates
@@ -631,14 +655,18 @@ class EstimatorCore:
         act = self._active
         if act is not None and isinstance(act.state, MarchSampler):
             self._marcher = None
-            fresh = MarchSampler(act.state.base, self._marcher_for(act), act.state.dt_step)
+            fresh = MarchSampler(act.state.base, self._marcher_for(act), act.state.dt_step,
+                                 act.state.law)
             self._active = replace(act, state=fresh)
 
     def _stroke_mean(self, stamp_ns: int, t0: int, n: int) -> List[Event]:
-        """The stroke's time-weighted mean force (trapezoidal), and a fault if it has a gap."""
+        """The stroke's time-weighted mean wrench and power (trapezoidal); a fault on a gap."""
         duration = stamp_ns - t0
-        mean = StrokeMean(stamp_ns, (self._int[0] / duration, 0.0, self._int[1] / duration),
-                          n, self.strokes - 1, duration, self._gap_ns)
+        fx, fz, ty, p = (v / duration for v in self._int)
+        u_inf = self._active.scale.u_inf if self._active is not None else self.config.u_inf
+        mean = StrokeMean(stamp_ns, (fx, 0.0, fz), n, self.strokes - 1, duration, self._gap_ns,
+                          (0.0, ty, 0.0), p, propulsive_efficiency(fx * u_inf, p))
+        self.last_stroke = mean
         period = self.pairer.guards['plunge'].period
         if period is None or self._gap_ns <= STROKE_GAP_PERIODS * period:
             return [mean]
@@ -651,7 +679,7 @@ class EstimatorCore:
     def _reset_strokes(self) -> None:
         self._strokes.clear()
         self._current = []
-        self._int = [0.0, 0.0]
+        self._int = [0.0] * 4
         self._gap_ns = 0
         self._edge = None
         self._stroke_t0 = None
@@ -671,7 +699,7 @@ class EstimatorCore:
                 events.extend(self._stroke_mean(stamp_ns, t0, n))
             self._strokes.append(stroke)
         self._current = []
-        self._int = [0.0, 0.0]
+        self._int = [0.0] * 4
         self._gap_ns = 0
         edge = self._edge
         self._stroke_t0 = stamp_ns if edge is not None and edge[0] == stamp_ns else None
@@ -752,9 +780,9 @@ def joint_values(names, positions, velocities, joint: str, topic: str) -> Tuple[
 class OfflineRun:
     """What the estimator node would publish for a sample stream (see :func:`run_offline`).
 
-    ``stamps_ns`` / ``forces`` [N, wing frame, one row per ``wrench``],
-    ``strokes`` (``stroke_wrench``), ``updates`` (each applied update), and
-    ``faults`` — in publication order.
+    ``stamps_ns`` / ``forces`` [N] / ``torques`` [N m] (wing frame, one row
+    per ``wrench``), ``strokes`` (``stroke_wrench`` and ``stroke_power``),
+    ``updates`` (each applied update), and ``faults`` — in publication order.
     """
 
     stamps_ns: np.ndarray
@@ -762,6 +790,7 @@ class OfflineRun:
     strokes: List[StrokeMean]
     updates: List[UpdateApplied]
     faults: List[Fault]
+    torques: np.ndarray
 
 
 def run_offline(config: EstimatorConfig, samples) -> OfflineRun:
@@ -787,4 +816,5 @@ def run_offline(config: EstimatorConfig, samples) -> OfflineRun:
                       np.array([e.force for e in forces], dtype=float).reshape(-1, 3),
                       [e for e in events if isinstance(e, StrokeMean)],
                       [e for e in events if isinstance(e, UpdateApplied)],
-                      [e for e in events if isinstance(e, Fault)])
+                      [e for e in events if isinstance(e, Fault)],
+                      np.array([e.torque for e in forces], dtype=float).reshape(-1, 3))

@@ -18,19 +18,30 @@ if TYPE_CHECKING:
 
 @dataclass(frozen=True)
 class SampleForce:
-    """The wrench of one paired sample, wing frame, N."""
+    """The wrench of one paired sample, wing frame: ``force`` [N], ``torque`` [N m].
+
+    ``torque = (0, −M, 0)``, ``M`` the pitching moment about the pivot, nose
+    up > 0 (:func:`npam_ros.core.conventions.torque_to_wing_frame`).
+    """
 
     stamp_ns: int
     force: Tuple[float, float, float]
+    torque: Tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
 class StrokeMean:
-    """Time-weighted mean wing-frame force [N] over one complete stroke ending at ``stamp_ns``.
+    """Time-weighted means over one complete stroke ending at ``stamp_ns`` (wing frame).
 
-    ``force = ∫ F dt / duration`` (trapezoidal over the estimated samples, from
-    the previous stroke's end sample to this one, so a dropout is bridged by
-    the straight line across it instead of biasing a sample mean);
+    ``force = ∫ F dt / duration`` [N] (trapezoidal over the estimated samples,
+    from the previous stroke's end sample to this one, so a dropout is
+    bridged by the straight line across it instead of biasing a sample
+    mean), ``torque`` [N m] likewise; ``power`` [W] the mean aerodynamic
+    power the wing supplies, ``P = −(F·e_p ḣ + M θ̇)``
+    (:func:`npam_ros.core.conventions.power_coefficient` in SI);
+    ``efficiency`` the propulsive efficiency ``η = T̄ U∞ / P̄`` with the mean
+    thrust ``T̄ = force[0]`` (NaN unless both are positive,
+    :func:`npam_ros.core.conventions.propulsive_efficiency`);
     ``duration_ns`` the stroke's length, ``gap_ns`` its longest interval
     between estimates (a gap beyond 1.5 sample periods is also a fault).
     """
@@ -41,6 +52,9 @@ class StrokeMean:
     index: int
     duration_ns: int = 0
     gap_ns: int = 0
+    torque: Tuple[float, float, float] = (0.0, 0.0, 0.0)
+    power: float = 0.0
+    efficiency: float = float('nan')
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,9 @@ from npam_ros.core.units import KinematicsSI, Scale
 from npam_ros.core.validation import interval, InvalidValue
 from npam_ros.models.cases import CASE_NAMES, thesis_case
 from npam_ros.models.coefficients import Coefficients, E_MODELS
-from npam_ros.models.constants import load_extended_fresh, load_vortex_fresh
+from npam_ros.models.constants import load_extended_fresh, load_vortex_fresh, \
+    load_vortex_moment_fresh
+from npam_ros.models.moment import MomentLaw
 from npam_ros.models.unsteady import ExtendedModel
 from npam_ros.models.vortex import VortexParams
 
@@ -44,7 +46,7 @@ class Envelope:
     """Largest plausible magnitudes (``EstimatorConfig.envelope``).
 
     ``plunge`` [m], ``plunge_rate`` [m/s], ``pitch`` [rad], ``pitch_rate``
-    [rad/s] of a sample, and ``force`` [N], the wrench's force magnitude.
+    [rad/s] of a sample, ``force`` [N] and ``torque`` [N m] of the wrench.
     """
 
     plunge: float
@@ -52,6 +54,7 @@ class Envelope:
     pitch: float
     pitch_rate: float
     force: float
+    torque: float
 
 
 class ParameterError(InvalidValue):
@@ -79,7 +82,7 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     ParamSpec('span', 0.1, 'span b the force is reported for', 1e-6, 1000.0, unit='m'),
     ParamSpec('pivot', 0.25, 'pitch axis (fraction of chord from the leading edge); '
               'NPAM forces do not depend on it, the extended model\'s added-mass and '
-              'rotational terms do; torque is reported as zero', 0.0, 1.0),
+              'rotational terms do; the torque is the pitching moment about it', 0.0, 1.0),
     ParamSpec('rho', 1.2, 'fluid density', 1e-6, 2000.0, unit='kg/m^3'),
     ParamSpec('u_inf', 0.5, 'free-stream speed used when u_inf_source is parameter, and as '
               'fallback when the u_inf topic is silent', 1e-6, 1000.0, unit='m/s'),
@@ -339,6 +342,7 @@ class _ConfigMethods:
         if self.model == 'vortex' or self.vortex_file:
             try:
                 self.vortex_params()
+                self.vortex_moment_law()
             except ValueError as exc:
                 raise ParameterError('vortex_file', f'vortex_file = {self.vortex_file!r} is '
                                      f'invalid: {exc}') from None
@@ -347,6 +351,15 @@ class _ConfigMethods:
     def vortex_params(self) -> VortexParams:
         """The vortex-model parameters of ``vortex_file`` (ValueError naming the bad field)."""
         return load_vortex_fresh(self.vortex_file)
+
+    def vortex_moment_law(self) -> MomentLaw:
+        """The vortex model's moment law of ``vortex_file``; the theory law ``(¼, 0, 1)`` if none.
+
+        The law turns the vortex model's force into its pitching moment
+        (:func:`npam_ros.models.unsteady.force_law_moment`); ValueError naming
+        the bad field.
+        """
+        return load_vortex_moment_fresh(self.vortex_file) or MomentLaw()
 
     def extended_model(self) -> ExtendedModel:
         """The extended model of ``extended_file`` (ValueError naming the bad field)."""
@@ -380,7 +393,8 @@ class _ConfigMethods:
                         pitch=math.pi,
                         pitch_rate=f * (2.0 * math.pi * self.nominal_frequency
                                         * self.nominal_theta0 + v / self.chord),
-                        force=f * f * 0.5 * self.rho * v * v * self.chord * self.span)
+                        force=f * f * 0.5 * self.rho * v * v * self.chord * self.span,
+                        torque=f * f * 0.5 * self.rho * v * v * self.chord ** 2 * self.span)
 
     def explicit_coefficients(self) -> Coefficients:
         """The explicit constants as :class:`Coefficients`."""

@@ -34,7 +34,8 @@ from npam_ros.models.cases import in_validity_envelope, nearest_case, THESIS_H0,
     THESIS_THETA0_DEG, thesis_case
 from npam_ros.models.coefficients import Coefficients
 from npam_ros.models.npam import predict, WingState
-from npam_ros.models.unsteady import ExtendedState
+from npam_ros.models.moment import npam_cop_table, NpamCop
+from npam_ros.models.unsteady import ExtendedState, ScalarMomentLaw
 from npam_ros.models.vortex_table import table_key, TableRequest
 
 NOMINAL_SAMPLE_DT = 1e-3
@@ -60,15 +61,16 @@ class TableState(str, Enum):
 class ModelUpdate:
     """One NPAM update and what produced it (diagnostics are built from it).
 
-    ``state`` evaluates the nondimensional force of a sample; ``scale`` turns
-    the sample into model units and the force into N.  ``state is None``
+    ``state`` evaluates the nondimensional wrench of a sample
+    (``wrench_sample``); ``scale`` turns the sample into model units and the
+    wrench into N and N m.  ``state is None``
     when the update failed (``error`` says why); the previous one stays in use.
     """
 
     source: str
     kinematics: KinematicsSI
     scale: Scale
-    state: Optional[Union[WingState, 'ExtendedSampler']]
+    state: Optional[Union['NpamSampler', 'ExtendedSampler', 'MarchSampler']]
     case: str
     option: int
     e_model: str
@@ -250,15 +252,26 @@ class ExtendedSampler:
                     a * at + (1.0 - a) * (thetadot - last[2]) / dt)
         return self.acc
 
-    def force_sample(self, h: float, hdot: float, theta: float, thetadot: float,
-                     t: float = 0.0) -> Tuple[float, float]:
-        """``(F̂x, F̂z)`` of one sample at time ``t`` [c/U∞] (model frame, nondimensional)."""
+    def sample(self, h: float, hdot: float, theta: float, thetadot: float,
+               t: float = 0.0) -> Tuple[float, float, float, float, float]:
+        """``(F̂x, F̂z, M̂, ḧ, θ̈)`` of one sample at time ``t`` [c/U∞] (model units).
+
+        The wrench of :meth:`~npam_ros.models.unsteady.ExtendedState.wrench_scalar`
+        (``M̂`` about the pivot, nose up > 0) and the accelerations it used.
+        """
         if self.causal:
             hdd, tdd = self._causal(t, hdot, thetadot)
-            return self.state.force_scalar(hdot, hdd, theta, thetadot, tdd)
-        k2 = self.k2
-        return self.state.force_scalar(hdot, -k2 * (h - self.h_off), theta, thetadot,
-                                       -k2 * (theta - self.theta_m))
+        else:
+            k2 = self.k2
+            hdd, tdd = -k2 * (h - self.h_off), -k2 * (theta - self.theta_m)
+        fx, fz, m = self.state.wrench_scalar(hdot, hdd, theta, thetadot, tdd)
+        return fx, fz, m, hdd, tdd
+
+    def wrench_sample(self, h: float, hdot: float, theta: float, thetadot: float,
+                      t: float = 0.0) -> Tuple[float, float, float]:
+        """``(F̂x, F̂z, M̂)`` of one sample at time ``t`` [c/U∞] (model frame, nondimensional)."""
+        fx, fz, m, _, _ = self.sample(h, hdot, theta, thetadot, t)
+        return fx, fz, m
 
     def inherit(self, other) -> None:
         """Continue the Wagner-lag states (and the causal derivatives) of the previous one."""
@@ -281,24 +294,32 @@ class MarchSampler:
     delay at a step; between steps the extended model carries the fast part).
     """
 
-    __slots__ = ('base', 'marcher', 'dt_step', 't_step', 'delta', 'steps', 'cpu_s')
+    __slots__ = ('base', 'marcher', 'dt_step', 'law', 't_step', 'delta', 'steps', 'cpu_s')
     # t_step: the next scheduled step time [c/U∞]
 
-    def __init__(self, base: ExtendedSampler, marcher, dt_step: float):
-        """Wrap ``base`` with ``marcher``, stepping every ``dt_step`` [c/U∞] or more."""
+    def __init__(self, base: ExtendedSampler, marcher, dt_step: float, law: ScalarMomentLaw):
+        """Wrap ``base`` with ``marcher``, stepping every ``dt_step`` [c/U∞] or more.
+
+        ``law`` turns the vortex force into its moment (the vortex file's moment law).
+        """
         self.base = base
         self.marcher = marcher
         self.dt_step = float(dt_step)
+        self.law = law
         self.t_step: Optional[float] = None
         self.delta = (0.0, 0.0)
         self.steps = 0
         self.cpu_s = 0.0
         """Exponentially averaged CPU time of a step [s] (diagnostics)."""
 
-    def force_sample(self, h: float, hdot: float, theta: float, thetadot: float,
-                     t: float = 0.0) -> Tuple[float, float]:
-        """``(F̂x, F̂z)`` of one sample at time ``t`` [c/U∞] (model frame, nondimensional)."""
-        fx, fz = self.base.force_sample(h, hdot, theta, thetadot, t)
+    def wrench_sample(self, h: float, hdot: float, theta: float, thetadot: float,
+                      t: float = 0.0) -> Tuple[float, float, float]:
+        """``(F̂x, F̂z, M̂)`` of one sample at time ``t`` [c/U∞] (model frame, nondimensional).
+
+        ``M̂`` is the moment law on the corrected force
+        (:class:`~npam_ros.models.unsteady.ScalarMomentLaw`).
+        """
+        fx, fz, _, hdd, tdd = self.base.sample(h, hdot, theta, thetadot, t)
         ts = self.t_step
         if ts is None or t >= ts:
             c0 = time.thread_time()
@@ -310,7 +331,9 @@ class MarchSampler:
             if self.steps >= 3:        # the impulse history holds a derivative from here
                 self.delta = (vx - fx, vz - fz)
         dx, dz = self.delta
-        return fx + dx, fz + dz
+        fx += dx
+        fz += dz
+        return fx, fz, self.law.moment(fx, fz, hdot, hdd, theta, thetadot, tdd)
 
     def inherit(self, other) -> None:
         """Continue the previous update's marcher, its step clock and its difference."""
@@ -318,6 +341,47 @@ class MarchSampler:
         if isinstance(other, MarchSampler):
             self.marcher, self.t_step = other.marcher, other.t_step
             self.delta, self.steps, self.cpu_s = other.delta, other.steps, other.cpu_s
+
+
+class NpamSampler:
+    """Per-sample wrench of ``model = npam``: the thesis's force and our moment extension.
+
+    ``state`` is the update's :class:`~npam_ros.models.npam.WingState` (the
+    force, eqs. 2.39–2.45); the moment ``M̂ = (x_p − x_cp±) F̂·e_n`` is NPAM's
+    centre-of-pressure extension (:func:`npam_ros.models.moment.npam_moment`,
+    not the thesis's), ``x_cp+`` or ``x_cp−`` by the sign of α_eff.
+    """
+
+    __slots__ = ('state', 'lever_pos', 'lever_neg')
+
+    def __init__(self, state: WingState, cop: NpamCop, pivot: float):
+        """Sample ``state`` with the centre of pressure ``cop`` about ``pivot`` (x_p/c)."""
+        self.state = state
+        self.lever_pos = pivot - cop.xcp_pos
+        self.lever_neg = pivot - cop.xcp_neg
+
+    def wrench_sample(self, h: float, hdot: float, theta: float, thetadot: float,
+                      t: float = 0.0) -> Tuple[float, float, float]:
+        """``(F̂x, F̂z, M̂)`` of one sample (model frame, nondimensional; ``h``, θ̇, t unused)."""
+        fx, fz, alpha = self.state.force_alpha_scalar(hdot, theta)
+        lever = self.lever_pos if alpha >= 0.0 else self.lever_neg
+        return fx, fz, lever * (fx * math.sin(theta) + fz * math.cos(theta))
+
+
+def npam_centre_of_pressure(label: str) -> NpamCop:
+    """NPAM's centre of pressure for coefficients ``label`` (:func:`select_coefficients`).
+
+    A named case (``case:NAME``, ``table:NAME``) has its own row of the
+    shipped table (:func:`npam_ros.models.moment.npam_cop`); explicit
+    constants take the mean of the table's rows.
+    """
+    name = label.partition(':')[2]
+    table = npam_cop_table()
+    if name in table:
+        return table[name]
+    rows = list(table.values())
+    return NpamCop('mean', sum(r.xcp_pos for r in rows) / len(rows),
+                   sum(r.xcp_neg for r in rows) / len(rows), 'mean of the shipped table')
 
 
 def _extended(config: EstimatorConfig, kin_hat, means, identification, scale: Scale,
@@ -383,7 +447,8 @@ def compute_update(config: EstimatorConfig, kin: KinematicsSI, source: str = 'no
             res = predict(kin_hat, coeffs, option=config.option, e_model=config.e_model,
                           mean_forces=means, n=64, tol=config.tolerance,
                           max_iter=config.max_iterations)
-            state, cl0 = res.state, res.cl0
+            state, cl0 = NpamSampler(res.state, npam_centre_of_pressure(label),
+                                     config.pivot), res.cl0
     except ValueError as exc:
         return ModelUpdate(state=None, case=label, converged=False, iterations=0,
                            mean_force_x=math.nan, mean_force_z=math.nan,

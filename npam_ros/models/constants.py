@@ -203,6 +203,11 @@ def load_vortex_fresh(path: str) -> VortexParams:
     return _load_fresh(load_vortex, path, DEFAULT_VORTEX)
 
 
+def load_vortex_moment_fresh(path: str) -> Optional[MomentLaw]:
+    """The moment law of the vortex file at ``path`` ('' = shipped), re-read when it changes."""
+    return _load_fresh(load_vortex_moment, path, DEFAULT_VORTEX)
+
+
 def load_extended_fresh(path: str) -> ExtendedDefaults:
     """The extended-model file at ``path`` ('' = shipped), re-read when it changes on disk."""
     return _load_fresh(load_extended, path, DEFAULT_PATH)
@@ -210,5 +215,6 @@ def load_extended_fresh(path: str) -> ExtendedDefaults:
 
 __all__ = ['DEFAULT_PATH', 'DEFAULT_VORTEX', 'ExtendedDefaults', 'load_extended',
            'load_extended_fresh', 'load_vortex', 'load_vortex_fresh', 'load_vortex_moment',
+           'load_vortex_moment_fresh',
            'model_from_dict', 'model_to_dict', 'save_extended', 'save_vortex',
            'save_vortex_moment']

@@ -99,14 +99,19 @@ class WingState:
         return self.scale * fx, self.scale * fz, alpha
 
     def force_scalar(self, hdot: float, theta: float) -> Tuple[float, float]:
-        """Fast path of :meth:`force` for one sample (plain floats, no numpy)."""
+        """Fast path of :meth:`force` for one sample (plain floats, no numpy): ``(F̂x, F̂z)``."""
+        fx, fz, _ = self.force_alpha_scalar(hdot, theta)
+        return fx, fz
+
+    def force_alpha_scalar(self, hdot: float, theta: float) -> Tuple[float, float, float]:
+        """``(F̂x, F̂z, α_eff)`` of one sample, plain floats (eqs. 2.39–2.45, 2.63–2.66)."""
         vx = 1.0 + self.induced.u - hdot * math.sin(self.beta)
         vz = self.induced.w - hdot * math.cos(self.beta)
         speed = math.sqrt(vx * vx + vz * vz)
         alpha = theta - math.atan2(-vz, vx)
         cl, cd = self.law.lift_drag_scalar(alpha)
         half = 0.5 * speed * self.scale
-        return half * (cd * vx - cl * vz), half * (cl * vx + cd * vz)
+        return half * (cd * vx - cl * vz), half * (cl * vx + cd * vz), alpha
 
 
 _GAUSS_NODES, _GAUSS_WEIGHTS = np.polynomial.legendre.leggauss(20)

@@ -813,6 +813,42 @@ def force_law_moment(motion: Motion, fx, fz, law: MomentLaw, pivot: float = 0.25
             + law.g_am_moment * b['g_am_moment'])
 
 
+class ScalarMomentLaw:
+    """One sample of :func:`force_law_moment` (no induced velocity), plain floats: the hot path.
+
+    ``M̂ = (x_p − x_cp(α)) (F̂ − F̂_am)·e_n + g_am_moment M̂_nc`` with
+    ``(F̂ − F̂_am)·e_n = F̂·e_n + (π/4) v̇_n`` (:func:`added_mass_force`),
+    ``α = θ − atan2(ḣ cos β, 1 − ḣ sin β)`` and ``M̂_nc`` of
+    :func:`noncirculatory_moment`; nose up > 0, ``M/(ρ U∞² c²)``.
+    """
+
+    __slots__ = ('pivot', 'lever', 'xsep', 'sq', 'g', 'beta', 'sbeta', 'cbeta')
+
+    def __init__(self, law: MomentLaw, pivot: float = 0.25, beta: float = 0.0):
+        """The law's constants about the pivot ``x_p = pivot`` for plunge direction ``beta``."""
+        self.pivot, self.lever = pivot, pivot - law.xcp0
+        self.xsep, self.sq, self.g = law.xcp_sep, law.cop_law == 'sin2', law.g_am_moment
+        self.beta, self.sbeta, self.cbeta = beta, math.sin(beta), math.cos(beta)
+
+    def moment(self, fx: float, fz: float, hdot: float, hddot: float, theta: float,
+               thetadot: float, thetaddot: float) -> float:
+        """``M̂`` of the force ``(F̂x, F̂z)`` of one sample of the motion (model units)."""
+        s, c = math.sin(theta), math.cos(theta)
+        if self.beta:
+            sb, cb = math.sin(theta - self.beta), math.cos(theta - self.beta)
+        else:
+            sb, cb = s, c
+        d = 0.5 - self.pivot
+        vn_dot = hddot * cb - hdot * thetadot * sb - thetadot * c - d * thetaddot
+        sa = math.sin(theta - math.atan2(hdot * self.cbeta, 1.0 - hdot * self.sbeta))
+        m = (self.lever - self.xsep * (sa * sa if self.sq else abs(sa))) \
+            * (fx * s + fz * c + ADDED_MASS * vn_dot)
+        if self.g:
+            m += self.g * (-ADDED_INERTIA * thetaddot + d * ADDED_MASS * vn_dot
+                           - 0.25 * ADDED_MASS * (hdot * sb + c) * thetadot)
+        return m
+
+
 MOMENT_CONTRIBUTION_OF = {'fixed': 'circulatory', 'xcp0': 'circulatory',
                           'xcp_sep': 'circulatory', 'g_am_moment': 'noncirculatory'}
 """Which part of the moment each key of :func:`moment_basis` belongs to."""
@@ -1052,50 +1088,9 @@ class ExtendedState:
 
     def force_scalar(self, hdot: float, hddot: float, theta: float, thetadot: float,
                      thetaddot: float) -> Tuple[float, float]:
-        """``(F̂x, F̂z)`` of one sample (see :func:`motion_basis` for every term)."""
-        (ux, w, sb, cb, beta, clp, cln, cls, clv, cd0, cd2, am, rot, hm, wind, lag, d0, a1,
-         a2, e1, e2, travel) = self._p
-        vx = ux - hdot * sb
-        vz = w - hdot * cb
-        speed = math.sqrt(vx * vx + vz * vz)
-        alpha = theta - math.atan2(-vz, vx)
-        s, c = math.sin(theta), math.cos(theta)
-        gam = speed * (clp if alpha >= 0.0 else cln)
-        if cls or clv:
-            # Û sin α = s Vx + c Vz and Û cos α = c Vx − s Vz (α = θ − ε, tan ε = −Vz/Vx)
-            us, uc = s * vx + c * vz, c * vx - s * vz
-            if cls:
-                gam += 2.0 * cls * us * uc / speed
-            if clv:
-                gam += clv * us * abs(us) / speed
-        if rot:
-            gam += rot * thetadot
-        if lag:
-            if travel:
-                e1, e2 = math.exp(self._travel[0] * speed), math.exp(self._travel[1] * speed)
-            x1, x2 = self.x1, self.x2
-            self.x1 = gam + e1 * (x1 - gam)
-            self.x2 = gam + e2 * (x2 - gam)
-            gam = d0 * gam + a1 * x1 + a2 * x2
-        drag = speed * (cd0 + cd2 * alpha * alpha)
-        if wind:
-            fx = drag * vx - gam * vz
-            fz = gam * vx + drag * vz
-        else:
-            gam *= speed
-            drag *= speed
-            fx = gam * s + drag * c
-            fz = gam * c - drag * s
-        if not am:
-            return fx, fz
-        if beta:
-            sb, cb = math.sin(theta - beta), math.cos(theta - beta)
-        else:
-            sb, cb = s, c
-        vn = hdot * cb - s - hm * thetadot
-        a = am * (hdot * thetadot * sb + thetadot * c + hm * thetaddot - hddot * cb)
-        b = am * vn * thetadot
-        return fx + a * s - b * c, fz + a * c + b * s
+        """``(F̂x, F̂z)`` of one sample: the force of :meth:`wrench_scalar`."""
+        fx, fz, _ = self.wrench_scalar(hdot, hddot, theta, thetadot, thetaddot)
+        return fx, fz
 
     def wrench_scalar(self, hdot: float, hddot: float, theta: float, thetadot: float,
                       thetaddot: float) -> Tuple[float, float, float]:
@@ -1105,9 +1100,8 @@ class ExtendedState:
         > 0, ``M/(ρ U∞² c²)``: the chord-normal part ``F̂_n`` of the force
         without its added-mass term at ``x_cp = xcp0 + xcp_sep f(α_eff)``,
         and the non-circulatory moment (:func:`moment_basis`,
-        :func:`noncirculatory_moment`).  The force is computed as in
-        :meth:`force_scalar` (the same operations, kept apart so that the
-        force-only path pays nothing for the moment).
+        :func:`noncirculatory_moment`); the force's terms are those of
+        :func:`motion_basis`.
         """
         (ux, w, sb, cb, beta, clp, cln, cls, clv, cd0, cd2, am, rot, hm, wind, lag, d0, a1,
          a2, e1, e2, travel) = self._p

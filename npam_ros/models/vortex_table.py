@@ -35,7 +35,7 @@ from typing import NamedTuple, Optional, Tuple
 import numpy as np
 
 from npam_ros.core.kinematics import Kinematics
-from npam_ros.models.unsteady import ExtendedModel
+from npam_ros.models.unsteady import ExtendedModel, ScalarMomentLaw
 from npam_ros.models.vortex import periodic_forces, VortexParams
 
 Key = Tuple[int, int, int, int, int, int, int]
@@ -150,15 +150,21 @@ class VortexSampler:
     ``h_off`` the identified plunge that defines the phase.
     """
 
-    __slots__ = ('base', 'table', 'k', 'h0', 'h_off', 'dfx', 'dfz', 'n', 'scale')
+    __slots__ = ('base', 'table', 'k', 'h0', 'h_off', 'law', 'dfx', 'dfz', 'n', 'scale')
 
-    def __init__(self, base, table: VortexTable, k: float, h0: float, h_off: float):
-        """Wrap ``base`` with ``table`` for a plunge ``ĥ = h_off + h0 sin(k t̂)``."""
+    def __init__(self, base, table: VortexTable, k: float, h0: float, h_off: float,
+                 law: ScalarMomentLaw):
+        """Wrap ``base`` with ``table`` for a plunge ``ĥ = h_off + h0 sin(k t̂)``.
+
+        ``law`` turns the corrected force into the vortex model's moment (the
+        vortex file's moment law).
+        """
         self.base = base
         self.table = table
         self.k = float(k)
         self.h0 = float(h0)
         self.h_off = float(h_off)
+        self.law = law
         # periodic copies: index j+1 exists for j = n−1
         self.dfx = np.append(table.dfx, table.dfx[0]).tolist()
         self.dfz = np.append(table.dfz, table.dfz[0]).tolist()
@@ -170,18 +176,23 @@ class VortexSampler:
         p = math.atan2((h - self.h_off) * self.k, hdot)
         return p + 2.0 * math.pi if p < 0.0 else p
 
-    def force_sample(self, h: float, hdot: float, theta: float, thetadot: float,
-                     t: float = 0.0) -> Tuple[float, float]:
-        """``(F̂x, F̂z)`` of one sample at time ``t`` [c/U∞] (model frame, nondimensional)."""
-        fx, fz = self.base.force_sample(h, hdot, theta, thetadot, t)
+    def wrench_sample(self, h: float, hdot: float, theta: float, thetadot: float,
+                      t: float = 0.0) -> Tuple[float, float, float]:
+        """``(F̂x, F̂z, M̂)`` of one sample at time ``t`` [c/U∞] (model frame, nondimensional).
+
+        ``M̂`` is the moment law on the corrected force
+        (:class:`~npam_ros.models.unsteady.ScalarMomentLaw`).
+        """
+        fx, fz, _, hdd, tdd = self.base.sample(h, hdot, theta, thetadot, t)
         x = self.phase(h, hdot) * self.scale
         j = int(x)
         if j >= self.n:
             j, x = self.n - 1, float(self.n)
         w = x - j
         dfx, dfz = self.dfx, self.dfz
-        return (fx + dfx[j] + w * (dfx[j + 1] - dfx[j]),
-                fz + dfz[j] + w * (dfz[j + 1] - dfz[j]))
+        fx += dfx[j] + w * (dfx[j + 1] - dfx[j])
+        fz += dfz[j] + w * (dfz[j + 1] - dfz[j])
+        return fx, fz, self.law.moment(fx, fz, hdot, hdd, theta, thetadot, tdd)
 
     def inherit(self, other) -> None:
         """Continue the Wagner-lag states of the previous sampler (see the base's)."""

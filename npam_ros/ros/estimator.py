@@ -17,9 +17,14 @@ Publications (reliable, so every subscriber kind can match):
 * ``wrench`` (``geometry_msgs/WrenchStamped``): one per paired sample, stamp =
   the sample's stamp, force [N] for the configured span in frame
   ``frame_id`` = ``wing`` (REP-103: x forward = −x of the thesis, so thrust
-  is +x; y left; z up).  Torque is zero: NPAM has no pitching moment.
-* ``stroke_wrench`` (same type): mean force over each complete stroke,
-  stamped with the stroke-end sample.
+  is +x; y left; z up); torque [N m] = ``(0, −M, 0)``, ``M`` the model's
+  pitching moment about the pivot, nose up > 0 (docs/conventions.md).
+* ``stroke_wrench`` (same type): mean force and torque over each complete
+  stroke, stamped with the stroke-end sample.
+* ``stroke_power`` (``geometry_msgs/Vector3Stamped``, same stamp): x = the
+  stroke's mean aerodynamic power the wing supplies ``P̄ = −mean(F·e_p ḣ +
+  M θ̇)`` [W], y = its mean thrust ``T̄`` [N] (force x), z = the propulsive
+  efficiency ``η = T̄ U∞ / P̄`` (NaN unless T̄ > 0 and P̄ > 0).
 * ``diagnostics`` (``diagnostic_msgs/DiagnosticArray``): each model update
   (converged, iterations, identified kinematics, in-envelope flag, processing
   time, coefficient source), each rejected input or parameter (field, value,
@@ -47,7 +52,7 @@ import time
 from typing import List, Optional, Sequence, Tuple
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import WrenchStamped
+from geometry_msgs.msg import Vector3Stamped, WrenchStamped
 from rcl_interfaces.msg import ParameterDescriptor, \
     SetParametersResult
 import rclpy
@@ -271,6 +276,7 @@ class EstimatorNode(Node):
                              durability=DurabilityPolicy.VOLATILE)
         self.pub_wrench = self.create_publisher(WrenchStamped, 'wrench', out_qos)
         self.pub_stroke = self.create_publisher(WrenchStamped, 'stroke_wrench', out_qos)
+        self.pub_power = self.create_publisher(Vector3Stamped, 'stroke_power', out_qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, 'diagnostics', 100)
         hidden = StateCallbackGroup()
         if config.use_joint_states:
@@ -471,9 +477,10 @@ class EstimatorNode(Node):
         frame = self.config.frame_id
         for ev in events:
             if isinstance(ev, SampleForce):  # the hot path: serialised by npam_ros.io.cdr
-                self.pub_wrench.publish(wrench_stamped(ev.stamp_ns, frame, ev.force))
+                self.pub_wrench.publish(wrench_stamped(ev.stamp_ns, frame, ev.force, ev.torque))
             elif isinstance(ev, StrokeMean):
-                self.pub_stroke.publish(self._wrench(ev.stamp_ns, ev.force, frame))
+                self.pub_stroke.publish(self._wrench(ev.stamp_ns, ev.force, ev.torque, frame))
+                self.pub_power.publish(self._power(ev, frame))
             elif isinstance(ev, UpdateApplied):
                 self._publish_update(ev)
             elif isinstance(ev, Fault):
@@ -483,12 +490,22 @@ class EstimatorNode(Node):
                     self._replace_workers()
 
     @staticmethod
-    def _wrench(ns: int, force, frame: str) -> WrenchStamped:
+    def _wrench(ns: int, force, torque, frame: str) -> WrenchStamped:
         msg = WrenchStamped()
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
         msg.header.frame_id = frame
-        f = msg.wrench.force
+        f, t = msg.wrench.force, msg.wrench.torque
         f.x, f.y, f.z = force
+        t.x, t.y, t.z = torque
+        return msg
+
+    @staticmethod
+    def _power(ev: StrokeMean, frame: str) -> Vector3Stamped:
+        """``stroke_power``: (P̄ [W], T̄ [N], η) of a stroke (module doc)."""
+        msg = Vector3Stamped()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ev.stamp_ns, 1_000_000_000)
+        msg.header.frame_id = frame
+        msg.vector.x, msg.vector.y, msg.vector.z = ev.power, ev.force[0], ev.efficiency
         return msg
 
     def _status(self, name: str, level: str, message: str, kv) -> DiagnosticStatus:
@@ -518,7 +535,17 @@ class EstimatorNode(Node):
                 ('wrenches', self.core.wrenches),
                 ('worker', self.worker), ('worker_restarts', self.worker_restarts),
                 ('u_inf_now_mps', repr(u)), ('u_inf_source', u_src),
-                ('faults', sum(self._fault_counts.values()))]
+                ('faults', sum(self._fault_counts.values()))] + self._stroke_values()
+
+    def _stroke_values(self):
+        """The newest complete stroke's power, thrust, efficiency and moment (heartbeat)."""
+        m = self.core.last_stroke
+        if m is None:
+            return [('stroke_power_w', 'nan'), ('stroke_thrust_n', 'nan'),
+                    ('stroke_efficiency', 'nan'), ('stroke_torque_y_nm', 'nan')]
+        return [('stroke_power_w', repr(m.power)), ('stroke_thrust_n', repr(m.force[0])),
+                ('stroke_efficiency', repr(m.efficiency)),
+                ('stroke_torque_y_nm', repr(m.torque[1]))]
 
     def _update_message(self, upd) -> tuple:
         if upd.state is None:
@@ -628,7 +655,9 @@ def help_text() -> str:
         __doc__.splitlines()[0],
         'Subscribes plunge_state and pitch_state (sensor_msgs/JointState), publishes wrench, '
         'stroke_wrench',
-        '(geometry_msgs/WrenchStamped) and diagnostics; docs/ros_interface.md.',
+        '(geometry_msgs/WrenchStamped: force and pitching moment), stroke_power '
+        '(geometry_msgs/Vector3Stamped:',
+        'power, thrust, efficiency) and diagnostics; docs/ros_interface.md.',
         '',
         f'Without --params-file it loads {path or "config/estimator.yaml (not found here)"}.',
         'Parameters (-p NAME:=VALUE; `npam params-file` writes them all with their defaults):',

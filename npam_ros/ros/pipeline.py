@@ -55,7 +55,7 @@ QUEUE_DEPTH = 5000
 
 The most samples a Fast DDS reader queue holds here; 5 s at 1 kHz.
 """
-OUTPUT_TOPICS = ('/wrench', '/stroke_wrench', '/diagnostics')
+OUTPUT_TOPICS = ('/wrench', '/stroke_wrench', '/stroke_power', '/diagnostics')
 STATE_TOPICS = ('/plunge_state', '/pitch_state')
 
 
@@ -391,7 +391,7 @@ def run_pipeline(bag, out_dir, params_file: Optional[str] = None, rate: float = 
     bag_topics = sorted(reader.topics)
     topics = list(dict.fromkeys(bag_topics + list(OUTPUT_TOPICS) + [
         f'{e.namespace}/{t}' for e in estimators[1:]
-        for t in ('wrench', 'stroke_wrench', 'diagnostics')]))
+        for t in ('wrench', 'stroke_wrench', 'stroke_power', 'diagnostics')]))
     logs = {'recorder': out_dir / 'recorder.log'}
     logs.update({e.log.stem: e.log for e in estimators})
     logs['replay'] = out_dir / 'replay.log'

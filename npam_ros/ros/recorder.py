@@ -106,8 +106,8 @@ from npam_ros.ros import dds_profile, rosbag
 from npam_ros.ros.command_line import params_files_error, rcl_error_line, refuse, wants_help
 from npam_ros.ros.pump import RawTaker, SubscriptionWaitSet
 
-DEFAULT_TOPICS = ['plunge_state', 'pitch_state', 'wrench', 'stroke_wrench', 'diagnostics',
-                  'dns/wrench']
+DEFAULT_TOPICS = ['plunge_state', 'pitch_state', 'wrench', 'stroke_wrench', 'stroke_power',
+                  'diagnostics', 'dns/wrench']
 
 
 class Recorder(Node):
