@@ -11,7 +11,10 @@ case's motion at the physical scale below:
 * ``/dns/wrench``    geometry_msgs/msg/WrenchStamped (only when the reference
   force history ``npam_ros/data/reference/<case>.csv`` exists): the force on
   the airfoil ``F = F̂ ρ U∞² c b`` [N] in the REP-103 ``wing`` frame
-  (x forward = −x downstream of the model frame, y left, z up), torque zero,
+  (x forward = −x downstream of the model frame, y left, z up) and its
+  pitching moment about the pivot as the torque
+  ``τ = torque_to_wing_frame(M̂ ρ U∞² c² b) = (0, −M, 0)`` [N m] (a nose-up
+  moment is a negative torque.y; zero when the reference has no ``m_hat``),
   linearly interpolated from the reference samples to the state stamps.
 
 Scale: chord c = 0.03 m, U∞ = 0.5 m/s, air ν = 1.5e-5 m²/s → Re = 1000,
@@ -35,7 +38,7 @@ of maneuvers that arrived since; ``--maneuvers k-down k-up`` makes only
 those, ``--maneuvers`` with no name none), the states from the motion in
 the reference's metadata (a ramp: it does not repeat) over the whole run
 from t̂ = 0, at the same rate and scale, ``/dns/wrench`` from the OpenFOAM
-forces.
+forces and moment.
 
 The script also rewrites the generated tables in ``bags/README.md``.
 """
@@ -62,6 +65,7 @@ from npam_ros.io.force_history import (motion_from_metadata, read_force_history,
 from npam_ros.core.kinematics import Kinematics  # noqa: E402
 from npam_ros.core.motion import motion_dict  # noqa: E402
 from npam_ros.core.resources import REFERENCE_DIR  # noqa: E402
+from npam_ros.core.conventions import torque_to_wing_frame  # noqa: E402
 
 DEFAULT_CASES = ('0002', '1003', '2000', '1003-k0.8', '1003-a20')
 """The three grid cases of issue 6's figures and two off-grid runs (k = 0.8; θ0 = 20°)."""
@@ -109,11 +113,13 @@ class _Serializer:
                               effort=np.array([], dtype=np.float64))
         return bytes(self.ts.serialize_cdr(msg, 'sensor_msgs/msg/JointState'))
 
-    def wrench(self, stamp_ns: int, fx: float, fz: float) -> bytes:
+    def wrench(self, stamp_ns: int, fx: float, fz: float, moment: float = 0.0) -> bytes:
+        """Wing-frame force ``(fx, 0, fz)`` [N] and the torque of ``moment`` [N m, nose up]."""
+        tx, ty, tz = torque_to_wing_frame(moment)
         msg = self.WrenchStamped(
             header=self.header(stamp_ns, FRAME_ID),
             wrench=self.Wrench(force=self.Vector3(x=fx, y=0.0, z=fz),
-                               torque=self.Vector3(x=0.0, y=0.0, z=0.0)))
+                               torque=self.Vector3(x=tx, y=ty, z=tz)))
         return bytes(self.ts.serialize_cdr(msg, 'geometry_msgs/msg/WrenchStamped'))
 
 
@@ -128,8 +134,9 @@ def _write_bag(path: Path, stamps, states, wrench, provenance: Dict[str, str]) -
     """One bag: the two state topics at ``stamps`` [ns] and, when given, ``/dns/wrench``.
 
     ``states = (h [m], ḣ [m/s], θ [rad], θ̇ [rad/s])`` per stamp; ``wrench =
-    (force.x [N], force.z [N], covered)`` in the wing frame, written at the
-    stamps where ``covered``.
+    (force.x [N], force.z [N], M [N m, nose up > 0], covered)``, force in the
+    wing frame, written (the moment as torque ``(0, −M, 0)``) at the stamps
+    where ``covered``.
     """
     h, hdot, theta, thetadot = states
     ser = _Serializer()
@@ -138,14 +145,29 @@ def _write_bag(path: Path, stamps, states, wrench, provenance: Dict[str, str]) -
         bag.add_topic('/pitch_state', 'sensor_msgs/msg/JointState', [STATE_QOS])
         if wrench is not None:
             bag.add_topic('/dns/wrench', 'geometry_msgs/msg/WrenchStamped', [STATE_QOS])
-            fx_n, fz_n, covered = wrench
+            fx_n, fz_n, m_nm, covered = wrench
         bag.add_metadata('npam_provenance', provenance)
         for i in range(len(stamps)):
             s = int(stamps[i])
             bag.write('/plunge_state', ser.joint_state(s, 'plunge', h[i], hdot[i]), s)
             bag.write('/pitch_state', ser.joint_state(s, 'pitch', theta[i], thetadot[i]), s)
             if wrench is not None and covered[i]:
-                bag.write('/dns/wrench', ser.wrench(s, fx_n[i], fz_n[i]), s)
+                bag.write('/dns/wrench', ser.wrench(s, fx_n[i], fz_n[i], m_nm[i]), s)
+
+
+def reference_wrench(history, t_hat, covered):
+    """``(force.x [N], force.z [N], M [N m], covered)`` of a reference at ``t_hat`` [c/U∞].
+
+    Linear interpolation of the reference's ``F̂x, F̂z`` and ``M̂`` (``m_hat``;
+    zero when the reference has none) at :data:`SCALE`: wing ``force.x =
+    −F̂x ρ U∞² c b``, ``force.z = F̂z ρ U∞² c b``, ``M = M̂ ρ U∞² c² b``
+    (nose up > 0; written as torque.y = −M).
+    """
+    fx_n = -SCALE.force_n(np.interp(t_hat, history.t_hat, history.fx_hat))  # wing x = -x
+    fz_n = SCALE.force_n(np.interp(t_hat, history.t_hat, history.fz_hat))
+    m_hat = history.m_hat if history.m_hat is not None else np.zeros_like(history.t_hat)
+    m_nm = SCALE.moment_nm(np.interp(t_hat, history.t_hat, m_hat))
+    return fx_n, fz_n, m_nm, covered
 
 
 def make_bag(case: str, out_dir: Path, periods: int = 6,
@@ -174,12 +196,9 @@ def make_bag(case: str, out_dir: Path, periods: int = 6,
     theta = kin.pitch(t_hat)
     thetadot = kin.pitch_rate(t_hat) / SCALE.time_unit
 
-    fx_n = fz_n = None
     covered = np.zeros(n, dtype=bool)
     if history is not None:
         covered = (t_hat >= history.t_hat[0]) & (t_hat <= history.t_hat[-1])
-        fx_n = -SCALE.force_n(np.interp(t_hat, history.t_hat, history.fx_hat))  # wing x = -x
-        fz_n = SCALE.force_n(np.interp(t_hat, history.t_hat, history.fz_hat))
 
     path = out_dir / f'case_{case}.mcap'
     provenance = {
@@ -199,7 +218,8 @@ def make_bag(case: str, out_dir: Path, periods: int = 6,
                              else ''),
     }
     _write_bag(path, stamps, (h, hdot, theta, thetadot),
-               (fx_n, fz_n, covered) if history is not None else None, provenance)
+               reference_wrench(history, t_hat, covered) if history is not None else None,
+               provenance)
     return {'case': case, 'file': path.name, 'size': path.stat().st_size, 'samples': n,
             'wrench': int(covered.sum()), 'periods': periods, 'freq': 1.0 / period_s,
             'kin': kin, 'reference': provenance['reference'],
@@ -233,7 +253,8 @@ def make_maneuver_bag(reference: Path, out_dir: Path) -> Dict[str, object]:
     :data:`EPOCH_NS`) to the reference's last sample: ``h = c ĥ(t̂)``,
     ``ḣ = U∞ dĥ/dt̂``, ``θ``, ``θ̇ = (U∞/c) dθ/dt̂`` at ``t̂ = t U∞/c``.
     ``/dns/wrench`` is the OpenFOAM force ``F = F̂ ρ U∞² c b`` (wing frame:
-    ``force.x = −F̂x ρ U∞² c b``) linearly interpolated to the stamps the
+    ``force.x = −F̂x ρ U∞² c b``) and moment (torque.y ``= −M̂ ρ U∞² c² b``,
+    :func:`reference_wrench`) linearly interpolated to the stamps the
     reference covers.  The provenance records the motion (JSON of
     ``motion_dict``) and ``time_origin_ns``, the stamp of t̂ = 0 (a maneuver
     has no phase to align by), and no harmonic kinematics keys.
@@ -251,8 +272,6 @@ def make_maneuver_bag(reference: Path, out_dir: Path) -> Dict[str, object]:
     states = (SCALE.chord * motion.plunge(t_hat), SCALE.u_inf * motion.plunge_rate(t_hat),
               motion.pitch(t_hat), motion.pitch_rate(t_hat) / SCALE.time_unit)
     covered = (t_hat >= history.t_hat[0]) & (t_hat <= history.t_hat[-1])
-    fx_n = -SCALE.force_n(np.interp(t_hat, history.t_hat, history.fx_hat))  # wing x = -x
-    fz_n = SCALE.force_n(np.interp(t_hat, history.t_hat, history.fz_hat))
     path = out_dir / f'maneuver_{name}.mcap'
     provenance = {
         'generator': 'scripts/make_bags.py', 'case': name,
@@ -267,7 +286,7 @@ def make_maneuver_bag(reference: Path, out_dir: Path) -> Dict[str, object]:
         'reference': _display_path(reference),
         'reference_source': history.metadata.get('source', ''),
     }
-    _write_bag(path, stamps, states, (fx_n, fz_n, covered), provenance)
+    _write_bag(path, stamps, states, reference_wrench(history, t_hat, covered), provenance)
     return {'case': name, 'file': path.name, 'size': path.stat().st_size, 'samples': n,
             'wrench': int(covered.sum()), 'motion': motion,
             'maneuver': provenance['maneuver'], 'duration': (n - 1) / RATE_HZ,

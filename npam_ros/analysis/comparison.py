@@ -15,7 +15,19 @@ Every ``npam`` command that prints ε_avg, ε_max and σ (``predict
 2. the model's period is interpolated (periodically) onto the reference's
    phase points and ε = |model − reference| of Ct and Cz is summarised
    there (:func:`npam_ros.analysis.statistics.compare_coefficients`), with
-   the two strokes of the period each on its own.
+   the two strokes of the period each on its own;
+3. the pitching moment ``C_m = 2 M̂`` (about the pivot, nose up > 0) is
+   carried through steps 1 and 2 in the same way when **both** histories
+   have ``m_hat``, and the aerodynamic power ``C_P = −2 (F̂·ṙ_p + M̂ θ̇)``
+   of each side (docs/conventions.md) is then summarised too, with the
+   motion's rates at the compared samples: the reference's ``h_dot`` and
+   ``theta_dot`` columns when it has them, else the analytic rates of the
+   motion (``Kinematics``, or the maneuver's ramp); the means C̄t, C̄_P and
+   η = C̄t / C̄_P of both sides come with it (over one period these are
+   period means; in the time domain, means over the compared samples).
+   Without a moment on either side the C_m and C_P fields are None and
+   say which side lacks it
+   (:func:`npam_ros.analysis.statistics.wrench_fields`).
 
 That is right for a periodic motion only.  A reference whose motion does
 not repeat (a maneuver: its metadata ``motion`` is a ramp of
@@ -23,9 +35,10 @@ not repeat (a maneuver: its metadata ``motion`` is a ramp of
 time domain** instead (:func:`compare_in_time`): the model is interpolated
 linearly onto the reference's own samples after the first period of the
 motion (:data:`SETTLE_PERIODS`; the estimator's warm-up on its nominal
-kinematics), ε = |model − reference| of Ct and Cz is summarised over those
-samples, and over each stroke (strokes end at the plunge reversals, thesis
-§2.1, each labelled before, during or after the change).
+kinematics), ε = |model − reference| of Ct and Cz (and C_m, C_P as in
+step 3) is summarised over those samples, and over each stroke (strokes
+end at the plunge reversals, thesis §2.1, each labelled before, during or
+after the change).
 :func:`compare_histories` picks the method from the motion, and
 :func:`time_method_text` says it beside the figures as :func:`method_text`
 does for the folded one.
@@ -52,8 +65,9 @@ from typing import Dict, List, Optional, Tuple, Union
 import numpy as np
 
 from npam_ros.analysis.statistics import (compare_coefficients, CoefficientComparison,
-                                          error_stats, StrokeStats)
-from npam_ros.core.conventions import fx_from_thrust, fz_from_vertical
+                                          error_stats, StrokeStats, wrench_fields)
+from npam_ros.core.conventions import (fx_from_thrust, fz_from_vertical, m_from_moment,
+                                       moment_coefficient)
 from npam_ros.core.kinematics import Kinematics
 from npam_ros.core.motion import Motion
 from npam_ros.io.force_history import (ForceHistory, motion_from_metadata, phase_average,
@@ -105,23 +119,51 @@ def fold_one_period(t, ct, cz, kin: Kinematics) -> Tuple[np.ndarray, np.ndarray,
     return one.t_hat, one.ct, one.cz
 
 
+def cm_of(hist: ForceHistory) -> Optional[np.ndarray]:
+    """``C_m = 2 M̂`` of a history (nondimensional, nose up > 0), None when it has no moment."""
+    return None if hist.m_hat is None else moment_coefficient(hist.m_hat)
+
+
 def compare_periods(model: ForceHistory, ref: ForceHistory,
                     kin: Kinematics) -> CoefficientComparison:
     """ε_avg, ε_max, σ of ``model`` against ``ref``, both reduced to one period first.
 
-    The method of this module's documentation; the result's ``method`` says
-    how many periods of each went into it.
+    The method of this module's documentation: Ct, Cz, and C_m and C_P
+    where both have a moment (step 3; the rates are the reference's
+    ``h_dot``/``theta_dot`` columns, else ``kin``'s).  The result's
+    ``method`` says how many periods of each went into it.
     """
     m1, r1 = one_period(model, kin), one_period(ref, kin)
+    hdot, thetadot = motion_rates(r1, kin)
     comp = compare_coefficients(m1.t_hat, m1.ct, m1.cz, r1.t_hat, r1.ct, r1.cz, kin=kin,
-                                period=kin.period)
+                                period=kin.period, cm_model=cm_of(m1), cm_ref=cm_of(r1),
+                                hdot_ref=hdot, thetadot_ref=thetadot)
     return replace(comp, method=method_text(averaged_periods(m1), averaged_periods(r1)))
 
 
-def compare_series(t, ct, cz, ref: ForceHistory, kin: Kinematics) -> CoefficientComparison:
-    """:func:`compare_periods` of a model given as ``(t̂, Ct, Cz)`` arrays."""
+def motion_rates(ref: ForceHistory, motion, mask=None) -> Tuple[Optional[np.ndarray],
+                                                                Optional[np.ndarray]]:
+    """``(dĥ/dt̂ [U∞], dθ/dt̂ [U∞/c])`` at the reference's samples (``mask`` picks some).
+
+    The reference's ``h_dot``/``theta_dot`` columns when it has both, else
+    the analytic rates of ``motion`` (a :class:`Kinematics` or a maneuver);
+    ``(None, None)`` when neither is known.
+    """
+    pick = slice(None) if mask is None else mask
+    if ref.h_dot is not None and ref.theta_dot is not None:
+        return ref.h_dot[pick], ref.theta_dot[pick]
+    if motion is None:
+        return None, None
+    t = ref.t_hat[pick]
+    return motion.plunge_rate(t), motion.pitch_rate(t)
+
+
+def compare_series(t, ct, cz, ref: ForceHistory, kin: Kinematics,
+                   cm=None) -> CoefficientComparison:
+    """:func:`compare_periods` of a model given as ``(t̂, Ct, Cz)`` arrays (and ``C_m``)."""
     hist = ForceHistory(np.asarray(t, dtype=float), fx_from_thrust(np.asarray(ct)),
-                        fz_from_vertical(np.asarray(cz)), kinematics=kin)
+                        fz_from_vertical(np.asarray(cz)), kinematics=kin,
+                        m_hat=None if cm is None else m_from_moment(np.asarray(cm)))
     return compare_periods(hist, ref, kin)
 
 
@@ -200,7 +242,7 @@ StrokeError = StrokeStats
 
 
 def stroke_errors(t, ct, cz, ct_ref, cz_ref, hdot_ref,
-                  change: Tuple[float, float]) -> List[StrokeStats]:
+                  change: Tuple[float, float], cm=None, cm_ref=None) -> List[StrokeStats]:
     """Per-stroke ε of sample-by-sample series; strokes end where ``hdot_ref`` changes sign.
 
     ``hdot_ref`` is dĥ/dt̂ [U∞] of the motion at ``t`` (a stroke is a run of
@@ -208,7 +250,8 @@ def stroke_errors(t, ct, cz, ct_ref, cz_ref, hdot_ref,
     they are in).  ``change = (t̂_a, t̂_b)``: a stroke overlapping it is
     ``during``, one before ``before``, one after ``after``.  Strokes of fewer
     than :data:`MIN_STROKE_SAMPLES` samples (the window's cut ends) are left
-    out.
+    out.  ``cm``, ``cm_ref`` (C_m of both, when both have a moment) give each
+    stroke its C_m statistics too.
     """
     sign = np.sign(hdot_ref)
     ends = np.flatnonzero(sign[1:] * sign[:-1] < 0) + 1
@@ -222,7 +265,9 @@ def stroke_errors(t, ct, cz, ct_ref, cz_ref, hdot_ref,
         up = float(np.sum(sign[a:b])) >= 0.0
         out.append(StrokeStats(i, 'up' if up else 'down', t0, t1,
                                error_stats(ct[a:b], ct_ref[a:b]),
-                               error_stats(cz[a:b], cz_ref[a:b]), phase))
+                               error_stats(cz[a:b], cz_ref[a:b]), phase,
+                               None if cm is None or cm_ref is None else
+                               error_stats(cm[a:b], cm_ref[a:b])))
     return out
 
 
@@ -256,8 +301,10 @@ def compare_in_time(model: ForceHistory, ref: ForceHistory, motion: Motion,
     The reference's samples from ``t̂ = settle_periods · T̂`` (T̂ the motion's
     reference period, its start setting's) that the model spans are
     compared (:func:`on_reference_times`); the strokes (:func:`stroke_errors`)
-    follow the motion's plunge reversals and its change window.  ValueError
-    (one line) when the model does not reach past the settle time.
+    follow the motion's plunge reversals and its change window.  C_m and C_P
+    as step 3 of the module doc, the rates from the reference's columns or
+    the motion (:func:`motion_rates`).  ValueError (one line) when the model
+    does not reach past the settle time.
     """
     t_from = float(settle_periods) * float(motion.period)
     t, ct, cz, ctr, czr = on_reference_times(model, ref, t_from)
@@ -265,10 +312,19 @@ def compare_in_time(model: ForceHistory, ref: ForceHistory, motion: Motion,
         raise ValueError(f'model t_hat spans [{model.t_hat[0]:.6g}, {model.t_hat[-1]:.6g}] is '
                          f'invalid: allowed to overlap the reference after its first period '
                          f'(t_hat >= {t_from:.6g}, up to {ref.t_hat[-1]:.6g})')
-    strokes = stroke_errors(t, ct, cz, ctr, czr, motion.plunge_rate(t), change_window(motion))
+    keep = (ref.t_hat >= t_from) & (ref.t_hat >= model.t_hat[0]) & \
+        (ref.t_hat <= model.t_hat[-1])       # the samples on_reference_times kept
+    cmm = None if model.m_hat is None else np.interp(t, model.t_hat, cm_of(model))
+    cmr = None if ref.m_hat is None else cm_of(ref)[keep]
+    hdot, thetadot = motion_rates(ref, motion, keep)
+    extra = wrench_fields(ct, cz, cmm, ctr, czr, cmr, hdot, thetadot,
+                          float(getattr(motion, 'beta', 0.0)))
+    strokes = stroke_errors(t, ct, cz, ctr, czr, motion.plunge_rate(t), change_window(motion),
+                            extra.get('cm_model'), extra.get('cm_ref'))
     return CoefficientComparison(t_hat=t, ct_model=ct, ct_ref=ctr, cz_model=cz, cz_ref=czr,
                                  ct=error_stats(ct, ctr), cz=error_stats(cz, czr),
-                                 strokes=strokes, method=time_method_text(t_from, t.size))
+                                 strokes=strokes, method=time_method_text(t_from, t.size),
+                                 **extra)
 
 
 def compare_histories(model: ForceHistory, ref: ForceHistory,

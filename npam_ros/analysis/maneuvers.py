@@ -17,7 +17,10 @@ on the reference's times.  Two views:
   (:func:`plot_stroke_errors`) shows how the error moves through it.
 
 Statistics are the thesis's (:func:`npam_ros.analysis.statistics.error_stats`)
-on ``Ct = −2 F̂x`` and ``Cz = 2 F̂z``.
+on ``Ct = −2 F̂x`` and ``Cz = 2 F̂z``, and on the pitching moment
+``C_m = 2 M̂`` (about the pivot, nose up > 0) where the onboard model
+publishes one (:func:`onboard_history`); a model without a moment shows
+``n/a``, never a zero.
 """
 
 from __future__ import annotations
@@ -67,10 +70,13 @@ def state_samples(motion, scale: Scale, t_end: float, rate: float = SAMPLE_RATE)
 
 
 def onboard_history(reference: ForceHistory, config: EstimatorConfig) -> ForceHistory:
-    """The estimator's published force for the reference's maneuver, nondimensional.
+    """The estimator's published force (and moment) for the reference's maneuver, nondimensional.
 
     ``config``'s scale (chord, span, ρ, U∞) sets the SI samples; the result is
     in the model frame on the estimator's stamps (t̂ from the motion's 0).
+    When the offline run has ``torques`` (N m, wing frame, one row per
+    wrench, as ``forces``) the history carries ``m_hat = −τ_y / (ρ U∞² c² b)``
+    (nose up > 0); otherwise ``m_hat`` is None (no moment in the model).
     """
     motion = motion_from_metadata(reference.metadata, 'reference')
     if motion is None:
@@ -80,8 +86,10 @@ def onboard_history(reference: ForceHistory, config: EstimatorConfig) -> ForceHi
     run = run_offline(config, state_samples(motion, sc, float(reference.t_hat[-1])))
     t_hat = run.stamps_ns.astype(float) * 1e-9 / sc.time_unit
     unit = sc.force_unit
+    torques = getattr(run, 'torques', None)
+    m_hat = None if torques is None else -np.asarray(torques, dtype=float)[:, 1] / sc.moment_unit
     return ForceHistory(t_hat, -run.forces[:, 0] / unit, run.forces[:, 2] / unit,
-                        metadata={'source': f'estimator ({config.model})'})
+                        metadata={'source': f'estimator ({config.model})'}, m_hat=m_hat)
 
 
 def score_maneuver(model: ForceHistory, reference: ForceHistory,
@@ -92,11 +100,13 @@ def score_maneuver(model: ForceHistory, reference: ForceHistory,
     (:func:`npam_ros.analysis.comparison.compare_in_time`).  Returns ``ct``,
     ``cz`` (:class:`ErrorStats`), ``strokes`` (:class:`StrokeError` list),
     ``during_over_after`` — the mean Ct and Cz ε_avg of the strokes during
-    the change over those after it — and ``comparison`` (the whole result).
+    the change over those after it — ``cm`` (:class:`ErrorStats` of C_m, None
+    when the model or reference has no moment) and ``comparison`` (the whole
+    result).
     """
     motion = motion_from_metadata(reference.metadata, 'reference')
     comp = compare_in_time(model, reference, motion, settle_periods)
-    return {'ct': comp.ct, 'cz': comp.cz, 'strokes': comp.strokes,
+    return {'ct': comp.ct, 'cz': comp.cz, 'cm': comp.cm, 'strokes': comp.strokes,
             'during_over_after': during_over_after(comp.strokes), 'comparison': comp}
 
 
@@ -128,28 +138,41 @@ def plot_in_time(series: Dict[str, Tuple[np.ndarray, np.ndarray, np.ndarray]], t
     """Ct and Cz over the run against t U∞/c, one line per series; the change shaded.
 
     ``series`` maps a label to ``(t̂, Ct, Cz)`` (``Ct = −2 F̂x``, ``Cz = 2 F̂z``,
-    eqs. 2.46–2.47); the one named ``reference_label`` is drawn thick and
-    black.  Returns the path.
+    eqs. 2.46–2.47) or ``(t̂, Ct, Cz, C_m)`` (``C_m = 2 M̂``, None: no
+    moment); the one named ``reference_label`` is drawn thick and black.  A
+    C_m panel is added when the reference and another series have a moment.
+    Returns the path.
     """
-    fig, axes = plt.subplots(2, 1, figsize=(9.0, 6.4), sharex=True)
-    for label, (t, ct, cz) in series.items():
+    with_cm = [k for k, v in series.items() if len(v) == 4 and v[3] is not None]
+    panel_cm = reference_label in with_cm and len(with_cm) >= 2
+    fig, axes = plt.subplots(3 if panel_cm else 2, 1, figsize=(9.0, 9.0 if panel_cm else 6.4),
+                             sharex=True)
+    for label, data in series.items():
+        t, ct, cz = data[:3]
         style = dict(color='k', lw=1.8, zorder=3) if label == reference_label else \
             dict(lw=1.1, zorder=4)
         axes[0].plot(t, ct, label=label, **style)
         axes[1].plot(t, cz, **style)
-    for ax, what in zip(axes, ('Ct', 'Cz')):
+        if panel_cm and label in with_cm:
+            axes[2].plot(t, data[3], **style)
+    for ax, what in zip(axes, ('Ct', 'Cz', 'C_m (nose up)')):
         if change[1] > change[0]:
             ax.axvspan(change[0], change[1], color='0.9',
                        label='change' if what == 'Ct' else None)
         ax.set_ylabel(what)
         ax.grid(alpha=0.3)
-    axes[1].set_xlabel('t U∞ / c')
+    axes[-1].set_xlabel('t U∞ / c')
     axes[0].set_title(title)
     fig.legend(loc='lower center', ncol=2, fontsize=7, frameon=False)
     fig.tight_layout(rect=(0, 0.12, 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return str(path)
+
+
+def _cm_text(st: Optional[ErrorStats]) -> str:
+    """``ε_avg`` of C_m to 3 decimals, or ``n/a`` (no moment in the model)."""
+    return 'n/a' if st is None else f'{st.eps_avg:.3f}'
 
 
 def thrust_vertical(fx, fz) -> Tuple[np.ndarray, np.ndarray]:
@@ -194,7 +217,9 @@ def write_report(reference_dir, out, img_dir, models=MODELS) -> Dict[str, Dict[s
              'sampled at 1 kHz at the bundled bags\' scale, compared with the reference '
              '**sample by sample in time** after the first period (a maneuver does not '
              'repeat: no phase folding).  "during / after" is the mean ε_avg of the strokes '
-             'during the change over that of the strokes after it.  Goals: ε_avg ≤ 0.30 '
+             'during the change over that of the strokes after it.  ε_avg C_m is the '
+             'pitching moment about the pivot (C_m = 2 M̂, nose up > 0) where the onboard '
+             'model publishes one, n/a where it publishes none.  Goals: ε_avg ≤ 0.30 '
              '(Ct), ≤ 0.70 (Cz), during / after ≤ 1.3.', '']
     results = {}
     for path in sorted(Path(reference_dir).glob('*.csv')):
@@ -203,24 +228,26 @@ def write_report(reference_dir, out, img_dir, models=MODELS) -> Dict[str, Dict[s
         results[path.stem] = res
         lines += [f'## {path.stem}: {ref.metadata.get("maneuver", "")}', '',
                   '| model | ε_avg Ct | ε_max Ct | σ Ct | ε_avg Cz | ε_max Cz | σ Cz | '
-                  'during / after Ct | during / after Cz |',
-                  '|---|---|---|---|---|---|---|---|---|']
+                  'ε_avg C_m | during / after Ct | during / after Cz |',
+                  '|---|---|---|---|---|---|---|---|---|---|']
         for label, r in res.items():
             ct, cz, da = r['ct'], r['cz'], r['during_over_after']
             lines.append(f'| {label} | {ct.eps_avg:.3f} | {ct.eps_max:.3f} | {ct.sigma:.3f} | '
                          f'{cz.eps_avg:.3f} | {cz.eps_max:.3f} | {cz.sigma:.3f} | '
-                         f'{da["ct"]:.2f} | {da["cz"]:.2f} |')
+                         f'{_cm_text(r.get("cm"))} | {da["ct"]:.2f} | {da["cz"]:.2f} |')
         fig = plot_stroke_errors(res, f'{path.stem}: ε_avg per stroke', change_window(ref),
                                  img_dir / f'{path.stem}.png')
         lines += ['', f'![per-stroke errors, {path.stem}]({Path(fig).relative_to(out.parent)})',
                   '']
     if results:
-        lines += ['## Mean over the maneuvers', '', '| model | ε_avg Ct | ε_avg Cz | worst '
-                  'during / after (Ct, Cz) |', '|---|---|---|---|']
+        lines += ['## Mean over the maneuvers', '', '| model | ε_avg Ct | ε_avg Cz | ε_avg C_m | '
+                  'worst during / after (Ct, Cz) |', '|---|---|---|---|---|']
         for label, _ in models:
             rows = [results[m][label] for m in results]
+            cms = [r['cm'].eps_avg for r in rows if r.get('cm') is not None]
+            cm = f'{np.mean(cms):.3f}' if len(cms) == len(rows) else 'n/a'
             lines.append(f'| {label} | {np.mean([r["ct"].eps_avg for r in rows]):.3f} | '
-                         f'{np.mean([r["cz"].eps_avg for r in rows]):.3f} | '
+                         f'{np.mean([r["cz"].eps_avg for r in rows]):.3f} | {cm} | '
                          f'{max(r["during_over_after"]["ct"] for r in rows):.2f}, '
                          f'{max(r["during_over_after"]["cz"] for r in rows):.2f} |')
     out.write_text('\n'.join(lines) + '\n', encoding='utf-8')

@@ -2,7 +2,9 @@
 
 * :func:`plot_ct_cz` — C_t and C_z over one period against t/T̂, model lines
   against the reference, the plunge position ĥ = h/c dashed on a secondary
-  axis (figures 4.1–4.12).
+  axis (figures 4.1–4.12); a third panel of the pitching moment
+  ``C_m = 2 M̂`` (about the pivot, nose up > 0) when the reference and a
+  model both have one.
 * :func:`plot_forces_periods` — F̂x and F̂z of two periods overlaid against
   t/T̂, to judge periodicity (figures 3.4–3.5).
 
@@ -27,7 +29,9 @@ from npam_ros.core.validation import check_array, check_positive  # noqa: E402
 
 PathLike = Union[str, 'os.PathLike[str]']
 Series = Union[Tuple[Sequence[float], Sequence[float]],
-               Tuple[Sequence[float], Sequence[float], Sequence[float]]]
+               Tuple[Sequence[float], Sequence[float], Sequence[float]],
+               Tuple[Sequence[float], Sequence[float], Sequence[float],
+                     Optional[Sequence[float]]]]
 
 
 def _folded(t: np.ndarray, y: np.ndarray, period: float) -> Tuple[np.ndarray, np.ndarray]:
@@ -48,11 +52,14 @@ def plot_ct_cz(t_hat, period: float, series: Dict[str, Series], h_hat=None,
     """Plot C_t and C_z over one period against t/T̂ (thesis figures 4.1–4.12); return the path.
 
     ``series`` maps a label to ``(ct, cz)`` sampled at ``t_hat`` (c/U∞), or to
-    ``(t, ct, cz)`` with its own times.  Each series is folded onto one period
-    about the time origin; give one period (or a phase average) per series.
-    The series named ``reference_label`` (default: a label containing
-    "ref", "dns" or "cfd", else none) is drawn as a thick black line.
-    ``h_hat`` (h/c at ``t_hat``) is drawn dashed on a secondary axis.
+    ``(t, ct, cz)`` with its own times, or ``(t, ct, cz, cm)`` with the
+    moment coefficient ``C_m = 2 M̂`` (None: no moment).  Each series is
+    folded onto one period about the time origin; give one period (or a
+    phase average) per series.  The series named ``reference_label``
+    (default: a label containing "ref", "dns" or "cfd", else none) is drawn
+    as a thick black line.  A C_m panel is added when the reference and at
+    least one other series have a moment.  ``h_hat`` (h/c at ``t_hat``) is
+    drawn dashed on a secondary axis.
     """
     period = check_positive('period (T_hat = 2 pi / k)', period)
     t = check_array('t_hat (time)', t_hat, min_len=2)
@@ -63,17 +70,23 @@ def plot_ct_cz(t_hat, period: float, series: Dict[str, Series], h_hat=None,
             if any(w in label.lower() for w in ('ref', 'dns', 'cfd', 'openfoam')):
                 reference_label = label
                 break
-    fig, axes = plt.subplots(2, 1, figsize=(8.0, 6.4), sharex=True)
+
+    def moment_of(data):
+        return data[3] if len(data) == 4 else None
+    with_cm = [label for label, data in series.items() if moment_of(data) is not None]
+    panel_cm = reference_label in with_cm and len(with_cm) >= 2
+    fig, axes = plt.subplots(3 if panel_cm else 2, 1, figsize=(8.0, 9.0 if panel_cm else 6.4),
+                             sharex=True)
     colours = iter(plt.rcParams['axes.prop_cycle'].by_key()['color'])
     for label, data in series.items():
-        if len(data) == 3:
+        if len(data) in (3, 4):
             ts = check_array(f'series[{label!r}] t', data[0], min_len=2)
             ct, cz = data[1], data[2]
         elif len(data) == 2:
             ts, (ct, cz) = t, data
         else:
             raise ValueError(f'series[{label!r}] has {len(data)} arrays: allowed '
-                             f'(ct, cz) or (t, ct, cz)')
+                             f'(ct, cz), (t, ct, cz) or (t, ct, cz, cm)')
         ct = check_array(f'series[{label!r}] ct', ct, min_len=2)
         cz = check_array(f'series[{label!r}] cz', cz, min_len=2)
         if not (ct.size == cz.size == ts.size):
@@ -85,6 +98,12 @@ def plot_ct_cz(t_hat, period: float, series: Dict[str, Series], h_hat=None,
             style = dict(color=next(colours, None), lw=1.4, zorder=4)
         axes[0].plot(*_folded(ts, ct, period), label=label, **style)
         axes[1].plot(*_folded(ts, cz, period), label=label, **style)
+        if panel_cm and moment_of(data) is not None:
+            cm = check_array(f'series[{label!r}] cm', moment_of(data), min_len=2)
+            if cm.size != ts.size:
+                raise ValueError(f'series[{label!r}] has lengths t={ts.size}, cm={cm.size}: '
+                                 'allowed equal lengths')
+            axes[2].plot(*_folded(ts, cm, period), label=label, **style)
     if h_hat is not None:
         h = check_array('h_hat (plunge h/c)', h_hat, min_len=2)
         if h.size != t.size:
@@ -98,8 +117,10 @@ def plot_ct_cz(t_hat, period: float, series: Dict[str, Series], h_hat=None,
             ax.patch.set_visible(False)
     axes[0].set_ylabel(r'$C_t = -2\hat F_x$')
     axes[1].set_ylabel(r'$C_z = 2\hat F_z$')
-    axes[1].set_xlabel(r'$t/T$')
-    axes[1].set_xlim(0.0, 1.0)
+    if panel_cm:
+        axes[2].set_ylabel(r'$C_m = 2\hat M$ (nose up)')
+    axes[-1].set_xlabel(r'$t/T$')
+    axes[-1].set_xlim(0.0, 1.0)
     for ax in axes:
         ax.grid(True, alpha=0.3)
         ax.axhline(0.0, color='0.6', lw=0.6)

@@ -4,7 +4,9 @@ The recording's ``wrench`` (:func:`npam_ros.io.bag_forces.model_from_bag`) is
 compared with the reference — the source bag's ``dns/wrench``, a
 ``--reference`` force history or bag, else the bundled reference of the
 bag's case — one phase-averaged period of each, as every ``npam`` command
-compares (:mod:`npam_ros.analysis.comparison`); a maneuver (a reference or
+compares (:mod:`npam_ros.analysis.comparison`; the recorded torque is the
+moment, ``m_hat = −torque.y / (ρ U∞² c² b)``, so C_m and C_P are compared
+too, and a recording of zero torque has a zero moment); a maneuver (a reference or
 bag whose motion does not repeat) sample by sample in time after its first
 period instead (:func:`compare_recording_in_time`), with a figure of Ct and
 Cz over the run and one of ε_avg per stroke through the change.
@@ -17,8 +19,8 @@ import math
 from pathlib import Path
 from typing import Dict, List, Optional
 
-from npam_ros.analysis.comparison import averaged_periods, change_window, compare_in_time, \
-    compare_periods, during_over_after, is_periodic, one_period, reference_kind, \
+from npam_ros.analysis.comparison import averaged_periods, change_window, cm_of, \
+    compare_in_time, compare_periods, during_over_after, is_periodic, one_period, reference_kind, \
     reference_label, reference_motion, SETTLE_PERIODS
 from npam_ros.analysis.plotting import plot_ct_cz
 from npam_ros.analysis.statistics import CoefficientComparison
@@ -139,7 +141,8 @@ def compare_recording(bag, recorded, reference: Optional[str] = None,
                                 'no DNS reference for this bag yet')
     run.model_period = one_period(model, kin)
     series = {f'{label} ({topic}, {_periods(run.model_period)})': (
-        run.model_period.t_hat, run.model_period.ct, run.model_period.cz)}
+        run.model_period.t_hat, run.model_period.ct, run.model_period.cz,
+        cm_of(run.model_period))}
     ref_label = None
     if ref is not None:
         run.reference = ref
@@ -159,7 +162,7 @@ def compare_recording(bag, recorded, reference: Optional[str] = None,
                                         else '')
         run.reference_label = ref_label
         r1 = run.reference_period
-        series[ref_label] = (r1.t_hat, r1.ct, r1.cz)
+        series[ref_label] = (r1.t_hat, r1.ct, r1.cz, cm_of(r1))
     if plot:
         t = kin.period_samples(1000)
         run.plot = plot_ct_cz(t, kin.period, series, h_hat=kin.plunge(t), path=plot,
@@ -206,8 +209,9 @@ def compare_recording_in_time(run: ReplayComparison, ref: Optional[ForceHistory]
     if plot:
         change = change_window(motion)
         c = run.comparison
-        run.plot = plot_in_time({f'{label} ({topic})': (c.t_hat, c.ct_model, c.cz_model),
-                                 run.reference_label: (c.t_hat, c.ct_ref, c.cz_ref)},
+        run.plot = plot_in_time({f'{label} ({topic})': (c.t_hat, c.ct_model, c.cz_model,
+                                                        c.cm_model),
+                                 run.reference_label: (c.t_hat, c.ct_ref, c.cz_ref, c.cm_ref)},
                                 f'{run.bag.name}: {label} vs reference, in time', change, plot,
                                 run.reference_label)
         stem = Path(plot)

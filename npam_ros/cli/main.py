@@ -8,9 +8,11 @@ Sub-commands (``npam <cmd> --help`` for all options):
   4.1–4.12), with ``--reference REF`` against a reference force history.
 * ``npam fit FORCES`` — chapter-3 constants and statistics of a force
   history (docs/force_history_format.md).
-* ``npam compare --reference REF`` — ε_avg, ε_max, σ of Ct and Cz of a model
-  (NPAM run, ``--model`` force history, or ``--bag`` recording) against a
-  reference, overall and per stroke; folded onto one period for a periodic
+* ``npam compare --reference REF`` — ε_avg, ε_max, σ of Ct and Cz (and of
+  C_m and C_P where model and reference both have a moment, with the mean
+  power and efficiency of both) of a model (NPAM run with our
+  centre-of-pressure moment, ``--model`` force history, or ``--bag``
+  recording) against a reference, overall and per stroke; folded onto one period for a periodic
   reference, sample by sample in time after the first period for a maneuver
   (the onboard estimator run offline on its states by default).
 * ``npam bag recover BAG`` — make a recording cut short (SIGKILL, power
@@ -39,9 +41,10 @@ from npam_ros.analysis.fitting import fit_all
 from npam_ros.analysis.plotting import plot_ct_cz, plot_forces_periods
 from npam_ros.analysis.dns_report import default_reference_dir, write_report
 from npam_ros.cli import bag as bag_cmd, study
-from npam_ros.cli.common import CliError, stats_rows, stroke_rows, table
+from npam_ros.cli.common import CliError, stats_rows, stroke_rows, table, threshold_failures
 from npam_ros.cli.replay import cmd_demo, cmd_replay_test
-from npam_ros.core.conventions import thrust_coefficient, vertical_coefficient
+from npam_ros.core.conventions import moment_coefficient, thrust_coefficient, \
+    vertical_coefficient
 from npam_ros.core.kinematics import Kinematics
 from npam_ros.core.motion import motion_dict
 from npam_ros.io.bag_forces import bag_provenance, check_bag_period, \
@@ -51,16 +54,20 @@ from npam_ros.io.force_history import (check_reference, ForceHistory, last_perio
                                        write_force_history)
 from npam_ros.models import cases
 from npam_ros.models.coefficients import Coefficients
-from npam_ros.models.constants import DEFAULT_VORTEX, load_extended, load_vortex
+from npam_ros.models.constants import DEFAULT_VORTEX, load_extended, load_vortex, \
+    load_vortex_moment
+from npam_ros.models.moment import npam_cop_of, npam_moment
 from npam_ros.models.npam import DEFAULT_SAMPLES, NpamResult, predict
 from npam_ros.models.results import PeriodForces
-from npam_ros.models.vortex import periodic_forces
+from npam_ros.models.vortex import periodic_wrench
 from npam_ros.estimator.parameters import params_yaml
 from npam_ros.ros import dds_profile
 
 DEFAULT_CASE = '1003'
 KIN_FLAGS = ('k', 'h0', 'theta_m_deg', 'theta0_deg', 'phi_deg', 'beta_deg')
 COEFF_FLAGS = ('cl_pos', 'cl_neg', 'k1', 'k2', 'cd_pos', 'cd_neg')
+MOMENT_PIVOT = 0.25
+"""Pitch axis x_p/c the models' moments are taken about: our OpenFOAM runs' (c/4)."""
 
 
 # ---------------------------------------------------------------------------
@@ -182,6 +189,22 @@ def _bundled(name: str) -> Optional[ForceHistory]:
     return read_force_history(path) if path is not None else None
 
 
+def npam_moment_of(r: NpamResult, name: str) -> Tuple[np.ndarray, str]:
+    """NPAM's pitching moment ``M̂`` about c/4 (nose up > 0) over its period, and its label.
+
+    Our centre-of-pressure extension, not the thesis's (whose NPAM has no
+    moment): the chord-normal NPAM force at ``x_cp±`` of the case
+    (:func:`npam_ros.models.moment.npam_moment`, the shipped per-case table;
+    off the grid the nearest grid case's, :func:`npam_ros.models.moment.npam_cop_of`).
+    """
+    kin = r.kinematics
+    cop = npam_cop_of(case_of(name), kin)
+    m = npam_moment(r.fx, r.fz, kin.pitch(r.t), r.alpha, cop, MOMENT_PIVOT)
+    return m, (f'NPAM + centre of pressure x_cp+ {cop.xcp_pos:.3f}, x_cp- {cop.xcp_neg:.3f} '
+               f'of case {cop.case} (npam_ros extension, not the thesis\'s: its NPAM has no '
+               'moment)')
+
+
 def _load_reference(path: Optional[str]) -> Optional[ForceHistory]:
     if path is None:
         return None
@@ -273,13 +296,24 @@ def _extended_prediction(args, kin: Kinematics, means) -> Tuple[object, dict, st
          'mean_fx': r.mean_fx, 'mean_fz': r.mean_fz,
          'mean_ct': thrust_coefficient(r.mean_fx), 'mean_cz': vertical_coefficient(r.mean_fz),
          'u_i': r.induced.u, 'w_i': r.induced.w, 'cl0': None}
+    c = ext.model.constants
+    d['moment_model'] = (f'extended model moment law: x_cp = {c.xcp0:.3f} + {c.xcp_sep:.3f} '
+                         f'f(alpha), non-circulatory gain {c.g_am_moment:g} '
+                         '(docs/extended_model.md)')
     return r, d, f'extended model ({ext.label})'
 
 
-def _vortex_prediction(args, kin: Kinematics) -> Tuple[object, dict, str]:
-    """The vortex model (shipped or ``--vortex-file`` parameters) at ``kin``, pivot c/4."""
+def _vortex_prediction(args, kin: Kinematics) -> Tuple[object, dict, str, np.ndarray]:
+    """The vortex model (shipped or ``--vortex-file`` parameters) at ``kin``, pivot c/4.
+
+    Returns its period, the summary, the label and its moment ``M̂``: the
+    file's moment law on its force, else its angular-impulse moment
+    (:func:`npam_ros.models.vortex.periodic_wrench`).
+    """
     params = load_vortex(args.vortex_file)
-    r = PeriodForces(*periodic_forces(kin, params, 0.25))
+    law = load_vortex_moment(args.vortex_file)
+    t, fx, fz, m = periodic_wrench(kin, params, MOMENT_PIVOT, law)
+    r = PeriodForces(t, fx, fz)
     mfx, mfz = float(r.fx.mean()), float(r.fz.mean())
     d = {'model': 'vortex (LDVM)', 'vortex_file': str(args.vortex_file or DEFAULT_VORTEX),
          'lesp_crit': params.lesp_crit, 'friction': params.friction,
@@ -287,13 +321,17 @@ def _vortex_prediction(args, kin: Kinematics) -> Tuple[object, dict, str]:
          'vortex_mean_cz': float(r.cz.mean()), 'mean_fx': mfx, 'mean_fz': mfz,
          'mean_ct': thrust_coefficient(mfx), 'mean_cz': vertical_coefficient(mfz),
          'converged': None, 'iterations': None, 'u_i': None, 'w_i': None, 'cl0': None,
-         'mean_force_source': None}
-    return r, d, f'vortex model (LESP_c {params.lesp_crit:g})'
+         'mean_force_source': None,
+         'moment_model': ('vortex model: its angular-impulse moment' if law is None else
+                          f'vortex model force + moment law x_cp = {law.xcp0:.3f} + '
+                          f'{law.xcp_sep:.3f} f(alpha), non-circulatory gain '
+                          f'{law.g_am_moment:g} (docs/moment_results.md)')}
+    return r, d, f'vortex model (LESP_c {params.lesp_crit:g})', m
 
 
 NPAM_KEYS = ('model', 'converged', 'iterations', 'mean_fx_in', 'mean_fz_in', 'mean_fx',
              'mean_fz', 'mean_ct', 'mean_cz', 'u_i', 'w_i', 'cl0', 'mean_force_source',
-             'option1_matches')
+             'option1_matches', 'moment_model')
 
 
 def cmd_predict(args) -> int:
@@ -307,29 +345,34 @@ def cmd_predict(args) -> int:
     name, kin, coeffs = model_from_args(args, ref)
     r, source = run_model(args, kin, coeffs, name, ref)
     out = _result_dict(name, r, source)
+    m, out['moment_model'] = npam_moment_of(r, name)
     npam_label = f'NPAM option {r.option} ({r.e_model})'
-    series = {npam_label: (r.t, r.ct, r.cz)}
+    series = {npam_label: (r.t, r.ct, r.cz, moment_coefficient(m))}
     label = npam_label
     if args.model in ('extended', 'vortex'):
         out['npam'] = {k: out.pop(k) for k in NPAM_KEYS if k in out}
         if args.model == 'extended':   # NPAM above chose the Option 1 means
             r, extra, label = _extended_prediction(args, kin, (r.mean_fx_in, r.mean_fz_in))
+            m = r.m
             if args.option == 1:
                 extra.update(mean_fx_in=out['npam']['mean_fx_in'],
                              mean_fz_in=out['npam']['mean_fz_in'],
                              mean_force_source=out['npam']['mean_force_source'])
         else:
-            r, extra, label = _vortex_prediction(args, kin)
+            r, extra, label, m = _vortex_prediction(args, kin)
         out.update(extra)
-        series[label] = (r.t, r.ct, r.cz)   # compared, written and plotted from here on
+        # compared, written and plotted from here on
+        series[label] = (r.t, r.ct, r.cz, moment_coefficient(m))
+    out['mean_cm'] = float(np.mean(moment_coefficient(m)))
     comp = None
     if ref is not None:
         for w in check_reference(ref, kin, f'reference {args.reference}', r.fx, r.fz):
             print(f'npam: warning: {w}', file=sys.stderr)
-        comp = compare_series(r.t, r.ct, r.cz, ref, kin)
+        comp = compare_series(r.t, r.ct, r.cz, ref, kin, cm=moment_coefficient(m))
         out['comparison'] = comp.as_dict()
         ref1, ref_label = _reference_label(ref, kin, args.reference)
-        series[ref_label] = (ref1.t_hat, ref1.ct, ref1.cz)
+        series[ref_label] = (ref1.t_hat, ref1.ct, ref1.cz,
+                             None if ref1.m_hat is None else moment_coefficient(ref1.m_hat))
     title = f'{name}: ' + (npam_label if args.model == 'npam' else f'{label} and {npam_label}')
     if args.csv:
         meta = {'case': case_of(name), 'source': 'npam_ros ' + (
@@ -337,7 +380,7 @@ def cmd_predict(args) -> int:
             f'NPAM option {args.option} E {args.e_model}')}
         write_force_history(args.csv, ForceHistory(r.t, r.fx, r.fz, kin.plunge(r.t),
                                                    kin.pitch(r.t), metadata=meta,
-                                                   kinematics=kin))
+                                                   kinematics=kin, m_hat=m))
         out['csv'] = str(args.csv)
     if args.plot:
         out['plot'] = _plot(args.plot, title, kin, series,
@@ -353,6 +396,7 @@ def cmd_predict(args) -> int:
     elif args.model == 'vortex':
         rows.insert(2, ('', f"pivot c/4; NPAM Option {args.option} gives mean Ct, Cz "
                             f"{out['npam']['mean_ct']:+.6f}  {out['npam']['mean_cz']:+.6f}"))
+    rows.append(('moment', out['moment_model']))
     if comp is not None:
         rows += [('vs reference', f'{args.reference} ({reference_kind(ref)})'),
                  ('statistics of', out['model'])] + stats_rows(comp)
@@ -500,16 +544,17 @@ def _compare_maneuver(args, ref: ForceHistory, motion, out: dict) -> int:
 
 
 def _thresholds(args, comp) -> int:
-    """1 (and one ``npam: FAIL`` line) past ``--max-eps-ct/--max-eps-cz``, else 0."""
-    failed = []
-    if args.max_eps_ct is not None and comp.ct.eps_avg > args.max_eps_ct:
-        failed.append(f'Ct eps_avg {comp.ct.eps_avg:.4f} > {args.max_eps_ct}')
-    if args.max_eps_cz is not None and comp.cz.eps_avg > args.max_eps_cz:
-        failed.append(f'Cz eps_avg {comp.cz.eps_avg:.4f} > {args.max_eps_cz}')
+    """1 (and one ``npam: FAIL`` line) past ``--max-eps-ct/-cz/-cm``, else 0."""
+    failed = threshold_failures(args, comp)
     if failed:
         print('npam: FAIL: ' + '; '.join(failed), file=sys.stderr)
         return 1
     return 0
+
+
+def _cm(hist: ForceHistory) -> Optional[np.ndarray]:
+    """``C_m = 2 M̂`` of a history, None without a moment."""
+    return None if hist.m_hat is None else moment_coefficient(hist.m_hat)
 
 
 def cmd_compare(args) -> int:
@@ -548,7 +593,8 @@ def cmd_compare(args) -> int:
     else:
         r, source = run_model(args, kin, coeffs, name, ref)
         out.update(_result_dict(name, r, source))
-        model = ForceHistory(r.t, r.fx, r.fz, kinematics=kin)
+        m, out['moment_model'] = npam_moment_of(r, name)
+        model = ForceHistory(r.t, r.fx, r.fz, kinematics=kin, m_hat=m)
         label = f'NPAM option {r.option} ({r.e_model})'
     warnings = check_reference(ref, kin, f'reference {args.reference}', model.fx_hat,
                                model.fz_hat)
@@ -562,12 +608,15 @@ def cmd_compare(args) -> int:
         ref1, ref_label = _reference_label(ref, kin, args.reference)
         m1 = one_period(model, kin)
         out['plot'] = _plot(args.plot, f'{name}: {label} vs reference, one period', kin,
-                            {label: (m1.t_hat, m1.ct, m1.cz),
-                             ref_label: (ref1.t_hat, ref1.ct, ref1.cz)}, ref_label)
+                            {label: (m1.t_hat, m1.ct, m1.cz, _cm(m1)),
+                             ref_label: (ref1.t_hat, ref1.ct, ref1.cz, _cm(ref1))}, ref_label)
     if args.json:
         print(json.dumps(out, indent=2))
     else:
-        rows = [('model', label), ('reference', args.reference)] + stats_rows(comp)
+        rows = [('model', label), ('reference', args.reference)]
+        if out.get('moment_model'):
+            rows.append(('moment', out['moment_model']))
+        rows += stats_rows(comp)
         rows += stroke_rows(comp)
         if args.plot:
             rows.append(('plot written to', out['plot']))
@@ -630,6 +679,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--bag', help='recorded bag whose `wrench` is the model')
     p.add_argument('--max-eps-ct', type=float, help='exit 1 if Ct eps_avg exceeds this')
     p.add_argument('--max-eps-cz', type=float, help='exit 1 if Cz eps_avg exceeds this')
+    p.add_argument('--max-eps-cm', type=float, help='exit 1 if Cm eps_avg exceeds this (or '
+                                                    'either side has no moment)')
     p.add_argument('--param', action='append', metavar='NAME:=VALUE',
                    help='maneuver reference without --model/--bag: an estimator parameter of '
                         'the offline run (e.g. --param model:=vortex --param '
@@ -654,6 +705,8 @@ def build_parser() -> argparse.ArgumentParser:
                                                "bag's dns/wrench or its case's bundled data)")
             p.add_argument('--max-eps-ct', type=float, help='Ct eps_avg threshold')
             p.add_argument('--max-eps-cz', type=float, help='Cz eps_avg threshold')
+            p.add_argument('--max-eps-cm', type=float, help='Cm eps_avg threshold (fails '
+                                                            'when a side has no moment)')
             p.add_argument('--settle-periods', type=float, default=0.0, metavar='N',
                            help='leave the first N periods of the recording out of the '
                                 'comparison (the estimator runs on nominal kinematics until '

@@ -15,7 +15,7 @@ from typing import Dict, Optional, Tuple
 
 from npam_ros.analysis.comparison import during_over_after
 from npam_ros.analysis.replay import compare_recording, plot_models, ReplayComparison
-from npam_ros.cli.common import CliError, stats_rows, stroke_rows, table
+from npam_ros.cli.common import CliError, stats_rows, stroke_rows, table, threshold_failures
 from npam_ros.core.resources import bundled_bag
 from npam_ros.ros.pipeline import PipelineRun, run_pipeline
 
@@ -105,7 +105,9 @@ def _pipeline_report(run: PipelineRun, cmps: Dict[str, ReplayComparison], args,
             rows += stroke_rows(cmp.comparison)
     for e in others:
         c = cmps[e.model].comparison
-        score = '' if c is None else f'; eps_avg Ct {c.ct.eps_avg:.4f}, Cz {c.cz.eps_avg:.4f}'
+        score = '' if c is None else (
+            f'; eps_avg Ct {c.ct.eps_avg:.4f}, Cz {c.cz.eps_avg:.4f}, Cm '
+            + (c.cm_note if c.cm is None else f'{c.cm.eps_avg:.4f}'))
         rows.append((f'model {e.model}',
                      f'{e.wrench_count} wrenches on {e.wrench_topic}{score}'))
     rows += [('note', n) for n in notes]
@@ -151,12 +153,11 @@ def cmd_replay_test(args) -> int:
     if run.incomplete:
         failed.append('recording incomplete: ' + ', '.join(run.incomplete))
     comp = cmp.comparison
-    if (args.max_eps_ct is not None or args.max_eps_cz is not None) and comp is None:
+    limits = (args.max_eps_ct, args.max_eps_cz, getattr(args, 'max_eps_cm', None))
+    if any(v is not None for v in limits) and comp is None:
         failed.append('thresholds given but no reference to compare with')
-    if comp is not None and args.max_eps_ct is not None and comp.ct.eps_avg > args.max_eps_ct:
-        failed.append(f'Ct eps_avg {comp.ct.eps_avg:.4f} > {args.max_eps_ct}')
-    if comp is not None and args.max_eps_cz is not None and comp.cz.eps_avg > args.max_eps_cz:
-        failed.append(f'Cz eps_avg {comp.cz.eps_avg:.4f} > {args.max_eps_cz}')
+    if comp is not None:
+        failed += threshold_failures(args, comp)
     if failed:
         print('npam: FAIL: ' + '; '.join(failed), file=sys.stderr)
         return 1

@@ -5,11 +5,13 @@ density ``ρ`` [kg/m³], span ``b`` [m].  Then
 
 * ``t̂ = t U∞ / c``, ``ĥ = h / c``, ``dĥ/dt̂ = ḣ / U∞``, ``dθ/dt̂ = θ̇ c / U∞``;
 * ``k = ω c / U∞ = 2π f c / U∞`` (eq. 2.30);
-* ``F = F̂ ρ U∞² c b`` [N] (the thesis's ``F̂ = F / (ρ U∞² c)`` per unit span).
+* ``F = F̂ ρ U∞² c b`` [N] (the thesis's ``F̂ = F / (ρ U∞² c)`` per unit span);
+* ``M = M̂ ρ U∞² c² b`` [N m] (pitching moment about the pivot, nose up > 0,
+  ``M̂ = M / (ρ U∞² c²)`` per unit span; docs/conventions.md).
 
 The pivot (fraction of the chord from the leading edge) is the point whose
-plunge is measured; NPAM treats the airfoil as one element, so it changes no
-force, and the estimator reports zero pitching moment about it.
+plunge is measured and the axis the pitching moment is taken about; NPAM
+treats the airfoil as one element, so it changes no force.
 """
 
 from __future__ import annotations
@@ -51,6 +53,11 @@ class Scale:
         """Newtons per unit of F̂: ``ρ U∞² c b``."""
         return self.rho * self.u_inf ** 2 * self.chord * self.span
 
+    @property
+    def moment_unit(self) -> float:
+        """Newton metres per unit of M̂: ``ρ U∞² c² b`` (:attr:`force_unit` × chord)."""
+        return self.force_unit * self.chord
+
     def reynolds(self, nu: float = 1.5e-5) -> float:
         """Reynolds number ``U∞ c / ν`` for kinematic viscosity ``nu`` [m²/s]."""
         return self.u_inf * self.chord / check_positive('nu [m^2/s]', nu)
@@ -62,6 +69,14 @@ class Scale:
     def force_n(self, f_hat):
         """Force in N from nondimensional force."""
         return np.asarray(f_hat, dtype=float) * self.force_unit
+
+    def moment_nm(self, m_hat):
+        """Moment in N m from nondimensional moment: ``M = M̂ ρ U∞² c² b``."""
+        return np.asarray(m_hat, dtype=float) * self.moment_unit
+
+    def m_hat(self, moment_nm):
+        """``M̂ = M / (ρ U∞² c² b)`` from a moment in N m."""
+        return np.asarray(moment_nm, dtype=float) / self.moment_unit
 
     def plunge_hat(self, h_m):
         """``ĥ = h / c``."""

@@ -2,9 +2,12 @@
 
 A bag holds ``geometry_msgs/WrenchStamped`` forces in newtons in the wing
 frame of ``docs/ros_interface.md`` (REP-103: x forward = −x of the model
-frame, z up).  This module turns a wrench topic into a nondimensional
+frame, z up) and the pitching moment about the pivot as torque in N m
+(``τ = (0, −M, 0)``, :func:`npam_ros.core.conventions.torque_to_wing_frame`).
+This module turns a wrench topic into a nondimensional
 :class:`~npam_ros.io.force_history.ForceHistory` (``F̂ = F/(ρ U∞² c b)``,
-``F̂x = −F_x,wing``) whose time ``t̂ = (t − t0) U∞/c`` starts at the
+``F̂x = −F_x,wing``, and ``M̂ = −τ_y / (ρ U∞² c² b)``, nose up > 0, in
+``m_hat``) whose time ``t̂ = (t − t0) U∞/c`` starts at the
 kinematics' time origin: ``t0`` is an upward zero crossing of the recorded
 plunge ``h`` (``/plunge_state``), found by linear interpolation, so bags
 recorded on a bench or in flight align by phase with a reference without any
@@ -16,6 +19,10 @@ plunge is put where the motion's own first upward crossing is
 (:func:`motion_origin_ns`).  The scale comes from the bag's
 ``npam_provenance`` metadata record when present (bundled bags), else from
 the caller (defaults: the bundled bags' scale, ``config/estimator.yaml``).
+
+The torque is data like the force: a wrench topic whose torque is
+identically zero (an estimator that publishes no moment, a bag made from a
+reference without ``m_hat``) gives ``m_hat`` = 0, not an absent moment.
 """
 
 from __future__ import annotations
@@ -85,7 +92,7 @@ def motion_from_provenance(prov: dict, source: str = 'bag') -> Optional[Motion]:
 
 
 def _series(reader, topic: str, field: str) -> Tuple[np.ndarray, np.ndarray]:
-    """Stamps [ns] and values of a topic (JointState position or Wrench force x/z).
+    """Stamps [ns] and values of a topic (JointState position, or Wrench force x, z, torque y).
 
     ValueError (one line) when the topic holds another message type.
     """
@@ -97,8 +104,8 @@ def _series(reader, topic: str, field: str) -> Tuple[np.ndarray, np.ndarray]:
                 stamp, _, position, _ = parse_joint_state(m.msg)
                 values.append(position[0] if len(position) else math.nan)
             else:
-                stamp, _, force, _ = parse_wrench_stamped(m.msg)
-                values.append((force[0], force[2]))
+                stamp, _, force, torque = parse_wrench_stamped(m.msg)
+                values.append((force[0], force[2], torque[1]))
         except ValueError as exc:
             raise ValueError(f'{reader.path}: topic {topic!r}: message at log time '
                              f'{m.log_time_ns}: {exc}') from None
@@ -198,7 +205,12 @@ def check_bag_period(path, kin: Kinematics, scale: Optional[Scale] = None) -> No
 def wrench_history(path, topic: str, scale: Optional[Scale] = None,
                    kin: Optional[Kinematics] = None,
                    origin_ns: Optional[int] = None) -> ForceHistory:
-    """Nondimensional force history of a wrench topic, time from the plunge origin."""
+    """Nondimensional force and moment history of a wrench topic, time from the plunge origin.
+
+    ``fx_hat = −force.x / (ρ U∞² c b)``, ``fz_hat = force.z / (ρ U∞² c b)``,
+    ``m_hat = −torque.y / (ρ U∞² c² b)`` (nose up > 0, about the pivot;
+    :attr:`npam_ros.core.units.Scale.moment_unit`); ``t̂ = (stamp − t0) U∞/c``.
+    """
     reader = _reader(path)
     prov = reader.metadata_records().get('npam_provenance', {})
     scale = scale_from_provenance(prov, scale)
@@ -218,11 +230,11 @@ def wrench_history(path, topic: str, scale: Optional[Scale] = None,
         if prov.get(key):
             meta[key] = prov[key]
     return ForceHistory(t_hat, -f[keep, 0] / scale.force_unit, f[keep, 1] / scale.force_unit,
-                        metadata=meta, kinematics=kin)
+                        metadata=meta, kinematics=kin, m_hat=-f[keep, 2] / scale.moment_unit)
 
 
 def reference_from_bag(path, scale: Optional[Scale] = None) -> ForceHistory:
-    """The reference force ``dns/wrench`` of a bag (e.g. a bundled case or maneuver bag).
+    """The reference force and moment ``dns/wrench`` of a bag (a bundled case or maneuver bag).
 
     A maneuver bag's history carries the provenance's ``motion`` in its
     metadata (:func:`npam_ros.io.force_history.motion_from_metadata` reads it).
@@ -233,7 +245,7 @@ def reference_from_bag(path, scale: Optional[Scale] = None) -> ForceHistory:
 def model_from_bag(path, kin: Optional[Kinematics] = None,
                    scale: Optional[Scale] = None, topic: str = MODEL_TOPIC,
                    origin_ns: Optional[int] = None) -> ForceHistory:
-    """The estimator's recorded ``wrench`` of a bag (or another of its wrench topics).
+    """The estimator's recorded ``wrench`` (force and moment) of a bag, or another wrench topic.
 
     ``origin_ns``: the stamp of t̂ = 0 (:func:`time_origin_ns`); default the
     bag's own (provenance, else its first upward plunge crossing).

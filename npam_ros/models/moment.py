@@ -39,8 +39,10 @@ from typing import Dict, Optional, Union
 
 import numpy as np
 
+from npam_ros.core.kinematics import Kinematics
 from npam_ros.core.resources import data_file
 from npam_ros.core.validation import check_finite
+from npam_ros.models.cases import nearest_case
 
 COP_LAWS = ('sin2', 'abs_sin')
 """Shapes ``f(α)`` of the centre-of-pressure law: ``sin² α`` or ``|sin α|``."""
@@ -181,6 +183,26 @@ def npam_cop(name: str, path: Optional[Union[str, Path]] = None) -> NpamCop:
     return table[name]
 
 
+def npam_cop_of(case: str, kin: Kinematics,
+                path: Optional[Union[str, Path]] = None) -> NpamCop:
+    """NPAM's centre of pressure for a run of case ``case`` with kinematics ``kin``.
+
+    The case's row of the table at ``path`` (default: the shipped one), else
+    — off the grid, or explicit kinematics — the row of the grid case
+    nearest to ``(θm, φ)`` of ``kin`` (:func:`npam_ros.models.cases.nearest_case`),
+    as the moment study does off the grid.
+    """
+    table = npam_cop_table(path)
+    if case in table:
+        return table[case]
+    near = nearest_case(kin.theta_m, kin.phi).name
+    if near not in table:
+        raise ValueError(f'case = {case!r} is invalid for the centre-of-pressure table: '
+                         f'allowed one of {", ".join(sorted(table))} (nor is its nearest grid '
+                         f'case {near})')
+    return table[near]
+
+
 def write_npam_cop_table(path: Union[str, Path], rows, header_lines=()) -> str:
     """Write a centre-of-pressure table that :func:`npam_cop_table` reads; returns its path.
 
@@ -202,4 +224,4 @@ def write_npam_cop_table(path: Union[str, Path], rows, header_lines=()) -> str:
 
 __all__ = ['COP_LAWS', 'NPAM_COP_FILE', 'separation_shape', 'centre_of_pressure', 'MomentLaw',
            'normal_force', 'moment_of_normal_force', 'NpamCop', 'npam_moment',
-           'npam_cop_table', 'npam_cop', 'write_npam_cop_table']
+           'npam_cop_table', 'npam_cop', 'npam_cop_of', 'write_npam_cop_table']
