@@ -6,11 +6,13 @@ density ``ρ`` [kg/m³], span ``b`` [m].  Then
 * ``t̂ = t U∞ / c``, ``ĥ = h / c``, ``dĥ/dt̂ = ḣ / U∞``, ``dθ/dt̂ = θ̇ c / U∞``;
 * ``k = ω c / U∞ = 2π f c / U∞`` (eq. 2.30);
 * ``F = F̂ ρ U∞² c b`` [N] (the thesis's ``F̂ = F / (ρ U∞² c)`` per unit span);
-* ``M = M̂ ρ U∞² c² b`` [N m], the pitching moment about the pivot;
+* ``M = M̂ ρ U∞² c² b`` [N m] (pitching moment about the pivot, nose up > 0,
+  ``M̂ = M / (ρ U∞² c²)`` per unit span; docs/conventions.md);
 * ``P = P̂ ρ U∞³ c b`` [W], a power (``P̂ = C_P / 2``).
 
 The pivot (fraction of the chord from the leading edge) is the point whose
-plunge is measured and about which the pitching moment is taken.
+plunge is measured and the axis the pitching moment is taken about; NPAM
+treats the airfoil as one element, so it changes no force.
 """
 
 from __future__ import annotations
@@ -54,7 +56,7 @@ class Scale:
 
     @property
     def moment_unit(self) -> float:
-        """Newton metres per unit of M̂: ``ρ U∞² c² b``."""
+        """Newton metres per unit of M̂: ``ρ U∞² c² b`` (:attr:`force_unit` × chord)."""
         return self.force_unit * self.chord
 
     @property
@@ -73,6 +75,14 @@ class Scale:
     def force_n(self, f_hat):
         """Force in N from nondimensional force."""
         return np.asarray(f_hat, dtype=float) * self.force_unit
+
+    def moment_nm(self, m_hat):
+        """Moment in N m from nondimensional moment: ``M = M̂ ρ U∞² c² b``."""
+        return np.asarray(m_hat, dtype=float) * self.moment_unit
+
+    def m_hat(self, moment_nm):
+        """``M̂ = M / (ρ U∞² c² b)`` from a moment in N m."""
+        return np.asarray(moment_nm, dtype=float) / self.moment_unit
 
     def plunge_hat(self, h_m):
         """``ĥ = h / c``."""
