@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Regenerate everything derived from the OpenFOAM reference data and the parameter table,
 # after new cases land or a model changes: the thesis-tables report, the CFD status section,
-# the extended- and vortex-model tables, figures and shipped constants, the bundled bags,
+# the extended- and vortex-model tables, figures and shipped constants, the moment and
+# maneuver reports (and the moment constants), the bundled bags,
 # config/estimator.yaml and the figures the README quotes.  Then review `git diff` and commit.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -16,6 +17,11 @@ $NPAM study extended --out docs/extended_results.md --img docs/img/extended \
     --write-constants npam_ros/data/extended_constants.json
 $NPAM study vortex --out docs/vortex_results.md --img docs/img/vortex \
     --write-constants npam_ros/data/vortex_constants.json --jobs 2   # ~25 min from an empty cache
+$NPAM study moment --out docs/moment_results.md --img docs/img/moment --jobs 2 \
+    --write-constants npam_ros/data/extended_constants.json \
+    --write-npam-cop npam_ros/data/npam_cop_constants.csv \
+    --write-vortex-moment npam_ros/data/vortex_constants.json   # uses the vortex study's cache
+$NPAM study maneuvers --out docs/maneuver_results.md --img docs/img/maneuvers
 $NPAM params-file --out config/estimator.yaml
 .venv/bin/python scripts/make_bags.py                      # bags/case_{0002,1003,2000}.mcap
 # the figures the README, bags/README.md and docs/extended_model.md quote (markers), from the

@@ -55,9 +55,12 @@ def test_install_layout(install):
 @pytest.mark.parametrize('with_params_file', [True, False])
 def test_installed_estimator_starts_and_answers(install, tmp_path, with_params_file):
     share_cfg = install / 'share' / 'npam_ros' / 'config' / 'estimator.yaml'
-    cmd = [str(install / 'lib' / 'npam_ros' / 'estimator')]
+    cmd = [str(install / 'lib' / 'npam_ros' / 'estimator'), '--ros-args']
     if with_params_file:
-        cmd += ['--ros-args', '--params-file', str(share_cfg)]
+        cmd += ['--params-file', str(share_cfg)]
+    # no state is published here: a long health timeout keeps the first heartbeat OK (with
+    # the default 1 s it says WARN, "plunge stream never received", once a second has passed)
+    cmd += ['-p', 'health_timeout:=60.0']
     driver = Driver(DOMAIN, 'colcon_probe')
     diags = driver.collect(DiagnosticArray, 'diagnostics')
     log = tmp_path / 'installed.log'

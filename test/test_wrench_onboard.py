@@ -253,7 +253,6 @@ def test_an_absurd_or_non_finite_moment_is_not_published(m):
 
 def test_the_node_publishes_torque_and_stroke_power_fields():
     """The ROS adapter maps the events onto WrenchStamped and Vector3Stamped (no DDS needed)."""
-    pytest.importorskip('rclpy')
     from npam_ros.ros.estimator import EstimatorNode
     ev = StrokeMean(T0_NS, (0.1, 0.0, 0.2), 100, 3, 133_000_000, 1_000_000, (0.0, -0.003, 0.0),
                     0.02, 2.5)
