@@ -55,3 +55,41 @@ def test_the_marched_vortex_model_meets_the_goals_on_a_frequency_ramp():
     r = M.score_maneuver(M.onboard_history(ref, cfg), ref)
     assert r['ct'].eps_avg <= 0.30 and r['cz'].eps_avg <= 0.70
     assert r['during_over_after']['ct'] <= 1.3 and r['during_over_after']['cz'] <= 1.3
+
+
+def _stats(v):
+    from npam_ros.analysis.statistics import ErrorStats
+    return ErrorStats(v, 2 * v, v / 2, 10)
+
+
+def test_goal_lines_pick_the_best_model_and_judge_every_goal():
+    """Best = lowest ε_avg Ct/0.30 + Cz/0.70; "met" only when all four figures are within."""
+    res = {'m1': {'a': {'ct': _stats(0.20), 'cz': _stats(0.60),
+                        'during_over_after': {'ct': 1.1, 'cz': 1.2}},
+                  'b': {'ct': _stats(0.35), 'cz': _stats(0.20),
+                        'during_over_after': {'ct': 0.9, 'cz': 0.9}}},
+           'm2': {'a': {'ct': _stats(0.10), 'cz': _stats(0.30),
+                        'during_over_after': {'ct': 1.31, 'cz': 1.0}}}}
+    lines = M.goal_lines(res)
+    rows = [ln for ln in lines if ln.startswith(('| m1 ', '| m2 '))]
+    # m1: a scores 0.20/0.3 + 0.6/0.7 = 1.524, b 0.35/0.3 + 0.2/0.7 = 1.452 → b, Ct 0.35 > 0.30
+    assert rows[0] == '| m1 | b | 0.350 | 0.200 | 0.90, 0.90 | **no** |'
+    assert rows[1] == '| m2 | a | 0.100 | 0.300 | 1.31, 1.00 | **no** |'   # 1.31 > 1.3
+    res['m2']['a']['during_over_after']['ct'] = 1.3
+    assert M.goal_lines(res)[-1].endswith('| yes |')
+
+
+def test_periodic_section_names_the_better_path_and_the_default():
+    from types import SimpleNamespace as NS
+
+    def case(ct, cz):
+        return NS(ct=_stats(ct), cz=_stats(cz), cm=None)
+    results = {'table': {'grid': ['0', '1'], 'offgrid': ['x'], '0': case(0.2, 0.4),
+                         '1': case(0.4, 0.6), 'x': case(0.1, 0.2)},
+               'march': {'grid': ['0', '1'], 'offgrid': ['x'], '0': case(0.3, 0.5),
+                         '1': case(0.3, 0.7), 'x': case(0.2, 0.3)}}
+    text = '\n'.join(M.periodic_section(results))
+    assert '| table (default) | 0.300 | 0.500 | nan | 0.100 | 0.200 |' in text
+    assert '| march | 0.300 | 0.600 | nan | 0.200 | 0.300 |' in text
+    assert 'Lower on periodic motion' in text and '**table**; the shipped default is ' \
+        '**table** — the better one' in text

@@ -29,16 +29,18 @@ from pathlib import Path
 from typing import Dict, Optional, Sequence, Tuple
 
 import numpy as np
+from tqdm import tqdm
 
 from npam_ros.analysis.comparison import (change_window, compare_in_time, during_over_after,
                                           on_reference_times, SETTLE_PERIODS, StrokeError,
                                           stroke_errors)
 from npam_ros.analysis.plotting import plt
 from npam_ros.analysis.statistics import ErrorStats
-from npam_ros.core.conventions import thrust_coefficient, vertical_coefficient
+from npam_ros.core.conventions import moment_coefficient, thrust_coefficient, \
+    vertical_coefficient
 from npam_ros.core.units import Scale
 from npam_ros.estimator.core import run_offline
-from npam_ros.estimator.parameters import EstimatorConfig
+from npam_ros.estimator.parameters import EstimatorConfig, SPECS
 from npam_ros.io.force_history import ForceHistory, motion_from_metadata, read_force_history
 
 __all__ = ['change_window', 'on_reference_times', 'StrokeError', 'stroke_errors',
@@ -170,6 +172,29 @@ def plot_in_time(series: Dict[str, Tuple[np.ndarray, np.ndarray, np.ndarray]], t
     return str(path)
 
 
+GOALS = (0.30, 0.70, 1.3)
+"""ε_avg Ct, ε_avg Cz after the first period, and during/after, of the best model."""
+
+
+def goal_lines(results: Dict[str, Dict[str, Dict[str, object]]]) -> list:
+    """Markdown lines: per maneuver, the best model (lowest ε_avg Ct/0.30 + Cz/0.70), the goals."""
+    lines = ['## Goals per maneuver (best onboard model)', '',
+             f'Goals: ε_avg Ct ≤ {GOALS[0]:.2f}, ε_avg Cz ≤ {GOALS[1]:.2f} after the first '
+             f'period, during / after ≤ {GOALS[2]:.1f} in both.', '',
+             '| maneuver | best model | ε_avg Ct | ε_avg Cz | during / after (Ct, Cz) | met |',
+             '|---|---|---|---|---|---|']
+    for name, res in results.items():
+        label = min(res, key=lambda k: res[k]['ct'].eps_avg / GOALS[0]
+                    + res[k]['cz'].eps_avg / GOALS[1])
+        r = res[label]
+        da = r['during_over_after']
+        met = (r['ct'].eps_avg <= GOALS[0] and r['cz'].eps_avg <= GOALS[1]
+               and da['ct'] <= GOALS[2] and da['cz'] <= GOALS[2])
+        lines.append(f'| {name} | {label} | {r["ct"].eps_avg:.3f} | {r["cz"].eps_avg:.3f} | '
+                     f'{da["ct"]:.2f}, {da["cz"]:.2f} | {"yes" if met else "**no**"} |')
+    return lines
+
+
 def _cm_text(st: Optional[ErrorStats]) -> str:
     """``ε_avg`` of C_m to 3 decimals, or ``n/a`` (no moment in the model)."""
     return 'n/a' if st is None else f'{st.eps_avg:.3f}'
@@ -201,12 +226,97 @@ def compare_onboard(reference: ForceHistory, base: Optional[EstimatorConfig] = N
     return out
 
 
-def write_report(reference_dir, out, img_dir, models=MODELS) -> Dict[str, Dict[str, object]]:
+PERIODIC_PERIODS = 6
+"""Periods each periodic case is fed for; the last one is scored (the earlier ones settle)."""
+
+
+def periodic_paths(paths: Sequence[str] = ('table', 'march'),
+                   progress: bool = True) -> Dict[str, Dict[str, object]]:
+    """The onboard vortex model's paths on our periodic runs: ``{path: {case: CaseScore}}``.
+
+    Each of the 18 grid cases and the off-grid runs (``offgrid/``) is fed to the
+    estimator (``model = vortex``, ``vortex_path`` each of ``paths``, its
+    nominal kinematics the case's, its pivot the run's) as state samples of
+    :data:`PERIODIC_PERIODS` periods at 1 kHz; the last period is scored
+    against the case as the studies score a model
+    (:func:`npam_ros.analysis.extended_fit.score`, phase points of the
+    reference, Ct, Cz and C_m).  Keys of the inner dict: ``grid`` and
+    ``offgrid`` (case-name lists) besides the case scores.
+    """
+    from npam_ros.analysis.extended_fit import load_reference_cases, score
+    from npam_ros.core.resources import OFFGRID_DIR, REFERENCE_DIR
+    grid = load_reference_cases(REFERENCE_DIR)
+    off = load_reference_cases(OFFGRID_DIR, names=())
+    out: Dict[str, Dict[str, object]] = {}
+    for path in paths:
+        res: Dict[str, object] = {'grid': [c.name for c in grid],
+                                  'offgrid': [c.name for c in off]}
+        for c in tqdm(grid + off, desc=f'periodic cases, vortex_path {path}', unit='case',
+                      disable=not progress):
+            sc = EstimatorConfig().scale
+            kin = c.kin
+            cfg = EstimatorConfig(update_worker='inline', model='vortex', vortex_path=path,
+                                  pivot=c.pivot, nominal_h0=kin.h0 * sc.chord,
+                                  nominal_frequency=kin.k / (2 * np.pi * sc.time_unit),
+                                  nominal_theta_m=kin.theta_m, nominal_theta0=kin.theta0,
+                                  nominal_phi=kin.phi)
+            period = kin.period
+            run = run_offline(cfg, state_samples(kin, sc, PERIODIC_PERIODS * period))
+            t = run.stamps_ns * 1e-9 / sc.time_unit
+            ct, cz = thrust_vertical(-run.forces[:, 0] / sc.force_unit,
+                                     run.forces[:, 2] / sc.force_unit)
+            cm = moment_coefficient(-run.torques[:, 1] / sc.moment_unit)
+            last = (t >= (PERIODIC_PERIODS - 1) * period) & (t < PERIODIC_PERIODS * period)
+            res[c.name] = score(c, t[last] - (PERIODIC_PERIODS - 1) * period, ct[last],
+                                cz[last], cm=cm[last])
+        out[path] = res
+    return out
+
+
+def _mean_eps(res: Dict[str, object], names, what: str) -> float:
+    vals = [getattr(res[n], what).eps_avg for n in names if getattr(res[n], what) is not None]
+    return float(np.mean(vals)) if vals else float('nan')
+
+
+def periodic_section(results: Dict[str, Dict[str, object]]) -> list:
+    """Markdown lines: the vortex paths on periodic motion, and which is the default and why."""
+    default = SPECS['vortex_path'].default
+    lines = ['## Periodic motion: which vortex path is the default', '',
+             f'The same onboard model (`model = vortex`) on our periodic OpenFOAM runs, '
+             f'configured with each case\'s motion, fed {PERIODIC_PERIODS} periods of its '
+             'states at 1 kHz; ε over the last period at the reference\'s phase points '
+             '(`periodic_paths`).', '',
+             '| vortex_path | ε_avg Ct (18) | ε_avg Cz (18) | ε_avg C_m (18) | '
+             'ε_avg Ct (off-grid) | ε_avg Cz (off-grid) |', '|---|---|---|---|---|---|']
+    score_of = {}
+    for path, res in results.items():
+        g, o = res['grid'], res['offgrid']
+        row = [_mean_eps(res, g, 'ct'), _mean_eps(res, g, 'cz'), _mean_eps(res, g, 'cm'),
+               _mean_eps(res, o, 'ct'), _mean_eps(res, o, 'cz')]
+        score_of[path] = row[0] / 0.30 + row[1] / 0.70
+        lines.append(f'| {path}{" (default)" if path == default else ""} | '
+                     + ' | '.join(f'{v:.3f}' for v in row) + ' |')
+    best = min(score_of, key=score_of.get)
+    lines += ['', f'Lower on periodic motion (ε_avg Ct / 0.30 + ε_avg Cz / 0.70 over the 18 '
+              f'cases): **{best}**; the shipped default is **{default}**'
+              + (' — the better one for the periodic flight it is configured for; the '
+                 'maneuver tables above show when `march` is worth choosing.'
+                 if best == default else ' — the default is not the better path here.'),
+              '']
+    return lines
+
+
+def write_report(reference_dir, out, img_dir, models=MODELS,
+                 periodic: Optional[Dict[str, Dict[str, object]]] = None
+                 ) -> Dict[str, Dict[str, object]]:
     """``npam study maneuvers``: every maneuver's onboard variants, a table and figures.
 
     For each ``<reference_dir>/*.csv`` maneuver: ε_avg / ε_max / σ of Ct and Cz
     after the first period and the during/after ratio per model, and a figure
-    of the per-stroke ε_avg through the change (``<img_dir>/<name>.png``).
+    of the per-stroke ε_avg through the change (``<img_dir>/<name>.png``); the
+    goals per maneuver for the best model; with ``periodic``
+    (:func:`periodic_paths`) the section that says which vortex path is the
+    default and why.
     """
     out, img_dir = Path(out), Path(img_dir)
     img_dir.mkdir(parents=True, exist_ok=True)
@@ -250,5 +360,8 @@ def write_report(reference_dir, out, img_dir, models=MODELS) -> Dict[str, Dict[s
                          f'{np.mean([r["cz"].eps_avg for r in rows]):.3f} | {cm} | '
                          f'{max(r["during_over_after"]["ct"] for r in rows):.2f}, '
                          f'{max(r["during_over_after"]["cz"] for r in rows):.2f} |')
+        lines += [''] + goal_lines(results)
+    if periodic:
+        lines += [''] + periodic_section(periodic)
     out.write_text('\n'.join(lines) + '\n', encoding='utf-8')
     return results

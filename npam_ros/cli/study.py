@@ -149,7 +149,8 @@ def _cfd(a) -> int:
 
 
 def _maneuvers(a) -> int:
-    results = man.write_report(a.reference_dir, a.out, a.img)
+    periodic = None if a.no_periodic else man.periodic_paths(progress=not a.no_progress)
+    results = man.write_report(a.reference_dir, a.out, a.img, periodic=periodic)
     for name, res in results.items():
         for label, r in res.items():
             print(f'{name:12s} {label:36s} Ct {r["ct"].eps_avg:.3f}  Cz {r["cz"].eps_avg:.3f}  '
@@ -296,6 +297,10 @@ def add_parser(sub) -> None:
     p.add_argument('--out', required=True,
                    help='Markdown report to write (e.g. docs/maneuver_results.md)')
     p.add_argument('--img', required=True, help='figure directory (e.g. docs/img/maneuvers)')
+    p.add_argument('--no-periodic', action='store_true',
+                   help='skip the section on the periodic runs (the vortex paths onboard on '
+                        'the 18 + off-grid cases, which says the default; ~10 min)')
+    p.add_argument('--no-progress', action='store_true', help='no progress bar')
     p.set_defaults(func=_maneuvers)
 
     p = jobs.add_parser('cfd-status', help='status table of the CFD reference runs')
