@@ -29,6 +29,7 @@ import time
 import numpy as np
 
 from npam_ros.analysis.extended_fit import load_reference_cases, score
+from npam_ros.core.conventions import thrust_coefficient, vertical_coefficient
 from npam_ros.core.resources import OFFGRID_DIR, REFERENCE_DIR
 from npam_ros.models.constants import DEFAULT_VORTEX, load_vortex
 from npam_ros.models.vortex_march import CompiledMarcher, warm_up
@@ -50,7 +51,8 @@ def run(case, prm, max_vortices, merge, times):
         times.append(time.thread_time_ns() - a)
         nv = max(nv, m.nv)
     avg = out[prm.average_from * n:].reshape(-1, n, 3).mean(axis=0)
-    s = score(case, kin.period_samples(n), -2.0 * avg[:, 0], 2.0 * avg[:, 1])
+    s = score(case, kin.period_samples(n), thrust_coefficient(avg[:, 0]),
+              vertical_coefficient(avg[:, 1]))
     return (s.ct.eps_avg, s.cz.eps_avg), nv
 
 

@@ -64,19 +64,22 @@ def _stats(v):
 
 def test_goal_lines_pick_the_best_model_and_judge_every_goal():
     """Best = lowest ε_avg Ct/0.30 + Cz/0.70; "met" only when all four figures are within."""
-    res = {'m1': {'a': {'ct': _stats(0.20), 'cz': _stats(0.60),
+    from types import SimpleNamespace as NS
+    pairs = (('before', 0.5), ('during', 0.4), ('during', 0.2), ('after', 0.1))
+    strokes = [NS(phase=p, cz=_stats(v)) for p, v in pairs]
+    res = {'m1': {'a': {'ct': _stats(0.20), 'cz': _stats(0.60), 'strokes': [],
                         'during_over_after': {'ct': 1.1, 'cz': 1.2}},
-                  'b': {'ct': _stats(0.35), 'cz': _stats(0.20),
+                  'b': {'ct': _stats(0.35), 'cz': _stats(0.20), 'strokes': strokes,
                         'during_over_after': {'ct': 0.9, 'cz': 0.9}}},
-           'm2': {'a': {'ct': _stats(0.10), 'cz': _stats(0.30),
+           'm2': {'a': {'ct': _stats(0.10), 'cz': _stats(0.30), 'strokes': [],
                         'during_over_after': {'ct': 1.31, 'cz': 1.0}}}}
     lines = M.goal_lines(res)
     rows = [ln for ln in lines if ln.startswith(('| m1 ', '| m2 '))]
     # m1: a scores 0.20/0.3 + 0.6/0.7 = 1.524, b 0.35/0.3 + 0.2/0.7 = 1.452 → b, Ct 0.35 > 0.30
-    assert rows[0] == '| m1 | b | 0.350 | 0.200 | 0.90, 0.90 | **no** |'
-    assert rows[1] == '| m2 | a | 0.100 | 0.300 | 1.31, 1.00 | **no** |'   # 1.31 > 1.3
+    assert rows[0] == '| m1 | b | 0.350 | 0.200 | 0.90, 0.90 | **no** | 0.500 / 0.300 / 0.100 |'
+    assert rows[1] == '| m2 | a | 0.100 | 0.300 | 1.31, 1.00 | **no** | – / – / – |'  # > 1.3
     res['m2']['a']['during_over_after']['ct'] = 1.3
-    assert M.goal_lines(res)[-1].endswith('| yes |')
+    assert M.goal_lines(res)[-1].endswith('| yes | – / – / – |')
 
 
 def test_periodic_section_names_the_better_path_and_the_default():

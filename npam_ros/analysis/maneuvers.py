@@ -176,13 +176,20 @@ GOALS = (0.30, 0.70, 1.3)
 """ε_avg Ct, ε_avg Cz after the first period, and during/after, of the best model."""
 
 
+def _phase_mean(strokes, phase: str) -> str:
+    """Mean stroke ε_avg of Cz over the strokes of ``phase`` (3 decimals; ``–`` if none)."""
+    vals = [st.cz.eps_avg for st in strokes if st.phase == phase]
+    return f'{np.mean(vals):.3f}' if vals else '–'
+
+
 def goal_lines(results: Dict[str, Dict[str, Dict[str, object]]]) -> list:
     """Markdown lines: per maneuver, the best model (lowest ε_avg Ct/0.30 + Cz/0.70), the goals."""
     lines = ['## Goals per maneuver (best onboard model)', '',
              f'Goals: ε_avg Ct ≤ {GOALS[0]:.2f}, ε_avg Cz ≤ {GOALS[1]:.2f} after the first '
              f'period, during / after ≤ {GOALS[2]:.1f} in both.', '',
-             '| maneuver | best model | ε_avg Ct | ε_avg Cz | during / after (Ct, Cz) | met |',
-             '|---|---|---|---|---|---|']
+             '| maneuver | best model | ε_avg Ct | ε_avg Cz | during / after (Ct, Cz) | met | '
+             'mean stroke ε_avg Cz before / during / after |',
+             '|---|---|---|---|---|---|---|']
     for name, res in results.items():
         label = min(res, key=lambda k: res[k]['ct'].eps_avg / GOALS[0]
                     + res[k]['cz'].eps_avg / GOALS[1])
@@ -190,8 +197,10 @@ def goal_lines(results: Dict[str, Dict[str, Dict[str, object]]]) -> list:
         da = r['during_over_after']
         met = (r['ct'].eps_avg <= GOALS[0] and r['cz'].eps_avg <= GOALS[1]
                and da['ct'] <= GOALS[2] and da['cz'] <= GOALS[2])
+        phases = ' / '.join(_phase_mean(r['strokes'], p) for p in ('before', 'during', 'after'))
         lines.append(f'| {name} | {label} | {r["ct"].eps_avg:.3f} | {r["cz"].eps_avg:.3f} | '
-                     f'{da["ct"]:.2f}, {da["cz"]:.2f} | {"yes" if met else "**no**"} |')
+                     f'{da["ct"]:.2f}, {da["cz"]:.2f} | {"yes" if met else "**no**"} | '
+                     f'{phases} |')
     return lines
 
 
