@@ -6,7 +6,8 @@ same machine load: ``EstimatorCore.add_plunge`` + ``add_pitch`` (pairing,
 stream checks, the model's per-sample wrench, stroke tracking) over 1 s of
 1 kHz samples of the bundled motion, after 3 s of warm-up (updates and, for
 the vortex model, its table applied), for each model and vortex path.  It
-prints the best-of-rounds µs per paired sample of each tree and the ratio
+prints the best-of-rounds thread CPU µs per paired sample of each tree (CPU
+time, so the VM's scheduling of other processes is not counted) and the ratio
 current / baseline; this is how the cost of a change of the sample path
 (e.g. the pitching moment) is judged.
 
@@ -49,10 +50,10 @@ for ns, h, hd, th, thd in stream(0, 300):          # warm-up
 best = math.inf
 for r in range(5):
     rows = list(stream(300 + r * 1000, 1000))
-    t0 = time.perf_counter()
+    t0 = time.thread_time()          # CPU time of this thread: not the time descheduled
     for ns, h, hd, th, thd in rows:
         core.add_plunge(ns, h, hd); core.add_pitch(ns, th, thd)
-    best = min(best, (time.perf_counter() - t0) / len(rows))
+    best = min(best, (time.thread_time() - t0) / len(rows))
 assert core.wrenches == 5300, core.wrenches
 print(json.dumps(best * 1e6))
 '''
