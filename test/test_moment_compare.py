@@ -349,12 +349,18 @@ def test_maneuver_report_has_cm_columns_from_the_onboard_torque_or_na(monkeypatc
             m = np.interp(t_hat, ref.t_hat, ref.m_hat) + 0.01
             self.torques = np.column_stack([0 * m, -m * unit, 0 * m])
 
+    class WithoutTorque:
+        """A run of an estimator that publishes no moment (the torque before the moment)."""
+
+        def __init__(self, run):
+            self.__dict__.update({k: v for k, v in run.__dict__.items() if k != 'torques'})
+
     calls = []
 
     def fake(config, samples):
         calls.append(config.model)
         run = real(config, samples)
-        return WithTorque(run) if config.model == 'extended' else run
+        return WithTorque(run) if config.model == 'extended' else WithoutTorque(run)
     monkeypatch.setattr(maneuvers, 'run_offline', fake)
     (tmp_path / 'refs').mkdir()
     (tmp_path / 'refs' / 'k-up.csv').write_text(ref_path.read_text())

@@ -80,7 +80,9 @@ def test_compare_coefficients_interpolates_model_and_splits_strokes():
     assert sum(s.ct.n for s in cmp.strokes) == 500
     assert all(s.ct.eps_avg == pytest.approx(0.1, abs=1e-5) for s in cmp.strokes)
     d = cmp.as_dict()
-    assert set(d) == {'ct', 'cz', 'strokes'}
+    assert set(d) == {'ct', 'cz', 'strokes', 'cm', 'cm_note', 'cp', 'cp_note', 'power'}
+    assert d['cm'] is None and d['cp'] is None and d['power'] is None   # no moment given
+    assert d['cm_note'] and d['cp_note']
 
 
 def test_compare_forces_converts_to_coefficients():

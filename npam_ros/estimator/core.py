@@ -583,14 +583,14 @@ class EstimatorCore:
             units = self._units
             if units[0] is not act.scale:          # conversion factors of this scale, once
                 sc = act.scale
-                units = self._units = (sc, 1.0 / sc.chord, 1.0 / sc.u_inf, sc.time_unit,
-                                       1e-9 / sc.time_unit, sc.force_unit, sc.moment_unit)
-            _, per_chord, per_speed, time_unit, ns_to_hat, unit, m_unit = units
+                units = self._units = (sc, sc.chord, sc.u_inf, sc.time_unit, sc.force_unit,
+                                       sc.moment_unit)
+            _, chord, u_inf, time_unit, unit, m_unit = units
             if self._t_origin is None:
                 self._t_origin = s.stamp_ns
             fx_hat, fz_hat, m_hat = act.state.wrench_sample(
-                s.h * per_chord, s.hdot * per_speed, s.theta, s.thetadot * time_unit,
-                (s.stamp_ns - self._t_origin) * ns_to_hat)
+                s.h / chord, s.hdot / u_inf, s.theta, s.thetadot * time_unit,
+                (s.stamp_ns - self._t_origin) * 1e-9 / time_unit)
             force = to_wing_frame(fx_hat * unit, fz_hat * unit)
             torque = torque_to_wing_frame(m_hat * m_unit)
             env = self._envelope
