@@ -56,7 +56,8 @@ def test_replay_of_a_maneuver_bag_passes_and_equals_the_offline_twin(tmp_path, b
     assert d['reference'] == f'{bag} (/dns/wrench)'
     cmp = d['comparison']
     assert cmp['method'].startswith('time domain, sample by sample after the first period')
-    assert {s['phase'] for s in cmp['strokes']} == {'before', 'during', 'after'}
+    phases = {s['phase'] for s in cmp['strokes']}   # a start from rest has no stroke before
+    assert {'during', 'after'} <= phases <= {'before', 'during', 'after'}
     assert np.isfinite(cmp['ct']['eps_avg']) and np.isfinite(cmp['during_over_after']['cz'])
     assert Path(d['plot']).is_file() and Path(d['stroke_plot']).is_file()
     # every recorded wrench is the offline twin's for the same state samples
