@@ -121,7 +121,8 @@ def test_a_recording_without_provenance_is_put_on_the_motion_s_time(tmp_path):
     crossing at the motion's own — exact for a motion starting mid-upstroke, within one
     sample for a start from rest (the wing at rest has h = 0)."""
     ramp = Ramp.from_rest(KIN, 2 * KIN.period, 3 * KIN.period)
-    k_down = motion_from_metadata(read_force_history(MANEUVERS[0]).metadata)
+    k_down = motion_from_metadata(read_force_history(
+        REFERENCE_DIR / 'maneuvers' / 'k-down.csv').metadata)
     for motion, tol_ns in ((k_down, 0), (ramp, 1_000_000)):
         offset = 123_456_789_000  # the recording's clock: any epoch
         stamps = offset + np.arange(2000, dtype=np.int64) * 1_000_000
