@@ -112,6 +112,16 @@ def score_maneuver(model: ForceHistory, reference: ForceHistory,
             'during_over_after': during_over_after(comp.strokes), 'comparison': comp}
 
 
+def _save(fig, axes, title: str, path) -> str:
+    """Title, the shared legend below the panels, write ``path`` (PNG) and close; the path."""
+    axes[0].set_title(title)
+    fig.legend(loc='lower center', ncol=2, fontsize=7, frameon=False)
+    fig.tight_layout(rect=(0, 0.12, 1, 1))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return str(path)
+
+
 def plot_stroke_errors(results: Dict[str, Dict[str, object]], title: str,
                        change: Tuple[float, float], path) -> str:
     """Per-stroke ε_avg of Ct and Cz over the run, one line per model; the change shaded."""
@@ -127,12 +137,7 @@ def plot_stroke_errors(results: Dict[str, Dict[str, object]], title: str,
         ax.set_ylabel(f'ε_avg {what} per stroke')
         ax.grid(alpha=0.3)
     axes[1].set_xlabel('t U∞ / c')
-    axes[0].set_title(title)
-    fig.legend(loc='lower center', ncol=2, fontsize=7, frameon=False)
-    fig.tight_layout(rect=(0, 0.12, 1, 1))
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return str(path)
+    return _save(fig, axes, title, path)
 
 
 def plot_in_time(series: Dict[str, Tuple[np.ndarray, np.ndarray, np.ndarray]], title: str,
@@ -164,12 +169,7 @@ def plot_in_time(series: Dict[str, Tuple[np.ndarray, np.ndarray, np.ndarray]], t
         ax.set_ylabel(what)
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel('t U∞ / c')
-    axes[0].set_title(title)
-    fig.legend(loc='lower center', ncol=2, fontsize=7, frameon=False)
-    fig.tight_layout(rect=(0, 0.12, 1, 1))
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return str(path)
+    return _save(fig, axes, title, path)
 
 
 GOALS = (0.30, 0.70, 1.3)

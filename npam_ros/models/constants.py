@@ -129,14 +129,19 @@ def save_vortex(path: Union[str, Path], params: VortexParams, provenance: dict) 
         f.write('\n')
 
 
+def _read_vortex_file(path) -> Any:
+    """The parsed JSON of a vortex constants file; ValueError naming the file."""
+    try:
+        with open(path, encoding='utf-8') as f:
+            return json.load(f)
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f'vortex constants file {str(path)!r} is invalid: {exc}') from None
+
+
 def load_vortex(path: Optional[Union[str, Path]] = None) -> VortexParams:
     """The vortex parameters of ``path`` (default: the shipped file); ValueError naming a field."""
     path = path or DEFAULT_VORTEX
-    try:
-        with open(path, encoding='utf-8') as f:
-            doc = json.load(f)
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ValueError(f'vortex constants file {str(path)!r} is invalid: {exc}') from None
+    doc = _read_vortex_file(path)
     raw = doc.get('params') if isinstance(doc, dict) else None
     if not isinstance(raw, dict):
         raise ValueError(f"vortex constants file {str(path)!r} is invalid: allowed a JSON "
@@ -156,11 +161,7 @@ def load_vortex_moment(path: Optional[Union[str, Path]] = None) -> Optional[Mome
     naming the field on a bad ``moment`` object.
     """
     path = path or DEFAULT_VORTEX
-    try:
-        with open(path, encoding='utf-8') as f:
-            doc = json.load(f)
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ValueError(f'vortex constants file {str(path)!r} is invalid: {exc}') from None
+    doc = _read_vortex_file(path)
     raw = doc.get('moment') if isinstance(doc, dict) else None
     if raw is None:
         return None
