@@ -9,7 +9,11 @@ of 2 workers (fresh run directories each time) and prints
 * the ratio ``wall(1 worker) / wall(2 workers)`` (2 on two idle cores),
 * the scheduling overhead per case: the 1-worker wall time minus the time
   the tasks themselves took on the worker, over the cases; and the round
-  trip of an empty Dask task for scale.
+  trip of an empty Dask task for scale;
+* the engine's own CPU per minute of a running case (client, scheduler and
+  2 workers, while each worker's task waits as a pimpleFoam's does) with
+  Dask's default configuration and with :data:`npam_ros.cfd.engine.QUIET_CONFIG`
+  (``--idle-seconds``): CPU the solvers on the same cores do not get.
 
 Needs OpenFOAM (``pimpleFoam``).  ``--json FILE`` also writes the numbers.
 """
@@ -76,11 +80,37 @@ def run(workers: int, steps: int, root: str) -> dict:
             'noop_rtt_ms': 1000.0 * sorted(rtts)[len(rtts) // 2]}
 
 
+def _wait(seconds: float) -> float:
+    time.sleep(seconds)
+    return seconds
+
+
+def engine_cpu_per_minute(quiet: bool, seconds: float) -> float:
+    """CPU seconds per minute of this process and its cluster while 2 tasks wait ``seconds``."""
+    import dask
+    from distributed import Client, LocalCluster
+    import psutil
+    with dask.config.set(E.QUIET_CONFIG if quiet else {}):
+        with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=':0') as cl, \
+                Client(cl) as client:
+            futures = [client.submit(_wait, seconds + 10.0, pure=False) for _ in range(2)]
+            time.sleep(5.0)
+            me = psutil.Process()
+            procs = [me] + me.children(recursive=True)
+            t0 = {p.pid: sum(p.cpu_times()[:2]) for p in procs}
+            time.sleep(seconds)
+            cpu = sum(sum(p.cpu_times()[:2]) - t0[p.pid] for p in procs)
+            client.cancel(futures)
+    return 60.0 * cpu / seconds
+
+
 def main(argv=None) -> int:
     """Run the benchmark and print its figures."""
     p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     p.add_argument('--steps', type=int, default=300, help='time steps per case (default 300)')
     p.add_argument('--json', help='also write the figures here')
+    p.add_argument('--idle-seconds', type=float, default=30.0,
+                   help="window of the engine's CPU measurement (default 30 s)")
     a = p.parse_args(argv)
     if shutil.which('pimpleFoam') is None:
         print('pimpleFoam not on PATH: nothing to measure')
@@ -92,10 +122,13 @@ def main(argv=None) -> int:
     finally:
         shutil.rmtree(root, ignore_errors=True)
     overhead = (one['wall_s'] - sum(one['task_s'])) / len(one['task_s'])
+    idle_default = engine_cpu_per_minute(False, a.idle_seconds)
+    idle_quiet = engine_cpu_per_minute(True, a.idle_seconds)
     load = os.getloadavg()[0]
     out = {'steps_per_case': a.steps, 'cases': 2, 'one_worker': one, 'two_workers': two,
            'ratio': one['wall_s'] / two['wall_s'], 'overhead_per_case_s': overhead,
-           'load_average_1min': load}
+           'engine_cpu_s_per_min_default': idle_default,
+           'engine_cpu_s_per_min_quiet': idle_quiet, 'load_average_1min': load}
     print(f'mini sweep: 2 cases x {a.steps} steps, S mesh (1536 cells), load average {load:.1f}')
     for r in (one, two):
         print(f"  {r['workers']} worker(s): cluster start {r['startup_s']:.1f} s, sweep "
@@ -103,6 +136,9 @@ def main(argv=None) -> int:
               f"empty task round trip {r['noop_rtt_ms']:.1f} ms")
     print(f"  ratio 1 / 2 workers: {out['ratio']:.2f}")
     print(f'  scheduling overhead per case (1 worker: wall - task time): {overhead:.3f} s')
+    print(f"  engine CPU while 2 cases run (client + scheduler + 2 workers): "
+          f"{idle_default:.2f} s per minute with Dask's defaults, {idle_quiet:.2f} with "
+          f"QUIET_CONFIG")
     if a.json:
         with open(a.json, 'w') as fh:
             json.dump(out, fh, indent=1)

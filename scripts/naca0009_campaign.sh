@@ -24,8 +24,10 @@ if [ -n "${1:-}" ]; then
   echo "$(stamp) campaign: waiting for process $1 to exit"
   while kill -0 "$1" 2>/dev/null; do sleep 60; done
 fi
-echo "$(stamp) campaign: the engine benchmark (benchmarks/bench_sweep.py)"
-.venv/bin/python benchmarks/bench_sweep.py --json out/bench_sweep.json || true
+if [ ! -s out/bench_sweep.json ]; then
+  echo "$(stamp) campaign: the engine benchmark (benchmarks/bench_sweep.py)"
+  .venv/bin/python benchmarks/bench_sweep.py --json out/bench_sweep.json || true
+fi
 echo "$(stamp) campaign: npam sweep $SWEEP on $WORKERS workers"
 .venv/bin/npam sweep "$SWEEP" --workers "$WORKERS" --no-progress --dashboard :0
 rc=$?

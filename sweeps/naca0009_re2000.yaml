@@ -10,7 +10,9 @@ section: NACA 0009
 reynolds: 2000
 pivot: 0.25
 mesh: L0
-periods: 6
+# Four periods: on the NACA 0012 (case 1003, L0) the fourth period's mean Fz is within
+# 2.3 % of the sixth's and its mean Fx within 0.8 % (npam_ros/data/reference/1003.json).
+periods: 4
 cases:
   - {name: r1003, k: 1.41, h0: 1.0, theta0_deg: 30, theta_m_deg: 10, phi_deg: 90}
 design:

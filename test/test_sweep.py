@@ -298,3 +298,48 @@ def test_the_slurm_configuration_of_the_docs_makes_one_worker_per_core_job_scrip
     assert '#SBATCH -p compute' in script and '#SBATCH -t 08:00:00' in script
     assert 'export NPAM_RUNS=/scratch/u/npam_runs' in script
     assert '--nworkers 32' in script and '--nthreads 1' in script
+
+
+def test_the_engine_s_clusters_run_quiet_and_leave_the_configuration_as_it_was(monkeypatch):
+    """The workers of the cluster the engine starts have Dask's profiler, GIL monitor and fast
+    ticks off (they take CPU from the solver beside them); a Slurm job script exports the same
+    settings after the user's prologue; the caller's configuration is unchanged afterwards."""
+    import dask
+    import dask_jobqueue
+    from dask_jobqueue import SLURMCluster
+
+    def worker_config():
+        import dask as d
+        return {k: d.config.get(k) for k in E.QUIET_CONFIG}
+
+    before = {k: dask.config.get(k) for k in E.QUIET_CONFIG}
+    assert before['distributed.worker.profile.enabled'] is True      # Dask's default
+    with E.open_client(1, dashboard=':0') as client:
+        on_worker = list(client.run(worker_config).values())
+    assert on_worker == [E.QUIET_CONFIG]
+    assert {k: dask.config.get(k) for k in E.QUIET_CONFIG} == before
+    env = E.quiet_environment()
+    assert env['DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED'] == 'False'
+    assert env['DASK_DISTRIBUTED__ADMIN__TICK__INTERVAL'] == '1s'
+    with dask.config.set({'distributed.worker.profile.enabled': True}):
+        read = dask.config.collect(paths=[], env=env)  # what a worker makes of its environment
+    assert read['distributed']['worker']['profile']['enabled'] is False
+    conf = {'jobqueue.slurm.cores': 2, 'jobqueue.slurm.memory': '4GB',
+            'jobqueue.slurm.job-script-prologue': ['export NPAM_RUNS=/scratch/npam_runs']}
+    seen = {}
+
+    class Probe(SLURMCluster):
+        def __init__(self, **kw):
+            super().__init__(scheduler_options={'dashboard_address': ':0'}, **kw)
+            seen['script'] = self.job_script()
+
+        def scale(self, *a, **kw):
+            pass
+
+    monkeypatch.setattr(dask_jobqueue, 'SLURMCluster', Probe)
+    with dask.config.set(conf):
+        with E.open_client(slurm_jobs=1, dashboard=':0'):
+            pass
+    script = seen['script']
+    assert script.index('export NPAM_RUNS=/scratch/npam_runs') < script.index(
+        'export DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False')

@@ -49,6 +49,30 @@ PROGRESS_TOPIC = 'npam-progress'
 """Dask event topic of the running cases' time steps."""
 RESULT_FILES = ('.csv', '.json', 'viscous')
 """The files a finished case returns: its CSV, its JSON and the wall-shear part's CSV."""
+QUIET_CONFIG = {
+    'distributed.worker.profile.enabled': False,
+    'distributed.admin.system-monitor.gil.enabled': False,
+    'distributed.admin.tick.interval': '1s',
+    'distributed.admin.system-monitor.interval': '5s',
+    'distributed.worker.memory.monitor-interval': '5s',
+    'distributed.scheduler.work-stealing-interval': '1s',
+}
+"""Dask settings of the clusters this module starts.
+
+A task here is one single-core pimpleFoam of minutes to hours, so the
+defaults' 10 ms statistical profiler, GIL monitor, 20 ms event-loop tick
+and 0.1 s work stealing only take CPU from the solver on the same cores;
+``benchmarks/bench_sweep.py`` prints the engine's CPU per minute with the
+defaults and with these.  An existing cluster (``--scheduler``) keeps its
+own configuration; Slurm jobs get it as ``DASK_*`` variables in their job
+script (:func:`quiet_environment`).
+"""
+
+
+def quiet_environment() -> Dict[str, str]:
+    """:data:`QUIET_CONFIG` as the ``DASK_*`` environment variables a remote worker reads."""
+    return {'DASK_' + key.upper().replace('.', '__').replace('-', '_'): str(value)
+            for key, value in QUIET_CONFIG.items()}
 
 
 class CaseFailed(RuntimeError):
@@ -161,28 +185,32 @@ def open_client(workers: Optional[int] = None, address: Optional[str] = None,
     the Dask configuration (``jobqueue.slurm``).  The cluster is closed on
     exit (its workers' pimpleFoam with them).
     """
+    import dask
     from distributed import Client, LocalCluster       # the engine loads Dask only here
-    cluster = None
-    if address:
-        client = Client(address)
-    elif slurm_jobs:
-        from dask_jobqueue import SLURMCluster
-        cluster = SLURMCluster()
-        cluster.scale(jobs=int(slurm_jobs))
-        client = Client(cluster)
-    else:
-        n = int(workers or default_workers())
-        if n < 1:
-            raise ValueError(f'workers = {n} is invalid: allowed >= 1')
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=processes,
-                               dashboard_address=dashboard, silence_logs=logging.CRITICAL)
-        client = Client(cluster)
-    try:
-        yield client
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+    with dask.config.set(QUIET_CONFIG):                 # the workers inherit it at spawn
+        cluster = None
+        if address:
+            client = Client(address)
+        elif slurm_jobs:
+            from dask_jobqueue import SLURMCluster
+            prologue = list(dask.config.get('jobqueue.slurm.job-script-prologue', None) or [])
+            prologue += [f'export {k}={v}' for k, v in quiet_environment().items()]
+            cluster = SLURMCluster(job_script_prologue=prologue)
+            cluster.scale(jobs=int(slurm_jobs))
+            client = Client(cluster)
+        else:
+            n = int(workers or default_workers())
+            if n < 1:
+                raise ValueError(f'workers = {n} is invalid: allowed >= 1')
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=processes,
+                                   dashboard_address=dashboard, silence_logs=logging.CRITICAL)
+            client = Client(cluster)
+        try:
+            yield client
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
 
 
 def dashboard_address(client) -> str:
