@@ -314,9 +314,16 @@ def test_the_engine_s_clusters_run_quiet_and_leave_the_configuration_as_it_was(m
 
     before = {k: dask.config.get(k) for k in E.QUIET_CONFIG}
     assert before['distributed.worker.profile.enabled'] is True      # Dask's default
+
+    def solver_env():
+        return os.environ.get('MALLOC_TRIM_THRESHOLD_'), Q.solver_environment(os.environ)
+
     with E.open_client(1, dashboard=':0') as client:
         on_worker = list(client.run(worker_config).values())
+        (trim, solver), = client.run(solver_env).values()
     assert on_worker == [E.QUIET_CONFIG]
+    assert trim == '65536'                     # the nanny's, which pimpleFoam must not inherit
+    assert 'MALLOC_TRIM_THRESHOLD_' not in solver and solver['WM_PROJECT_DIR']
     assert {k: dask.config.get(k) for k in E.QUIET_CONFIG} == before
     env = E.quiet_environment()
     assert env['DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED'] == 'False'

@@ -236,6 +236,27 @@ PR_SET_PDEATHSIG = 1
 """prctl(2) option: the signal a process receives when its parent thread dies (Linux)."""
 
 
+SOLVER_ENV_DROPPED = ('MALLOC_TRIM_THRESHOLD_',)
+"""Variables a worker's own environment has that the solver must not inherit.
+
+A Dask nanny starts its worker with ``MALLOC_TRIM_THRESHOLD_=65536`` to give
+Python's memory back to the system; in pimpleFoam it turns every time step's
+field temporaries into ``mmap``/``munmap`` pairs and page faults (about 20 %
+of its CPU in the kernel).
+"""
+
+
+def solver_environment(environ) -> Dict[str, str]:
+    """Return the environment pimpleFoam runs in.
+
+    That is ``environ`` with ``WM_PROJECT_DIR`` set (default
+    ``/usr/share/openfoam``) and :data:`SOLVER_ENV_DROPPED` removed.
+    """
+    env = {k: v for k, v in environ.items() if k not in SOLVER_ENV_DROPPED}
+    env.setdefault('WM_PROJECT_DIR', '/usr/share/openfoam')
+    return env
+
+
 def _die_with_parent() -> None:  # pragma: no cover - runs in the child before exec
     """Ask Linux to SIGKILL this process when the worker that started it dies.
 
@@ -294,8 +315,7 @@ def run_case(cfg: CaseConfig, progress: bool = True, position: int = 0,
            'log': os.path.basename(log_path), 'host': socket.gethostname()}
     state['segments'].append(seg)
     _save_state(cdir, state)
-    env = dict(os.environ, WM_PROJECT_DIR=os.environ.get('WM_PROJECT_DIR',
-                                                         '/usr/share/openfoam'))
+    env = solver_environment(os.environ)
     bar = None
     if progress:
         bar = tqdm(total=round(cfg.end_time / cfg.dt), initial=round(t0 / cfg.dt),
