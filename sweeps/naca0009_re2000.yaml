@@ -10,9 +10,10 @@ section: NACA 0009
 reynolds: 2000
 pivot: 0.25
 mesh: L0
-# Four periods: on the NACA 0012 (case 1003, L0) the fourth period's mean Fz is within
-# 2.3 % of the sixth's and its mean Fx within 0.8 % (npam_ros/data/reference/1003.json).
-periods: 4
+# Three periods, the last two phase-averaged (the first, the start from rest, never is):
+# on the NACA 0012 (case 1003, L0) the mean Fz of periods 2-3 is 3.5 % below that of
+# periods 2-6 and the mean Fx 1.3 % above it (npam_ros/data/reference/1003.json).
+periods: 3
 cases:
   - {name: r1003, k: 1.41, h0: 1.0, theta0_deg: 30, theta_m_deg: 10, phi_deg: 90}
 design:
@@ -29,6 +30,7 @@ design:
 rest:
   incidences_deg: [0, 5]
   periods: 4
-mesh_study:
+mesh_study:            # L1 against L0 over the second period (both runs' common window)
   levels: [L1]
   cases: [r1003]
+  periods: 2

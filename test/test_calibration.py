@@ -8,8 +8,10 @@ import shutil
 import pytest
 
 from npam_ros.analysis import calibration as cal
+from npam_ros.analysis import extended_fit as xf
 from npam_ros.cfd import engine as E
 from npam_ros.core.resources import CALIBRATION_DIR, REFERENCE_DIR
+from npam_ros.io.force_history import read_force_history, write_force_history
 from npam_ros.models.constants import load_extended, load_vortex
 
 SHIPPED = json.loads((REFERENCE_DIR.parent / 'vortex_constants.json').read_text())['params']
@@ -72,3 +74,22 @@ def test_calibrating_on_the_database_measures_the_shipped_viscous_constants(tmp_
         assert 0.0 < head[key] < 5.0
     figs = sorted(os.listdir(out / 'img'))
     assert 'lesp_scan.png' in figs and 'calibrated_0002.png' in figs
+
+
+def test_a_shorter_mesh_study_run_is_compared_over_the_common_window(tmp_path):
+    """A mesh-study run of 2 periods beside a 6-period run: the rows compare the second period
+    of both (here the same data, so no difference), not the 6-period run's last five."""
+    d = _sweep_dir(tmp_path)
+    hist = read_force_history(str(d / '1003.csv'))
+    period = hist.kinematics.period
+    (d / 'studies' / 'L1').mkdir(parents=True)
+    write_force_history(str(d / 'studies' / 'L1' / '1003.csv'),
+                        hist.select(hist.t_hat < 2 * period + 1e-9))
+    shutil.copy(d / '1003.json', d / 'studies' / 'L1' / '1003.json')
+    data = cal.load_sweep_dir(d)
+    (row,) = cal.mesh_study_rows(data)
+    cells = [c.strip() for c in row.strip('|').split('|')]
+    assert cells[0] == '1003' and cells[-2:] == ['0.000', '0.000']
+    full = next(c for c in data.cases if c.name == '1003')
+    second = xf.reference_case('1003', hist.select(hist.t_hat < 2 * period + 1e-9), full.pivot)
+    assert abs(full.means[1] - second.means[1]) > 0.02     # what a last-five comparison would see

@@ -113,6 +113,10 @@ def test_reference_case_phase_averages_whole_periods():
     np.testing.assert_allclose(case.fz, r.fz, atol=1e-12)
     np.testing.assert_allclose(case.t, kin.period_samples(n), atol=1e-12)
     assert case.means == pytest.approx((r.fx.mean(), r.fz.mean()), abs=1e-12)
+    default = reference_case('1003', hist)         # up to 5 periods: the start-up is never in
+    np.testing.assert_allclose(default.fz, r.fz, atol=1e-12)
+    first = reference_case('1003', hist.select(t < kin.period))   # unless it is all there is
+    np.testing.assert_allclose(first.fz, r.fz + 5.0, atol=1e-12)
 
 
 @pytest.mark.slow

@@ -253,8 +253,10 @@ def write_constants(cal: Calibration, out_dir) -> Tuple[str, str]:
 def mesh_study_rows(data: SweepData) -> List[str]:
     """Markdown rows: each mesh-study run against the same case of the sweep's own level.
 
-    Mean F̂x, F̂z of the last five periods (phase average) and the mean
-    ``|ΔCt|``, ``|ΔCz|`` between the two levels over that period.
+    Both runs over their common window: the sweep's run is cut at the end of
+    the mesh-study run when that is shorter.  Mean F̂x, F̂z of the phase
+    average (:func:`~npam_ros.analysis.extended_fit.reference_case`) and the
+    mean ``|ΔCt|``, ``|ΔCz|`` between the two levels over the period.
     """
     by = {c.name: c for c in data.cases}
     rows = []
@@ -262,8 +264,13 @@ def mesh_study_rows(data: SweepData) -> List[str]:
         for name, csv in sorted(runs.items()):
             if name not in by:
                 continue
+            hist = read_force_history(csv)
             base = by[name]
-            other = xf.reference_case(name, read_force_history(csv), base.pivot)
+            t_end = hist.t_hat[-1] + 0.5 * (hist.t_hat[-1] - hist.t_hat[-2])
+            if base.history.t_hat[-1] > t_end:
+                base = xf.reference_case(name, base.history.select(base.history.t_hat <= t_end),
+                                         base.pivot)
+            other = xf.reference_case(name, hist, base.pivot)
             s = xf.score(base, other.t, other.ct, other.cz)
             prov = _provenance(csv)
             base_prov = _provenance(os.path.join(data.directory, f'{name}.csv'))

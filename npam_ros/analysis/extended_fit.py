@@ -115,7 +115,12 @@ class ReferenceCase(ForceCoefficients):
 
 def reference_case(name: str, history: ForceHistory, pivot: float = DEFAULT_PIVOT,
                    n_periods: int = 5, kin: Optional[Kinematics] = None) -> ReferenceCase:
-    """Phase-average the last (up to) ``n_periods`` whole periods onto the native grid."""
+    """Phase-average the last (up to) ``n_periods`` whole periods onto the native grid.
+
+    The first period of a run started from rest (its start-up) is averaged
+    only when it is the run's only whole period: a run of 3 periods is
+    averaged over its second and third.
+    """
     kin = kin or history.kinematics
     if kin is None:
         raise ValueError(f'case {name}: kinematics = None is invalid: allowed a history with '
@@ -123,7 +128,8 @@ def reference_case(name: str, history: ForceHistory, pivot: float = DEFAULT_PIVO
     dt = float(np.median(np.diff(history.t_hat)))
     n_bins = max(64, int(round(kin.period / dt)))
     m0, m1 = whole_periods(history, kin.period)
-    n = min(int(n_periods), m1 - m0)
+    start_up = 1 if m0 == 0 and m1 - m0 >= 2 else 0
+    n = min(int(n_periods), m1 - m0 - start_up)
     if n < 1:
         raise ValueError(f'case {name}: {m1 - m0} whole periods is invalid: allowed >= 1')
     one = phase_average(history, kin.period, n_bins=n_bins, n_periods=n)
