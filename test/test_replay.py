@@ -7,6 +7,7 @@ import os
 from pathlib import Path
 import subprocess
 import sys
+import time
 
 from geometry_msgs.msg import WrenchStamped
 import pytest
@@ -141,6 +142,12 @@ def test_bad_input_gives_one_clear_line_and_nonzero_exit(tmp_path):
         ([str(bag), '--wait-topics', '/plunge_state:0'], 2,
          "--wait-topics '/plunge_state:0' is invalid: allowed TOPIC or TOPIC:N with N >= 1"),
         ([str(bag), '--wait-topics', '/nope:1'], 2, "topic '/nope' not in bag"),
+        ([str(bag), '--wait-graph', '/nobody:1', '--wait-timeout', '0.5'], 1,
+         'waiting for subscribers on /nobody (0 of 1)'),
+        ([str(bag), '--wait-graph', 'plunge_state'], 2,
+         '--wait-graph /plunge_state is in the bag: allowed a topic the bag does not hold'),
+        ([str(bag), '--wait-graph', '/estimate:0'], 2,
+         "--wait-graph '/estimate:0' is invalid: allowed TOPIC or TOPIC:N with N >= 1"),
         ([str(bag), '--bogus'], 2, 'npam-replay: error: unrecognized arguments: --bogus'),
     ]
     for args, rc, text in cases:
@@ -201,24 +208,34 @@ def test_start_offset_skips_the_beginning(tmp_path):
 
 @pytest.mark.slow
 def test_wait_topics_waits_for_each_topics_own_subscriber_count(tmp_path):
-    """``--wait-topics /plunge_state:2 /wrench:1``: a subscriber that comes late loses nothing."""
+    """``--wait-topics /plunge_state:2 /wrench:1``: a subscriber that comes late loses nothing;
+    ``--wait-graph /estimate`` holds the first message until a node subscribes to a topic the
+    bag does not hold."""
     bag = make_bag(tmp_path / 'bag', 300)
     (tmp_path / 'a').mkdir()
     (tmp_path / 'b').mkdir()
     early, early_out = subscriber(tmp_path / 'a', ['/plunge_state:sensor_msgs/msg/JointState'],
                                   300)
     rep = start(REPLAY + [str(bag), '--wait-topics', '/plunge_state:2', '/wrench:1',
-                          '--wait-timeout', '30'], DOMAIN, str(tmp_path / 'rep.log'))
+                          '--wait-graph', '/estimate', '--wait-timeout', '30'], DOMAIN,
+                str(tmp_path / 'rep.log'))
+    other = None
     try:
         assert rep.poll() is None
         late, late_out = subscriber(tmp_path / 'b', [
             '/plunge_state:sensor_msgs/msg/JointState',
             '/wrench:geometry_msgs/msg/WrenchStamped'], 600)
+        time.sleep(1.0)          # both replayed topics are matched: /estimate still holds it
+        assert rep.poll() is None
+        (tmp_path / 'c').mkdir()
+        other, _ = subscriber(tmp_path / 'c', ['/estimate:geometry_msgs/msg/WrenchStamped'], 1)
         assert rep.wait(60) == 0, (tmp_path / 'rep.log').read_text()
         assert late.wait(60) == 0 and early.wait(60) == 0
     finally:
         finish(rep)
         finish(early)
+        if other is not None:
+            finish(other)
     want = expected_fields(bag)
     got_late = json.loads(late_out.read_text())
     for topic in ('/plunge_state', '/wrench'):

@@ -8,14 +8,17 @@ QoS each topic's publishers offered when it was recorded
 waits until every replayed topic has N matched subscriptions before the
 first message, so that reliable subscribers lose nothing; ``--wait-topics
 T:N ...`` waits for N subscriptions on topic T (e.g. the estimator and the
-recorder on each state topic, the recorder alone on ``/dns/wrench``).
+recorder on each state topic, the recorder alone on ``/dns/wrench``);
+``--wait-graph T:N ...`` waits for N subscriptions in the ROS graph on a topic
+the bag does not hold (``/wrench:1``: a recorder of the estimator's output
+has subscribed before the first state is sent).
 Messages are published as the recorded CDR bytes (no decode / encode).
 
 Usage::
 
     npam-replay BAG [--rate R] [--clock [HZ]] [--loop] [--topics T ...]
                     [--wait-for-subscribers N] [--wait-topics T[:N] ...]
-                    [--wait-timeout S] [--qos-depth D]
+                    [--wait-graph T[:N] ...] [--wait-timeout S] [--qos-depth D]
                     [--ros-args ...]
 
 Exits 0 when the bag has been played (or on SIGINT / SIGTERM / SIGHUP), 1 when
@@ -77,6 +80,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help='topics to wait for subscribers on before the first message: '
                         'TOPIC waits for --wait-for-subscribers, TOPIC:N for N (default: '
                         'all replayed topics, with --wait-for-subscribers)')
+    parser.add_argument('--wait-graph', nargs='+', default=None, metavar='TOPIC[:N]',
+                        help='topics of other nodes (not in the bag) to wait for N '
+                        'subscriptions on in the ROS graph, e.g. /wrench:1 for a recorder of '
+                        'the estimator\'s output (N default 1)')
     parser.add_argument('--wait-timeout', type=_positive_float, default=30.0, metavar='S',
                         help='give up waiting for subscribers after S seconds (default 30)')
     parser.add_argument('--qos-depth', type=int, default=1000, metavar='D',
@@ -161,9 +168,9 @@ class BagPlayer(Node):
         """Block until each topic of ``counts`` has that many matched subscriptions."""
         deadline = time.monotonic() + timeout
         while not stop():
-            missing = [f'{t} ({self.publisher_for[t].get_subscription_count()} of {n})'
-                       for t, n in counts.items()
-                       if self.publisher_for[t].get_subscription_count() < n]
+            have = {t: (self.publisher_for[t].get_subscription_count() if t in self.publisher_for
+                        else self.count_subscribers(t)) for t in counts}
+            missing = [f'{t} ({have[t]} of {n})' for t, n in counts.items() if have[t] < n]
             if not missing:
                 return True
             if time.monotonic() > deadline:
@@ -240,6 +247,19 @@ def main(args: Optional[List[str]] = None) -> int:
     if missing:
         print(f'npam-replay: --wait-topics {", ".join(missing)} not replayed', file=sys.stderr)
         return 2
+    for spec in opts.wait_graph or []:
+        try:
+            name, n = parse_wait_topic(spec, 1)
+        except ValueError as exc:
+            print(f'npam-replay: {str(exc).replace("--wait-topics", "--wait-graph")}',
+                  file=sys.stderr)
+            return 2
+        name = name if name.startswith('/') else '/' + name
+        if name in reader.topics:
+            print(f'npam-replay: --wait-graph {name} is in the bag: allowed a topic the bag '
+                  'does not hold (use --wait-topics for replayed ones)', file=sys.stderr)
+            return 2
+        wait[name] = n
 
     stop_requested: List[int] = []
 
