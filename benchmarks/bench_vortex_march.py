@@ -16,6 +16,12 @@ Prints, for the compiled marcher (:class:`npam_ros.models.vortex_march.CompiledM
   periods, phase average from the second), beside the shipped periodic
   ``simulate`` figures.
 
+With ``--per-period N`` it also marches the 18 grid cases N periods with
+the estimator's wake bound (``march_far_wake``, ``march_merge_distance``)
+and prints the mean ε_avg of each single period from the second on, beside
+the phase average of periods 2–4 (what the periodic table is built from):
+how much a marched estimate varies from one period to the next.
+
 The real-time budget at 30 Hz flapping with 125 steps per period is
 1/3750 s = 0.27 ms per step.
 """
@@ -56,12 +62,35 @@ def run(case, prm, max_vortices, merge, times):
     return (s.ct.eps_avg, s.cz.eps_avg), nv
 
 
+def per_period(cases, prm, merge, n_periods):
+    """Mean (Ct, Cz) ε_avg over ``cases`` of each single period 2..N, and of the 2–4 average."""
+    single, avg = [], []
+    for case in cases:
+        kin, n = case.kin, prm.steps_per_period
+        dt = kin.period / n
+        t = np.arange(n * n_periods) * dt
+        m = CompiledMarcher(prm, case.pivot, kin.beta, dt, merge_distance=merge or None)
+        out = np.array([m.step(t[i], kin.plunge(t[i]), kin.plunge_rate(t[i]), kin.pitch(t[i]),
+                               kin.pitch_rate(t[i])) for i in range(t.size)])
+        per = out.reshape(n_periods, n, 3)
+
+        def eps(one):
+            s = score(case, kin.period_samples(n), thrust_coefficient(one[:, 0]),
+                      vertical_coefficient(one[:, 1]))
+            return s.ct.eps_avg, s.cz.eps_avg
+        single.append([eps(per[k]) for k in range(1, n_periods)])
+        avg.append(eps(per[1:4].mean(axis=0)))
+    return np.mean(single, axis=0), np.mean(avg, axis=0)
+
+
 def main() -> int:
     """Print the figures."""
     p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     p.add_argument('--bounds', default='20,8', help='far_wake values [chords]')
     p.add_argument('--max-vortices', default='0', help='max_vortices values (0 = none)')
     p.add_argument('--merge', default='0,0.5', help='merge_distance values [chords] (0 = none)')
+    p.add_argument('--per-period', type=int, default=0, metavar='N',
+                   help='also score each single period 2..N of a march of N periods (N >= 4)')
     a = p.parse_args()
     print(f'first start (compile or cache load): {warm_up():.2f} s')
     shipped = load_vortex()
@@ -84,6 +113,18 @@ def main() -> int:
         print(f'| {fw:g} | {mv or "–"} | {md or "–"} | {np.percentile(ms, 50):.3f} / '
               f'{np.percentile(ms, 99):.3f} / {ms.max():.3f} | {nv} | {g[0]:.3f} / '
               f'{g[1]:.3f} | {o[0]:.3f} / {o[1]:.3f} |', flush=True)
+    if a.per_period >= 4:
+        from npam_ros.estimator.parameters import SPECS
+        fw, md = SPECS['march_far_wake'].default, SPECS['march_merge_distance'].default
+        single, avg = per_period(cases, replace(shipped, far_wake=fw), md, a.per_period)
+        print(f'\nsingle periods of a {a.per_period}-period march (far_wake {fw:g}, merge '
+              f'{md:g}; 18 grid cases, {shipped.steps_per_period} steps per period):')
+        print('| period | ' + ' | '.join(str(k + 2) for k in range(len(single))) +
+              ' | average of 2–4 |')
+        print('|---|' + '---|' * (len(single) + 1))
+        for j, name in enumerate(('ε_avg Ct', 'ε_avg Cz')):
+            print(f'| {name} | ' + ' | '.join(f'{v:.3f}' for v in single[:, j]) +
+                  f' | {avg[j]:.3f} |')
     with open(DEFAULT_VORTEX, encoding='utf-8') as f:
         ref = json.load(f)['provenance']['scores']
     print(f'shipped periodic simulate (central differences, far_wake 20): grid '
