@@ -9,7 +9,8 @@ of 2 workers (fresh run directories each time) and prints
 * the ratio ``wall(1 worker) / wall(2 workers)`` (2 on two idle cores),
 * the scheduling overhead per case: the 1-worker wall time minus the time
   the tasks themselves took on the worker, over the cases; and the round
-  trip of an empty Dask task for scale;
+  trip of an empty Dask task for scale (``--rounds`` of both sizes in
+  alternating order, the median round of each shown);
 * the engine's own CPU per minute of a running case (client, scheduler and
   2 workers, while each worker's task waits as a pimpleFoam's does) with
   Dask's default configuration and with :data:`npam_ros.cfd.engine.QUIET_CONFIG`
@@ -54,7 +55,7 @@ def _noop(x):
 def run(workers: int, steps: int, root: str) -> dict:
     """One mini sweep on a fresh cluster of ``workers``: start-up, wall and task times [s]."""
     work = os.path.join(root, f'w{workers}')
-    os.makedirs(work)
+    os.makedirs(work, exist_ok=True)
     os.environ['NPAM_RUNS'] = os.path.join(work, 'runs')
     path = os.path.join(work, 'mini.yaml')
     with open(path, 'w') as fh:
@@ -109,6 +110,9 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     p.add_argument('--steps', type=int, default=300, help='time steps per case (default 300)')
     p.add_argument('--json', help='also write the figures here')
+    p.add_argument('--rounds', type=int, default=2,
+                   help='rounds of both cluster sizes, alternating their order (default 2); '
+                   'the median round of each is printed')
     p.add_argument('--idle-seconds', type=float, default=30.0,
                    help="window of the engine's CPU measurement (default 30 s)")
     a = p.parse_args(argv)
@@ -117,10 +121,15 @@ def main(argv=None) -> int:
         return 1
     os.environ.setdefault('WM_PROJECT_DIR', '/usr/share/openfoam')
     root = tempfile.mkdtemp(prefix='npam_bench_sweep_')
+    runs = {1: [], 2: []}
     try:
-        one, two = run(1, a.steps, root), run(2, a.steps, root)
+        for r in range(a.rounds):                    # alternate: 1, 2 | 2, 1 | ...
+            for workers in ((1, 2) if r % 2 == 0 else (2, 1)):
+                runs[workers].append(run(workers, a.steps, os.path.join(root, str(r))))
     finally:
         shutil.rmtree(root, ignore_errors=True)
+    one, two = (sorted(runs[w], key=lambda x: x['wall_s'])[(len(runs[w]) - 1) // 2]
+                for w in (1, 2))                     # the median round of each
     overhead = (one['wall_s'] - sum(one['task_s'])) / len(one['task_s'])
     idle_default = engine_cpu_per_minute(False, a.idle_seconds)
     idle_quiet = engine_cpu_per_minute(True, a.idle_seconds)
