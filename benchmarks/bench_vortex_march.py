@@ -41,12 +41,16 @@ from npam_ros.models.constants import DEFAULT_VORTEX, load_vortex
 from npam_ros.models.vortex_march import CompiledMarcher, warm_up
 
 
-def run(case, prm, max_vortices, merge, times):
-    """One case marched on its harmonic states; its (Ct, Cz) ε_avg and largest wake."""
+def march(case, prm, periods, max_vortices=0, merge=0.0, times=None):
+    """March ``case`` ``periods`` periods on its harmonic states.
+
+    Returns (F̂x, F̂z, M̂) per step and the largest wake; the thread CPU time
+    of each step is appended to ``times`` when given.
+    """
     kin = case.kin
     n = prm.steps_per_period
     dt = kin.period / n
-    t = np.arange(n * prm.periods) * dt
+    t = np.arange(n * periods) * dt
     h, hd, th, thd = kin.plunge(t), kin.plunge_rate(t), kin.pitch(t), kin.pitch_rate(t)
     m = CompiledMarcher(prm, case.pivot, kin.beta, dt, max_vortices=max_vortices or None,
                         merge_distance=merge or None)
@@ -54,32 +58,34 @@ def run(case, prm, max_vortices, merge, times):
     for i in range(t.size):
         a = time.thread_time_ns()
         out[i] = m.step(t[i], h[i], hd[i], th[i], thd[i])
-        times.append(time.thread_time_ns() - a)
+        if times is not None:
+            times.append(time.thread_time_ns() - a)
         nv = max(nv, m.nv)
-    avg = out[prm.average_from * n:].reshape(-1, n, 3).mean(axis=0)
-    s = score(case, kin.period_samples(n), thrust_coefficient(avg[:, 0]),
-              vertical_coefficient(avg[:, 1]))
-    return (s.ct.eps_avg, s.cz.eps_avg), nv
+    return out, nv
+
+
+def eps_of_period(case, prm, one):
+    """(Ct, Cz) ε_avg of one period of (F̂x, F̂z, M̂) rows against ``case``."""
+    s = score(case, case.kin.period_samples(prm.steps_per_period),
+              thrust_coefficient(one[:, 0]), vertical_coefficient(one[:, 1]))
+    return s.ct.eps_avg, s.cz.eps_avg
+
+
+def run(case, prm, max_vortices, merge, times):
+    """One case marched on its harmonic states; its (Ct, Cz) ε_avg and largest wake."""
+    n = prm.steps_per_period
+    out, nv = march(case, prm, prm.periods, max_vortices, merge, times)
+    return eps_of_period(case, prm, out[prm.average_from * n:].reshape(-1, n, 3).mean(axis=0)), nv
 
 
 def per_period(cases, prm, merge, n_periods):
     """Mean (Ct, Cz) ε_avg over ``cases`` of each single period 2..N, and of the 2–4 average."""
     single, avg = [], []
     for case in cases:
-        kin, n = case.kin, prm.steps_per_period
-        dt = kin.period / n
-        t = np.arange(n * n_periods) * dt
-        m = CompiledMarcher(prm, case.pivot, kin.beta, dt, merge_distance=merge or None)
-        out = np.array([m.step(t[i], kin.plunge(t[i]), kin.plunge_rate(t[i]), kin.pitch(t[i]),
-                               kin.pitch_rate(t[i])) for i in range(t.size)])
-        per = out.reshape(n_periods, n, 3)
-
-        def eps(one):
-            s = score(case, kin.period_samples(n), thrust_coefficient(one[:, 0]),
-                      vertical_coefficient(one[:, 1]))
-            return s.ct.eps_avg, s.cz.eps_avg
-        single.append([eps(per[k]) for k in range(1, n_periods)])
-        avg.append(eps(per[1:4].mean(axis=0)))
+        out, _ = march(case, prm, n_periods, merge=merge)
+        per = out.reshape(n_periods, prm.steps_per_period, 3)
+        single.append([eps_of_period(case, prm, per[k]) for k in range(1, n_periods)])
+        avg.append(eps_of_period(case, prm, per[1:4].mean(axis=0)))
     return np.mean(single, axis=0), np.mean(avg, axis=0)
 
 

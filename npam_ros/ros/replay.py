@@ -97,11 +97,11 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def parse_wait_topic(spec: str, default: int) -> Tuple[str, int]:
+def parse_wait_topic(spec: str, default: int, option: str = '--wait-topics') -> Tuple[str, int]:
     """``'TOPIC:N'`` → ``(TOPIC, N)``; ``'TOPIC'`` → ``(TOPIC, default)``.
 
-    ValueError naming the entry when N is not a whole number >= 1 (topic
-    names cannot hold a colon, so the split is unambiguous).
+    ValueError naming ``option`` and the entry when N is not a whole number
+    >= 1 (topic names cannot hold a colon, so the split is unambiguous).
     """
     name, sep, count = spec.rpartition(':')
     if not sep:
@@ -111,7 +111,7 @@ def parse_wait_topic(spec: str, default: int) -> Tuple[str, int]:
     except ValueError:
         n = 0
     if not name or n < 1:
-        raise ValueError(f'--wait-topics {spec!r} is invalid: allowed TOPIC or TOPIC:N with '
+        raise ValueError(f'{option} {spec!r} is invalid: allowed TOPIC or TOPIC:N with '
                          'N >= 1 subscribers')
     return name, n
 
@@ -238,6 +238,14 @@ def main(args: Optional[List[str]] = None) -> int:
         for spec in opts.wait_topics or (topics if opts.wait_for_subscribers else []):
             name, n = parse_wait_topic(spec, opts.wait_for_subscribers)
             wait[reader.resolve_topic(name)] = n
+        graph = {}
+        for spec in opts.wait_graph or []:
+            name, n = parse_wait_topic(spec, 1, '--wait-graph')
+            name = name if name.startswith('/') else '/' + name
+            if name in reader.topics:
+                raise ValueError(f'--wait-graph {name} is in the bag: allowed a topic the bag '
+                                 'does not hold (use --wait-topics for replayed ones)')
+            graph[name] = n
         for t in topics:
             rosbag.get_message_class(reader.topics[t].type)
     except ValueError as exc:
@@ -247,19 +255,7 @@ def main(args: Optional[List[str]] = None) -> int:
     if missing:
         print(f'npam-replay: --wait-topics {", ".join(missing)} not replayed', file=sys.stderr)
         return 2
-    for spec in opts.wait_graph or []:
-        try:
-            name, n = parse_wait_topic(spec, 1)
-        except ValueError as exc:
-            print(f'npam-replay: {str(exc).replace("--wait-topics", "--wait-graph")}',
-                  file=sys.stderr)
-            return 2
-        name = name if name.startswith('/') else '/' + name
-        if name in reader.topics:
-            print(f'npam-replay: --wait-graph {name} is in the bag: allowed a topic the bag '
-                  'does not hold (use --wait-topics for replayed ones)', file=sys.stderr)
-            return 2
-        wait[name] = n
+    wait.update(graph)
 
     stop_requested: List[int] = []
 
