@@ -76,6 +76,7 @@ setup(
     extras_require={
         'test': [
             'pytest',
+            'pytest-xdist',
             'hypothesis',
             'flake8',
             'flake8-docstrings',

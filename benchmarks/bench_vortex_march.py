@@ -6,7 +6,7 @@ Usage: ``python benchmarks/bench_vortex_march.py [--bounds 20,8] [--max-vortices
 Prints, for the compiled marcher (:class:`npam_ros.models.vortex_march.CompiledMarcher`):
 
 * the first-start cost: numba's compilation, or its load from the on-disk
-  cache (:data:`~npam_ros.models.vortex_march.CACHE_DIR`);
+  cache (:data:`~npam_ros.models.jit.CACHE_DIR`);
 * for each wake bound (``far_wake`` in chords, ``max_vortices`` and the
   amalgamation distance ``merge_distance`` in chords): the
   thread CPU time per step (p50, p99, max; in-process, so scheduling jitter

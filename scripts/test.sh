@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Set up (scripts/setup.sh) and run the whole test suite: lint, then pytest.
+# Set up (scripts/setup.sh) and run the whole test suite: lint, then pytest on two workers
+# (pytest-xdist, one test file per worker at a time; NPAM_TEST_WORKERS=0 runs it in one process).
 # As root without OpenFOAM, setup.sh apt-installs Debian's openfoam (about 490 MiB) for the
 # CFD smoke test and says so first; NPAM_SKIP_OPENFOAM=1 skips the install and that test.
 set -euo pipefail
@@ -12,4 +13,4 @@ export AMENT_PREFIX_PATH="$PWD/.venv${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
 export WM_PROJECT_DIR=${WM_PROJECT_DIR:-/usr/share/openfoam}
 bash scripts/setup.sh
 .venv/bin/python -m flake8 npam_ros test benchmarks scripts
-.venv/bin/python -m pytest -q "$@"
+.venv/bin/python -m pytest -q -n "${NPAM_TEST_WORKERS:-2}" --dist loadfile "$@"

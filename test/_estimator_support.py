@@ -18,7 +18,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 import yaml
 
-from _process_support import REPO, ros_env, start  # noqa: F401 (re-exported)
+from _process_support import REPO, ros_env, start, worker_domain  # noqa: F401 (re-exported)
 
 CONFIG = os.path.join(REPO, 'config', 'estimator.yaml')
 PERIOD_NS = 1_000_000  # 1 kHz
@@ -73,7 +73,7 @@ class Driver:
     def __init__(self, domain: int, name: str = 'test_driver'):
         """Create the context, the node and the spinning thread."""
         self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain)
+        rclpy.init(context=self.context, domain_id=worker_domain(domain))
         self.node = Node(name, context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)

@@ -12,10 +12,24 @@ from typing import Dict, List
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
+DOMAIN_OFFSET = 100 * int(os.environ.get('PYTEST_XDIST_WORKER', 'gw0')[2:])
+"""Added to every domain ID a test names: 0 on pytest-xdist's first worker (or without
+xdist), 100 on the second, so two workers' DDS tests never share a domain (IDs ≤ 232)."""
+
+
+def worker_domain(domain: int) -> int:
+    """The DDS domain ID this pytest worker uses for the domain a test names."""
+    d = domain + DOMAIN_OFFSET
+    if not 0 <= d <= 232:
+        raise ValueError(f'ROS_DOMAIN_ID = {d} is invalid: allowed [0, 232] '
+                         f'(test domain {domain}, worker offset {DOMAIN_OFFSET})')
+    return d
+
+
 def ros_env(domain: int) -> Dict[str, str]:
-    """Environment of a child process: loopback discovery on ``domain``."""
+    """Environment of a child process: loopback discovery on ``worker_domain(domain)``."""
     env = dict(os.environ)
-    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID=str(domain),
+    env.update(ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID=str(worker_domain(domain)),
                PYTHONUNBUFFERED='1', AMENT_PREFIX_PATH=os.path.join(REPO, '.venv'))
     return env
 

@@ -1,7 +1,9 @@
 """Pytest configuration shared by all tests.
 
 DDS discovery must stay on loopback in every process any test starts, so the
-environment is fixed here, before any test imports rclpy.  ``NPAM_SKIP_OPENFOAM=1``
+environment is fixed here, before any test imports rclpy; the domain ID is the
+one the environment names (42 by default) on pytest-xdist's first worker, 100
+more on the second (``_process_support.worker_domain``).  ``NPAM_SKIP_OPENFOAM=1``
 skips the tests marked ``openfoam`` (as ``scripts/setup.sh`` then skips installing it).
 """
 
@@ -9,8 +11,10 @@ import os
 
 import pytest
 
+from _process_support import worker_domain
+
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ.setdefault('ROS_DOMAIN_ID', '42')
+os.environ['ROS_DOMAIN_ID'] = str(worker_domain(int(os.environ.get('ROS_DOMAIN_ID', '42'))))
 os.environ.setdefault('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp')
 os.environ.setdefault('MPLBACKEND', 'Agg')
 

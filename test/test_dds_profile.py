@@ -11,6 +11,8 @@ import pytest
 from npam_ros.ros import dds_profile
 from npam_ros.cli.main import main
 
+from _process_support import ros_env
+
 NS = '{http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles}'
 
 
@@ -103,8 +105,7 @@ def _udp_local_addresses(pid):
 
 def _recorder_sockets(tmp_path, profile: bool):
     """(local UDP addresses with multiplicity, log text) of a recorder started with LOCALHOST."""
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID='71',
-               NPAM_FASTDDS_PROFILE='1' if profile else '0')
+    env = dict(ros_env(71), NPAM_FASTDDS_PROFILE='1' if profile else '0')
     env.pop('FASTRTPS_DEFAULT_PROFILES_FILE', None)
     log = tmp_path / f'rec_{profile}.log'
     with open(log, 'w') as out:

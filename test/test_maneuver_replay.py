@@ -10,7 +10,6 @@ model (NPAM) and with the vortex model time-marched (``vortex_path`` march).
 """
 
 import json
-import os
 from pathlib import Path
 import subprocess
 import sys
@@ -21,6 +20,8 @@ import pytest
 from npam_ros.estimator import EstimatorConfig, run_offline
 from npam_ros.ros.rosbag import BagReader
 
+from _process_support import ros_env
+
 pytestmark = pytest.mark.dds
 
 REPO = Path(__file__).resolve().parent.parent
@@ -30,9 +31,8 @@ MODELS = {'npam': (), 'vortex-march': ('--param', 'model:=vortex', '--param',
 
 
 def npam(*args, domain):
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID=str(domain))
-    return subprocess.run([sys.executable, '-m', 'npam_ros.cli', *args], env=env, cwd=REPO,
-                          capture_output=True, text=True, timeout=600)
+    return subprocess.run([sys.executable, '-m', 'npam_ros.cli', *args], env=ros_env(domain),
+                          cwd=REPO, capture_output=True, text=True, timeout=600)
 
 
 def _stamp(msg):

@@ -1,7 +1,6 @@
 """The main job and the user replay test: real processes over loopback DDS."""
 
 import json
-import os
 from pathlib import Path
 import subprocess
 import sys
@@ -15,6 +14,8 @@ from npam_ros.io.force_history import ForceHistory, write_force_history
 from npam_ros.models.npam import option2
 from npam_ros.ros.rosbag import BagReader
 
+from _process_support import ros_env, worker_domain
+
 pytestmark = pytest.mark.dds
 
 REPO = Path(__file__).resolve().parent.parent
@@ -23,9 +24,8 @@ CASE_0002 = ('--param', "case:='0002'", '--param', 'nominal_theta_m:=0.0', '--pa
 
 
 def npam(*args, domain):
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', ROS_DOMAIN_ID=str(domain))
-    return subprocess.run([sys.executable, '-m', 'npam_ros.cli', *args], env=env, cwd=REPO,
-                          capture_output=True, text=True, timeout=240)
+    return subprocess.run([sys.executable, '-m', 'npam_ros.cli', *args], env=ros_env(domain),
+                          cwd=REPO, capture_output=True, text=True, timeout=240)
 
 
 def _stamp(msg):
@@ -253,7 +253,8 @@ def test_the_configuration_check_refuses_what_the_estimator_would_not_take(
     from npam_ros.ros.pipeline import check_estimator_configuration, ros_env
     args = ['-p' if a == '--param' else a for a in _given_args(tmp_path, given)]
     with pytest.raises(ValueError) as err:
-        check_estimator_configuration(['-p', 'qos_reliability:=reliable'] + args, ros_env(81))
+        check_estimator_configuration(['-p', 'qos_reliability:=reliable'] + args,
+                                      ros_env(worker_domain(81)))
     assert reason in str(err.value) and '\n' not in str(err.value)
 
 
@@ -290,8 +291,8 @@ def test_a_value_the_node_refuses_fails_the_run_through_its_diagnostics(tmp_path
     monkeypatch.setattr(pipeline, 'check_overrides', lambda values: [])
     with pytest.raises(ValueError, match=r'^estimator parameter refused: rhoo is invalid: not a '
                        r'parameter of the estimator \(did you mean rho\?\); ignored$'):
-        pipeline.run_pipeline(REPO / 'bags' / 'case_1003.mcap', tmp_path, domain_id=82,
-                              estimator_args=['-p', 'rhoo:=1.0'])
+        pipeline.run_pipeline(REPO / 'bags' / 'case_1003.mcap', tmp_path,
+                              domain_id=worker_domain(82), estimator_args=['-p', 'rhoo:=1.0'])
     assert (tmp_path / 'estimator.log').exists() and not (tmp_path / 'replay.log').exists()
 
 

@@ -116,14 +116,16 @@ def test_a_merged_wake_counts_every_shed_vortex_and_changes_the_force_little():
     h, hd, th, thd = KIN.plunge(t), KIN.plunge_rate(t), KIN.pitch(t), KIN.pitch_rate(t)
     plain = VortexMarcher(prm, 0.25, 0.0, dt)
     merged = VortexMarcher(prm, 0.25, 0.0, dt, merge_distance=1.0)
-    out, shed = {}, 0
+    out, shed = {}, {}
     for m in (plain, merged):
-        rows = []
+        rows, shed[m] = [], 0
         for i in range(t.size):
             rows.append(m.step(t[i], h[i], hd[i], th[i], thd[i]))
-            shed += m is merged and (1 + m.lev)
+            shed[m] += 1 + m.lev
         out[m] = np.array(rows)
-    assert merged.count[:merged.nv].sum() == shed == plain.nv
+    # the two wakes differ, so a step where |A0| is at the critical LESP may shed in one only
+    assert plain.nv == shed[plain] and merged.count[:merged.nv].sum() == shed[merged]
+    assert abs(shed[merged] - shed[plain]) <= 0.01 * shed[plain]
     assert merged.nv < plain.nv / 3
     last = slice(5 * n, 6 * n)
     for col in range(3):

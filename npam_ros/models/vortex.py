@@ -109,6 +109,7 @@ import numpy as np
 from npam_ros.core.kinematics import Kinematics
 from npam_ros.core.section import naca_thickness_slope
 from npam_ros.core.validation import check_positive, check_range
+from npam_ros.models.jit import compiled
 from npam_ros.models.moment import MomentLaw
 from npam_ros.models.unsteady import force_law_moment, Motion
 
@@ -306,23 +307,59 @@ def blob_velocity(targets: np.ndarray, sources: np.ndarray, gamma: np.ndarray,
     (r sets of strengths); ``delta`` one core radius or one per source.
     Vatistas (n = 2) core of radius δ:
     ``u + i w = Σ Γ (d_z − i d_x) / (2π √(|d|⁴ + δ⁴))``, ``d = target − source``
-    (a point vortex for ``|d| ≫ δ``).
+    (a point vortex for ``|d| ≫ δ``).  The sums run in one compiled loop
+    (:func:`npam_ros.models.jit.compiled`).
     """
     gamma = np.asarray(gamma, dtype=float)
+    targets = np.asarray(targets, dtype=complex)
     if sources.size == 0:
         return np.zeros(targets.shape + gamma.shape[1:], dtype=complex)
-    dx = np.subtract.outer(targets.real, sources.real)
-    dz = np.subtract.outer(targets.imag, sources.imag)
-    den = dx * dx
-    den += dz * dz
-    np.square(den, out=den)
-    den += np.asarray(delta, dtype=float) ** 4
-    np.sqrt(den, out=den)
-    np.reciprocal(den, out=den)
-    den *= 0.5 / math.pi
-    dz *= den
-    dx *= den
-    return dz @ gamma - 1j * (dx @ gamma)
+    g = np.ascontiguousarray(gamma.reshape(gamma.shape[0], -1).T)
+    d4 = np.ascontiguousarray(np.broadcast_to(np.asarray(delta, dtype=float) ** 4,
+                                              sources.shape), dtype=float)
+    tx, tz = np.ascontiguousarray(targets.real).ravel(), np.ascontiguousarray(targets.imag).ravel()
+    out = np.empty((tx.size, g.shape[0]), dtype=complex)
+    _blob_kernel()(tx, tz, np.ascontiguousarray(sources.real), np.ascontiguousarray(sources.imag),
+                   g, d4, out.real, out.imag)
+    return out.reshape(targets.shape + gamma.shape[1:])
+
+
+def _blob_sums(tx, tz, sx, sz, g, d4, u, w):
+    """``u + i w`` of :func:`blob_velocity` for targets ``(tx, tz)``, sources ``(sx, sz)``.
+
+    ``g`` is ``(r, m)``, ``d4`` the sources' ``δ⁴``; ``u`` and ``w`` ``(n, r)``
+    (written in place).
+    """
+    c = 0.5 / math.pi
+    m = sx.size
+    kx = np.empty(m)
+    kz = np.empty(m)
+    for i in range(tx.size):
+        for j in range(m):
+            dx = tx[i] - sx[j]
+            dz = tz[i] - sz[j]
+            q = dx * dx + dz * dz
+            k = c / math.sqrt(q * q + d4[j])
+            kx[j] = dx * k
+            kz[j] = dz * k
+        for r in range(g.shape[0]):
+            a = 0.0
+            b = 0.0
+            for j in range(m):
+                a += kz[j] * g[r, j]
+                b += kx[j] * g[r, j]
+            u[i, r] = a
+            w[i, r] = -b
+
+
+_KERNEL: list = []
+
+
+def _blob_kernel():
+    """:func:`_blob_sums` compiled (once per process; from numba's disk cache after the first)."""
+    if not _KERNEL:
+        _KERNEL.append(compiled(_blob_sums))
+    return _KERNEL[0]
 
 
 _LE_SHAPE = (1.0 + np.cos(_TH)) / np.sin(_TH)

@@ -33,8 +33,6 @@ Units: nondimensional with c, U∞ and ρ (``F̂ = F/(ρU∞²c)``,
 from __future__ import annotations
 
 import math
-import os
-from pathlib import Path
 import time
 from typing import Optional, Tuple
 
@@ -42,13 +40,11 @@ import numpy as np
 
 from npam_ros.core.validation import check_finite, check_range
 from npam_ros.models import vortex
+from npam_ros.models.jit import compiled
 from npam_ros.models.vortex import (blob_velocity, bound_circulation, bound_impulse,
                                     bound_moments, fourier_coefficients, friction_force,
                                     LAMB_OSEEN, N_THETA, node_circulations, relaxed_sheet,
                                     thickness_force, VortexParams, XI)
-
-CACHE_DIR = Path(os.environ.get('XDG_CACHE_HOME', Path.home() / '.cache')) / 'npam_ros' / 'numba'
-"""Where the compiled step is cached (``NUMBA_CACHE_DIR`` overrides it)."""
 
 
 def warm_up() -> float:
@@ -617,21 +613,12 @@ def _march_step(st, px, pz, gam, born, vx, vz, edge, cnt, kf, hist, t, h, hdot, 
 
 
 _STEP = []
-FASTMATH = {'contract', 'reassoc', 'arcp', 'afn', 'nsz'}
-"""LLVM's fast-math flags of the compiled step: fused multiply-add, reassociated sums,
-reciprocals; not ``nnan`` / ``ninf`` (the step tests NaN: the first step has no previous)."""
 
 
 def _compiled_step():
     """The step compiled by numba (cached on disk), or interpreted without numba."""
     if not _STEP:
-        os.environ.setdefault('NUMBA_CACHE_DIR', str(CACHE_DIR))
-        try:
-            import numba
-        except ImportError:
-            _STEP.append(_march_step)
-        else:
-            _STEP.append(numba.njit(cache=True, fastmath=FASTMATH)(_march_step))
+        _STEP.append(compiled(_march_step))
     return _STEP[0]
 
 
