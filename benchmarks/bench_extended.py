@@ -13,7 +13,8 @@ update: µs per sample of
 
 Then the estimator path: the model call and the whole core per paired sample for
 ``model`` npam, extended and vortex (extended + the vortex table at the plunge
-phase), and the time of one vortex table (computed in the background).
+phase), and the time of one vortex table (computed in the background; the
+model's compiled loop is loaded first, and that time printed apart).
 
 Target (issue 6): extended ≤ 2× NPAM per sample.
 
@@ -120,6 +121,9 @@ def estimator_path() -> None:
     cfg = EstimatorConfig()
     npam = compute_update(cfg, cfg.nominal_kinematics).state
     ext = compute_update(EstimatorConfig(model='extended'), cfg.nominal_kinematics).state
+    from npam_ros.models import vortex as vortex_model
+    print(f'vortex model loop, first use in a process (compile or cache load): '
+          f'{vortex_model.warm_up():.2f} s')
     vcore = EstimatorCore(EstimatorConfig(model='vortex', update_worker='inline'))
     vortex = vcore.active.state            # extended + the vortex table (computed inline)
     samples = [(0.3 * math.sin(0.1 * i), 0.4 * math.cos(0.1 * i), 0.2 + 0.5 * math.sin(0.1 * i),

@@ -34,10 +34,10 @@ if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
     exit 1
   fi
   .venv/bin/python -c 'import rclpy, npam_ros, mcap' && echo "$want" > "$stamp"
-  # the marched vortex path's step compiled ahead of time (numba caches it on disk), so a
-  # node that uses it loads it at start in about a second
-  .venv/bin/python -c 'from npam_ros.models.vortex_march import warm_up as w
-print(f"setup: vortex march step compiled in {w():.0f} s")' || true
+  # the vortex model's compiled loops (its wake's velocity sums, the marched path's step)
+  # compiled ahead of time (numba caches them on disk), so a node loads them in about a second
+  .venv/bin/python -c 'from npam_ros.models import vortex, vortex_march as m
+print(f"setup: vortex model loops compiled in {vortex.warm_up() + m.warm_up():.0f} s")' || true
 fi
 
 # the upstream ROS 2 command-line tools (ros2 run/param/topic ...), where CI has them

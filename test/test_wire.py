@@ -57,12 +57,14 @@ def test_wrench_stamped_decodes_with_rclpy(ns, frame, f, t):
     assert (w.torque.x, w.torque.y, w.torque.z) == t
 
 
+# named ids: the serialised message's padding bytes are not initialised, and pytest-xdist's
+# workers must collect the same test ids
 @pytest.mark.parametrize('buf, text', [
     (b'', 'CDR encapsulation =  is invalid'),
     (b'\x01\x00\x00\x00' + bytes(20), 'CDR encapsulation = 01000000 is invalid'),
     (serialize_message(JointState(name=['a'], position=[1.0]))[:40], 'is invalid'),
     (b'\x00\x01\x00\x00' + b'\x00' * 8 + b'\xff\xff\xff\x7f' + bytes(8), 'is invalid'),
-])
+], ids=['empty', 'unknown-encapsulation', 'truncated', 'frame-id-length-2-GiB'])
 def test_malformed_joint_state_raises(buf, text):
     with pytest.raises(ValueError, match=text):
         parse_joint_state(buf)

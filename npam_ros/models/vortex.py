@@ -102,6 +102,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 import math
+import time
 from typing import Optional, Tuple
 
 import numpy as np
@@ -360,6 +361,13 @@ def _blob_kernel():
     if not _KERNEL:
         _KERNEL.append(compiled(_blob_sums))
     return _KERNEL[0]
+
+
+def warm_up() -> float:
+    """Compile :func:`blob_velocity`'s loop, or load it from the cache, now; seconds taken."""
+    t0 = time.perf_counter()
+    blob_velocity(np.zeros(1, dtype=complex), np.ones(1, dtype=complex), np.ones(1), 0.1)
+    return time.perf_counter() - t0
 
 
 _LE_SHAPE = (1.0 + np.cos(_TH)) / np.sin(_TH)
