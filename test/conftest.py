@@ -14,7 +14,9 @@ import pytest
 from _process_support import worker_domain
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ['ROS_DOMAIN_ID'] = str(worker_domain(int(os.environ.get('ROS_DOMAIN_ID', '42'))))
+# the domain the environment named, kept for pytest runs the tests start themselves
+os.environ.setdefault('NPAM_TEST_DOMAIN', os.environ.get('ROS_DOMAIN_ID', '42'))
+os.environ['ROS_DOMAIN_ID'] = str(worker_domain(int(os.environ['NPAM_TEST_DOMAIN'])))
 os.environ.setdefault('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp')
 os.environ.setdefault('MPLBACKEND', 'Agg')
 
