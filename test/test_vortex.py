@@ -102,6 +102,36 @@ def test_blob_far_field_is_a_clockwise_point_vortex_and_the_core_is_regular():
     assert v[2] == 0.0
 
 
+def test_blob_sums_equal_the_vatistas_formula_term_by_term_for_every_shape():
+    """The compiled sums against the formula summed in Python: one strength set, several
+    sets at once (each column the one-set answer), per-source cores, a 2-D target array;
+    at |d| = δ one blob moves the air at Γ / (2√2 π δ)."""
+    rng = np.random.default_rng(7)
+    tg = rng.normal(size=5) + 1j * rng.normal(size=5)
+    src = rng.normal(size=7) + 1j * rng.normal(size=7)
+    gam, core = rng.normal(size=(7, 3)), rng.uniform(0.01, 0.3, 7)
+
+    def direct(z, g, d):
+        return sum(gj * ((z - sj).imag - 1j * (z - sj).real)
+                   / (2 * math.pi * math.sqrt(abs(z - sj) ** 4 + dj ** 4))
+                   for sj, gj, dj in zip(src, g, d))
+    many = blob_velocity(tg, src, gam, core)
+    assert many.shape == (5, 3)
+    for r in range(3):
+        one = blob_velocity(tg, src, gam[:, r], core)
+        assert one.shape == (5,)
+        np.testing.assert_allclose(many[:, r], one, rtol=1e-13, atol=1e-15)
+        np.testing.assert_allclose(one, [direct(z, gam[:, r], core) for z in tg],
+                                   rtol=1e-12, atol=1e-14)
+    grid = blob_velocity(tg.reshape(5, 1) + np.zeros((1, 2)), src, gam[:, 0], 0.05)
+    assert grid.shape == (5, 2)
+    np.testing.assert_allclose(grid[:, 1], [direct(z, gam[:, 0], [0.05] * 7) for z in tg],
+                               rtol=1e-12, atol=1e-14)
+    at_core = blob_velocity(np.array([0.1j]), np.array([0j]), np.array([1.0]), 0.1)
+    assert abs(at_core[0]) == pytest.approx(1.0 / (2 * math.sqrt(2) * math.pi * 0.1), rel=1e-12)
+    assert blob_velocity(tg, np.zeros(0, dtype=complex), np.zeros((0, 2)), 0.1).shape == (5, 2)
+
+
 def test_blasius_friction_closed_form():
     f = friction_force(np.array([1.0, -4.0]), np.array([[1.0, 0.0], [0.0, 1.0]]),
                        VortexParams(reynolds=1000.0))
