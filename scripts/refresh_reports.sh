@@ -16,7 +16,7 @@ $NPAM study cfd-status --update-doc docs/cfd.md
 $NPAM study extended --out docs/extended_results.md --img docs/img/extended \
     --write-constants npam_ros/data/extended_constants.json
 $NPAM study vortex --out docs/vortex_results.md --img docs/img/vortex \
-    --write-constants npam_ros/data/vortex_constants.json --jobs 2   # ~25 min from an empty cache
+    --write-constants npam_ros/data/vortex_constants.json --jobs 2   # ~18 min from an empty cache
 $NPAM study moment --out docs/moment_results.md --img docs/img/moment --jobs 2 \
     --write-constants npam_ros/data/extended_constants.json \
     --write-npam-cop npam_ros/data/npam_cop_constants.csv \
