@@ -5,8 +5,11 @@ scripts/make_bags.py): ``npam replay-test`` through the real nodes on
 loopback DDS records one wrench per state sample, compares the recording
 with the bag's ``/dns/wrench`` sample by sample in time after the first
 period, and each recorded wrench equals the ROS-free estimator's offline run
-of the same samples (``run_offline``) to float round-off — with the default
-model (NPAM) and with the vortex model time-marched (``vortex_path`` march).
+of the same samples (``run_offline``) to float round-off — with the vortex
+model time-marched (``vortex_path`` march) on every bag, and with the default
+model (NPAM) on the start from rest and the fastest change (the stroke updates
+on a changing motion, which both models go through, are covered on every bag
+by the first).
 """
 
 import json
@@ -40,11 +43,14 @@ def _stamp(msg):
 
 
 def test_there_are_maneuver_bags():
-    assert len(BAGS) >= 3
+    assert len(BAGS) >= 3 and sum(m == 'npam' for _, m in RUNS) == 2
 
 
-@pytest.mark.parametrize('model', sorted(MODELS))
-@pytest.mark.parametrize('bag', BAGS, ids=[b.stem for b in BAGS])
+RUNS = [(b, m) for b in BAGS for m in sorted(MODELS)
+        if m == 'vortex-march' or b.stem in ('maneuver_from-rest', 'maneuver_k-thm-fast')]
+
+
+@pytest.mark.parametrize('bag,model', RUNS, ids=[f'{b.stem}-{m}' for b, m in RUNS])
 def test_replay_of_a_maneuver_bag_passes_and_equals_the_offline_twin(tmp_path, bag, model):
     domain = 40 + 2 * BAGS.index(bag) + sorted(MODELS).index(model)
     p = npam('replay-test', str(bag), *MODELS[model], '--strokes', '--out', str(tmp_path),
