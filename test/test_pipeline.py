@@ -250,11 +250,11 @@ def _given_args(tmp_path, given):
 @pytest.mark.parametrize('given,reason', REFUSED, ids=[r for _, r in REFUSED])
 def test_the_configuration_check_refuses_what_the_estimator_would_not_take(
         tmp_path, given, reason):
-    from npam_ros.ros.pipeline import check_estimator_configuration, ros_env
+    from npam_ros.ros.pipeline import check_estimator_configuration, ros_env as pipeline_env
     args = ['-p' if a == '--param' else a for a in _given_args(tmp_path, given)]
     with pytest.raises(ValueError) as err:
         check_estimator_configuration(['-p', 'qos_reliability:=reliable'] + args,
-                                      ros_env(worker_domain(81)))
+                                      pipeline_env(worker_domain(81)))
     assert reason in str(err.value) and '\n' not in str(err.value)
 
 
@@ -276,10 +276,10 @@ def test_a_refused_configuration_exits_2_naming_it_before_anything_starts(tmp_pa
 
 
 def test_the_configuration_check_takes_integers_for_doubles_as_ros_parses_them():
-    from npam_ros.ros.pipeline import check_estimator_configuration, ros_env
+    from npam_ros.ros.pipeline import check_estimator_configuration, ros_env as pipeline_env
     cfg = check_estimator_configuration(
         ['--params-file', str(REPO / 'config' / 'estimator.yaml'), '-p', 'u_inf:=1',
-         '-p', 'case:=2000', '-p', 'nominal_theta_m:=0'], ros_env(81))
+         '-p', 'case:=2000', '-p', 'nominal_theta_m:=0'], pipeline_env(worker_domain(81)))
     assert (cfg.u_inf, cfg.case, cfg.nominal_theta_m) == (1.0, '2000', 0.0)
     assert isinstance(cfg.u_inf, float) and cfg.model == 'npam'
 

@@ -320,8 +320,8 @@ def blob_velocity(targets: np.ndarray, sources: np.ndarray, gamma: np.ndarray,
                                               sources.shape), dtype=float)
     tx, tz = np.ascontiguousarray(targets.real).ravel(), np.ascontiguousarray(targets.imag).ravel()
     out = np.empty((tx.size, g.shape[0]), dtype=complex)
-    _blob_kernel()(tx, tz, np.ascontiguousarray(sources.real), np.ascontiguousarray(sources.imag),
-                   g, d4, out.real, out.imag)
+    compiled(_blob_sums)(tx, tz, np.ascontiguousarray(sources.real),
+                         np.ascontiguousarray(sources.imag), g, d4, out.real, out.imag)
     return out.reshape(targets.shape + gamma.shape[1:])
 
 
@@ -351,16 +351,6 @@ def _blob_sums(tx, tz, sx, sz, g, d4, u, w):
                 b += kx[j] * g[r, j]
             u[i, r] = a
             w[i, r] = -b
-
-
-_KERNEL: list = []
-
-
-def _blob_kernel():
-    """:func:`_blob_sums` compiled (once per process; from numba's disk cache after the first)."""
-    if not _KERNEL:
-        _KERNEL.append(compiled(_blob_sums))
-    return _KERNEL[0]
 
 
 def warm_up() -> float:

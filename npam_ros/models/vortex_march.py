@@ -612,16 +612,6 @@ def _march_step(st, px, pz, gam, born, vx, vz, edge, cnt, kf, hist, t, h, hdot, 
     return d[0] + st[17], d[1] + st[18], moment
 
 
-_STEP = []
-
-
-def _compiled_step():
-    """The step compiled by numba (cached on disk), or interpreted without numba."""
-    if not _STEP:
-        _STEP.append(compiled(_march_step))
-    return _STEP[0]
-
-
 class CompiledMarcher:
     """:class:`VortexMarcher` as one compiled function per step (numba; the onboard path).
 
@@ -684,5 +674,6 @@ class CompiledMarcher:
         if st[0] + 2 > self._arrays[0].size:
             self._arrays = [np.concatenate([a, np.zeros_like(a)]) for a in self._arrays]
             self._kf = np.empty((N_THETA, self._arrays[0].size + 2))
-        return _compiled_step()(st, *self._arrays, self._kf, self._hist, float(t), float(h),
-                                float(hdot), float(theta), float(thetadot), self._prm, *_TABLES)
+        return compiled(_march_step)(st, *self._arrays, self._kf, self._hist, float(t),
+                                     float(h), float(hdot), float(theta), float(thetadot),
+                                     self._prm, *_TABLES)
