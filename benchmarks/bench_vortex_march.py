@@ -20,7 +20,12 @@ With ``--per-period N`` it also marches the 18 grid cases N periods with
 the estimator's wake bound (``march_far_wake``, ``march_merge_distance``)
 and prints the mean ε_avg of each single period from the second on, beside
 the phase average of periods 2–4 (what the periodic table is built from):
-how much a marched estimate varies from one period to the next.
+how much a marched estimate varies from one period to the next.  With
+``--single-bounds FAR:MERGE,...`` it does so for each of those wake bounds
+instead, ``--realisations R`` times (the plunge scaled by 1 + r·1e-9, r = 0…R−1:
+the wake is chaotic, so each is another realisation of the same flow), and
+prints the mean, lowest and highest ε_avg of the single periods 4…N over the
+realisations, with the CPU per step and the largest wake.
 
 The real-time budget at 30 Hz flapping with 125 steps per period is
 1/3750 s = 0.27 ms per step.
@@ -41,8 +46,8 @@ from npam_ros.models.constants import DEFAULT_VORTEX, load_vortex
 from npam_ros.models.vortex_march import CompiledMarcher, warm_up
 
 
-def march(case, prm, periods, max_vortices=0, merge=0.0, times=None):
-    """March ``case`` ``periods`` periods on its harmonic states.
+def march(case, prm, periods, max_vortices=0, merge=0.0, times=None, scale=1.0):
+    """March ``case`` ``periods`` periods on its harmonic states (ĥ times ``scale``).
 
     Returns (F̂x, F̂z, M̂) per step and the largest wake; the thread CPU time
     of each step is appended to ``times`` when given.
@@ -51,7 +56,7 @@ def march(case, prm, periods, max_vortices=0, merge=0.0, times=None):
     n = prm.steps_per_period
     dt = kin.period / n
     t = np.arange(n * periods) * dt
-    h, hd, th, thd = kin.plunge(t), kin.plunge_rate(t), kin.pitch(t), kin.pitch_rate(t)
+    h, hd, th, thd = kin.plunge(t) * scale, kin.plunge_rate(t), kin.pitch(t), kin.pitch_rate(t)
     m = CompiledMarcher(prm, case.pivot, kin.beta, dt, max_vortices=max_vortices or None,
                         merge_distance=merge or None)
     out, nv = np.empty((t.size, 3)), 0
@@ -89,6 +94,31 @@ def per_period(cases, prm, merge, n_periods):
     return np.mean(single, axis=0), np.mean(avg, axis=0)
 
 
+def single_periods(cases, prm, bounds, n_periods, realisations):
+    """Per wake bound ``(far_wake, merge)``: the single periods 4..N over realisations.
+
+    Returns ``{bound: (mean, low, high) of ε_avg (Ct, Cz), CPU p50 and p99 per step [ms],
+    largest wake}``; each realisation scales ĥ by ``1 + r·1e-9``.
+    """
+    out = {}
+    for fw, md in bounds:
+        p = replace(prm, far_wake=fw)
+        eps, times, nv = [], [], 0
+        for r in range(realisations):
+            per_case = []
+            for case in cases:
+                run_, n = march(case, p, n_periods, merge=md, times=times, scale=1.0 + r * 1e-9)
+                nv = max(nv, n)
+                per = run_.reshape(n_periods, p.steps_per_period, 3)
+                per_case.append([eps_of_period(case, p, per[k]) for k in range(3, n_periods)])
+            eps.append(np.mean(per_case, axis=0))       # (periods 4..N, 2) over the cases
+        e = np.array(eps)
+        ms = np.array(times) * 1e-6
+        out[(fw, md)] = (e.mean(axis=(0, 1)), e.min(axis=(0, 1)), e.max(axis=(0, 1)),
+                         np.percentile(ms, 50), np.percentile(ms, 99), nv)
+    return out
+
+
 def main() -> int:
     """Print the figures."""
     p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
@@ -97,6 +127,10 @@ def main() -> int:
     p.add_argument('--merge', default='0,0.5', help='merge_distance values [chords] (0 = none)')
     p.add_argument('--per-period', type=int, default=0, metavar='N',
                    help='also score each single period 2..N of a march of N periods (N >= 4)')
+    p.add_argument('--single-bounds', default='', metavar='FAR:MERGE,...',
+                   help='with --per-period: score single periods for these wake bounds')
+    p.add_argument('--realisations', type=int, default=1,
+                   help='with --single-bounds: realisations of each (>= 1)')
     a = p.parse_args()
     print(f'first start (compile or cache load): {warm_up():.2f} s')
     shipped = load_vortex()
@@ -119,7 +153,20 @@ def main() -> int:
         print(f'| {fw:g} | {mv or "–"} | {md or "–"} | {np.percentile(ms, 50):.3f} / '
               f'{np.percentile(ms, 99):.3f} / {ms.max():.3f} | {nv} | {g[0]:.3f} / '
               f'{g[1]:.3f} | {o[0]:.3f} / {o[1]:.3f} |', flush=True)
-    if a.per_period >= 4:
+    if a.per_period >= 4 and a.single_bounds:
+        bounds = [tuple(float(v) for v in b.split(':')) for b in a.single_bounds.split(',')]
+        res = single_periods(cases, shipped, bounds, a.per_period, max(a.realisations, 1))
+        print(f'\nsingle periods 4-{a.per_period} of {max(a.realisations, 1)} realisation(s) '
+              f'(18 grid cases, {shipped.steps_per_period} steps per period): mean [lowest, '
+              'highest] of the mean ε_avg over the cases')
+        print('| far_wake [c] | merge_distance [c] | ε_avg Ct | ε_avg Cz | CPU per step p50 / '
+              'p99 [ms] | vortices |')
+        print('|---|---|---|---|---|---|')
+        for (fw, md), (mean, lo, hi, p50, p99, nv) in res.items():
+            print(f'| {fw:g} | {md:g} | {mean[0]:.3f} [{lo[0]:.3f}, {hi[0]:.3f}] | '
+                  f'{mean[1]:.3f} [{lo[1]:.3f}, {hi[1]:.3f}] | {p50:.3f} / {p99:.3f} | {nv} |',
+                  flush=True)
+    elif a.per_period >= 4:
         from npam_ros.estimator.parameters import SPECS
         fw, md = SPECS['march_far_wake'].default, SPECS['march_merge_distance'].default
         single, avg = per_period(cases, replace(shipped, far_wake=fw), md, a.per_period)
