@@ -137,21 +137,31 @@ DEMO_FIGURE = REPO / 'docs' / 'img' / 'demo_1003.png'
 """The README's picture of the main job: its ``models.png``."""
 
 
-def replay_figures(work: Path, domain: int, figure: Optional[Path] = None) -> Dict[str, str]:
-    """Run :data:`REPLAYS` over loopback DDS and read their figures.
-
-    With ``figure``, the demo's ``models.png`` is copied there.
-    """
-    out = {}
-    d = _npam(REPLAYS['demo'], work / 'demo', domain)
-    if figure is not None:
-        shutil.copyfile(work / 'demo' / 'models.png', figure)
+def demo_figures(d: dict) -> Dict[str, str]:
+    """The figures of one ``npam demo --json`` run (its printed JSON ``d``)."""
     _on_time('demo', d['last_update'])
-    out['demo_npam'] = _eps(d['comparison'])
+    out = {'demo_npam': _eps(d['comparison'])}
     for model, o in d['other_models'].items():
         _on_time(f'demo, model {model}', o['last_update'])
         out[f'demo_{model}'] = _eps(o['comparison'])
     out['demo_messages'] = f'{d["recorded_messages"]["/dns/wrench"]}'
+    return out
+
+
+def replay_figures(work: Path, domain: int, figure: Optional[Path] = None,
+                   demo: bool = True) -> Dict[str, str]:
+    """Run :data:`REPLAYS` over loopback DDS and read their figures.
+
+    With ``figure``, the demo's ``models.png`` is copied there; ``demo``
+    False leaves the demo out (a caller that ran it reads it with
+    :func:`demo_figures`).
+    """
+    out = {}
+    if demo:
+        d = _npam(REPLAYS['demo'], work / 'demo', domain)
+        if figure is not None:
+            shutil.copyfile(work / 'demo' / 'models.png', figure)
+        out.update(demo_figures(d))
     for name in ('k08_extended', 'k08_vortex'):
         r = _npam(REPLAYS[name], work / name, domain)
         _on_time(name, r['last_update'])

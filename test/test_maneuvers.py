@@ -96,3 +96,53 @@ def test_periodic_section_names_the_better_path_and_the_default():
     assert '| march | 0.300 | 0.600 | nan | 0.200 | 0.300 |' in text
     assert 'Lower on periodic motion' in text and '**table**; the shipped default is ' \
         '**table** — the better one' in text
+
+
+def test_the_offline_model_is_the_first_settings_periodic_model_until_the_change():
+    """``offline_vortex_history``: the vortex model over the whole ramp, known in advance.
+
+    Before the ramp starts (t̂_a = 8.9) the motion is the first setting's, so the
+    run is the periodic model of that setting step for step (the central
+    difference looks one step ahead, so up to two steps before t̂_a); after the
+    change it follows the new motion, far from the first setting's model; it
+    covers the reference's whole time.
+    """
+    from dataclasses import replace
+    from npam_ros.models.constants import load_vortex
+    from npam_ros.models.vortex import simulate
+    ref = _reference(ForceHistory(np.linspace(0, 30, 400), np.zeros(400), np.zeros(400)))
+    off = M.offline_vortex_history(ref)
+    assert off.t_hat[0] == 0.0 and off.t_hat[-1] >= 30.0
+    prm = load_vortex()
+    per = simulate(RAMP.start.kinematics(), replace(prm, periods=3), 0.25)
+    dt = RAMP.start.kinematics().period / prm.steps_per_period
+    n = int(np.searchsorted(per.t, RAMP.t_a - 2 * dt))
+    assert n >= 2 * prm.steps_per_period - 2          # two periods before the change
+    np.testing.assert_allclose(off.t_hat[:n], per.t[:n], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(off.fx_hat[:n], per.fx[:n], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(off.fz_hat[:n], per.fz[:n], rtol=0, atol=1e-9)
+    # after the change (k 1.41 -> 1.10) the force is the new motion's: the first
+    # setting's period no longer repeats in it
+    late = (off.t_hat > RAMP.t_b + 2.0) & (off.t_hat < RAMP.t_b + 2.0 + per.t[-1] - 3 * dt)
+    first = np.interp(off.t_hat[late] - RAMP.t_b - 2.0, per.t, per.fz)
+    assert np.abs(off.fz_hat[late] - first).mean() > 0.05
+
+
+def test_the_report_puts_the_offline_model_beside_the_marched_path(tmp_path):
+    """``write_report`` with the offline model: one row per maneuver, the scores of
+    ``score_maneuver(offline_vortex_history(ref), ref)`` and the onboard ratio beside."""
+    ref_path = REFERENCE_DIR / 'maneuvers' / 'k-thm-fast.csv'
+    (tmp_path / 'refs').mkdir()
+    (tmp_path / 'refs' / 'k-thm-fast.csv').write_text(ref_path.read_text())
+    models = (('vortex, time-marched', {'model': 'vortex', 'vortex_path': 'march'}),)
+    res = M.write_report(tmp_path / 'refs', tmp_path / 'm.md', tmp_path / 'img', models=models)
+    ref = read_force_history(ref_path)
+    own = M.score_maneuver(M.offline_vortex_history(ref), ref)
+    text = (tmp_path / 'm.md').read_text()
+    assert f'## The {M.OFFLINE_LABEL} (not onboard)' in text
+    row = next(x for x in text.splitlines() if x.startswith('| k-thm-fast |')
+               and x.count('|') == 7).split('|')
+    assert float(row[2]) == pytest.approx(own['ct'].eps_avg, abs=5e-4)
+    assert float(row[3]) == pytest.approx(own['cz'].eps_avg, abs=5e-4)
+    da = res['k-thm-fast']['vortex, time-marched']['during_over_after']
+    assert row[6].strip() == f'{da["ct"]:.2f}, {da["cz"]:.2f}'

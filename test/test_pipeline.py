@@ -1,5 +1,6 @@
 """The main job and the user replay test: real processes over loopback DDS."""
 
+import importlib.util
 import json
 from pathlib import Path
 import subprocess
@@ -19,6 +20,11 @@ from _process_support import ros_env, worker_domain
 pytestmark = pytest.mark.dds
 
 REPO = Path(__file__).resolve().parent.parent
+_spec = importlib.util.spec_from_file_location('readme_figures',
+                                               REPO / 'scripts' / 'readme_figures.py')
+FIGURES = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(FIGURES)
+"""scripts/readme_figures.py, whose demo figures the README quotes."""
 CASE_0002 = ('--param', "case:='0002'", '--param', 'nominal_theta_m:=0.0', '--param',
              'nominal_phi:=1.2217304763960306')  # estimator configured for case 0002
 
@@ -85,6 +91,15 @@ def test_demo_pipeline_equals_offline_library_and_compares_with_dns(tmp_path):
     assert eps['vortex'] < eps['extended'] < cmp['ct']['eps_avg']
     assert (tmp_path / 'models.png').read_bytes()[:4] == b'\x89PNG'
     assert d['models_plot'] == str(tmp_path / 'models.png')
+    # the README quotes this run's figures (scripts/readme_figures.py): the same to the digit
+    kept = json.loads(FIGURES.FIGURES.read_text())
+    try:
+        got = FIGURES.demo_figures(d)
+    except RuntimeError as exc:
+        if 'computed late' not in str(exc):
+            raise
+        pytest.skip(f'the README figures depend on timing on a machine this busy: {exc}')
+    assert got == {k: kept[k] for k in got} and len(got) == 4
 
 
 def test_replay_test_fails_past_threshold_against_a_wrong_reference(tmp_path):

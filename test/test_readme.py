@@ -143,10 +143,14 @@ def test_the_by_hand_recipe_records_every_message(tmp_path):
 @pytest.mark.dds
 @pytest.mark.slow
 def test_the_replay_figures_reproduce(tmp_path):
-    """The replays behind the quoted figures, run again: the same figures to the digit."""
+    """The replays behind the quoted figures, run again: the same figures to the digit.
+
+    The demo's figures are checked on the demo run of
+    ``test_pipeline.py::test_demo_pipeline_equals_offline_library_and_compares_with_dns``.
+    """
     kept = json.loads(figures.FIGURES.read_text())
     try:
-        got = figures.replay_figures(tmp_path, 85)
+        got = figures.replay_figures(tmp_path, 85, demo=False)
     except RuntimeError as exc:
         if 'computed late' not in str(exc):
             raise

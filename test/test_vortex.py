@@ -1,5 +1,6 @@
 """The discrete-vortex model (npam_ros.models.vortex) against closed forms and linear theory."""
 
+import functools
 import math
 
 import numpy as np
@@ -11,10 +12,26 @@ from npam_ros.models.unsteady import theodorsen_garrick, wagner_jones
 from npam_ros.core.section import naca_thickness_slope
 from npam_ros.models.vortex import (blob_velocity, bound_circulation, bound_impulse,
                                     fourier_coefficients, friction_force, node_circulations,
-                                    periodic_forces, relaxed_sheet, simulate, thickness_force,
+                                    phase_average, relaxed_sheet, simulate, thickness_force,
                                     VortexParams, XI)
 
 INVISCID_ATTACHED = dict(lesp_crit=math.inf, friction=0.0)
+SMALL = {'heave': Kinematics(h0=0.02, k=1.0, theta_m=0.0, theta0=0.0),
+         'pitch': Kinematics(h0=1e-9, k=1.0, theta_m=0.0, theta0=math.radians(1.0))}
+"""Small harmonic motions of the Theodorsen / Garrick convergence tests."""
+
+
+@functools.lru_cache(maxsize=None)
+def small_amplitude_run(motion: str, steps: int, pivot: float):
+    """``(kin, params, simulate(...))`` of :data:`SMALL` ``motion`` at ``steps`` per period.
+
+    Four periods, the far wake at 60 c, inviscid and attached; cached, so the
+    force and the moment tests share the heave runs (a heave's flow does not
+    depend on the pivot, only its moment does).
+    """
+    kin = SMALL[motion]
+    prm = VortexParams(steps_per_period=steps, periods=4, far_wake=60.0, **INVISCID_ATTACHED)
+    return kin, prm, simulate(kin, prm, pivot=pivot)
 
 
 def test_uniform_through_flow_is_the_flat_plate_at_incidence():
@@ -182,15 +199,14 @@ def test_small_amplitude_converges_to_theodorsen_garrick(motion):
     1.07, 1.05 and phase 4.0°, 2.7°, 1.9° at 125, 250, 500 steps per period
     (the discrete near wake); mean Ct against Garrick (1936) within 5 %.
     """
-    if motion == 'heave':
-        kin = Kinematics(h0=0.02, k=1.0, theta_m=0.0, theta0=0.0)
-    else:
-        kin = Kinematics(h0=1e-9, k=1.0, theta_m=0.0, theta0=math.radians(1.0))
+    # the heave about mid-chord: the same flow as about c/4, and the moment test's runs
+    pivot = 0.5 if motion == 'heave' else 0.25
     errors = []
     for steps in (250, 500):
-        prm = VortexParams(steps_per_period=steps, periods=4, far_wake=60.0, **INVISCID_ATTACHED)
-        t, fx, fz = periodic_forces(kin, prm, pivot=0.25)
-        lin = theodorsen_garrick(kin, t, 0.25)
+        kin, prm, r = small_amplitude_run(motion, steps, pivot)
+        fx, fz = phase_average(r, prm)[:2]
+        t = kin.period_samples(steps)
+        lin = theodorsen_garrick(kin, t, pivot)
         ratio = np.fft.rfft(2 * fz)[1] / np.fft.rfft(lin.cz)[1]
         errors.append((abs(abs(ratio) - 1.0), abs(math.degrees(np.angle(ratio)))))
         assert (-2 * fx).mean() == pytest.approx(lin.ct.mean(), rel=0.05)
@@ -430,13 +446,10 @@ def test_small_amplitude_moment_converges_to_theodorsen():
     Amplitude ratio 1.008 and 1.004, phase −2.8° and −2.1° at 250 and 500
     steps per period (heave); the discrete near wake makes the difference.
     """
-    for kin in (Kinematics(h0=0.02, k=1.0, theta_m=0.0, theta0=0.0),
-                Kinematics(h0=1e-9, k=1.0, theta_m=0.0, theta0=math.radians(1.0))):
+    for motion in ('heave', 'pitch'):
         errors = []
         for steps in (250, 500):
-            prm = VortexParams(steps_per_period=steps, periods=4, far_wake=60.0,
-                               **INVISCID_ATTACHED)
-            r = simulate(kin, prm, pivot=0.5)
+            kin, prm, r = small_amplitude_run(motion, steps, 0.5)
             m = r.m[steps:].reshape(-1, steps).mean(axis=0)
             lin = theodorsen_garrick(kin, kin.period_samples(steps), 0.5)
             ratio = np.fft.rfft(m)[1] / np.fft.rfft(lin.m)[1]

@@ -25,6 +25,8 @@ publishes one (:func:`onboard_history`); a model without a moment shows
 
 from __future__ import annotations
 
+from dataclasses import replace
+import math
 from pathlib import Path
 from typing import Dict, Optional, Sequence, Tuple
 
@@ -42,11 +44,14 @@ from npam_ros.core.units import Scale
 from npam_ros.estimator.core import run_offline
 from npam_ros.estimator.parameters import EstimatorConfig, SPECS
 from npam_ros.io.force_history import ForceHistory, motion_from_metadata, read_force_history
+from npam_ros.models.constants import load_vortex
+from npam_ros.models.vortex import simulate, VortexParams
 
 __all__ = ['change_window', 'on_reference_times', 'StrokeError', 'stroke_errors',
            'ErrorStats', 'state_samples', 'onboard_history', 'score_maneuver',
            'plot_stroke_errors', 'plot_in_time', 'thrust_vertical', 'MODELS',
-           'compare_onboard', 'write_report', 'SAMPLE_RATE']
+           'compare_onboard', 'write_report', 'SAMPLE_RATE', 'offline_vortex_history',
+           'offline_section']
 """Public names; the comparison's are re-exported from :mod:`npam_ros.analysis.comparison`."""
 
 SAMPLE_RATE = 1000.0
@@ -204,6 +209,68 @@ def goal_lines(results: Dict[str, Dict[str, Dict[str, object]]]) -> list:
     return lines
 
 
+def offline_vortex_history(reference: ForceHistory,
+                           params: Optional[VortexParams] = None) -> ForceHistory:
+    """The vortex model simulated over the reference's whole motion, known in advance.
+
+    :func:`npam_ros.models.vortex.simulate` on the maneuver's motion
+    (``params``, default the shipped constants: ``steps_per_period`` steps per
+    period of the first setting, the far wake at ``far_wake``, the force by
+    central differences of the impulse) from t̂ = 0 past the reference's end,
+    about the estimator's default pivot.  Not an onboard path: nothing in it
+    is causal or bounded, so its errors are the model's own, and the onboard
+    rows' excess over it is what the onboard path adds (lag, the bounded wake).
+    """
+    motion = motion_from_metadata(reference.metadata, 'reference')
+    if motion is None:
+        raise ValueError('reference metadata motion is invalid: allowed a maneuver or '
+                         'harmonic motion (force-history metadata)')
+    prm = params if params is not None else load_vortex()
+    periods = max(2, int(math.ceil(float(reference.t_hat[-1]) / motion.period)) + 1)
+    r = simulate(motion, replace(prm, periods=periods), SPECS['pivot'].default)
+    return ForceHistory(r.t, r.fx, r.fz, metadata={'source': 'vortex.simulate (offline)'})
+
+
+OFFLINE_LABEL = 'vortex model offline, whole motion known'
+"""Label of :func:`offline_vortex_history` in the reports (not an onboard model)."""
+
+
+def offline_section(offline: Dict[str, Dict[str, object]],
+                    onboard: Dict[str, Dict[str, Dict[str, object]]],
+                    label: str = 'vortex, time-marched') -> list:
+    """Markdown lines: per maneuver, the offline model's scores beside the onboard ``label``.
+
+    ``offline``: ``{maneuver: score_maneuver(offline_vortex_history(ref), ref)}``;
+    ``onboard``: the report's results (``{maneuver: {label: score}}``).
+    """
+    lines = [f'## The {OFFLINE_LABEL} (not onboard)', '',
+             '`vortex.simulate` over each maneuver\'s whole motion, known in advance (the '
+             'shipped constants, far wake 20 c, the force by central differences: nothing '
+             'causal or bounded; `offline_vortex_history`), scored as the rows above.  Its '
+             'errors are the model\'s own; what the onboard path adds to them is its lag and '
+             f'its bounded wake.  Beside it the onboard `{label}` row.', '',
+             '| maneuver | ε_avg Ct | ε_avg Cz | during / after (Ct, Cz) | mean stroke ε_avg '
+             f'Cz before / during / after | {label}: during / after (Ct, Cz) |',
+             '|---|---|---|---|---|---|']
+    for name, r in offline.items():
+        da = r['during_over_after']
+        phases = ' / '.join(_phase_mean(r['strokes'], p) for p in ('before', 'during', 'after'))
+        ob = onboard.get(name, {}).get(label)
+        obt = (f'{ob["during_over_after"]["ct"]:.2f}, {ob["during_over_after"]["cz"]:.2f}'
+               if ob is not None else '–')
+        lines.append(f'| {name} | {r["ct"].eps_avg:.3f} | {r["cz"].eps_avg:.3f} | '
+                     f'{da["ct"]:.2f}, {da["cz"]:.2f} | {phases} | {obt} |')
+    over = [f'{n} ({max(r["during_over_after"]["ct"], r["during_over_after"]["cz"]):.2f})'
+            for n, r in offline.items()
+            if max(r['during_over_after']['ct'], r['during_over_after']['cz']) > GOALS[2]]
+    lines += ['', (f'With the whole motion known the model itself has during / after > '
+                   f'{GOALS[2]:.1f} on {", ".join(over)}: there the strokes after the change '
+                   'are more accurate than those during it whatever the onboard path does.'
+                   if over else f'With the whole motion known the model has during / after '
+                   f'≤ {GOALS[2]:.1f} on every maneuver.')]
+    return lines
+
+
 def _cm_text(st: Optional[ErrorStats]) -> str:
     """``ε_avg`` of C_m to 3 decimals, or ``n/a`` (no moment in the model)."""
     return 'n/a' if st is None else f'{st.eps_avg:.3f}'
@@ -316,14 +383,16 @@ def periodic_section(results: Dict[str, Dict[str, object]]) -> list:
 
 
 def write_report(reference_dir, out, img_dir, models=MODELS,
-                 periodic: Optional[Dict[str, Dict[str, object]]] = None
-                 ) -> Dict[str, Dict[str, object]]:
+                 periodic: Optional[Dict[str, Dict[str, object]]] = None,
+                 with_offline: bool = True) -> Dict[str, Dict[str, object]]:
     """``npam study maneuvers``: every maneuver's onboard variants, a table and figures.
 
     For each ``<reference_dir>/*.csv`` maneuver: ε_avg / ε_max / σ of Ct and Cz
     after the first period and the during/after ratio per model, and a figure
     of the per-stroke ε_avg through the change (``<img_dir>/<name>.png``); the
-    goals per maneuver for the best model; with ``periodic``
+    goals per maneuver for the best model; with ``with_offline`` the vortex
+    model offline over each whole motion beside the marched path
+    (:func:`offline_section`); with ``periodic``
     (:func:`periodic_paths`) the section that says which vortex path is the
     default and why.
     """
@@ -340,11 +409,13 @@ def write_report(reference_dir, out, img_dir, models=MODELS,
              'pitching moment about the pivot (C_m = 2 M̂, nose up > 0) where the onboard '
              'model publishes one, n/a where it publishes none.  Goals: ε_avg ≤ 0.30 '
              '(Ct), ≤ 0.70 (Cz), during / after ≤ 1.3.', '']
-    results = {}
+    results, offline = {}, {}
     for path in sorted(Path(reference_dir).glob('*.csv')):
         ref = read_force_history(path)
         res = compare_onboard(ref, models=models)
         results[path.stem] = res
+        if with_offline:
+            offline[path.stem] = score_maneuver(offline_vortex_history(ref), ref)
         lines += [f'## {path.stem}: {ref.metadata.get("maneuver", "")}', '',
                   '| model | ε_avg Ct | ε_max Ct | σ Ct | ε_avg Cz | ε_max Cz | σ Cz | '
                   'ε_avg C_m | during / after Ct | during / after Cz |',
@@ -370,6 +441,8 @@ def write_report(reference_dir, out, img_dir, models=MODELS,
                          f'{max(r["during_over_after"]["ct"] for r in rows):.2f}, '
                          f'{max(r["during_over_after"]["cz"] for r in rows):.2f} |')
         lines += [''] + goal_lines(results)
+    if offline:
+        lines += [''] + offline_section(offline, results)
     if periodic:
         lines += [''] + periodic_section(periodic)
     out.write_text('\n'.join(lines) + '\n', encoding='utf-8')
