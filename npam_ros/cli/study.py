@@ -299,7 +299,7 @@ def add_parser(sub) -> None:
     p.add_argument('--img', required=True, help='figure directory (e.g. docs/img/maneuvers)')
     p.add_argument('--no-periodic', action='store_true',
                    help='skip the section on the periodic runs (the vortex paths onboard on '
-                        'the 18 + off-grid cases, which says the default; most of the time)')
+                        'the 18 + off-grid cases, which says the default)')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
     p.set_defaults(func=_maneuvers)
 
