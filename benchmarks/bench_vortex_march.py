@@ -25,7 +25,10 @@ how much a marched estimate varies from one period to the next.  With
 instead, ``--realisations R`` times (the plunge scaled by 1 + r·1e-9, r = 0…R−1:
 the wake is chaotic, so each is another realisation of the same flow), and
 prints the mean, lowest and highest ε_avg of the single periods 4…N over the
-realisations, with the CPU per step and the largest wake.
+realisations, with the CPU per step and the largest wake, and the same for
+the single periods of the periodic model itself (``simulate``, its wake to
+20 c, central differences): the periodic table's score is the average of
+periods 2–4, not a single period.
 
 The real-time budget at 30 Hz flapping with 125 steps per period is
 1/3750 s = 0.27 ms per step.
@@ -119,6 +122,32 @@ def single_periods(cases, prm, bounds, n_periods, realisations):
     return out
 
 
+def simulate_single_periods(cases, prm, n_periods, realisations):
+    """:func:`single_periods` of the periodic model itself (``simulate``, as shipped).
+
+    The same realisations and periods, from ``vortex.simulate`` (the wake to
+    ``far_wake``, no merging, central differences): what a single period of
+    the model scores, against which the marched path's single periods stand.
+    Returns ``(mean, low, high)`` of ε_avg (Ct, Cz).
+    """
+    from npam_ros.core.kinematics import Kinematics
+    from npam_ros.models.vortex import simulate
+    n, eps = prm.steps_per_period, []
+    for r in range(realisations):
+        per_case = []
+        for case in cases:
+            k = case.kin
+            kin = Kinematics(h0=k.h0 * (1.0 + r * 1e-9), k=k.k, theta_m=k.theta_m,
+                             theta0=k.theta0, phi=k.phi, beta=k.beta)
+            res = simulate(kin, replace(prm, periods=n_periods), case.pivot)
+            one = np.column_stack([res.fx[:n_periods * n], res.fz[:n_periods * n],
+                                   np.zeros(n_periods * n)]).reshape(n_periods, n, 3)
+            per_case.append([eps_of_period(case, prm, one[j]) for j in range(3, n_periods)])
+        eps.append(np.mean(per_case, axis=0))
+    e = np.array(eps)
+    return e.mean(axis=(0, 1)), e.min(axis=(0, 1)), e.max(axis=(0, 1))
+
+
 def main() -> int:
     """Print the figures."""
     p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
@@ -166,6 +195,10 @@ def main() -> int:
             print(f'| {fw:g} | {md:g} | {mean[0]:.3f} [{lo[0]:.3f}, {hi[0]:.3f}] | '
                   f'{mean[1]:.3f} [{lo[1]:.3f}, {hi[1]:.3f}] | {p50:.3f} / {p99:.3f} | {nv} |',
                   flush=True)
+        mean, lo, hi = simulate_single_periods(cases, shipped, a.per_period,
+                                               max(a.realisations, 1))
+        print(f'| simulate: {shipped.far_wake:g} | – | {mean[0]:.3f} [{lo[0]:.3f}, {hi[0]:.3f}] | '
+              f'{mean[1]:.3f} [{lo[1]:.3f}, {hi[1]:.3f}] | – | – |')
     elif a.per_period >= 4:
         from npam_ros.estimator.parameters import SPECS
         fw, md = SPECS['march_far_wake'].default, SPECS['march_merge_distance'].default
