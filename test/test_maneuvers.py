@@ -1,6 +1,7 @@
 """Models against maneuvers sample by sample in time (npam_ros.analysis.maneuvers)."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -96,6 +97,18 @@ def test_periodic_section_names_the_better_path_and_the_default():
     assert '| march | 0.300 | 0.600 | nan | 0.200 | 0.300 |' in text
     assert 'Lower on periodic motion' in text and '**table**; the shipped default is ' \
         '**table** — the better one' in text
+    # the model itself is listed, never chosen: better than both, the table still wins
+    results[M.MODEL_ROW] = {'grid': ['0', '1'], 'offgrid': ['x'], '0': case(0.1, 0.1),
+                            '1': case(0.1, 0.1), 'x': case(0.1, 0.1)}
+    text = '\n'.join(M.periodic_section(results))
+    assert '| `simulate`: the model itself, its last period (not onboard) | 0.100 | 0.100 | ' \
+        'nan | 0.100 | 0.100 |' in text
+    assert '**table**; the shipped default is **table**' in text
+    import json
+    from npam_ros.models.constants import DEFAULT_VORTEX
+    sc = json.loads(Path(DEFAULT_VORTEX).read_text(encoding='utf-8'))['provenance']['scores']
+    assert f'averaged (`npam study vortex`: {sc["in_sample_ct"]:.3f} / ' \
+        f'{sc["in_sample_cz"]:.3f} on the 18 cases)' in text
 
 
 def test_the_offline_model_is_the_first_settings_periodic_model_until_the_change():

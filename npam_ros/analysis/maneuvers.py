@@ -306,8 +306,13 @@ PERIODIC_PERIODS = 6
 """Periods each periodic case is fed for; the last one is scored (the earlier ones settle)."""
 
 
+MODEL_ROW = 'simulate'
+"""Key of the periodic model itself in :func:`periodic_paths` (not an onboard path)."""
+
+
 def periodic_paths(paths: Sequence[str] = ('table', 'march'),
-                   progress: bool = True) -> Dict[str, Dict[str, object]]:
+                   progress: bool = True, with_model: bool = True
+                   ) -> Dict[str, Dict[str, object]]:
     """The onboard vortex model's paths on our periodic runs: ``{path: {case: CaseScore}}``.
 
     Each of the 18 grid cases and the off-grid runs (``offgrid/``) is fed to the
@@ -317,7 +322,10 @@ def periodic_paths(paths: Sequence[str] = ('table', 'march'),
     against the case as the studies score a model
     (:func:`npam_ros.analysis.extended_fit.score`, phase points of the
     reference, Ct, Cz and C_m).  Keys of the inner dict: ``grid`` and
-    ``offgrid`` (case-name lists) besides the case scores.
+    ``offgrid`` (case-name lists) besides the case scores.  With
+    ``with_model``, :data:`MODEL_ROW` holds the model itself scored the same
+    way: ``vortex.simulate`` of the case's harmonic motion for as many periods,
+    its last one (C_m by the shipped moment law, as the onboard paths).
     """
     from npam_ros.analysis.extended_fit import load_reference_cases, score
     from npam_ros.core.resources import OFFGRID_DIR, REFERENCE_DIR
@@ -346,6 +354,22 @@ def periodic_paths(paths: Sequence[str] = ('table', 'march'),
             res[c.name] = score(c, t[last] - (PERIODIC_PERIODS - 1) * period, ct[last],
                                 cz[last], cm=cm[last])
         out[path] = res
+    if with_model:
+        from npam_ros.models.constants import load_vortex_moment
+        from npam_ros.models.unsteady import force_law_moment, Motion
+        prm, law = replace(load_vortex(), periods=PERIODIC_PERIODS), load_vortex_moment()
+        n = prm.steps_per_period
+        res = {'grid': [c.name for c in grid], 'offgrid': [c.name for c in off]}
+        for c in tqdm(grid + off, desc='periodic cases, the model itself', unit='case',
+                      disable=not progress):
+            r = simulate(c.kin, prm, c.pivot)
+            t = c.kin.period_samples(n)
+            fx, fz = r.fx[-n - 1:-1], r.fz[-n - 1:-1]          # the last period
+            m = force_law_moment(Motion.from_kinematics(c.kin, t), fx, fz, law, c.pivot,
+                                 c.kin.beta)
+            ct, cz = thrust_vertical(fx, fz)
+            res[c.name] = score(c, t, ct, cz, cm=moment_coefficient(m))
+        out[MODEL_ROW] = res
     return out
 
 
@@ -369,9 +393,23 @@ def periodic_section(results: Dict[str, Dict[str, object]]) -> list:
         g, o = res['grid'], res['offgrid']
         row = [_mean_eps(res, g, 'ct'), _mean_eps(res, g, 'cz'), _mean_eps(res, g, 'cm'),
                _mean_eps(res, o, 'ct'), _mean_eps(res, o, 'cz')]
+        if path == MODEL_ROW:
+            lines.append('| `simulate`: the model itself, its last period (not onboard) | '
+                         + ' | '.join(f'{v:.3f}' for v in row) + ' |')
+            continue
         score_of[path] = row[0] / 0.30 + row[1] / 0.70
         lines.append(f'| {path}{" (default)" if path == default else ""} | '
                      + ' | '.join(f'{v:.3f}' for v in row) + ' |')
+    if MODEL_ROW in results:
+        import json
+        from npam_ros.models.constants import DEFAULT_VORTEX
+        with open(DEFAULT_VORTEX, encoding='utf-8') as f:
+            sc = json.load(f)['provenance']['scores']
+        lines += ['', '`simulate` is the periodic model as the table computes it, scored on '
+                  'the same single period as the paths; the table is built from its periods '
+                  f'2–4 averaged (`npam study vortex`: {sc["in_sample_ct"]:.3f} / '
+                  f'{sc["in_sample_cz"]:.3f} on the 18 cases), which a single period does not '
+                  'reach (docs/vortex_model.md, "Single periods and the far-wake bound").']
     best = min(score_of, key=score_of.get)
     lines += ['', f'Lower on periodic motion (ε_avg Ct / 0.30 + ε_avg Cz / 0.70 over the 18 '
               f'cases): **{best}**; the shipped default is **{default}**'
