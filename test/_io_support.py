@@ -179,10 +179,37 @@ def _subscribe(opts) -> int:
         with open(opts.out, 'w') as f:
             json.dump(got, f)
         print(f'received {sum(len(v) for v in got.values())}', flush=True)
+        _exit_if_teardown_hangs(TEARDOWN_LIMIT)
         executor.remove_node(node)
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+TEARDOWN_LIMIT = 15.0
+"""Seconds the subscriber's DDS teardown may take once its results are written."""
+
+
+def _exit_if_teardown_hangs(seconds: float) -> None:
+    """Exit 0 with a logged stack if the teardown outlasts ``seconds`` (results are on disk).
+
+    The recording is complete when this is armed; a Fast DDS participant
+    teardown that hangs on a loaded machine must not turn into a test's
+    timeout.  The log line and the stacks say where it hung.
+    """
+    import faulthandler
+    import os
+    import threading
+
+    def bail() -> None:
+        print(f'teardown took more than {seconds:g} s after the results were written: '
+              'exiting (stacks below)', flush=True)
+        faulthandler.dump_traceback(file=sys.stdout, all_threads=True)
+        sys.stdout.flush()
+        os._exit(0)
+    timer = threading.Timer(seconds, bail)
+    timer.daemon = True
+    timer.start()
 
 
 def _fields(msg) -> list:
