@@ -73,7 +73,7 @@ def march(case, prm, periods, max_vortices=0, merge=0.0, times=None, scale=1.0):
 
 
 def eps_of_period(case, prm, one):
-    """(Ct, Cz) ε_avg of one period of (F̂x, F̂z, M̂) rows against ``case``."""
+    """(Ct, Cz) ε_avg of one period of (F̂x, F̂z[, M̂]) rows against ``case``."""
     s = score(case, case.kin.period_samples(prm.steps_per_period),
               thrust_coefficient(one[:, 0]), vertical_coefficient(one[:, 1]))
     return s.ct.eps_avg, s.cz.eps_avg
@@ -115,11 +115,15 @@ def single_periods(cases, prm, bounds, n_periods, realisations):
                 per = run_.reshape(n_periods, p.steps_per_period, 3)
                 per_case.append([eps_of_period(case, p, per[k]) for k in range(3, n_periods)])
             eps.append(np.mean(per_case, axis=0))       # (periods 4..N, 2) over the cases
-        e = np.array(eps)
         ms = np.array(times) * 1e-6
-        out[(fw, md)] = (e.mean(axis=(0, 1)), e.min(axis=(0, 1)), e.max(axis=(0, 1)),
-                         np.percentile(ms, 50), np.percentile(ms, 99), nv)
+        out[(fw, md)] = spread(eps) + (np.percentile(ms, 50), np.percentile(ms, 99), nv)
     return out
+
+
+def spread(eps):
+    """``(mean, lowest, highest)`` (Ct, Cz) of per-realisation, per-period ε_avg rows."""
+    e = np.array(eps)
+    return e.mean(axis=(0, 1)), e.min(axis=(0, 1)), e.max(axis=(0, 1))
 
 
 def simulate_single_periods(cases, prm, n_periods, realisations):
@@ -130,22 +134,17 @@ def simulate_single_periods(cases, prm, n_periods, realisations):
     the model scores, against which the marched path's single periods stand.
     Returns ``(mean, low, high)`` of ε_avg (Ct, Cz).
     """
-    from npam_ros.core.kinematics import Kinematics
     from npam_ros.models.vortex import simulate
     n, eps = prm.steps_per_period, []
     for r in range(realisations):
         per_case = []
         for case in cases:
-            k = case.kin
-            kin = Kinematics(h0=k.h0 * (1.0 + r * 1e-9), k=k.k, theta_m=k.theta_m,
-                             theta0=k.theta0, phi=k.phi, beta=k.beta)
+            kin = replace(case.kin, h0=case.kin.h0 * (1.0 + r * 1e-9))
             res = simulate(kin, replace(prm, periods=n_periods), case.pivot)
-            one = np.column_stack([res.fx[:n_periods * n], res.fz[:n_periods * n],
-                                   np.zeros(n_periods * n)]).reshape(n_periods, n, 3)
+            one = np.column_stack([res.fx, res.fz])[:n_periods * n].reshape(n_periods, n, 2)
             per_case.append([eps_of_period(case, prm, one[j]) for j in range(3, n_periods)])
         eps.append(np.mean(per_case, axis=0))
-    e = np.array(eps)
-    return e.mean(axis=(0, 1)), e.min(axis=(0, 1)), e.max(axis=(0, 1))
+    return spread(eps)
 
 
 def main() -> int:

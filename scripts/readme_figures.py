@@ -122,10 +122,14 @@ def _npam(args: List[str], out: Path, domain: int) -> dict:
     return json.loads(p.stdout)
 
 
+class ComputedLate(RuntimeError):
+    """A replay whose estimator applied an update late: its figure depends on the load."""
+
+
 def _on_time(name: str, update: dict) -> None:
-    """Refuse a run whose estimator computed an update late: its figure depends on timing."""
+    """Refuse a run whose estimator computed an update late (:class:`ComputedLate`)."""
     if update.get('late_updates', '0') != '0':
-        raise RuntimeError(f'{name}: {update["late_updates"]} update(s) computed late (the '
+        raise ComputedLate(f'{name}: {update["late_updates"]} update(s) computed late (the '
                            'machine is too busy): run again on a quieter one')
 
 

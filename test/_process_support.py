@@ -17,6 +17,16 @@ DOMAIN_OFFSET = 100 * int(os.environ.get('PYTEST_XDIST_WORKER', 'gw0')[2:])
 xdist), 100 on the second, so two workers' DDS tests never share a domain (IDs ≤ 232)."""
 
 
+def load_script(name: str):
+    """The module ``scripts/<name>.py`` (the scripts are not a package)."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location(name, os.path.join(REPO, 'scripts',
+                                                                     f'{name}.py'))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def worker_domain(domain: int) -> int:
     """The DDS domain ID this pytest worker uses for the domain a test names."""
     d = domain + DOMAIN_OFFSET

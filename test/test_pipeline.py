@@ -1,6 +1,5 @@
 """The main job and the user replay test: real processes over loopback DDS."""
 
-import importlib.util
 import json
 from pathlib import Path
 import subprocess
@@ -15,15 +14,12 @@ from npam_ros.io.force_history import ForceHistory, write_force_history
 from npam_ros.models.npam import option2
 from npam_ros.ros.rosbag import BagReader
 
-from _process_support import ros_env, worker_domain
+from _process_support import load_script, ros_env, worker_domain
 
 pytestmark = pytest.mark.dds
 
 REPO = Path(__file__).resolve().parent.parent
-_spec = importlib.util.spec_from_file_location('readme_figures',
-                                               REPO / 'scripts' / 'readme_figures.py')
-FIGURES = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(FIGURES)
+FIGURES = load_script('readme_figures')
 """scripts/readme_figures.py, whose demo figures the README quotes."""
 CASE_0002 = ('--param', "case:='0002'", '--param', 'nominal_theta_m:=0.0', '--param',
              'nominal_phi:=1.2217304763960306')  # estimator configured for case 0002
@@ -95,9 +91,7 @@ def test_demo_pipeline_equals_offline_library_and_compares_with_dns(tmp_path):
     kept = json.loads(FIGURES.FIGURES.read_text())
     try:
         got = FIGURES.demo_figures(d)
-    except RuntimeError as exc:
-        if 'computed late' not in str(exc):
-            raise
+    except FIGURES.ComputedLate as exc:
         pytest.skip(f'the README figures depend on timing on a machine this busy: {exc}')
     assert got == {k: kept[k] for k in got} and len(got) == 4
 

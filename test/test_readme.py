@@ -10,7 +10,6 @@
   every message of the bag.
 """
 
-import importlib.util
 import json
 import os
 from pathlib import Path
@@ -25,13 +24,10 @@ import pytest
 from npam_ros.cli.main import main
 from npam_ros.io.bag import BagReader
 
-from _process_support import REPO, ros_env
+from _process_support import load_script, REPO, ros_env
 
 README = Path(REPO) / 'README.md'
-_spec = importlib.util.spec_from_file_location('readme_figures',
-                                               Path(REPO) / 'scripts' / 'readme_figures.py')
-figures = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(figures)
+figures = load_script('readme_figures')
 
 
 def bash_block(after: str) -> list:
@@ -151,8 +147,6 @@ def test_the_replay_figures_reproduce(tmp_path):
     kept = json.loads(figures.FIGURES.read_text())
     try:
         got = figures.replay_figures(tmp_path, 85, demo=False)
-    except RuntimeError as exc:
-        if 'computed late' not in str(exc):
-            raise
+    except figures.ComputedLate as exc:
         pytest.skip(f'figures depend on timing on a machine this busy: {exc}')
     assert got == {k: kept[k] for k in got}

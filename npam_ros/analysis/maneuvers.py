@@ -26,6 +26,7 @@ publishes one (:func:`onboard_history`); a model without a moment shows
 from __future__ import annotations
 
 from dataclasses import replace
+import json
 import math
 from pathlib import Path
 from typing import Dict, Optional, Sequence, Tuple
@@ -44,7 +45,7 @@ from npam_ros.core.units import Scale
 from npam_ros.estimator.core import run_offline
 from npam_ros.estimator.parameters import EstimatorConfig, SPECS
 from npam_ros.io.force_history import ForceHistory, motion_from_metadata, read_force_history
-from npam_ros.models.constants import load_vortex
+from npam_ros.models.constants import DEFAULT_VORTEX, load_vortex
 from npam_ros.models.vortex import simulate, VortexParams
 
 __all__ = ['change_window', 'on_reference_times', 'StrokeError', 'stroke_errors',
@@ -76,6 +77,15 @@ def state_samples(motion, scale: Scale, t_end: float, rate: float = SAMPLE_RATE)
         yield 'pitch', int(stamps[i]), float(p[i]), float(pd[i])
 
 
+def _reference_motion(reference: ForceHistory):
+    """The motion in ``reference``'s metadata; ValueError naming the field if it has none."""
+    motion = motion_from_metadata(reference.metadata, 'reference')
+    if motion is None:
+        raise ValueError('reference metadata motion is invalid: allowed a maneuver or '
+                         'harmonic motion (force-history metadata)')
+    return motion
+
+
 def onboard_history(reference: ForceHistory, config: EstimatorConfig) -> ForceHistory:
     """The estimator's published force (and moment) for the reference's maneuver, nondimensional.
 
@@ -85,10 +95,7 @@ def onboard_history(reference: ForceHistory, config: EstimatorConfig) -> ForceHi
     wrench, as ``forces``) the history carries ``m_hat = −τ_y / (ρ U∞² c² b)``
     (nose up > 0); otherwise ``m_hat`` is None (no moment in the model).
     """
-    motion = motion_from_metadata(reference.metadata, 'reference')
-    if motion is None:
-        raise ValueError('reference metadata motion is invalid: allowed a maneuver or '
-                         'harmonic motion (force-history metadata)')
+    motion = _reference_motion(reference)
     sc = config.scale
     run = run_offline(config, state_samples(motion, sc, float(reference.t_hat[-1])))
     t_hat = run.stamps_ns.astype(float) * 1e-9 / sc.time_unit
@@ -221,10 +228,7 @@ def offline_vortex_history(reference: ForceHistory,
     is causal or bounded, so its errors are the model's own, and the onboard
     rows' excess over it is what the onboard path adds (lag, the bounded wake).
     """
-    motion = motion_from_metadata(reference.metadata, 'reference')
-    if motion is None:
-        raise ValueError('reference metadata motion is invalid: allowed a maneuver or '
-                         'harmonic motion (force-history metadata)')
+    motion = _reference_motion(reference)
     prm = params if params is not None else load_vortex()
     periods = max(2, int(math.ceil(float(reference.t_hat[-1]) / motion.period)) + 1)
     r = simulate(motion, replace(prm, periods=periods), SPECS['pivot'].default)
@@ -260,9 +264,8 @@ def offline_section(offline: Dict[str, Dict[str, object]],
                if ob is not None else '–')
         lines.append(f'| {name} | {r["ct"].eps_avg:.3f} | {r["cz"].eps_avg:.3f} | '
                      f'{da["ct"]:.2f}, {da["cz"]:.2f} | {phases} | {obt} |')
-    over = [f'{n} ({max(r["during_over_after"]["ct"], r["during_over_after"]["cz"]):.2f})'
-            for n, r in offline.items()
-            if max(r['during_over_after']['ct'], r['during_over_after']['cz']) > GOALS[2]]
+    worst = {n: max(r['during_over_after'].values()) for n, r in offline.items()}
+    over = [f'{n} ({w:.2f})' for n, w in worst.items() if w > GOALS[2]]
     lines += ['', (f'With the whole motion known the model itself has during / after > '
                    f'{GOALS[2]:.1f} on {", ".join(over)}: there the strokes after the change '
                    'are more accurate than those during it whatever the onboard path does.'
@@ -401,8 +404,6 @@ def periodic_section(results: Dict[str, Dict[str, object]]) -> list:
         lines.append(f'| {path}{" (default)" if path == default else ""} | '
                      + ' | '.join(f'{v:.3f}' for v in row) + ' |')
     if MODEL_ROW in results:
-        import json
-        from npam_ros.models.constants import DEFAULT_VORTEX
         with open(DEFAULT_VORTEX, encoding='utf-8') as f:
             sc = json.load(f)['provenance']['scores']
         lines += ['', '`simulate` is the periodic model as the table computes it, scored on '
