@@ -219,7 +219,7 @@ def test_wait_topics_waits_for_each_topics_own_subscriber_count(tmp_path):
     rep = start(REPLAY + [str(bag), '--wait-topics', '/plunge_state:2', '/wrench:1',
                           '--wait-graph', '/estimate', '--wait-timeout', '30'], DOMAIN,
                 str(tmp_path / 'rep.log'))
-    other = None
+    other = late = None
     try:
         assert rep.poll() is None
         late, late_out = subscriber(tmp_path / 'b', [
@@ -234,8 +234,9 @@ def test_wait_topics_waits_for_each_topics_own_subscriber_count(tmp_path):
     finally:
         finish(rep)
         finish(early)
-        if other is not None:
-            finish(other)
+        for proc in (late, other):
+            if proc is not None:
+                finish(proc)
     want = expected_fields(bag)
     got_late = json.loads(late_out.read_text())
     for topic in ('/plunge_state', '/wrench'):
