@@ -124,7 +124,8 @@ def estimator_path() -> None:
     from npam_ros.models import vortex as vortex_model
     print(f'vortex model loop, first use in a process (compile or cache load): '
           f'{vortex_model.warm_up():.2f} s')
-    vcore = EstimatorCore(EstimatorConfig(model='vortex', update_worker='inline'))
+    vcore = EstimatorCore(EstimatorConfig(model='vortex', vortex_path='table',
+                                          update_worker='inline'))
     vortex = vcore.active.state            # extended + the vortex table (computed inline)
     samples = [(0.3 * math.sin(0.1 * i), 0.4 * math.cos(0.1 * i), 0.2 + 0.5 * math.sin(0.1 * i),
                 0.6 * math.cos(0.1 * i)) for i in range(1000)]

@@ -31,8 +31,9 @@
     u_inf_timeout: 1.0
     # force model: npam (thesis NPAM, constants per coefficient_source) | extended (NPAM
     #   momentum core + added mass, rotational circulation, Wagner lag; global constants from
-    #   extended_file) | vortex (extended model plus the periodic correction of the discrete-
-    #   vortex model of vortex_file, computed in the background per identified motion)
+    #   extended_file) | vortex (extended model plus the discrete-vortex model of vortex_file:
+    #   time-marched on the measured states or a periodic correction per identified motion, see
+    #   vortex_path)
     model: npam
     # induced velocity from: 1 (the mean_force_* inputs) or 2 (the self-consistent iteration);
     #   NPAM Option 1/2 with model npam
@@ -47,7 +48,7 @@
     #   motion, computed in the background, added at the plunge phase) | march (the vortex
     #   model time-marched on the measured states: no periodic assumption, follows a motion
     #   that changes every stroke)
-    vortex_path: table
+    vortex_path: march
     # vortex_path march: chords downstream beyond which vortices are frozen (they keep
     #   circulation and impulse and move with U_inf): bounds the wake and the cost per step
     march_far_wake: 8.0
@@ -58,6 +59,10 @@
     # vortex_path march: model steps per period of the identified motion (a step is taken at
     #   the first sample at least that far from the previous one)
     march_steps_per_period: 125
+    # vortex_path march: steps over which the marched correction (vortex - extended force) is
+    #   averaged, newest last (a causal moving mean: the point-vortex wake's scatter averaged,
+    #   the extended model's fast part kept); 1 = the newest step alone
+    march_window: 5
     # plunge and pitch accelerations of the extended model's added mass: harmonic (from the
     #   identified motion: no delay, exact for harmonic motion) | causal (backward differences
     #   of the measured rates, smoothed over two samples: any motion)

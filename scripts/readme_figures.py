@@ -16,11 +16,11 @@ a marker differs from the figure.
   ``docs/readme_figures.json``.  They do not depend on timing: the replay
   publishes reliably and waits for its subscribers, the estimator's output is
   a function of the samples alone as long as each update is computed in the
-  stroke it has (a run with a late one is refused), and the vortex runs are
-  given the bag's
-  kinematics as nominal, so the table is ready before the first sample (the
+  stroke it has (a run with a late one is refused), the marched vortex model
+  steps inline on the samples, and the vortex table run is given the bag's
+  kinematics as nominal, so its table is ready before the first sample (the
   demo's ``models.png`` becomes ``docs/img/demo_1003.png``).  The
-  one figure that does depend on timing (the vortex model on a bag of other
+  one figure that does depend on timing (the vortex table on a bag of other
   kinematics without them) is not quoted as a number.
 
 Every figure is kept in ``docs/readme_figures.json``; ``test/test_readme.py``
@@ -70,7 +70,10 @@ REPLAYS = {
     'k08_extended': ['replay-test', 'bags/case_1003-k0.8.mcap', '--param', 'model:=extended',
                      '--settle-periods', '2'],
     'k08_vortex': ['replay-test', 'bags/case_1003-k0.8.mcap', '--param', 'model:=vortex',
-                   '--param', 'nominal_frequency:=2.122', '--settle-periods', '2'],
+                   '--settle-periods', '2'],
+    'k08_table': ['replay-test', 'bags/case_1003-k0.8.mcap', '--param', 'model:=vortex',
+                  '--param', 'vortex_path:=table', '--param', 'nominal_frequency:=2.122',
+                  '--settle-periods', '2'],
 }
 """The ``npam`` runs of the replay figures (as the README quotes them)."""
 
@@ -166,7 +169,7 @@ def replay_figures(work: Path, domain: int, figure: Optional[Path] = None,
         if figure is not None:
             shutil.copyfile(work / 'demo' / 'models.png', figure)
         out.update(demo_figures(d))
-    for name in ('k08_extended', 'k08_vortex'):
+    for name in ('k08_extended', 'k08_vortex', 'k08_table'):
         r = _npam(REPLAYS[name], work / name, domain)
         _on_time(name, r['last_update'])
         out[name] = _eps(r['comparison'])

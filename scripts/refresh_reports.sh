@@ -21,7 +21,8 @@ $NPAM study moment --out docs/moment_results.md --img docs/img/moment --jobs 2 \
     --write-constants npam_ros/data/extended_constants.json \
     --write-npam-cop npam_ros/data/npam_cop_constants.csv \
     --write-vortex-moment npam_ros/data/vortex_constants.json   # uses the vortex study's cache
-$NPAM study maneuvers --out docs/maneuver_results.md --img docs/img/maneuvers
+$NPAM study maneuvers --out docs/maneuver_results.md --img docs/img/maneuvers \
+    --march-windows 1,2,3,4,5,7,9,12,16        # ~12 min
 $NPAM params-file --out config/estimator.yaml
 .venv/bin/python scripts/make_bags.py                      # bags/case_{0002,1003,2000}.mcap
 # the figures the README, bags/README.md and docs/extended_model.md quote (markers), from the

@@ -16,7 +16,8 @@ from test_estimator_extended import feed, NOMINAL, SCALE
 
 @pytest.fixture(scope='module')
 def fed():
-    core = EstimatorCore(EstimatorConfig(model='vortex', update_worker='inline'))
+    core = EstimatorCore(EstimatorConfig(model='vortex', vortex_path='table',
+                                         update_worker='inline'))
     return core, feed(core, 1500)
 
 
@@ -94,7 +95,8 @@ def test_a_slow_table_never_blocks_and_applies_at_a_later_stroke_end():
         pending.append((fut, fn, args))
         return fut
 
-    core = EstimatorCore(EstimatorConfig(model='vortex', update_worker='inline'),
+    core = EstimatorCore(EstimatorConfig(model='vortex', vortex_path='table',
+                                         update_worker='inline'),
                          table_submit=table_submit)
     assert core.update.vortex.startswith('pending') and len(pending) == 1
     stamps, _, forces, events = feed(core, 600)
@@ -114,7 +116,8 @@ def test_a_failed_table_is_a_fault_and_the_extended_model_stays():
         fut.set_exception(RuntimeError('worker died'))
         return fut
 
-    core = EstimatorCore(EstimatorConfig(model='vortex', update_worker='inline'),
+    core = EstimatorCore(EstimatorConfig(model='vortex', vortex_path='table',
+                                         update_worker='inline'),
                          table_submit=table_submit)
     faults = [e for e in core.startup_events if isinstance(e, Fault)]
     assert faults and faults[0].key == 'model.vortex' and 'worker died' in faults[0].message
@@ -138,14 +141,15 @@ def test_bad_vortex_file_and_viscosity_are_rejected_naming_the_field(tmp_path):
 
 
 def test_reynolds_number_of_the_table_is_the_wings():
-    upd = compute_update(EstimatorConfig(model='vortex', kinematic_viscosity=3e-5), NOMINAL)
+    upd = compute_update(EstimatorConfig(model='vortex', vortex_path='table',
+                                         kinematic_viscosity=3e-5), NOMINAL)
     _, re = key_kinematics(upd.table[0])
     assert re == pytest.approx(0.5 * 0.03 / 3e-5, rel=0.011)
     assert compute_update(EstimatorConfig(model='extended'), NOMINAL).table is None
 
 
 def test_equal_keys_give_the_same_table():
-    upd = compute_update(EstimatorConfig(model='vortex'), NOMINAL)
+    upd = compute_update(EstimatorConfig(model='vortex', vortex_path='table'), NOMINAL)
     a = compute_table(*upd.table)
     b = compute_table(*upd.table)
     assert a is b and np.isfinite(a.dfx).all() and a.n == 125
@@ -155,14 +159,15 @@ def test_equal_keys_give_the_same_table():
 def test_the_marched_path_publishes_the_marched_vortex_model():
     """vortex_path = march: at every sample where the model steps, the published force is
     the vortex model marched on the same states (an independent marcher, here), no table is
-    requested, every sample gets a wrench, and the path is said in the update."""
+    requested, every sample gets a wrench, and the path is said in the update (march_window
+    1: the newest step's correction alone)."""
     import math
     from dataclasses import replace
     from npam_ros.core.conventions import to_wing_frame
     from npam_ros.estimator import SampleForce
     from npam_ros.models.vortex_march import CompiledMarcher
     from test_estimator_core import feed
-    cfg = EstimatorConfig(model='vortex', vortex_path='march')
+    cfg = EstimatorConfig(model='vortex', vortex_path='march', march_window=1)
     core = EstimatorCore(cfg)
     events = feed(core, 1200)
     forces = [e for e in events if isinstance(e, SampleForce)]
@@ -189,6 +194,52 @@ def test_the_marched_path_publishes_the_marched_vortex_model():
                 assert f.force == pytest.approx(want, rel=1e-9, abs=1e-15)
                 checked += 1
     assert checked > 540          # 125 steps per period on average, 4.5 periods
+
+
+@pytest.mark.slow
+def test_the_marched_correction_is_the_causal_mean_of_the_newest_window_steps(monkeypatch):
+    """march_window w: every sample publishes the extended model's force plus the mean of
+    the newest w steps' corrections (vortex − extended), where window 1 publishes the
+    newest alone; checked against a window-1 run on the same states, sample by sample, with
+    the extended part each run's sampler computed."""
+    from npam_ros.core.conventions import to_wing_frame
+    from npam_ros.estimator import SampleForce
+    from npam_ros.estimator.updates import ExtendedSampler
+    from test_estimator_core import feed
+    seen = []
+    plain = ExtendedSampler.sample
+
+    def recorded(self, *args):
+        out = plain(self, *args)
+        seen.append(out[:2])
+        return out
+
+    monkeypatch.setattr(ExtendedSampler, 'sample', recorded)
+
+    def correction(window):
+        seen.clear()
+        core = EstimatorCore(EstimatorConfig(model='vortex', vortex_path='march',
+                                             march_window=window))
+        f = np.array([e.force for e in feed(core, 900) if isinstance(e, SampleForce)])
+        assert len(seen) == len(f)
+        sc = core.active.scale
+        ext = np.array([to_wing_frame(fx * sc.force_unit, fz * sc.force_unit)
+                        for fx, fz in seen])
+        return f - ext, np.abs(ext).max()
+
+    one, big = correction(1)
+    five, _ = correction(5)
+    # the window-1 correction changes at a step and holds between steps
+    steps = np.flatnonzero(np.abs(np.diff(one, axis=0)).sum(axis=1) > 1e-12 * big) + 1
+    assert 380 < steps.size < 450            # 125 per period at 3.74 Hz, 900 samples
+    newest, checked = one[steps], 0
+    for j in range(5, steps.size):
+        lo, hi = steps[j], steps[j + 1] if j + 1 < steps.size else len(five)
+        want = newest[j - 4:j + 1].mean(axis=0)
+        assert np.allclose(five[lo:hi], want, rtol=1e-9, atol=1e-12 * big)
+        checked += hi - lo
+    assert checked > 800
+    assert not np.allclose(five[steps[5]:], one[steps[5]:])   # the window does average
 
 
 def test_the_marched_step_is_compiled_before_the_first_sample_and_before_a_switch():

@@ -10,6 +10,7 @@ from npam_ros.analysis import maneuvers as M
 from npam_ros.core.motion import motion_dict, Ramp, Setting
 from npam_ros.core.resources import REFERENCE_DIR
 from npam_ros.estimator import EstimatorConfig
+from npam_ros.estimator.parameters import SPECS
 from npam_ros.io.force_history import ForceHistory, read_force_history
 
 RAMP = Ramp(Setting.from_degrees(1.0, 1.41, 10, 30, 90), Setting.from_degrees(1.0, 1.10, 10,
@@ -88,22 +89,26 @@ def test_periodic_section_names_the_better_path_and_the_default():
 
     def case(ct, cz):
         return NS(ct=_stats(ct), cz=_stats(cz), cm=None)
-    results = {'table': {'grid': ['0', '1'], 'offgrid': ['x'], '0': case(0.2, 0.4),
-                         '1': case(0.4, 0.6), 'x': case(0.1, 0.2)},
-               'march': {'grid': ['0', '1'], 'offgrid': ['x'], '0': case(0.3, 0.5),
-                         '1': case(0.3, 0.7), 'x': case(0.2, 0.3)}}
+    results = {'table': {'grid': ['0', '1'], 'offgrid': ['x'], '0': case(0.3, 0.5),
+                         '1': case(0.3, 0.7), 'x': case(0.2, 0.3)},
+               'march': {'grid': ['0', '1'], 'offgrid': ['x'], '0': case(0.2, 0.4),
+                         '1': case(0.4, 0.6), 'x': case(0.1, 0.2)}}
+    assert SPECS['vortex_path'].default == 'march'
     text = '\n'.join(M.periodic_section(results))
-    assert '| table (default) | 0.300 | 0.500 | nan | 0.100 | 0.200 |' in text
-    assert '| march | 0.300 | 0.600 | nan | 0.200 | 0.300 |' in text
-    assert 'Lower on periodic motion' in text and '**table**; the shipped default is ' \
-        '**table** — the better one' in text
-    # the model itself is listed, never chosen: better than both, the table still wins
+    assert '| table | 0.300 | 0.600 | nan | 0.200 | 0.300 |' in text
+    assert '| march (default) | 0.300 | 0.500 | nan | 0.100 | 0.200 |' in text
+    assert 'Lower on periodic motion' in text and '**march**; the shipped default is ' \
+        '**march** — the default is the better path here too.' in text
+    swapped = {'table': results['march'], 'march': results['table']}
+    assert '**table**; the shipped default is **march** — the default is not the better ' \
+        'path here.' in '\n'.join(M.periodic_section(swapped))
+    # the model itself is listed, never chosen: better than both, the march still wins
     results[M.MODEL_ROW] = {'grid': ['0', '1'], 'offgrid': ['x'], '0': case(0.1, 0.1),
                             '1': case(0.1, 0.1), 'x': case(0.1, 0.1)}
     text = '\n'.join(M.periodic_section(results))
     assert '| `simulate`: the model itself, its last period (not onboard) | 0.100 | 0.100 | ' \
         'nan | 0.100 | 0.100 |' in text
-    assert '**table**; the shipped default is **table**' in text
+    assert '**march**; the shipped default is **march**' in text
     import json
     from npam_ros.models.constants import DEFAULT_VORTEX
     sc = json.loads(Path(DEFAULT_VORTEX).read_text(encoding='utf-8'))['provenance']['scores']
@@ -159,3 +164,71 @@ def test_the_report_puts_the_offline_model_beside_the_marched_path(tmp_path):
     assert float(row[3]) == pytest.approx(own['cz'].eps_avg, abs=5e-4)
     da = res['k-thm-fast']['vortex, time-marched']['during_over_after']
     assert row[6].strip() == f'{da["ct"]:.2f}, {da["cz"]:.2f}'
+
+
+def _window_result(ct, cz, off=(0.2, 0.6), man=((0.1, 0.3, 1.0, 1.2),)):
+    """window_scores-shaped result: the grid cases score (ct, cz), the off-grid run ``off``."""
+    from types import SimpleNamespace as NS
+    per = {'grid': ['0', '1'], 'offgrid': ['x'],
+           '0': NS(ct=_stats(ct), cz=_stats(cz), cm=None),
+           '1': NS(ct=_stats(ct), cz=_stats(cz), cm=None),
+           'x': NS(ct=_stats(off[0]), cz=_stats(off[1]), cm=None)}
+    maneuvers = {f'm{i}': {'ct': _stats(a), 'cz': M.ErrorStats(b, c, b / 2, 10),
+                           'during_over_after': {'ct': 1.0, 'cz': d}}
+                 for i, (a, b, c, d) in enumerate(man)}
+    return {'periodic': per, 'maneuvers': maneuvers}
+
+
+def test_window_section_scores_each_window_and_names_the_rules_pick():
+    """The rule: lowest Ct/0.30 + Cz/0.70 on the grid, ties within 0.01 go to the shortest."""
+    shipped = SPECS['march_window'].default
+    scores = {1: _window_result(0.3, 0.7),                        # 2.000
+              shipped: _window_result(0.27, 0.49),                # 0.900 + 0.700 = 1.600
+              shipped + 2: _window_result(0.27, 0.486,            # 1.594: within 0.01
+                                          man=((0.1, 0.3, 1.0, 1.2), (0.2, 0.5, 2.0, 1.6)))}
+    text = '\n'.join(M.window_section(scores))
+    assert '| 1 | 0.300 / 0.700 | 2.000 | 0.200 / 0.600 | 0.100 / 0.300 | 1.000 | 1.20 |' in text
+    assert f'| {shipped} (shipped) | 0.270 / 0.490 | 1.600 |' in text
+    assert f'| {shipped + 2} | 0.270 / 0.486 | 1.594 | 0.200 / 0.600 | 0.150 / 0.400 | ' \
+        '1.500 | 1.60 |' in text
+    assert f'picks **{shipped}**; the shipped `march_window` is **{shipped}**.' in text
+    scores[shipped + 2] = _window_result(0.25, 0.45)               # 1.476: lower by 0.12
+    assert f'picks **{shipped + 2}**; the shipped `march_window` is **{shipped}** — the ' \
+        'shipped window is not the pick here.' in '\n'.join(M.window_section(scores))
+
+
+def test_window_scores_runs_every_path_with_its_window(monkeypatch, tmp_path):
+    """Each window reaches the periodic runs and every maneuver's estimator configuration."""
+    import shutil
+    for ext in ('csv', 'json'):
+        shutil.copy(REFERENCE_DIR / 'maneuvers' / f'k-down.{ext}', tmp_path)
+    seen = []
+
+    def periodic(paths, progress, with_model, values):
+        seen.append(('periodic', tuple(paths), with_model, values['march_window']))
+        return {'march': {'grid': [], 'offgrid': []}}
+
+    def onboard(ref, base, models):
+        seen.append(('maneuver', ref.metadata['maneuver'], base.march_window,
+                     models[0][1]['vortex_path']))
+        return {'march': 'scored'}
+
+    monkeypatch.setattr(M, 'periodic_paths', periodic)
+    monkeypatch.setattr(M, 'compare_onboard', onboard)
+    out = M.window_scores([1, 5], tmp_path, progress=False)
+    name = read_force_history(tmp_path / 'k-down.csv').metadata['maneuver']
+    assert seen == [('periodic', ('march',), False, 1), ('maneuver', name, 1, 'march'),
+                    ('periodic', ('march',), False, 5), ('maneuver', name, 5, 'march')]
+    assert out[5]['maneuvers'] == {'k-down': 'scored'}
+
+
+def test_study_maneuvers_refuses_a_window_out_of_range(capsys, tmp_path):
+    from npam_ros.cli.main import main
+    for bad in ('0', '3,x', '21'):
+        code = main(['study', 'maneuvers', '--out', str(tmp_path / 'r.md'), '--img',
+                     str(tmp_path), '--no-periodic', '--march-windows', bad])
+        err = capsys.readouterr().err
+        assert code == 2 and err.count('\n') == 1, err
+        assert f"--march-windows = '{bad}' is invalid: allowed comma-separated integers 1 " \
+            'to 20 (steps)' in err
+    assert not (tmp_path / 'r.md').exists()

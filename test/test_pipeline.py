@@ -134,13 +134,16 @@ def test_replay_test_passes_and_compare_reads_the_recording(tmp_path):
     assert np.isfinite(d['comparison']['cz']['sigma'])
 
 
-def _replay_equals_offline(tmp_path, model, domain):
-    """Replay case 1003 through DDS with ``model``; assert every wrench is the core's offline one.
+def _replay_equals_offline(tmp_path, model, domain, **values):
+    """Replay case 1003 through DDS with ``model`` (and parameter ``values``); assert every
+    wrench is the core's offline one.
 
     Returns the offline run, the bag's state samples and the last value of
     each diagnostics key.
     """
-    p = npam('replay-test', str(REPO / 'bags' / 'case_1003.mcap'), '--param', f'model:={model}',
+    params = [a for k, v in dict(model=model, **values).items()
+              for a in ('--param', f'{k}:={v}')]
+    p = npam('replay-test', str(REPO / 'bags' / 'case_1003.mcap'), *params,
              '--out', str(tmp_path), '--json', domain=domain)
     assert p.returncode == 0, p.stdout + p.stderr
     d = json.loads(p.stdout)
@@ -148,7 +151,7 @@ def _replay_equals_offline(tmp_path, model, domain):
     bag = BagReader(REPO / 'bags' / 'case_1003.mcap')
     samples = [(m.topic.strip('/').split('_')[0], _stamp(m.msg), m.msg.position[0],
                 m.msg.velocity[0]) for m in bag.messages(['/plunge_state', '/pitch_state'])]
-    offline = run_offline(EstimatorConfig(model=model), samples)
+    offline = run_offline(EstimatorConfig(model=model, **values), samples)
     rec = {_stamp(m.msg): m.msg.wrench
            for m in BagReader(tmp_path / 'recorded.mcap').messages(['/wrench'])}
     got = np.array([[rec[s].force.x, rec[s].force.y, rec[s].force.z]
@@ -171,14 +174,15 @@ def test_replay_test_with_the_extended_model_equals_its_offline_run(tmp_path):
     assert values.get('model') == 'extended'
 
 
-def test_replay_test_with_the_vortex_model_equals_its_offline_run(tmp_path):
-    """``model:=vortex`` through real DDS: table ready at start-up, every wrench as offline.
+def test_replay_test_with_the_vortex_table_equals_its_offline_run(tmp_path):
+    """``model:=vortex vortex_path:=table`` through real DDS: table ready at start-up, every
+    wrench as offline.
 
     The node waits for the nominal motion's table before it subscribes; the
     bag's identified kinematics quantise to the same table, so every wrench
     equals the core's inline run.
     """
-    offline, samples, values = _replay_equals_offline(tmp_path, 'vortex', 67)
+    offline, samples, values = _replay_equals_offline(tmp_path, 'vortex', 67, vortex_path='table')
     extended = run_offline(EstimatorConfig(model='extended'), samples)
     assert np.max(np.abs(offline.forces - extended.forces)) > 1e-4  # the table is in use
     assert values.get('model') == 'vortex'

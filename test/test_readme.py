@@ -61,7 +61,7 @@ def test_every_quoted_figure_equals_its_source(capsys):
         quoted.update(figures.markers((Path(REPO) / rel).read_text(encoding='utf-8')))
     assert set(quoted) <= set(kept)
     assert {'demo_npam', 'demo_extended', 'demo_vortex', 'k08_extended', 'k08_vortex',
-            'npam_dns', 'vortex_loco'} <= set(quoted)
+            'k08_table', 'npam_dns', 'vortex_loco'} <= set(quoted)
 
 
 def test_the_figure_markers_render():

@@ -72,7 +72,8 @@ def test_the_estimator_flies_the_second_wing_on_its_constants():
     for label, files in (('naca0012', {}),
                          ('naca0009', {'vortex_file': str(CAL / 'vortex_constants.json'),
                                        'extended_file': str(CAL / 'extended_constants.json')})):
-        cfg = EstimatorConfig(update_worker='inline', model='vortex', **nominal, **files)
+        cfg = EstimatorConfig(update_worker='inline', model='vortex', vortex_path='table',
+                              **nominal, **files)
         cfg.validate()
         runs[label] = run_offline(cfg, state_samples(kin, sc, 4 * kin.period))
     t = runs['naca0009'].stamps_ns * 1e-9 / sc.time_unit

@@ -152,7 +152,8 @@ def test_vortex_table_moment_is_the_moment_law_on_the_vortex_period():
     peak-to-peak (the force itself agrees within 0.5 %,
     test_estimator_vortex.py).
     """
-    core = EstimatorCore(EstimatorConfig(model='vortex', update_worker='inline'))
+    core = EstimatorCore(EstimatorConfig(model='vortex', vortex_path='table',
+                                         update_worker='inline'))
     n_per = int(round(1000 / NOMINAL.frequency))
     stamps, t_hat, events = feed(core, 10 * n_per)
     state = core.active.state

@@ -52,7 +52,7 @@ __all__ = ['change_window', 'on_reference_times', 'StrokeError', 'stroke_errors'
            'ErrorStats', 'state_samples', 'onboard_history', 'score_maneuver',
            'plot_stroke_errors', 'plot_in_time', 'thrust_vertical', 'MODELS',
            'compare_onboard', 'write_report', 'SAMPLE_RATE', 'offline_vortex_history',
-           'offline_section']
+           'offline_section', 'window_scores', 'window_section']
 """Public names; the comparison's are re-exported from :mod:`npam_ros.analysis.comparison`."""
 
 SAMPLE_RATE = 1000.0
@@ -288,7 +288,8 @@ MODELS: Sequence[Tuple[str, Dict[str, object]]] = (
     ('NPAM (table)', {'model': 'npam', 'coefficient_source': 'table'}),
     ('extended, harmonic accelerations', {'model': 'extended'}),
     ('extended, causal accelerations', {'model': 'extended', 'accelerations': 'causal'}),
-    ('vortex, periodic table', {'model': 'vortex', 'update_worker': 'inline'}),
+    ('vortex, periodic table', {'model': 'vortex', 'vortex_path': 'table',
+                                'update_worker': 'inline'}),
     ('vortex, time-marched', {'model': 'vortex', 'vortex_path': 'march'}),
 )
 """The onboard variants a maneuver report compares (estimator parameters)."""
@@ -314,7 +315,8 @@ MODEL_ROW = 'simulate'
 
 
 def periodic_paths(paths: Sequence[str] = ('table', 'march'),
-                   progress: bool = True, with_model: bool = True
+                   progress: bool = True, with_model: bool = True,
+                   values: Optional[Dict[str, object]] = None
                    ) -> Dict[str, Dict[str, object]]:
     """The onboard vortex model's paths on our periodic runs: ``{path: {case: CaseScore}}``.
 
@@ -329,6 +331,7 @@ def periodic_paths(paths: Sequence[str] = ('table', 'march'),
     ``with_model``, :data:`MODEL_ROW` holds the model itself scored the same
     way: ``vortex.simulate`` of the case's harmonic motion for as many periods,
     its last one (C_m by the shipped moment law, as the onboard paths).
+    ``values`` are further estimator parameters of every run.
     """
     from npam_ros.analysis.extended_fit import load_reference_cases, score
     from npam_ros.core.resources import OFFGRID_DIR, REFERENCE_DIR
@@ -346,7 +349,7 @@ def periodic_paths(paths: Sequence[str] = ('table', 'march'),
                                   pivot=c.pivot, nominal_h0=kin.h0 * sc.chord,
                                   nominal_frequency=kin.k / (2 * np.pi * sc.time_unit),
                                   nominal_theta_m=kin.theta_m, nominal_theta0=kin.theta0,
-                                  nominal_phi=kin.phi)
+                                  nominal_phi=kin.phi, **(values or {}))
             period = kin.period
             run = run_offline(cfg, state_samples(kin, sc, PERIODIC_PERIODS * period))
             t = run.stamps_ns * 1e-9 / sc.time_unit
@@ -410,20 +413,85 @@ def periodic_section(results: Dict[str, Dict[str, object]]) -> list:
                   'the same single period as the paths; the table is built from its periods '
                   f'2–4 averaged (`npam study vortex`: {sc["in_sample_ct"]:.3f} / '
                   f'{sc["in_sample_cz"]:.3f} on the 18 cases), which a single period does not '
-                  'reach (docs/vortex_model.md, "Single periods and the far-wake bound").']
+                  'reach (docs/vortex_model.md, "Single periods and the far-wake bound").  '
+                  'The marched path averages its correction over the newest '
+                  f'`march_window` = {SPECS["march_window"].default} steps, a causal mean that '
+                  'removes the same scatter of the point-vortex wake (docs/vortex_model.md).']
     best = min(score_of, key=score_of.get)
     lines += ['', f'Lower on periodic motion (ε_avg Ct / 0.30 + ε_avg Cz / 0.70 over the 18 '
               f'cases): **{best}**; the shipped default is **{default}**'
-              + (' — the better one for the periodic flight it is configured for; the '
-                 'maneuver tables above show when `march` is worth choosing.'
-                 if best == default else ' — the default is not the better path here.'),
+              + (' — the default is the better path here too.' if best == default
+                 else ' — the default is not the better path here.'),
               '']
+    return lines
+
+
+MARCH_ONLY = (('march', {'model': 'vortex', 'vortex_path': 'march'}),)
+"""The marched vortex path alone (:func:`window_scores`)."""
+
+
+def window_scores(windows: Sequence[int], reference_dir, progress: bool = True
+                  ) -> Dict[int, Dict[str, object]]:
+    """The marched path with each ``march_window`` in ``windows``: periodic and maneuver scores.
+
+    ``{w: {'periodic': periodic_paths(('march',), values={'march_window': w})['march'],
+    'maneuvers': {name: score_maneuver result}}}`` over ``<reference_dir>/*.csv``.
+    """
+    refs = {p.stem: read_force_history(p) for p in sorted(Path(reference_dir).glob('*.csv'))}
+    out: Dict[int, Dict[str, object]] = {}
+    for w in tqdm(windows, desc='march_window', unit='window', disable=not progress):
+        per = periodic_paths(('march',), progress=False, with_model=False,
+                             values={'march_window': int(w)})['march']
+        base = EstimatorConfig(update_worker='inline', march_window=int(w))
+        man = {name: compare_onboard(ref, base, MARCH_ONLY)['march']
+               for name, ref in refs.items()}
+        out[int(w)] = {'periodic': per, 'maneuvers': man}
+    return out
+
+
+def window_section(scores: Dict[int, Dict[str, object]]) -> list:
+    """Markdown lines: the marched path against its window, and the window the rule picks.
+
+    The rule: the lowest ε_avg Ct / 0.30 + Cz / 0.70 over the 18 grid cases;
+    windows within 0.01 of it tie, and the shortest of them (the least delay)
+    is picked.
+    """
+    shipped = SPECS['march_window'].default
+    lines = ['## The marched path\'s window', '',
+             '`vortex_path = march` publishes the extended model\'s force plus the correction '
+             '(vortex − extended) averaged over the newest `march_window` steps, a causal '
+             'moving mean (docs/vortex_model.md).  Each window on the periodic runs (as '
+             'above: 6 periods at 1 kHz, the last one scored) and on every maneuver:', '',
+             '| march_window | ε_avg Ct / Cz (18) | Ct / 0.30 + Cz / 0.70 | ε_avg Ct / Cz '
+             '(off-grid) | ε_avg Ct / Cz (maneuvers, mean) | ε_max Cz (maneuvers, mean) | '
+             'worst during / after Cz |', '|---|---|---|---|---|---|---|']
+    rule = {}
+    for w, res in sorted(scores.items()):
+        per, man = res['periodic'], list(res['maneuvers'].values())
+        g = [_mean_eps(per, per['grid'], k) for k in ('ct', 'cz')]
+        o = [_mean_eps(per, per['offgrid'], k) for k in ('ct', 'cz')]
+        rule[w] = g[0] / 0.30 + g[1] / 0.70
+        mark = ' (shipped)' if w == shipped else ''
+        lines.append(f'| {w}{mark} | {g[0]:.3f} / {g[1]:.3f} | {rule[w]:.3f} | '
+                     f'{o[0]:.3f} / {o[1]:.3f} | '
+                     f'{np.mean([r["ct"].eps_avg for r in man]):.3f} / '
+                     f'{np.mean([r["cz"].eps_avg for r in man]):.3f} | '
+                     f'{np.mean([r["cz"].eps_max for r in man]):.3f} | '
+                     f'{max(r["during_over_after"]["cz"] for r in man):.2f} |')
+    low = min(rule.values())
+    pick = min(w for w, v in rule.items() if v <= low + 0.01)
+    lines += ['', f'The rule (the lowest Ct / 0.30 + Cz / 0.70 over the 18 cases, windows '
+              f'within 0.01 of it tied, the shortest of them) picks **{pick}**; the shipped '
+              f'`march_window` is **{shipped}**'
+              + ('.' if pick == shipped else ' — the shipped window is not the pick here.'), '']
     return lines
 
 
 def write_report(reference_dir, out, img_dir, models=MODELS,
                  periodic: Optional[Dict[str, Dict[str, object]]] = None,
-                 with_offline: bool = True) -> Dict[str, Dict[str, object]]:
+                 with_offline: bool = True,
+                 windows: Optional[Dict[int, Dict[str, object]]] = None
+                 ) -> Dict[str, Dict[str, object]]:
     """``npam study maneuvers``: every maneuver's onboard variants, a table and figures.
 
     For each ``<reference_dir>/*.csv`` maneuver: ε_avg / ε_max / σ of Ct and Cz
@@ -433,7 +501,8 @@ def write_report(reference_dir, out, img_dir, models=MODELS,
     model offline over each whole motion beside the marched path
     (:func:`offline_section`); with ``periodic``
     (:func:`periodic_paths`) the section that says which vortex path is the
-    default and why.
+    default and why; with ``windows`` (:func:`window_scores`) the marched
+    path against its window (:func:`window_section`).
     """
     out, img_dir = Path(out), Path(img_dir)
     img_dir.mkdir(parents=True, exist_ok=True)
@@ -484,5 +553,7 @@ def write_report(reference_dir, out, img_dir, models=MODELS,
         lines += [''] + offline_section(offline, results)
     if periodic:
         lines += [''] + periodic_section(periodic)
+    if windows:
+        lines += [''] + window_section(windows)
     out.write_text('\n'.join(lines) + '\n', encoding='utf-8')
     return results

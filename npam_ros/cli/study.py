@@ -38,6 +38,7 @@ from npam_ros.cfd import queue as cq
 from npam_ros.cfd.case import CASES, MANEUVERS
 from npam_ros.cfd import report as cr
 from npam_ros.cli import sweep as sweep_cmd
+from npam_ros.cli.common import CliError
 from npam_ros.core.resources import CALIBRATION_DIR, OFFGRID_DIR, REFERENCE_DIR
 from npam_ros.core.section import SECTION_THICKNESS
 from npam_ros.io.force_history import viscous_file
@@ -150,7 +151,12 @@ def _cfd(a) -> int:
 
 def _maneuvers(a) -> int:
     periodic = None if a.no_periodic else man.periodic_paths(progress=not a.no_progress)
-    results = man.write_report(a.reference_dir, a.out, a.img, periodic=periodic)
+    windows = None
+    if a.march_windows:
+        windows = man.window_scores(_windows(a.march_windows), a.reference_dir,
+                                    progress=not a.no_progress)
+    results = man.write_report(a.reference_dir, a.out, a.img, periodic=periodic,
+                               windows=windows)
     for name, res in results.items():
         for label, r in res.items():
             print(f'{name:12s} {label:36s} Ct {r["ct"].eps_avg:.3f}  Cz {r["cz"].eps_avg:.3f}  '
@@ -158,6 +164,20 @@ def _maneuvers(a) -> int:
                   f'{r["during_over_after"]["cz"]:.2f}')
     print(f'report written to {a.out} (figures in {a.img})')
     return 0
+
+
+def _windows(text: str) -> list:
+    """``--march-windows`` as integers; CliError naming the option and its range."""
+    from npam_ros.estimator.parameters import SPECS
+    spec = SPECS['march_window']
+    try:
+        vals = [int(v) for v in text.split(',')]
+    except ValueError:
+        vals = []
+    if not vals or any(not spec.low <= v <= spec.high for v in vals):
+        raise CliError(f'--march-windows = {text!r} is invalid: allowed comma-separated '
+                       f'integers {spec.low:g} to {spec.high:g} (steps)')
+    return vals
 
 
 def _cfd_status(a) -> int:
@@ -300,6 +320,9 @@ def add_parser(sub) -> None:
     p.add_argument('--no-periodic', action='store_true',
                    help='skip the section on the periodic runs (the vortex paths onboard on '
                         'the 18 + off-grid cases, which says the default)')
+    p.add_argument('--march-windows', default='', metavar='W,...',
+                   help='also score the marched vortex path with each march_window (steps; '
+                        'periodic runs and maneuvers) in a section of its own')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
     p.set_defaults(func=_maneuvers)
 

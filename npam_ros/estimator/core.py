@@ -427,7 +427,7 @@ class EstimatorCore:
         return replace(upd, state=MarchSampler(upd.state, self._marcher_for(upd),
                                                upd.kinematics_period_hat
                                                / self.config.march_steps_per_period,
-                                               self._vortex_law()))
+                                               self._vortex_law(), self.config.march_window))
 
     def _vortex_law(self) -> ScalarMomentLaw:
         """The vortex model's moment law about this wing's pivot (``vortex_file``)."""
@@ -656,7 +656,7 @@ class EstimatorCore:
         if act is not None and isinstance(act.state, MarchSampler):
             self._marcher = None
             fresh = MarchSampler(act.state.base, self._marcher_for(act), act.state.dt_step,
-                                 act.state.law)
+                                 act.state.law, act.state.window)
             self._active = replace(act, state=fresh)
 
     def _stroke_mean(self, stamp_ns: int, t0: int, n: int) -> List[Event]:

@@ -93,15 +93,16 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     ParamSpec('model', 'npam', 'force model: npam (thesis NPAM, constants per coefficient_'
               'source) | extended (NPAM momentum core + added mass, rotational circulation, '
               'Wagner lag; global constants from extended_file) | vortex (extended model plus '
-              'the periodic correction of the discrete-vortex model of vortex_file, computed '
-              'in the background per identified motion)', choices=MODELS),
+              'the discrete-vortex model of vortex_file: time-marched on the measured states '
+              'or a periodic correction per identified motion, see vortex_path)',
+              choices=MODELS),
     ParamSpec('option', 2, 'induced velocity from: 1 (the mean_force_* inputs) or 2 (the '
               'self-consistent iteration); NPAM Option 1/2 with model npam', 1, 2),
     ParamSpec('extended_file', '', 'extended-model file (JSON, npam_ros.models.constants); '
               "'' = the shipped fit on our OpenFOAM cases"),
     ParamSpec('vortex_file', '', 'vortex-model parameters (JSON, npam_ros.models.constants); '
               "'' = the shipped choice on our OpenFOAM cases (model vortex)"),
-    ParamSpec('vortex_path', 'table', 'how model vortex runs onboard: table (the periodic '
+    ParamSpec('vortex_path', 'march', 'how model vortex runs onboard: table (the periodic '
               'correction of the identified harmonic motion, computed in the background, '
               'added at the plunge phase) | march (the vortex model time-marched on the '
               'measured states: no periodic assumption, follows a motion that changes every '
@@ -116,6 +117,10 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     ParamSpec('march_steps_per_period', 125, 'vortex_path march: model steps per period of '
               'the identified motion (a step is taken at the first sample at least that far '
               'from the previous one)', 16, 1000),
+    ParamSpec('march_window', 5, 'vortex_path march: steps over which the marched '
+              'correction (vortex - extended force) is averaged, newest last (a causal '
+              'moving mean: the point-vortex wake\'s scatter averaged, the extended model\'s '
+              'fast part kept); 1 = the newest step alone', 1, 20),
     ParamSpec('accelerations', 'harmonic', 'plunge and pitch accelerations of the extended '
               'model\'s added mass: harmonic (from the identified motion: no delay, exact '
               'for harmonic motion) | causal (backward differences of the measured rates, '

@@ -290,22 +290,28 @@ class MarchSampler:
     The marcher steps at the first sample at or after each time of the
     schedule ``t0 + j dt_step`` [c/U∞] (uneven steps of whole sample
     intervals, on average ``dt_step``); every sample gets the extended model's force plus
-    the difference ``ΔF̂ = F̂_vortex − F̂_extended`` of the newest step (zero
-    delay at a step; between steps the extended model carries the fast part).
+    the difference ``ΔF̂ = F̂_vortex − F̂_extended`` averaged over the newest
+    ``window`` steps (between steps the extended model carries the fast part;
+    with ``window`` 1 the newest step's alone).
     """
 
-    __slots__ = ('base', 'marcher', 'dt_step', 'law', 't_step', 'delta', 'steps', 'cpu_s')
-    # t_step: the next scheduled step time [c/U∞]
+    __slots__ = ('base', 'marcher', 'dt_step', 'law', 't_step', 'delta', 'steps', 'cpu_s',
+                 'window', 'recent')
+    # t_step: the next scheduled step time [c/U∞]; recent: the newest ΔF̂ of the window
 
-    def __init__(self, base: ExtendedSampler, marcher, dt_step: float, law: ScalarMomentLaw):
+    def __init__(self, base: ExtendedSampler, marcher, dt_step: float, law: ScalarMomentLaw,
+                 window: int = 1):
         """Wrap ``base`` with ``marcher``, stepping every ``dt_step`` [c/U∞] or more.
 
-        ``law`` turns the vortex force into its moment (the vortex file's moment law).
+        ``law`` turns the vortex force into its moment (the vortex file's moment
+        law); ``window`` (≥ 1) steps' ΔF̂ are averaged (a causal moving mean).
         """
         self.base = base
         self.marcher = marcher
         self.dt_step = float(dt_step)
         self.law = law
+        self.window = int(window)
+        self.recent: list = []
         self.t_step: Optional[float] = None
         self.delta = (0.0, 0.0)
         self.steps = 0
@@ -329,7 +335,12 @@ class MarchSampler:
             self.t_step = t + self.dt_step if ts is None else max(ts + self.dt_step, t)
             self.steps += 1
             if self.steps >= 3:        # the impulse history holds a derivative from here
-                self.delta = (vx - fx, vz - fz)
+                rec = self.recent
+                rec.append((vx - fx, vz - fz))
+                if len(rec) > self.window:
+                    del rec[0]
+                k = len(rec)
+                self.delta = (sum(d[0] for d in rec) / k, sum(d[1] for d in rec) / k)
         dx, dz = self.delta
         fx += dx
         fz += dz
@@ -341,6 +352,7 @@ class MarchSampler:
         if isinstance(other, MarchSampler):
             self.marcher, self.t_step = other.marcher, other.t_step
             self.delta, self.steps, self.cpu_s = other.delta, other.steps, other.cpu_s
+            self.recent = other.recent[-self.window:]
 
 
 class NpamSampler:
