@@ -253,3 +253,22 @@ def test_the_marched_step_is_compiled_before_the_first_sample_and_before_a_switc
     assert len(vortex_march._WARM) == 1 and vortex_march._WARM[0] > 0.0
     core.adopt_config(cfg, upd)
     assert EstimatorCore(cfg).march_start_s == 0.0        # once per process
+
+
+def test_a_new_march_window_at_run_time_keeps_the_wake_and_its_newest_corrections():
+    """Reconfiguring march_window (a runtime parameter) carries the marched wake on and
+    keeps the newest corrections that fit the new window."""
+    from test_estimator_core import feed
+    core = EstimatorCore(EstimatorConfig(model='vortex', vortex_path='march'))
+    feed(core, 600)
+    st = core.active.state
+    marcher, recent = st.marcher, list(st.recent)
+    assert st.window == 5 and len(recent) == 5
+    cfg, upd = core.prepare_config(core.config.with_values({'march_window': 2}))
+    core.adopt_config(cfg, upd)
+    st = core.active.state
+    assert st.window == 2 and st.marcher is marcher and st.recent == recent[-2:]
+    n = st.steps
+    feed(core, 40, start=600)
+    assert core.active.state.steps > n and core.active.state.marcher is marcher
+    assert len(core.active.state.recent) == 2
