@@ -26,6 +26,7 @@ from dataclasses import replace
 import json
 import os
 from pathlib import Path
+from typing import List
 
 import numpy as np
 
@@ -166,7 +167,7 @@ def _maneuvers(a) -> int:
     return 0
 
 
-def _windows(text: str) -> list:
+def _windows(text: str) -> List[int]:
     """``--march-windows`` as integers; CliError naming the option and its range."""
     from npam_ros.estimator.parameters import SPECS
     spec = SPECS['march_window']

@@ -311,7 +311,7 @@ class MarchSampler:
         self.dt_step = float(dt_step)
         self.law = law
         self.window = int(window)
-        self.recent: list = []
+        self.recent: List[Tuple[float, float]] = []
         self.t_step: Optional[float] = None
         self.delta = (0.0, 0.0)
         self.steps = 0
