@@ -240,3 +240,29 @@ def test_shipped_vortex_moment_law_off_the_grid_is_within_the_goal():
         eps.append(mf.score_wrench(c, mf.Wrench(t, fx, fz, m)).cm.eps_avg)
     assert np.mean(eps) <= 1.5 * mf.GOAL_CM
     assert np.mean(eps) < np.mean([np.mean(np.abs(c.cm)) for c in cases])
+
+
+def test_the_mesh_comparison_of_power_scales_with_the_fine_meshs_forces(tmp_path):
+    """A fine-mesh run whose force and moment are 1.1 × the coarse one's: C̄_P 1.1 ×, η the
+    same, C_m's ε_avg 0.1 × its mean magnitude; the table states each, and a model's error
+    against both meshes."""
+    from npam_ros.core.resources import REFERENCE_DIR
+    from npam_ros.io.force_history import read_force_history
+    for ext in ('csv', 'json'):
+        shutil.copy(REFERENCE_DIR / f'1003.{ext}', tmp_path)
+    h = read_force_history(tmp_path / '1003.csv')
+    fine = ForceHistory(h.t_hat, 1.1 * h.fx_hat, 1.1 * h.fz_hat, h.h_hat, h.theta,
+                        metadata=dict(h.metadata), m_hat=1.1 * h.m_hat)
+    write_force_history(tmp_path / 'studies' / 'L1' / '1003.csv', fine)
+    cases = xf.load_reference_cases(tmp_path)
+    assert [c.name for c in cases] == ['1003']
+    (lo, hi), = mf.mesh_power(tmp_path, cases).values()
+    assert hi.cp == pytest.approx(1.1 * lo.cp, rel=1e-12) and lo.cp > 2.0
+    assert hi.eta == pytest.approx(lo.eta, rel=1e-12)
+    assert mf.mesh_spread(tmp_path, cases)['1003'] == pytest.approx(
+        0.1 * np.mean(np.abs(cases[0].cm)), rel=1e-9)
+    model = mf.PowerMeans(ct=0.7, cp=1.05 * lo.cp, eta=0.25)
+    rows = mf.mesh_power_lines({'1003': (lo, hi)}, {'1003': model}, 'M')
+    assert rows[-1] == (f'| 1003 | {lo.cp:.3f} | {hi.cp:.3f} | +10.0 % | {lo.eta:.3f} | '
+                        f'{hi.eta:.3f} | +5.0 % | -4.5 % |')
+    assert mf.mesh_power(REFERENCE_DIR, cases) and not mf.mesh_power(tmp_path / 'none', cases)

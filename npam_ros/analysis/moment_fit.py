@@ -707,19 +707,47 @@ def plot_power(cases: Sequence[xf.ReferenceCase], rows: Sequence[Row], path) -> 
     return str(path)
 
 
+def _fine_cases(reference_dir, cases: Sequence[xf.ReferenceCase]):
+    """``(L0 case, L1 case)`` pairs of the cases also run on the finer mesh (``studies/L1``)."""
+    study = Path(reference_dir) / 'studies' / 'L1'
+    for c in cases:
+        p = study / f'{c.name}.csv'
+        if p.exists():
+            yield c, xf.reference_case(c.name, read_force_history(p), c.pivot, kin=c.kin)
+
+
 def mesh_spread(reference_dir, cases: Sequence[xf.ReferenceCase]) -> Dict[str, float]:
     """ε_avg(C_m) between the finer mesh L1 and our L0 per case (``studies/L1``), where run."""
-    out = {}
-    by = {c.name: c for c in cases}
-    study = Path(reference_dir) / 'studies' / 'L1'
-    for name, c in by.items():
-        p = study / f'{name}.csv'
-        if p.exists():
-            fine = xf.reference_case(name, read_force_history(p), c.pivot, kin=c.kin)
-            if fine.m is not None:
-                out[name] = float(np.mean(np.abs(interpolate_onto(
-                    fine.t, fine.cm, c.t, c.kin.period) - c.cm)))
-    return out
+    return {c.name: float(np.mean(np.abs(interpolate_onto(fine.t, fine.cm, c.t, c.kin.period)
+                                         - c.cm)))
+            for c, fine in _fine_cases(reference_dir, cases) if fine.m is not None}
+
+
+def mesh_power(reference_dir, cases: Sequence[xf.ReferenceCase]
+               ) -> Dict[str, Tuple[PowerMeans, PowerMeans]]:
+    """``{case: (L0, L1)}`` power means of the DNS on both meshes, where L1 was run.
+
+    C̄_P and η of each mesh's phase-averaged period (:func:`dns_power`): the
+    reference's own uncertainty in the power the models are judged by.
+    """
+    return {c.name: (dns_power(c), dns_power(fine))
+            for c, fine in _fine_cases(reference_dir, cases) if fine.m is not None}
+
+
+def mesh_power_lines(mesh: Dict[str, Tuple[PowerMeans, PowerMeans]],
+                     model: Dict[str, PowerMeans], label: str) -> List[str]:
+    """Markdown table: C̄_P and η on L0 and L1, and ``model``'s C̄_P error against each."""
+    lines = [f'The DNS on the finer mesh L1 where it was run (`studies/L1`), and the relative '
+             f'error of C̄_P of {label} against each mesh:', '',
+             '| case | C̄_P L0 | C̄_P L1 | L1 / L0 − 1 | η L0 | η L1 | model against L0 | '
+             'model against L1 |', '|---|---|---|---|---|---|---|---|']
+    for name, (lo, hi) in mesh.items():
+        m = model.get(name)
+        err = ('—', '—') if m is None else tuple(
+            f'{100 * (m.cp - d.cp) / abs(d.cp):+.1f} %' for d in (lo, hi))
+        lines.append(f'| {name} | {lo.cp:.3f} | {hi.cp:.3f} | {100 * (hi.cp / lo.cp - 1):+.1f} % '
+                     f'| {_fmt(lo.eta)} | {_fmt(hi.eta)} | {err[0]} | {err[1]} |')
+    return lines
 
 
 def write_report(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.ReferenceCase],
@@ -987,6 +1015,11 @@ def write_report(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.Referen
         if c.name in best.scores:
             d, m = power_parts(c, c.t, c.fx, c.fz, c.m), best.scores[c.name].parts
             lines.append(f'| {c.name} | {d[0]:.3f} | {m[0]:.3f} | {d[1]:.3f} | {m[1]:.3f} |')
+    mp = mesh_power(reference_dir, cases) if reference_dir is not None else {}
+    if mp:
+        lines += [''] + mesh_power_lines(
+            mp, {k: s.power for k, s in p_best.scores.items()}, f'the model best in power '
+            f'({p_best.label})')
     # figures
     figs = []
     show = [r for r in rows if r.label in (theo.label, npam_row.label, e_best.label,
