@@ -78,10 +78,15 @@ def test_goal_lines_pick_the_best_model_and_judge_every_goal():
     lines = M.goal_lines(res)
     rows = [ln for ln in lines if ln.startswith(('| m1 ', '| m2 '))]
     # m1: a scores 0.20/0.3 + 0.6/0.7 = 1.524, b 0.35/0.3 + 0.2/0.7 = 1.452 → b, Ct 0.35 > 0.30
-    assert rows[0] == '| m1 | b | 0.350 | 0.200 | 0.90, 0.90 | **no** | 0.500 / 0.300 / 0.100 |'
-    assert rows[1] == '| m2 | a | 0.100 | 0.300 | 1.31, 1.00 | **no** | – / – / – |'  # > 1.3
+    # during 0.3 over the mean of before 0.5 and after 0.1
+    assert rows[0] == ('| m1 | b | 0.350 | 0.200 | 0.90, 0.90 | **no** | 0.500 / 0.300 / 0.100 '
+                       '| 1.00 |')
+    assert rows[1] == '| m2 | a | 0.100 | 0.300 | 1.31, 1.00 | **no** | – / – / – | – |'  # > 1.3
     res['m2']['a']['during_over_after']['ct'] = 1.3
-    assert M.goal_lines(res)[-1].endswith('| yes | – / – / – |')
+    rows = [ln for ln in M.goal_lines(res) if ln.startswith('| m2 ')]
+    assert rows[0].endswith('| yes | – / – / – | – |')
+    strokes[0].cz = _stats(0.9)                      # before 0.9: (0.9 + 0.1) / 2 = 0.5
+    assert M.during_over_ends(strokes) == pytest.approx(0.6)
 
 
 def test_periodic_section_names_the_better_path_and_the_default():

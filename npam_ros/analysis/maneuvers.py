@@ -52,7 +52,7 @@ __all__ = ['change_window', 'on_reference_times', 'StrokeError', 'stroke_errors'
            'ErrorStats', 'state_samples', 'onboard_history', 'score_maneuver',
            'plot_stroke_errors', 'plot_in_time', 'thrust_vertical', 'MODELS',
            'compare_onboard', 'write_report', 'SAMPLE_RATE', 'offline_vortex_history',
-           'offline_section', 'window_scores', 'window_section']
+           'offline_section', 'window_scores', 'window_section', 'during_over_ends']
 """Public names; the comparison's are re-exported from :mod:`npam_ros.analysis.comparison`."""
 
 SAMPLE_RATE = 1000.0
@@ -188,10 +188,27 @@ GOALS = (0.30, 0.70, 1.3)
 """ε_avg Ct, ε_avg Cz after the first period, and during/after, of the best model."""
 
 
-def _phase_mean(strokes, phase: str) -> str:
-    """Mean stroke ε_avg of Cz over the strokes of ``phase`` (3 decimals; ``–`` if none)."""
+def _phase_value(strokes, phase: str) -> float:
+    """Mean stroke ε_avg of Cz over the strokes of ``phase`` (NaN if none)."""
     vals = [st.cz.eps_avg for st in strokes if st.phase == phase]
-    return f'{np.mean(vals):.3f}' if vals else '–'
+    return float(np.mean(vals)) if vals else math.nan
+
+
+def _phase_mean(strokes, phase: str) -> str:
+    """:func:`_phase_value` with 3 decimals; ``–`` if none."""
+    v = _phase_value(strokes, phase)
+    return '–' if math.isnan(v) else f'{v:.3f}'
+
+
+def during_over_ends(strokes) -> float:
+    """Mean Cz ε_avg of the strokes during the change over the mean of those before and after.
+
+    1 when the strokes during the change are as accurate as the two settings
+    around it on average, as a model that follows the change without lag
+    would be; NaN without strokes before or after.
+    """
+    ends = 0.5 * (_phase_value(strokes, 'before') + _phase_value(strokes, 'after'))
+    return _phase_value(strokes, 'during') / ends if ends > 0 else math.nan
 
 
 def goal_lines(results: Dict[str, Dict[str, Dict[str, object]]]) -> list:
@@ -200,8 +217,8 @@ def goal_lines(results: Dict[str, Dict[str, Dict[str, object]]]) -> list:
              f'Goals: ε_avg Ct ≤ {GOALS[0]:.2f}, ε_avg Cz ≤ {GOALS[1]:.2f} after the first '
              f'period, during / after ≤ {GOALS[2]:.1f} in both.', '',
              '| maneuver | best model | ε_avg Ct | ε_avg Cz | during / after (Ct, Cz) | met | '
-             'mean stroke ε_avg Cz before / during / after |',
-             '|---|---|---|---|---|---|---|']
+             'mean stroke ε_avg Cz before / during / after | Cz during / mean of before and '
+             'after |', '|---|---|---|---|---|---|---|---|']
     for name, res in results.items():
         label = min(res, key=lambda k: res[k]['ct'].eps_avg / GOALS[0]
                     + res[k]['cz'].eps_avg / GOALS[1])
@@ -210,9 +227,13 @@ def goal_lines(results: Dict[str, Dict[str, Dict[str, object]]]) -> list:
         met = (r['ct'].eps_avg <= GOALS[0] and r['cz'].eps_avg <= GOALS[1]
                and da['ct'] <= GOALS[2] and da['cz'] <= GOALS[2])
         phases = ' / '.join(_phase_mean(r['strokes'], p) for p in ('before', 'during', 'after'))
+        ends = during_over_ends(r['strokes'])
         lines.append(f'| {name} | {label} | {r["ct"].eps_avg:.3f} | {r["cz"].eps_avg:.3f} | '
                      f'{da["ct"]:.2f}, {da["cz"]:.2f} | {"yes" if met else "**no**"} | '
-                     f'{phases} |')
+                     f'{phases} | {"–" if math.isnan(ends) else f"{ends:.2f}"} |')
+    lines += ['', 'The last column is not a goal: where the two settings differ in accuracy, '
+              'it says how the strokes during the change compare with the settings around it '
+              '(1: as accurate as their mean).']
     return lines
 
 
