@@ -169,7 +169,7 @@ def replay_figures(work: Path, domain: int, figure: Optional[Path] = None,
         if figure is not None:
             shutil.copyfile(work / 'demo' / 'models.png', figure)
         out.update(demo_figures(d))
-    for name in ('k08_extended', 'k08_vortex', 'k08_table'):
+    for name in (n for n in REPLAYS if n != 'demo'):
         r = _npam(REPLAYS[name], work / name, domain)
         _on_time(name, r['last_update'])
         out[name] = _eps(r['comparison'])

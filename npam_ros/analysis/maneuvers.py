@@ -188,6 +188,16 @@ GOALS = (0.30, 0.70, 1.3)
 """ε_avg Ct, ε_avg Cz after the first period, and during/after, of the best model."""
 
 
+def goal_score(ct: float, cz: float) -> float:
+    """``ε_avg Ct / 0.30 + ε_avg Cz / 0.70`` (:data:`GOALS`): lower is better, 2 at the goals."""
+    return ct / GOALS[0] + cz / GOALS[1]
+
+
+def _phases(strokes) -> str:
+    """Mean stroke ε_avg of Cz before / during / after the change (:func:`_phase_mean`)."""
+    return ' / '.join(_phase_mean(strokes, p) for p in ('before', 'during', 'after'))
+
+
 def _phase_value(strokes, phase: str) -> float:
     """Mean stroke ε_avg of Cz over the strokes of ``phase`` (NaN if none)."""
     vals = [st.cz.eps_avg for st in strokes if st.phase == phase]
@@ -220,13 +230,12 @@ def goal_lines(results: Dict[str, Dict[str, Dict[str, object]]]) -> list:
              'mean stroke ε_avg Cz before / during / after | Cz during / mean of before and '
              'after |', '|---|---|---|---|---|---|---|---|']
     for name, res in results.items():
-        label = min(res, key=lambda k: res[k]['ct'].eps_avg / GOALS[0]
-                    + res[k]['cz'].eps_avg / GOALS[1])
+        label = min(res, key=lambda k: goal_score(res[k]['ct'].eps_avg, res[k]['cz'].eps_avg))
         r = res[label]
         da = r['during_over_after']
         met = (r['ct'].eps_avg <= GOALS[0] and r['cz'].eps_avg <= GOALS[1]
                and da['ct'] <= GOALS[2] and da['cz'] <= GOALS[2])
-        phases = ' / '.join(_phase_mean(r['strokes'], p) for p in ('before', 'during', 'after'))
+        phases = _phases(r['strokes'])
         ends = during_over_ends(r['strokes'])
         lines.append(f'| {name} | {label} | {r["ct"].eps_avg:.3f} | {r["cz"].eps_avg:.3f} | '
                      f'{da["ct"]:.2f}, {da["cz"]:.2f} | {"yes" if met else "**no**"} | '
@@ -279,7 +288,7 @@ def offline_section(offline: Dict[str, Dict[str, object]],
              '|---|---|---|---|---|---|']
     for name, r in offline.items():
         da = r['during_over_after']
-        phases = ' / '.join(_phase_mean(r['strokes'], p) for p in ('before', 'during', 'after'))
+        phases = _phases(r['strokes'])
         ob = onboard.get(name, {}).get(label)
         obt = (f'{ob["during_over_after"]["ct"]:.2f}, {ob["during_over_after"]["cz"]:.2f}'
                if ob is not None else '–')
@@ -424,7 +433,7 @@ def periodic_section(results: Dict[str, Dict[str, object]]) -> list:
             lines.append('| `simulate`: the model itself, its last period (not onboard) | '
                          + ' | '.join(f'{v:.3f}' for v in row) + ' |')
             continue
-        score_of[path] = row[0] / 0.30 + row[1] / 0.70
+        score_of[path] = goal_score(row[0], row[1])
         lines.append(f'| {path}{" (default)" if path == default else ""} | '
                      + ' | '.join(f'{v:.3f}' for v in row) + ' |')
     if MODEL_ROW in results:
@@ -491,7 +500,7 @@ def window_section(scores: Dict[int, Dict[str, object]]) -> list:
         per, man = res['periodic'], list(res['maneuvers'].values())
         g = [_mean_eps(per, per['grid'], k) for k in ('ct', 'cz')]
         o = [_mean_eps(per, per['offgrid'], k) for k in ('ct', 'cz')]
-        rule[w] = g[0] / 0.30 + g[1] / 0.70
+        rule[w] = goal_score(*g)
         mark = ' (shipped)' if w == shipped else ''
         lines.append(f'| {w}{mark} | {g[0]:.3f} / {g[1]:.3f} | {rule[w]:.3f} | '
                      f'{o[0]:.3f} / {o[1]:.3f} | '
