@@ -29,7 +29,7 @@ from dataclasses import replace
 import json
 import math
 from pathlib import Path
-from typing import Dict, Optional, Sequence, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 from tqdm import tqdm
@@ -37,6 +37,8 @@ from tqdm import tqdm
 from npam_ros.analysis.comparison import (change_window, compare_in_time, during_over_after,
                                           on_reference_times, SETTLE_PERIODS, StrokeError,
                                           stroke_errors)
+from npam_ros.analysis.held_settings import held_setting, HeldSetting, maneuver_ramp, \
+    on_line, settings_section
 from npam_ros.analysis.plotting import plt
 from npam_ros.analysis.statistics import ErrorStats
 from npam_ros.core.conventions import moment_coefficient, thrust_coefficient, \
@@ -52,7 +54,8 @@ __all__ = ['change_window', 'on_reference_times', 'StrokeError', 'stroke_errors'
            'ErrorStats', 'state_samples', 'onboard_history', 'score_maneuver',
            'plot_stroke_errors', 'plot_in_time', 'thrust_vertical', 'MODELS',
            'compare_onboard', 'write_report', 'SAMPLE_RATE', 'offline_vortex_history',
-           'offline_section', 'window_scores', 'window_section', 'during_over_ends']
+           'offline_section', 'window_scores', 'window_section', 'during_over_ends',
+           'MARCHED', 'held_runs']
 """Public names; the comparison's are re-exported from :mod:`npam_ros.analysis.comparison`."""
 
 SAMPLE_RATE = 1000.0
@@ -314,13 +317,18 @@ def thrust_vertical(fx, fz) -> Tuple[np.ndarray, np.ndarray]:
     return thrust_coefficient(np.asarray(fx)), vertical_coefficient(np.asarray(fz))
 
 
+MARCHED: Tuple[str, Dict[str, object]] = ('vortex, time-marched',
+                                          {'model': 'vortex', 'vortex_path': 'march'})
+"""The marched vortex path: the best onboard model on every maneuver, and the one the
+held settings are flown with (:func:`held_runs`)."""
+
 MODELS: Sequence[Tuple[str, Dict[str, object]]] = (
     ('NPAM (table)', {'model': 'npam', 'coefficient_source': 'table'}),
     ('extended, harmonic accelerations', {'model': 'extended'}),
     ('extended, causal accelerations', {'model': 'extended', 'accelerations': 'causal'}),
     ('vortex, periodic table', {'model': 'vortex', 'vortex_path': 'table',
                                 'update_worker': 'inline'}),
-    ('vortex, time-marched', {'model': 'vortex', 'vortex_path': 'march'}),
+    MARCHED,
 )
 """The onboard variants a maneuver report compares (estimator parameters)."""
 
@@ -333,6 +341,28 @@ def compare_onboard(reference: ForceHistory, base: Optional[EstimatorConfig] = N
     for label, values in models:
         model = onboard_history(reference, base.with_values(dict(values)))
         out[label] = score_maneuver(model, reference)
+    return out
+
+
+def held_runs(maneuver_dir, directories: Sequence, progress: bool = True
+              ) -> List[HeldSetting]:
+    """The periodic runs of ``directories`` at settings a maneuver's change passes through.
+
+    Every ``*.csv`` there whose harmonic motion lies on the line of one of
+    the ramps of ``maneuver_dir``'s maneuvers (:func:`held_settings.on_line`),
+    flown by the marched path (:data:`MARCHED`) as a maneuver is and reduced
+    to its held error (:func:`held_settings.held_setting`).  Runs off every
+    line are not flown.
+    """
+    ramps = [r for r in (maneuver_ramp(read_force_history(p))
+                         for p in sorted(Path(maneuver_dir).glob('*.csv'))) if r is not None]
+    todo = [(p.stem, ref) for d in directories for p in sorted(Path(d).glob('*.csv'))
+            for ref in [read_force_history(p)] if on_line(ref.kinematics, ramps)]
+    out = []
+    for name, ref in tqdm(todo, desc='held settings, marched path', unit='run',
+                          disable=not progress):
+        strokes = compare_onboard(ref, models=(MARCHED,))[MARCHED[0]]['strokes']
+        out.append(held_setting(name, ref.kinematics, strokes))
     return out
 
 
@@ -456,7 +486,7 @@ def periodic_section(results: Dict[str, Dict[str, object]]) -> list:
     return lines
 
 
-MARCH_ONLY = (('march', {'model': 'vortex', 'vortex_path': 'march'}),)
+MARCH_ONLY = (('march', MARCHED[1]),)
 """The marched vortex path alone (:func:`window_scores`)."""
 
 
@@ -520,8 +550,8 @@ def window_section(scores: Dict[int, Dict[str, object]]) -> list:
 def write_report(reference_dir, out, img_dir, models=MODELS,
                  periodic: Optional[Dict[str, Dict[str, object]]] = None,
                  with_offline: bool = True,
-                 windows: Optional[Dict[int, Dict[str, object]]] = None
-                 ) -> Dict[str, Dict[str, object]]:
+                 windows: Optional[Dict[int, Dict[str, object]]] = None,
+                 held: Sequence[HeldSetting] = ()) -> Dict[str, Dict[str, object]]:
     """``npam study maneuvers``: every maneuver's onboard variants, a table and figures.
 
     For each ``<reference_dir>/*.csv`` maneuver: ε_avg / ε_max / σ of Ct and Cz
@@ -532,7 +562,9 @@ def write_report(reference_dir, out, img_dir, models=MODELS,
     (:func:`offline_section`); with ``periodic``
     (:func:`periodic_paths`) the section that says which vortex path is the
     default and why; with ``windows`` (:func:`window_scores`) the marched
-    path against its window (:func:`window_section`).
+    path against its window (:func:`window_section`); with ``held``
+    (:func:`held_runs`) the marched path's strokes against the settings they
+    are flown at (:func:`npam_ros.analysis.held_settings.settings_section`).
     """
     out, img_dir = Path(out), Path(img_dir)
     img_dir.mkdir(parents=True, exist_ok=True)
@@ -547,11 +579,12 @@ def write_report(reference_dir, out, img_dir, models=MODELS,
              'pitching moment about the pivot (C_m = 2 M̂, nose up > 0) where the onboard '
              'model publishes one, n/a where it publishes none.  Goals: ε_avg ≤ 0.30 '
              '(Ct), ≤ 0.70 (Cz), during / after ≤ 1.3.', '']
-    results, offline = {}, {}
+    results, offline, ramps = {}, {}, {}
     for path in sorted(Path(reference_dir).glob('*.csv')):
         ref = read_force_history(path)
         res = compare_onboard(ref, models=models)
         results[path.stem] = res
+        ramps[path.stem] = maneuver_ramp(ref)
         if with_offline:
             offline[path.stem] = score_maneuver(offline_vortex_history(ref), ref)
         lines += [f'## {path.stem}: {ref.metadata.get("maneuver", "")}', '',
@@ -585,5 +618,9 @@ def write_report(reference_dir, out, img_dir, models=MODELS,
         lines += [''] + periodic_section(periodic)
     if windows:
         lines += [''] + window_section(windows)
+    if held and any(label == MARCHED[0] for label, _ in models):
+        lines += [''] + settings_section(
+            held, {n: (ramps[n], results[n][MARCHED[0]]['strokes'])
+                   for n in results if ramps[n] is not None}, img_dir, out.parent)
     out.write_text('\n'.join(lines) + '\n', encoding='utf-8')
     return results

@@ -40,7 +40,7 @@ from npam_ros.cfd.case import CASES, MANEUVERS
 from npam_ros.cfd import report as cr
 from npam_ros.cli import sweep as sweep_cmd
 from npam_ros.cli.common import CliError
-from npam_ros.core.resources import CALIBRATION_DIR, OFFGRID_DIR, REFERENCE_DIR
+from npam_ros.core.resources import CALIBRATION_DIR, OFFGRID_DIR, REFERENCE_DIR, SETTINGS_DIR
 from npam_ros.core.section import SECTION_THICKNESS
 from npam_ros.io.force_history import viscous_file
 from npam_ros.models.constants import load_vortex
@@ -156,8 +156,10 @@ def _maneuvers(a) -> int:
     if a.march_windows:
         windows = man.window_scores(_windows(a.march_windows), a.reference_dir,
                                     progress=not a.no_progress)
+    held = () if a.no_held else man.held_runs(a.reference_dir, [REFERENCE_DIR, SETTINGS_DIR],
+                                              progress=not a.no_progress)
     results = man.write_report(a.reference_dir, a.out, a.img, periodic=periodic,
-                               windows=windows)
+                               windows=windows, held=held)
     for name, res in results.items():
         for label, r in res.items():
             print(f'{name:12s} {label:36s} Ct {r["ct"].eps_avg:.3f}  Cz {r["cz"].eps_avg:.3f}  '
@@ -321,6 +323,9 @@ def add_parser(sub) -> None:
     p.add_argument('--no-periodic', action='store_true',
                    help='skip the section on the periodic runs (the vortex paths onboard on '
                         'the 18 + off-grid cases, which says the default)')
+    p.add_argument('--no-held', action='store_true',
+                   help='skip the section on the periodic runs at the settings a change '
+                        'passes through (the database and reference/settings)')
     p.add_argument('--march-windows', default='', metavar='W,...',
                    help='also score the marched vortex path with each march_window (steps; '
                         'periodic runs and maneuvers) in a section of its own')

@@ -22,6 +22,8 @@ REFERENCE_DIR = DATA_DIR / 'reference'
 """Our OpenFOAM reference force histories (``<case>.csv`` + provenance ``.json``)."""
 OFFGRID_DIR = REFERENCE_DIR / 'offgrid'
 """Validation runs off the thesis's grid."""
+SETTINGS_DIR = REFERENCE_DIR / 'settings'
+"""Periodic runs at settings a maneuver's change passes through (sweeps/maneuver_settings.yaml)."""
 CALIBRATION_DIR = REFERENCE_DIR / 'calibration'
 """Runs of the airfoil at rest that the vortex model's viscous constants come from."""
 SOURCE_TREE = PACKAGE_DIR.parent
