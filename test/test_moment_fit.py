@@ -265,4 +265,15 @@ def test_the_mesh_comparison_of_power_scales_with_the_fine_meshs_forces(tmp_path
     rows = mf.mesh_power_lines({'1003': (lo, hi)}, {'1003': model}, 'M')
     assert rows[-1] == (f'| 1003 | {lo.cp:.3f} | {hi.cp:.3f} | +10.0 % | {lo.eta:.3f} | '
                         f'{hi.eta:.3f} | +5.0 % | -4.5 % |')
+    # over two cases, one with an L1 run: |+5 %| and |−10 %| against L0; the finest meshes
+    # give |−4.5 %| for 1003 and the same |−10 %| for the other
+    other = mf.PowerMeans(ct=0.5, cp=2.0, eta=0.25)
+    dns = {'1003': lo, 'x': other}
+    models = {'1003': model, 'x': mf.PowerMeans(ct=0.5, cp=1.8, eta=0.28)}
+    coarse, finest = mf.finest_power_error({'1003': (lo, hi)}, dns, models)
+    assert coarse == pytest.approx(0.075, rel=1e-9)
+    assert finest == pytest.approx(0.5 * (abs(1.05 / 1.1 - 1) + 0.1), rel=1e-9)
+    rows = mf.mesh_power_lines({'1003': (lo, hi)}, models, 'M', dns)
+    assert rows[-1] == ('Mean relative error of C̄_P of M over the 2 cases: 7.5 % against L0, '
+                        '7.3 % against the finest mesh run (L1 for 1003, L0 elsewhere).')
     assert mf.mesh_power(REFERENCE_DIR, cases) and not mf.mesh_power(tmp_path / 'none', cases)

@@ -734,9 +734,33 @@ def mesh_power(reference_dir, cases: Sequence[xf.ReferenceCase]
             for c, fine in _fine_cases(reference_dir, cases) if fine.m is not None}
 
 
+def finest_power_error(mesh: Dict[str, Tuple[PowerMeans, PowerMeans]],
+                       dns: Dict[str, PowerMeans], model: Dict[str, PowerMeans]
+                       ) -> Tuple[float, float]:
+    """Mean relative |C̄_P error| of ``model`` over ``dns``'s cases: ``(against L0, finest)``.
+
+    "Finest": each case's L1 run where ``mesh`` has one, its L0 run elsewhere
+    (``dns``).  Cases without a model value are left out; NaN without any.
+    """
+    names = [n for n in dns if n in model]
+    if not names:
+        return math.nan, math.nan
+
+    def err(ref: PowerMeans, n: str) -> float:
+        return abs(model[n].cp - ref.cp) / abs(ref.cp)
+    return (float(np.mean([err(dns[n], n) for n in names])),
+            float(np.mean([err(mesh[n][1] if n in mesh else dns[n], n) for n in names])))
+
+
 def mesh_power_lines(mesh: Dict[str, Tuple[PowerMeans, PowerMeans]],
-                     model: Dict[str, PowerMeans], label: str) -> List[str]:
-    """Markdown table: C̄_P and η on L0 and L1, and ``model``'s C̄_P error against each."""
+                     model: Dict[str, PowerMeans], label: str,
+                     dns: Optional[Dict[str, PowerMeans]] = None) -> List[str]:
+    """Markdown table: C̄_P and η on L0 and L1, and ``model``'s C̄_P error against each.
+
+    With ``dns`` (every case's L0 power) a closing line: ``model``'s mean
+    relative error against L0 and against the finest mesh run
+    (:func:`finest_power_error`).
+    """
     lines = [f'The DNS on the finer mesh L1 where it was run (`studies/L1`), and the relative '
              f'error of C̄_P of {label} against each mesh:', '',
              '| case | C̄_P L0 | C̄_P L1 | L1 / L0 − 1 | η L0 | η L1 | model against L0 | '
@@ -747,6 +771,13 @@ def mesh_power_lines(mesh: Dict[str, Tuple[PowerMeans, PowerMeans]],
             f'{100 * (m.cp - d.cp) / abs(d.cp):+.1f} %' for d in (lo, hi))
         lines.append(f'| {name} | {lo.cp:.3f} | {hi.cp:.3f} | {100 * (hi.cp / lo.cp - 1):+.1f} % '
                      f'| {_fmt(lo.eta)} | {_fmt(hi.eta)} | {err[0]} | {err[1]} |')
+    if dns:
+        coarse, finest = finest_power_error(mesh, dns, model)
+        n = len([k for k in dns if k in model])
+        fine = ', '.join(k for k in mesh if k in dns and k in model)
+        lines += ['', f'Mean relative error of C̄_P of {label} over the {n} cases: '
+                  f'{100 * coarse:.1f} % against L0, {100 * finest:.1f} % against the finest '
+                  f'mesh run (L1 for {fine}, L0 elsewhere).']
     return lines
 
 
@@ -1019,7 +1050,7 @@ def write_report(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.Referen
     if mp:
         lines += [''] + mesh_power_lines(
             mp, {k: s.power for k, s in p_best.scores.items()}, f'the model best in power '
-            f'({p_best.label})')
+            f'({p_best.label})', {c.name: dns_power(c) for c in cases})
     # figures
     figs = []
     show = [r for r in rows if r.label in (theo.label, npam_row.label, e_best.label,
