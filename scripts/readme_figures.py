@@ -77,6 +77,16 @@ REPLAYS = {
 }
 """The ``npam`` runs of the replay figures (as the README quotes them)."""
 
+REALISATIONS = frozenset({'demo_vortex', 'k08_vortex', 'k08_table'})
+"""Figures of the vortex model.  Its point-vortex wake amplifies round-off, and
+its compiled loops use the host CPU's vector instructions, so another CPU
+computes another realisation of them (docs/vortex_model.md, "One realisation
+of a chaotic wake"); the same machine computes the same figure to the digit."""
+
+REALISATION_TOLERANCE = 0.02
+"""Largest difference in each ε_avg of a :data:`REALISATIONS` figure that is
+still the same figure (three CPUs' code gave figures within 0.007)."""
+
 
 def _cells(line: str) -> List[str]:
     return [c.strip().strip('*').strip() for c in line.strip().strip('|').split('|')]
@@ -177,6 +187,30 @@ def replay_figures(work: Path, domain: int, figure: Optional[Path] = None,
     return out
 
 
+def _values(figure: str) -> List[float]:
+    return [float(v) for v in figure.split('/')]
+
+
+def differing(got: Dict[str, str], kept: Dict[str, str]) -> List[str]:
+    """Names whose figure in ``got`` is not the one ``kept``.
+
+    To the digit, except the :data:`REALISATIONS`, which are the same figure
+    when each of their numbers is within :data:`REALISATION_TOLERANCE`.
+    """
+    out = []
+    for name, value in got.items():
+        old = kept.get(name)
+        if value == old:
+            continue
+        if name in REALISATIONS and old is not None:
+            new_v, old_v = _values(value), _values(old)
+            if len(new_v) == len(old_v) and all(
+                    abs(n - o) <= REALISATION_TOLERANCE for n, o in zip(new_v, old_v)):
+                continue
+        out.append(name)
+    return sorted(out)
+
+
 def render(text: str, figures: Dict[str, str]) -> Tuple[str, List[str]]:
     """``text`` with every marker's figure filled in, and the marker names with no figure."""
     unknown: List[str] = []
@@ -209,7 +243,12 @@ def main(argv: Optional[List[str]] = None) -> int:
     figures.update(study_figures())
     if args.replays:
         with tempfile.TemporaryDirectory() as work:
-            figures.update(replay_figures(Path(work), args.domain_id, DEMO_FIGURE))
+            replayed = replay_figures(Path(work), args.domain_id,
+                                      None if args.check else DEMO_FIGURE)
+        if args.check:
+            # another CPU's realisation of a vortex figure is not a stale one
+            replayed = {k: v for k, v in replayed.items() if k in differing(replayed, kept)}
+        figures.update(replayed)
     stale = []
     for rel in FILES:
         path = REPO / rel

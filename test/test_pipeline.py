@@ -87,13 +87,14 @@ def test_demo_pipeline_equals_offline_library_and_compares_with_dns(tmp_path):
     assert eps['vortex'] < eps['extended'] < cmp['ct']['eps_avg']
     assert (tmp_path / 'models.png').read_bytes()[:4] == b'\x89PNG'
     assert d['models_plot'] == str(tmp_path / 'models.png')
-    # the README quotes this run's figures (scripts/readme_figures.py): the same to the digit
+    # the README quotes this run's figures (scripts/readme_figures.py): the same figures
+    # (the vortex model's within the tolerance of another CPU's realisation)
     kept = json.loads(FIGURES.FIGURES.read_text())
     try:
         got = FIGURES.demo_figures(d)
     except FIGURES.ComputedLate as exc:
         pytest.skip(f'the README figures depend on timing on a machine this busy: {exc}')
-    assert got == {k: kept[k] for k in got} and len(got) == 4
+    assert FIGURES.differing(got, kept) == [] and len(got) == 4, (got, kept)
 
 
 def test_replay_test_fails_past_threshold_against_a_wrong_reference(tmp_path):

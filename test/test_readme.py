@@ -64,6 +64,21 @@ def test_every_quoted_figure_equals_its_source(capsys):
             'k08_table', 'npam_dns', 'vortex_loco'} <= set(quoted)
 
 
+def test_only_the_vortex_figures_are_realisations():
+    """Another CPU's vortex figure within the tolerance is the same figure; no other one is."""
+    kept = {'demo_npam': '0.551 / 0.911', 'demo_vortex': '0.134 / 0.325', 'demo_messages': '1603'}
+    tol = figures.REALISATION_TOLERANCE
+    assert figures.differing(dict(kept), kept) == []
+    assert figures.differing({'demo_vortex': f'{0.134 + tol - 1e-3:.3f} / 0.325'}, kept) == []
+    assert figures.differing({'demo_vortex': f'0.134 / {0.325 + tol + 1e-3:.3f}'},
+                             kept) == ['demo_vortex']
+    assert figures.differing({'demo_npam': '0.552 / 0.911', 'demo_messages': '1602'},
+                             kept) == ['demo_messages', 'demo_npam']
+    assert figures.differing({'k08_vortex': '0.246 / 0.588'}, kept) == ['k08_vortex']  # no record
+    assert {'demo_vortex', 'k08_vortex'} <= figures.REALISATIONS
+    assert not figures.REALISATIONS & {'demo_npam', 'demo_extended', 'k08_extended', 'npam_dns'}
+
+
 def test_the_figure_markers_render():
     text = 'a <!-- fig:x -->old<!-- /fig --> b <!-- fig:y -->1<!-- /fig -->'
     assert figures.render(text, {'x': 'new', 'y': '1'}) == (
@@ -139,7 +154,10 @@ def test_the_by_hand_recipe_records_every_message(tmp_path):
 @pytest.mark.dds
 @pytest.mark.slow
 def test_the_replay_figures_reproduce(tmp_path):
-    """The replays behind the quoted figures, run again: the same figures to the digit.
+    """The replays behind the quoted figures, run again: the same figures.
+
+    To the digit, but for the vortex model's (another CPU computes another
+    realisation of its chaotic wake: within ``REALISATION_TOLERANCE``).
 
     The demo's figures are checked on the demo run of
     ``test_pipeline.py::test_demo_pipeline_equals_offline_library_and_compares_with_dns``.
@@ -149,4 +167,4 @@ def test_the_replay_figures_reproduce(tmp_path):
         got = figures.replay_figures(tmp_path, 85, demo=False)
     except figures.ComputedLate as exc:
         pytest.skip(f'figures depend on timing on a machine this busy: {exc}')
-    assert got == {k: kept[k] for k in got}
+    assert figures.differing(got, kept) == [], (got, kept)
