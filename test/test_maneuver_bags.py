@@ -51,12 +51,37 @@ def test_every_maneuver_reference_has_its_bag_with_the_motion_of_its_metadata():
         assert topics['/dns/wrench'].message_count == int(covered.sum())
 
 
+def _decoded(path):
+    """Every message of a bag decoded, per topic: stamps and names exact, values as arrays."""
+    out = {}
+    for topic in ('/plunge_state', '/pitch_state', '/dns/wrench'):
+        parse = parse_wrench_stamped if topic == '/dns/wrench' else parse_joint_state
+        msgs = _messages(path, topic, parse)
+        out[topic] = ([(m[0], m[1]) for m in msgs],
+                      np.array([np.concatenate([m[2], m[3]]) for m in msgs]))
+    return out
+
+
 @pytest.mark.slow
 def test_the_shipped_maneuver_bags_are_what_the_script_makes_now(tmp_path):
-    """Deterministic and current: each regenerated bag is byte for byte the shipped one."""
-    for ref_path in MANEUVERS:
+    """Current: each regenerated bag decodes to the shipped one's messages and provenance.
+
+    Stamps, names, frames and provenance are equal; the values to float round-off (the
+    motion's sines differ in the last bit between CPUs' vectorised numpy).  Deterministic:
+    made twice on one machine, a bag is the same byte for byte.
+    """
+    for i, ref_path in enumerate(MANEUVERS):
         row = make_bags.make_maneuver_bag(ref_path, tmp_path)
-        assert (tmp_path / row['file']).read_bytes() == (REPO / 'bags' / row['file']).read_bytes()
+        made, shipped = tmp_path / row['file'], REPO / 'bags' / row['file']
+        assert bag_provenance(made) == bag_provenance(shipped)
+        new, old = _decoded(made), _decoded(shipped)
+        for topic in new:
+            assert new[topic][0] == old[topic][0], topic
+            np.testing.assert_allclose(new[topic][1], old[topic][1], rtol=1e-12, atol=1e-12,
+                                       err_msg=topic)
+        if i == 0:
+            again = make_bags.make_maneuver_bag(ref_path, tmp_path / 'again')
+            assert (tmp_path / 'again' / again['file']).read_bytes() == made.read_bytes()
 
 
 def _from_rest_reference(tmp_path) -> Path:

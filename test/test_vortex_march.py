@@ -107,8 +107,11 @@ def test_merging_keeps_circulation_and_impulse_and_follows_the_rule():
 def test_a_merged_wake_counts_every_shed_vortex_and_changes_the_force_little():
     """Six periods, no freezing (far_wake 1000 c): the merged wake's counts add up to every
     vortex shed (one TEV a step, one LEV a step past the critical LESP), it holds under a
-    third as many vortices, and its force and moment over the last period differ from the
-    unmerged model's by a small fraction of their amplitude (no jumps: the impulse is kept)."""
+    third as many vortices, and over periods 2-6 its force differs from the unmerged model's
+    by under 5 % of its amplitude and its moment (whose angular impulse weighs each vortex by
+    its distance) by under 10 % (no jumps: the impulse is kept).  Five periods, not one: the
+    wake is chaotic, and a single period of two different wakes differs by chance too (the
+    same wake with the plunge scaled by 1 + 1e-9 differs by 1-4 % of the amplitude there)."""
     prm = replace(PRM, far_wake=1000.0)
     n = prm.steps_per_period
     dt = KIN.period / n
@@ -127,10 +130,10 @@ def test_a_merged_wake_counts_every_shed_vortex_and_changes_the_force_little():
     assert plain.nv == shed[plain] and merged.count[:merged.nv].sum() == shed[merged]
     assert abs(shed[merged] - shed[plain]) <= 0.01 * shed[plain]
     assert merged.nv < plain.nv / 3
-    last = slice(5 * n, 6 * n)
-    for col in range(3):
-        d = np.abs(out[merged][last, col] - out[plain][last, col]).mean()
-        assert d < 0.05 * np.ptp(out[plain][last, col])
+    late = slice(n, 6 * n)
+    for col, bound in ((0, 0.05), (1, 0.05), (2, 0.10)):
+        d = np.abs(out[merged][late, col] - out[plain][late, col]).mean()
+        assert d < bound * np.ptp(out[plain][late, col]), col
 
 
 @pytest.mark.slow
