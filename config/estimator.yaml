@@ -113,6 +113,11 @@
     # largest stamp distance of a pitch sample used to interpolate the pitch at a plunge stamp
     #   [s]
     pairing_tolerance: 0.002
+    # longest stretch of plunge stamps a plunge sample waits for its pitch before it is dropped
+    #   as unpaired (bounds the memory when the pitch stream stops); a replay sets it longer
+    #   than its bag, so that an estimator starved of CPU pairs every sample it is delivered
+    #   [s]
+    pairing_max_wait: 0.5
     # plunge-velocity band a reversal must cross (noise rejection) [m/s]
     reversal_hysteresis: 0.01
     # when a stroke-end update takes effect: next_stroke (at the following stroke end: the

@@ -190,14 +190,16 @@ def test_stream_gives_library_forces_strokes_and_diagnostics(driver, estimator):
 def test_burst_of_1000_samples_loses_nothing(driver, tmp_path):
     # A reliable reader: with best effort (the default, for sensor drivers) DDS gives
     # no delivery guarantee, and a burst can overflow the transport's buffers while
-    # the node is descheduled on a loaded machine; reliable retransmits.
+    # the node is descheduled on a loaded machine; reliable retransmits.  The burst spans
+    # 1 s of stamps, and one stream's callbacks may run far ahead of the other's on a
+    # starved core: a plunge sample waits for its pitch up to pairing_max_wait of stamps.
     ns_ = 'burst'
     wrenches = driver.collect(WrenchStamped, f'{ns_}/wrench')
     pub_h = driver.publisher(JointState, f'{ns_}/plunge_state')
     pub_t = driver.publisher(JointState, f'{ns_}/pitch_state')
     proc = start_estimator(DOMAIN, str(tmp_path / 'burst.log'), [
         '-r', '__node:=burst_estimator', '-r', f'__ns:=/{ns_}',
-        '-p', 'qos_reliability:=reliable'])
+        '-p', 'qos_reliability:=reliable', '-p', 'pairing_max_wait:=10.0'])
     try:
         assert wait_until(lambda: pub_h.get_subscription_count() >= 1
                           and pub_t.get_subscription_count() >= 1, 20)

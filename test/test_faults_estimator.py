@@ -510,6 +510,36 @@ def test_core_a_burst_with_one_stream_far_ahead_drops_the_oldest_and_says_so():
     assert [e.stamp_ns for e in burst] == [e.stamp_ns for e in ref][499:]
 
 
+def test_core_a_longer_pairing_wait_pairs_a_whole_burst_delivered_stream_by_stream():
+    # the same burst with pairing_max_wait = 1.5 s (as a replay sets it): every plunge sample
+    # waits for its pitch, and the estimates are those of the interleaved stream, in order
+    core = EstimatorCore(EstimatorConfig(pairing_max_wait=1.5))
+    events = []
+    for i in range(1000):
+        ns, h, hd, _, _ = motion(i)
+        events += core.add_plunge(ns, h, hd)
+    assert core.pairer.pending == 1000 and core.pairer.unpaired == 0
+    for i in range(1000):
+        ns, _, _, th, thd = motion(i)
+        events += core.add_pitch(ns, th, thd)
+    burst = [e for e in events if isinstance(e, SampleForce)]
+    ref = [e for e in feed(EstimatorCore(EstimatorConfig()), range(1000))
+           if isinstance(e, SampleForce)]
+    assert core.pairer.unpaired == 0 and core.pairer.pending == 0
+    assert not [f for f in events if isinstance(f, Fault) and f.key == 'pairing']
+    assert [(e.stamp_ns, e.force, e.torque) for e in burst] == [
+        (e.stamp_ns, e.force, e.torque) for e in ref]
+    # reconfigured back to the default, the next such burst drops as before
+    core.adopt_config(*core.prepare_config(EstimatorConfig()))
+    assert core.pairer.max_wait_ns == 500_000_000
+
+
+def test_pairing_max_wait_names_its_range():
+    assert check_parameter('pairing_max_wait', 0.0) == (
+        'pairing_max_wait = 0 s is invalid: allowed [0.001, 60] s')
+    assert check_parameter('pairing_max_wait', 10.0) is None
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize('update_at', ['next_stroke', 'delay'])
 def test_core_stroke_that_never_reverses_then_motion_returns(update_at):

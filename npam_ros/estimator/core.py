@@ -126,7 +126,8 @@ class EstimatorCore:
         self._table_pending: Optional[Tuple[tuple, Future]] = None
         self._clock = clock
         self._started = clock()
-        self.pairer = Pairer(int(round(config.pairing_tolerance * 1e9)))
+        self.pairer = Pairer(int(round(config.pairing_tolerance * 1e9)),
+                             int(round(config.pairing_max_wait * 1e9)))
         self.detector = StrokeDetector(config.reversal_hysteresis)
         self._strokes: Deque[List[Tuple[int, float, float, float, float]]] = deque(maxlen=2)
         self._current: List[Tuple[int, float, float, float, float]] = []
@@ -207,6 +208,7 @@ class EstimatorCore:
         self._ep = (math.sin(config.beta), math.cos(config.beta))
         if config.pairing_tolerance != old.pairing_tolerance:
             self.pairer.tolerance_ns = int(round(config.pairing_tolerance * 1e9))
+        self.pairer.max_wait_ns = int(round(config.pairing_max_wait * 1e9))
         self.detector.hysteresis = config.reversal_hysteresis
         return self._install(upd, self.history[-1][0] if self.history else 0)
 

@@ -164,6 +164,10 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
               -1.5707, 1.5707, unit='rad'),
     ParamSpec('pairing_tolerance', 0.002, 'largest stamp distance of a pitch sample used to '
               'interpolate the pitch at a plunge stamp', 1e-9, 10.0, unit='s'),
+    ParamSpec('pairing_max_wait', 0.5, 'longest stretch of plunge stamps a plunge sample waits '
+              'for its pitch before it is dropped as unpaired (bounds the memory when the pitch '
+              'stream stops); a replay sets it longer than its bag, so that an estimator '
+              'starved of CPU pairs every sample it is delivered', 0.001, 60.0, unit='s'),
     ParamSpec('reversal_hysteresis', 0.01, 'plunge-velocity band a reversal must cross '
               '(noise rejection)', 0.0, 100.0, unit='m/s'),
     ParamSpec('update_at', 'next_stroke', 'when a stroke-end update takes effect: '

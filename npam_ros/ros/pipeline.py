@@ -57,6 +57,9 @@ The most samples a Fast DDS reader queue holds here; 5 s at 1 kHz.
 """
 REPLAY_UPDATE_TIMEOUT = SPECS['update_timeout'].high
 """``update_timeout`` [s] of a replay's estimators: the parameter's maximum (see run_pipeline)."""
+REPLAY_PAIRING_WAIT = 10.0
+"""``pairing_max_wait`` [s] of a replay's estimators: longer than a bundled bag, so that a
+plunge sample delivered before its pitch (an estimator starved of CPU) waits for it."""
 OUTPUT_TOPICS = ('/wrench', '/stroke_wrench', '/stroke_power', '/diagnostics')
 STATE_TOPICS = ('/plunge_state', '/pitch_state')
 
@@ -377,11 +380,14 @@ def run_pipeline(bag, out_dir, params_file: Optional[str] = None, rate: float = 
     # behind on a loaded machine still gets every sample (a bundled bag has at most 2828)
     # and the offline twin applies every stroke update at its stamp: on a loaded machine a
     # stroke update can take longer than a stroke and would be applied late (a fault, other
-    # estimates), so a replay waits for it up to update_timeout's maximum — unless
-    # the caller sets update_timeout itself (a later -p wins)
+    # estimates), so a replay waits for it up to update_timeout's maximum; and a plunge
+    # sample delivered seconds before its pitch (one stream's callbacks starved) waits for
+    # it, pairing_max_wait being counted in stamps — unless the caller sets them itself
+    # (a later -p wins)
     ros_args = (['--params-file', str(params_file)] if params_file else []) + \
         ['-p', 'qos_reliability:=reliable', '-p', f'qos_depth:={QUEUE_DEPTH}',
-         '-p', f'update_timeout:={REPLAY_UPDATE_TIMEOUT}'] + list(estimator_args or [])
+         '-p', f'update_timeout:={REPLAY_UPDATE_TIMEOUT}',
+         '-p', f'pairing_max_wait:={REPLAY_PAIRING_WAIT}'] + list(estimator_args or [])
     config = check_estimator_configuration(ros_args, env)
     others = [m for m in dict.fromkeys(other_models) if m != config.model]
     for m in others:
