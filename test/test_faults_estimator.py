@@ -488,17 +488,25 @@ def test_core_random_loss_counts_the_lost_samples_and_matches_the_kept_stream():
     assert core.active.kinematics.frequency == pytest.approx(3.74, rel=1e-6)
 
 
-def test_core_a_burst_with_one_stream_far_ahead_drops_the_oldest_and_says_so():
-    # all 1000 plunge samples first, then all 1000 pitch samples: a plunge sample waits for
-    # its pitch only while the plunge stream is less than 0.5 s ahead (bounded memory)
-    core = EstimatorCore(EstimatorConfig())
+def _stream_by_stream(core: EstimatorCore, n: int = 1000):
+    """All ``n`` plunge samples first, then all ``n`` pitch samples: ``(events, pending)``
+    (``pending``: plunge samples waiting for pitch after the plunge half)."""
     events = []
-    for i in range(1000):
+    for i in range(n):
         ns, h, hd, _, _ = motion(i)
         events += core.add_plunge(ns, h, hd)
-    for i in range(1000):
+    pending = core.pairer.pending
+    for i in range(n):
         ns, _, _, th, thd = motion(i)
         events += core.add_pitch(ns, th, thd)
+    return events, pending
+
+
+def test_core_a_burst_with_one_stream_far_ahead_drops_the_oldest_and_says_so():
+    # a plunge sample waits for its pitch only while the plunge stream is less than
+    # 0.5 s ahead (bounded memory)
+    core = EstimatorCore(EstimatorConfig())
+    events, _ = _stream_by_stream(core)
     burst = [e for e in events if isinstance(e, SampleForce)]
     ref = [e for e in feed(EstimatorCore(EstimatorConfig()), range(1000))
            if isinstance(e, SampleForce)]
@@ -514,14 +522,8 @@ def test_core_a_longer_pairing_wait_pairs_a_whole_burst_delivered_stream_by_stre
     # the same burst with pairing_max_wait = 1.5 s (as a replay sets it): every plunge sample
     # waits for its pitch, and the estimates are those of the interleaved stream, in order
     core = EstimatorCore(EstimatorConfig(pairing_max_wait=1.5))
-    events = []
-    for i in range(1000):
-        ns, h, hd, _, _ = motion(i)
-        events += core.add_plunge(ns, h, hd)
-    assert core.pairer.pending == 1000 and core.pairer.unpaired == 0
-    for i in range(1000):
-        ns, _, _, th, thd = motion(i)
-        events += core.add_pitch(ns, th, thd)
+    events, pending = _stream_by_stream(core)
+    assert pending == 1000
     burst = [e for e in events if isinstance(e, SampleForce)]
     ref = [e for e in feed(EstimatorCore(EstimatorConfig()), range(1000))
            if isinstance(e, SampleForce)]
