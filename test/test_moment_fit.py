@@ -151,6 +151,21 @@ def test_power_means_of_a_case_by_hand():
     assert p.eta == pytest.approx(0.4 / p.cp)
 
 
+@pytest.mark.parametrize('phi_deg,pivot', [(30.0, 0.25), (90.0, 0.25), (130.0, 0.0)])
+def test_added_mass_power_is_the_small_angle_closed_form(phi_deg, pivot):
+    """θ0 = 0.05°: −(π/4) h0 θ0 k² [cos φ − (½ − x_p) k sin φ] (the neglected terms are
+    O(θ0²)); pure plunge does no work."""
+    from npam_ros.core.kinematics import Kinematics
+    kin = Kinematics.from_degrees(1.0, 1.41, 0.0, 0.05, phi_deg)
+    t = np.arange(2000) * kin.period / 2000
+    th0, phi = math.radians(0.05), math.radians(phi_deg)
+    closed = -math.pi / 4 * kin.h0 * th0 * kin.k ** 2 * (
+        math.cos(phi) - (0.5 - pivot) * kin.k * math.sin(phi))
+    assert mf.added_mass_power(kin, t, pivot) == pytest.approx(closed, rel=1e-3)
+    plunge = Kinematics.from_degrees(1.0, 1.41, 0.0, 0.0, phi_deg)
+    assert abs(mf.added_mass_power(plunge, t, pivot)) < 1e-12
+
+
 @pytest.mark.slow
 def test_the_study_writes_its_report_on_a_small_synthetic_reference(tmp_path):
     """Three grid cases and one off-grid run made by the extended model with known moment

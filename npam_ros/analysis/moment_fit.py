@@ -132,6 +132,21 @@ class MomentScore:
     parts: Tuple[float, float] = (math.nan, math.nan)
 
 
+def added_mass_power(kin: Kinematics, t, pivot: float = 0.25) -> float:
+    """Plunge power of the added-mass force alone, ``−2⟨F̂_am·ṙ_p⟩`` over a period.
+
+    ``F̂_am``: :func:`npam_ros.models.unsteady.added_mass_force` (Kirchhoff).
+    In the small-angle limit ``F̂z ≈ (π/4)(−ḧ + θ̇ + (½ − x_p) θ̈)`` gives
+    ``−(π/4) h0 θ0 k² [cos φ − (½ − x_p) k sin φ]``: the ``ḧ`` part does no
+    work over a period, the pitch terms do.  ``t`` [c/U∞] spans whole
+    periods on a uniform grid.
+    """
+    t = np.asarray(t, dtype=float)
+    fx, fz = added_mass_force(Motion.from_kinematics(kin, t), pivot, kin.beta)
+    return float(np.mean(power_coefficient(fx, fz, 0.0 * t, kin.plunge_rate(t), 0.0 * t,
+                                           kin.beta)))
+
+
 def score_wrench(case: xf.ReferenceCase, w: Wrench) -> MomentScore:
     """Score a model's period against a case: C_m (periodic interpolation) and power means."""
     cm = interpolate_onto(w.t, moment_coefficient(w.m), case.t, case.kin.period)
@@ -1039,13 +1054,24 @@ def write_report(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.Referen
         lines += ['', f'Per case, the model best in power ({p_best.label}):', '']
         lines += power_table(cases, p_best)[0]
     lines += ['', f'Where the power is (best model in C_m, {best.label}): the plunge part '
-              '−2⟨F̂·ṙ_p⟩ and the pitch part −2⟨M̂ θ̇⟩ of C̄_P.', '',
-              '| case | plunge DNS | plunge model | pitch DNS | pitch model |',
-              '|---|---|---|---|---|']
+              '−2⟨F̂·ṙ_p⟩ and the pitch part −2⟨M̂ θ̇⟩ of C̄_P, and the plunge part of the '
+              'added-mass (Kirchhoff) force alone, which the vortex and extended models have at '
+              'theory gain.', '',
+              '| case | plunge DNS | plunge model | model − DNS | of the model: added mass '
+              '| pitch DNS | pitch model |', '|---|---|---|---|---|---|---|']
+    excess, am_part = [], []
     for c in cases:
         if c.name in best.scores:
             d, m = power_parts(c, c.t, c.fx, c.fz, c.m), best.scores[c.name].parts
-            lines.append(f'| {c.name} | {d[0]:.3f} | {m[0]:.3f} | {d[1]:.3f} | {m[1]:.3f} |')
+            am = added_mass_power(c.kin, c.t, c.pivot)
+            excess.append(m[0] - d[0])
+            am_part.append(am)
+            lines.append(f'| {c.name} | {d[0]:.3f} | {m[0]:.3f} | {m[0] - d[0]:+.3f} | '
+                         f'{am:+.3f} | {d[1]:.3f} | {m[1]:.3f} |')
+    if len(excess) > 2:
+        lines += ['', 'Correlation over the cases of the plunge part\'s excess (model − DNS) '
+                  'with the added-mass force\'s plunge power: '
+                  f'{float(np.corrcoef(excess, am_part)[0, 1]):.2f}.']
     mp = mesh_power(reference_dir, cases) if reference_dir is not None else {}
     if mp:
         lines += [''] + mesh_power_lines(
