@@ -24,6 +24,8 @@ $NPAM study moment --out docs/moment_results.md --img docs/img/moment --jobs 2 \
 $NPAM study maneuvers --out docs/maneuver_results.md --img docs/img/maneuvers \
     --march-windows 1,2,3,4,5,7,9,12,16        # ~12 min
 $NPAM params-file --out config/estimator.yaml
+# prints the L1-against-L0 table that docs/cfd.md ("Choice of the base level") quotes
+.venv/bin/python scripts/mesh_check.py
 .venv/bin/python scripts/make_bags.py                      # bags/case_{0002,1003,2000}.mcap
 # the figures the README, bags/README.md and docs/extended_model.md quote (markers), from the
 # reports above and from replays of the bags over loopback DDS (a few minutes)
