@@ -247,7 +247,8 @@ def main(argv: Optional[List[str]] = None) -> int:
                                       None if args.check else DEMO_FIGURE)
         if args.check:
             # another CPU's realisation of a vortex figure is not a stale one
-            replayed = {k: v for k, v in replayed.items() if k in differing(replayed, kept)}
+            new = set(differing(replayed, kept))
+            replayed = {k: v for k, v in replayed.items() if k in new}
         figures.update(replayed)
     stale = []
     for rel in FILES:

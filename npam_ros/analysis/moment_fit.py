@@ -110,11 +110,17 @@ def dns_power(case: xf.ReferenceCase) -> PowerMeans:
     return power_means(case.kin, case.t, case.fx, case.fz, case.m)
 
 
+def plunge_power(kin: Kinematics, t, fx, fz) -> float:
+    """The plunge part ``−2⟨F̂·ṙ_p⟩`` of C̄_P of the force ``(F̂x, F̂z)`` at times ``t``."""
+    zero = 0.0 * np.asarray(t, dtype=float)
+    return float(np.mean(power_coefficient(fx, fz, zero, kin.plunge_rate(t), zero, kin.beta)))
+
+
 def power_parts(case: xf.ReferenceCase, t, fx, fz, m) -> Tuple[float, float]:
     """The plunge part ``−2⟨F̂·ṙ_p⟩`` and the pitch part ``−2⟨M̂ θ̇⟩`` of C̄_P over a period."""
     kin, t = case.kin, np.asarray(t, dtype=float)
     zero = 0.0 * t
-    return (float(np.mean(power_coefficient(fx, fz, zero, kin.plunge_rate(t), zero, kin.beta))),
+    return (plunge_power(kin, t, fx, fz),
             float(np.mean(power_coefficient(zero, zero, m, zero, kin.pitch_rate(t)))))
 
 
@@ -142,9 +148,8 @@ def added_mass_power(kin: Kinematics, t, pivot: float = 0.25) -> float:
     periods on a uniform grid.
     """
     t = np.asarray(t, dtype=float)
-    fx, fz = added_mass_force(Motion.from_kinematics(kin, t), pivot, kin.beta)
-    return float(np.mean(power_coefficient(fx, fz, 0.0 * t, kin.plunge_rate(t), 0.0 * t,
-                                           kin.beta)))
+    return plunge_power(kin, t, *added_mass_force(Motion.from_kinematics(kin, t), pivot,
+                                                  kin.beta))
 
 
 def score_wrench(case: xf.ReferenceCase, w: Wrench) -> MomentScore:
