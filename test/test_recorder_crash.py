@@ -183,6 +183,7 @@ def test_full_disk_with_a_memory_cap_drops_the_oldest_and_counts_them(tmp_path, 
     plunge = [int(x.msg.effort[0]) for x in msgs['/plunge_state']]
     assert plunge == sorted(set(plunge)) and plunge[-1] == 14999   # the oldest went
     statuses = [s for x in msgs['/diagnostics'] for s in x.msg.status if s.name == 'npam_recorder']
-    kv = [{v.key: v.value for v in s.values} for s in statuses]
-    assert max(int(k.get('dropped', 0)) for k in kv) > 0
+    last = statuses[-1]   # the bag ends with the recorder's own final status
+    assert last.level == ERROR_LEVEL and last.message.startswith('closing the bag; '), last
+    assert int({v.key: v.value for v in last.values}['dropped']) == dropped
     print(f'{disk.kind}: {dropped} of {received} messages dropped at a 300000-byte cap')

@@ -77,8 +77,9 @@ or 1 when bytes could not reach the destination within ``shutdown_timeout``
 or messages were dropped or lost.  It publishes its status at 1 Hz on
 ``diagnostics`` (name ``npam_recorder``: OK, WARN for uninstalled types and
 incompatible publishers, ERROR while the destination fails and once messages
-were dropped or lost), and an ERROR at once for each file deleted while
-recording.
+were dropped or lost), again with every count when the destination recovers
+and at exit (so a bag that records ``diagnostics`` ends with its own final
+status), and an ERROR at once for each file deleted while recording.
 """
 
 from __future__ import annotations
@@ -400,8 +401,12 @@ class Recorder(Node):
         msg.status = [status]
         self._diag_pub.publish(msg)
 
-    def publish_status(self) -> None:
-        """1 Hz status: ERROR while the disk fails or once data were lost, WARN, else OK."""
+    def publish_status(self, event: str = '') -> None:
+        """Status: ERROR while the disk fails or once data were lost, WARN, else OK.
+
+        Published at 1 Hz, when the destination recovers and at exit, each
+        time with every count; ``event`` prefixes the message.
+        """
         w = self.writer
         values = {'received': self.received, 'written_to_bag': w.message_count,
                   'pending_bytes': w.pending_bytes, 'queued_messages': w.queued_messages,
@@ -412,16 +417,16 @@ class Recorder(Node):
         for topic, type_name in self._unavailable.items():
             values[f'not_installed {topic}'] = type_name
         if self._disk_error is not None:
-            self._publish_diagnostic(DiagnosticStatus.ERROR, self._disk_error, **values)
+            level, text = DiagnosticStatus.ERROR, self._disk_error
         elif w.dropped or w.lost_files:
-            self._publish_diagnostic(DiagnosticStatus.ERROR, self._loss_text(), **values)
+            level, text = DiagnosticStatus.ERROR, self._loss_text()
         elif self._unavailable or self._qos_problems:
-            self._publish_diagnostic(
-                DiagnosticStatus.WARN, '; '.join(
-                    [f'type not installed: {t} [{ty}]' for t, ty in self._unavailable.items()]
-                    + list(self._qos_problems.values())), **values)
+            level, text = DiagnosticStatus.WARN, '; '.join(
+                [f'type not installed: {t} [{ty}]' for t, ty in self._unavailable.items()]
+                + list(self._qos_problems.values()))
         else:
-            self._publish_diagnostic(DiagnosticStatus.OK, 'recording', **values)
+            level, text = DiagnosticStatus.OK, 'recording'
+        self._publish_diagnostic(level, f'{event}; {text}' if event else text, **values)
 
     def _loss_text(self) -> str:
         """What is missing from the bag for good (dropped messages, deleted files), or ''."""
@@ -463,7 +468,7 @@ class Recorder(Node):
         elif ok and self._disk_error is not None:
             self._disk_error = None
             self.get_logger().info(f'bag {w.path} writable again; backlog written')
-            self._publish_diagnostic(DiagnosticStatus.OK, 'destination writable again')
+            self.publish_status('destination writable again')
 
     def check_disk(self) -> None:
         """Retry a failing destination; log ERROR while it fails, INFO when it recovers."""
@@ -491,7 +496,11 @@ class Recorder(Node):
         self._report_writer(ok)
 
     def finish(self) -> bool:
-        """Take what is queued, close the bag, log the counts; True when all is on disk."""
+        """Publish a last status, take what is queued, close the bag, log the counts.
+
+        Returns True when every message received is on disk.
+        """
+        self.publish_status('closing the bag')
         self.drain(limit=10**9)
         ok = self.writer.close()
         deadline = time.monotonic() + self.shutdown_timeout
