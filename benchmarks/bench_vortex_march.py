@@ -30,6 +30,11 @@ the single periods of the periodic model itself (``simulate``, its wake to
 20 c, central differences): the periodic table's score is the average of
 periods 2–4, not a single period.
 
+With ``--same-phase P,...`` it also times the estimator's same-phase mean
+over P periods (:class:`npam_ros.estimator.updates.SamePhaseMean`, what a
+marched step adds with ``march_periods`` P) on a repeating motion, where every
+earlier period is averaged in: p50 / p99 / max per step.
+
 The real-time budget at 30 Hz flapping with 125 steps per period is
 1/3750 s = 0.27 ms per step.
 """
@@ -147,6 +152,23 @@ def simulate_single_periods(cases, prm, n_periods, realisations):
     return spread(eps)
 
 
+def same_phase_cost(periods: int, steps: int = 125):
+    """Wall time per :meth:`SamePhaseMean.add` [ms] on a harmonic motion: p50, p99, max, used."""
+    import math
+    from npam_ros.estimator.updates import SamePhaseMean
+    period = 2 * math.pi / 1.41
+    comb, times = SamePhaseMean(periods, 0.02), []
+    for j in range((periods + 4) * steps):
+        t = j * period / steps
+        x = (math.sin(1.41 * t), 1.41 * math.cos(1.41 * t), 0.5 * math.cos(1.41 * t),
+             -0.7 * math.sin(1.41 * t))
+        t0 = time.perf_counter_ns()
+        comb.add(t, x, (x[0], x[2]), period, (1.0, 1.41, 0.5, 0.7))
+        times.append(time.perf_counter_ns() - t0)
+    ms = np.array(times[periods * steps:]) * 1e-6   # once every period is averaged in
+    return np.percentile(ms, 50), np.percentile(ms, 99), ms.max(), comb.used
+
+
 def main() -> int:
     """Print the figures."""
     p = argparse.ArgumentParser(description=__doc__.split('\n')[0])
@@ -159,8 +181,14 @@ def main() -> int:
                    help='with --per-period: score single periods for these wake bounds')
     p.add_argument('--realisations', type=int, default=1,
                    help='with --single-bounds: realisations of each (>= 1)')
+    p.add_argument('--same-phase', default='', metavar='P,...',
+                   help='also time the same-phase mean over P periods per step')
     a = p.parse_args()
     print(f'first start (compile or cache load): {warm_up():.2f} s')
+    for periods in (int(v) for v in a.same_phase.split(',') if v):
+        p50, p99, top, used = same_phase_cost(periods)
+        print(f'same-phase mean over {periods} period(s) ({used} averaged): {p50:.4f} / '
+              f'{p99:.4f} / {top:.4f} ms per step p50 / p99 / max')
     shipped = load_vortex()
     cases = load_reference_cases(REFERENCE_DIR)
     off = load_reference_cases(OFFGRID_DIR, names=())

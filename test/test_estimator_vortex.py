@@ -156,18 +156,22 @@ def test_equal_keys_give_the_same_table():
 
 
 @pytest.mark.slow
-def test_the_marched_path_publishes_the_marched_vortex_model():
+@pytest.mark.parametrize('periods', [1, 3])
+def test_the_marched_path_publishes_the_marched_vortex_model(periods):
     """vortex_path = march: at every sample where the model steps, the published force is
     the vortex model marched on the same states (an independent marcher, here), no table is
     requested, every sample gets a wrench, and the path is said in the update (march_window
-    1: the newest step's correction alone)."""
+    1: the newest step's correction alone).  With march_periods 3 on this repeating motion
+    it is the mean of the independent marcher's force now and one and two periods before
+    (interpolated between its steps; its first period, the start, not used)."""
     import math
     from dataclasses import replace
     from npam_ros.core.conventions import to_wing_frame
     from npam_ros.estimator import SampleForce
     from npam_ros.models.vortex_march import CompiledMarcher
     from test_estimator_core import feed
-    cfg = EstimatorConfig(model='vortex', vortex_path='march', march_window=1)
+    cfg = EstimatorConfig(model='vortex', vortex_path='march', march_window=1,
+                          march_periods=periods)
     core = EstimatorCore(cfg)
     events = feed(core, 1200)
     forces = [e for e in events if isinstance(e, SampleForce)]
@@ -180,6 +184,7 @@ def test_the_marched_path_publishes_the_marched_vortex_model():
     ref = CompiledMarcher(prm, cfg.pivot, cfg.beta, period / cfg.march_steps_per_period,
                           merge_distance=cfg.march_merge_distance)
     w, dt_step, nxt, checked = 2 * math.pi * 3.74, period / cfg.march_steps_per_period, None, 0
+    steps, kept, averaged = [], [], 1
     for i, f in enumerate(forces):
         tau = i * 1e-3
         t = (f.stamp_ns - forces[0].stamp_ns) * 1e-9 / sc.time_unit
@@ -189,11 +194,21 @@ def test_the_marched_path_publishes_the_marched_vortex_model():
             th = math.radians(10) + math.radians(30) * math.sin(w * tau + 0.4 + math.pi / 2)
             thd = w * math.radians(30) * math.cos(w * tau + 0.4 + math.pi / 2)
             vx, vz, _ = ref.step(t, h / sc.chord, hd / sc.u_inf, th, thd * sc.time_unit)
+            steps.append((t, vx, vz))
+            if len(steps) * dt_step > period:      # past the first period: averaged
+                kept.append((t, vx, vz))
+                ts, fx, fz = np.array(kept).T
+                back = [t - p * period for p in range(periods) if p == 0 or t - p * period > ts[0]]
+                vx = np.mean([np.interp(tb, ts, fx) for tb in back])
+                vz = np.mean([np.interp(tb, ts, fz) for tb in back])
+                averaged = max(averaged, len(back))
             if i > 10:
                 want = to_wing_frame(vx * sc.force_unit, vz * sc.force_unit)
                 assert f.force == pytest.approx(want, rel=1e-9, abs=1e-15)
                 checked += 1
     assert checked > 540          # 125 steps per period on average, 4.5 periods
+    assert averaged == periods
+    assert dict(core.active.status())['march_periods_averaged'] == str(periods)
 
 
 @pytest.mark.slow

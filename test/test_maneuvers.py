@@ -172,7 +172,7 @@ def test_the_report_puts_the_offline_model_beside_the_marched_path(tmp_path):
 
 
 def _window_result(ct, cz, off=(0.2, 0.6), man=((0.1, 0.3, 1.0, 1.2),)):
-    """window_scores-shaped result: the grid cases score (ct, cz), the off-grid run ``off``."""
+    """march_scores-shaped result: the grid cases score (ct, cz), the off-grid run ``off``."""
     from types import SimpleNamespace as NS
     per = {'grid': ['0', '1'], 'offgrid': ['x'],
            '0': NS(ct=_stats(ct), cz=_stats(cz), cm=None),
@@ -191,7 +191,7 @@ def test_window_section_scores_each_window_and_names_the_rules_pick():
               shipped: _window_result(0.27, 0.49),                # 0.900 + 0.700 = 1.600
               shipped + 2: _window_result(0.27, 0.486,            # 1.594: within 0.01
                                           man=((0.1, 0.3, 1.0, 1.2), (0.2, 0.5, 2.0, 1.6)))}
-    text = '\n'.join(M.window_section(scores))
+    text = '\n'.join(M.march_section(scores))
     assert '| 1 | 0.300 / 0.700 | 2.000 | 0.200 / 0.600 | 0.100 / 0.300 | 1.000 | 1.20 |' in text
     assert f'| {shipped} (shipped) | 0.270 / 0.490 | 1.600 |' in text
     assert f'| {shipped + 2} | 0.270 / 0.486 | 1.594 | 0.200 / 0.600 | 0.150 / 0.400 | ' \
@@ -199,10 +199,10 @@ def test_window_section_scores_each_window_and_names_the_rules_pick():
     assert f'picks **{shipped}**; the shipped `march_window` is **{shipped}**.' in text
     scores[shipped + 2] = _window_result(0.25, 0.45)               # 1.476: lower by 0.12
     assert f'picks **{shipped + 2}**; the shipped `march_window` is **{shipped}** — the ' \
-        'shipped window is not the pick here.' in '\n'.join(M.window_section(scores))
+        'shipped window is not the pick here.' in '\n'.join(M.march_section(scores))
 
 
-def test_window_scores_runs_every_path_with_its_window(monkeypatch, tmp_path):
+def test_march_scores_runs_every_path_with_its_window(monkeypatch, tmp_path):
     """Each window reaches the periodic runs and every maneuver's estimator configuration."""
     import shutil
     for ext in ('csv', 'json'):
@@ -220,11 +220,37 @@ def test_window_scores_runs_every_path_with_its_window(monkeypatch, tmp_path):
 
     monkeypatch.setattr(M, 'periodic_paths', periodic)
     monkeypatch.setattr(M, 'compare_onboard', onboard)
-    out = M.window_scores([1, 5], tmp_path, progress=False)
+    out = M.march_scores([1, 5], tmp_path, progress=False)
     name = read_force_history(tmp_path / 'k-down.csv').metadata['maneuver']
     assert seen == [('periodic', ('march',), False, 1), ('maneuver', name, 1, 'march'),
                     ('periodic', ('march',), False, 5), ('maneuver', name, 5, 'march')]
     assert out[5]['maneuvers'] == {'k-down': 'scored'}
+
+
+def test_march_section_of_the_same_phase_average_names_its_pick():
+    """The same rule for march_periods: ties go to the fewest periods."""
+    shipped = SPECS['march_periods'].default
+    scores = {1: _window_result(0.3, 0.7), shipped: _window_result(0.26, 0.42),
+              shipped + 1: _window_result(0.26, 0.415)}                 # within 0.01
+    text = '\n'.join(M.march_section(scores, 'march_periods'))
+    assert text.startswith("## The marched path's same-phase average")
+    assert f'| {shipped} (shipped) | 0.260 / 0.420 | 1.467 |' in text
+    assert f'values within 0.01 of it tied, the fewest periods) picks **{shipped}**; the ' \
+        f'shipped `march_periods` is **{shipped}**.' in text
+
+
+def test_march_scores_sets_the_swept_parameter(monkeypatch, tmp_path):
+    """march_periods reaches the periodic runs and the maneuvers' configuration."""
+    import shutil
+    for ext in ('csv', 'json'):
+        shutil.copy(REFERENCE_DIR / 'maneuvers' / f'k-down.{ext}', tmp_path)
+    seen = []
+    monkeypatch.setattr(M, 'periodic_paths', lambda paths, progress, with_model, values: (
+        seen.append(values) or {'march': {'grid': [], 'offgrid': []}}))
+    monkeypatch.setattr(M, 'compare_onboard', lambda ref, base, models: (
+        seen.append(base.march_periods) or {'march': 'scored'}))
+    M.march_scores([2, 3], tmp_path, progress=False, name='march_periods')
+    assert seen == [{'march_periods': 2}, 2, {'march_periods': 3}, 3]
 
 
 def test_study_maneuvers_refuses_a_window_out_of_range(capsys, tmp_path):
@@ -236,4 +262,9 @@ def test_study_maneuvers_refuses_a_window_out_of_range(capsys, tmp_path):
         assert code == 2 and err.count('\n') == 1, err
         assert f"--march-windows = '{bad}' is invalid: allowed comma-separated integers 1 " \
             'to 20 (steps)' in err
+    code = main(['study', 'maneuvers', '--out', str(tmp_path / 'r.md'), '--img',
+                 str(tmp_path), '--no-periodic', '--march-periods', '9'])
+    err = capsys.readouterr().err
+    assert code == 2 and "--march-periods = '9' is invalid: allowed comma-separated " \
+        'integers 1 to 8 (periods)' in err
     assert not (tmp_path / 'r.md').exists()

@@ -54,7 +54,7 @@ __all__ = ['change_window', 'on_reference_times', 'StrokeError', 'stroke_errors'
            'ErrorStats', 'state_samples', 'onboard_history', 'score_maneuver',
            'plot_stroke_errors', 'plot_in_time', 'thrust_vertical', 'MODELS',
            'compare_onboard', 'write_report', 'SAMPLE_RATE', 'offline_vortex_history',
-           'offline_section', 'window_scores', 'window_section', 'during_over_ends',
+           'offline_section', 'march_scores', 'march_section', 'during_over_ends',
            'MARCHED', 'held_runs']
 """Public names; the comparison's are re-exported from :mod:`npam_ros.analysis.comparison`."""
 
@@ -487,42 +487,58 @@ def periodic_section(results: Dict[str, Dict[str, object]]) -> list:
 
 
 MARCH_ONLY = (('march', MARCHED[1]),)
-"""The marched vortex path alone (:func:`window_scores`)."""
+"""The marched vortex path alone (:func:`march_scores`)."""
+
+MARCH_SWEEPS = {
+    'march_window': ('The marched path\'s window', 'window', (
+        '`vortex_path = march` publishes the extended model\'s force plus the correction '
+        '(vortex − extended) averaged over the newest `march_window` steps, a causal '
+        'moving mean (docs/vortex_model.md).  Each window'), 'the shortest of them'),
+    'march_periods': ('The marched path\'s same-phase average', 'value', (
+        'The marched vortex force is averaged over the same phase of the newest '
+        '`march_periods` periods while the motion repeats (within '
+        f'`march_repeat_tolerance` = {SPECS["march_repeat_tolerance"].default:g} of its '
+        'amplitude; the first period after a start is not used), before the '
+        '`march_window` mean (docs/vortex_model.md).  The periodic runs start from rest '
+        f'and last {PERIODIC_PERIODS} periods, so at most {PERIODIC_PERIODS - 1} periods '
+        'can be averaged there.  Each value'), 'the fewest periods'),
+}
+"""Per swept parameter: section title, what a value is called, the text before the
+table, and which of the tied values the rule picks (the smallest)."""
 
 
-def window_scores(windows: Sequence[int], reference_dir, progress: bool = True
-                  ) -> Dict[int, Dict[str, object]]:
-    """The marched path with each ``march_window`` in ``windows``: periodic and maneuver scores.
+def march_scores(values: Sequence[int], reference_dir, progress: bool = True,
+                 name: str = 'march_window') -> Dict[int, Dict[str, object]]:
+    """The marched path with each value of parameter ``name``: periodic and maneuver scores.
 
-    ``{w: {'periodic': periodic_paths(('march',), values={'march_window': w})['march'],
-    'maneuvers': {name: score_maneuver result}}}`` over ``<reference_dir>/*.csv``.
+    ``{v: {'periodic': periodic_paths(('march',), values={name: v})['march'],
+    'maneuvers': {maneuver: score_maneuver result}}}`` over ``<reference_dir>/*.csv``.
     """
     refs = {p.stem: read_force_history(p) for p in sorted(Path(reference_dir).glob('*.csv'))}
     out: Dict[int, Dict[str, object]] = {}
-    for w in tqdm(windows, desc='march_window', unit='window', disable=not progress):
+    for v in tqdm(values, desc=name, unit='value', disable=not progress):
         per = periodic_paths(('march',), progress=False, with_model=False,
-                             values={'march_window': int(w)})['march']
-        base = EstimatorConfig(update_worker='inline', march_window=int(w))
-        man = {name: compare_onboard(ref, base, MARCH_ONLY)['march']
-               for name, ref in refs.items()}
-        out[int(w)] = {'periodic': per, 'maneuvers': man}
+                             values={name: int(v)})['march']
+        base = EstimatorConfig(update_worker='inline').with_values({name: int(v)})
+        man = {stem: compare_onboard(ref, base, MARCH_ONLY)['march']
+               for stem, ref in refs.items()}
+        out[int(v)] = {'periodic': per, 'maneuvers': man}
     return out
 
 
-def window_section(scores: Dict[int, Dict[str, object]]) -> list:
-    """Markdown lines: the marched path against its window, and the window the rule picks.
+def march_section(scores: Dict[int, Dict[str, object]], name: str = 'march_window') -> list:
+    """Markdown lines: the marched path against parameter ``name``, and the rule's pick.
 
     The rule: the lowest ε_avg Ct / 0.30 + Cz / 0.70 over the 18 grid cases;
-    windows within 0.01 of it tie, and the shortest of them (the least delay)
-    is picked.
+    values within 0.01 of it tie, and the smallest of them (the least delay
+    or history) is picked.
     """
-    shipped = SPECS['march_window'].default
-    lines = ['## The marched path\'s window', '',
-             '`vortex_path = march` publishes the extended model\'s force plus the correction '
-             '(vortex − extended) averaged over the newest `march_window` steps, a causal '
-             'moving mean (docs/vortex_model.md).  Each window on the periodic runs (as '
-             'above: 6 periods at 1 kHz, the last one scored) and on every maneuver:', '',
-             '| march_window | ε_avg Ct / Cz (18) | Ct / 0.30 + Cz / 0.70 | ε_avg Ct / Cz '
+    title, noun, intro, smallest = MARCH_SWEEPS[name]
+    shipped = SPECS[name].default
+    lines = [f'## {title}', '',
+             intro + ' on the periodic runs (as above: 6 periods at 1 kHz, the last one '
+             'scored) and on every maneuver:', '',
+             f'| {name} | ε_avg Ct / Cz (18) | Ct / 0.30 + Cz / 0.70 | ε_avg Ct / Cz '
              '(off-grid) | ε_avg Ct / Cz (maneuvers, mean) | ε_max Cz (maneuvers, mean) | '
              'worst during / after Cz |', '|---|---|---|---|---|---|---|']
     rule = {}
@@ -540,17 +556,18 @@ def window_section(scores: Dict[int, Dict[str, object]]) -> list:
                      f'{max(r["during_over_after"]["cz"] for r in man):.2f} |')
     low = min(rule.values())
     pick = min(w for w, v in rule.items() if v <= low + 0.01)
-    lines += ['', f'The rule (the lowest Ct / 0.30 + Cz / 0.70 over the 18 cases, windows '
-              f'within 0.01 of it tied, the shortest of them) picks **{pick}**; the shipped '
-              f'`march_window` is **{shipped}**'
-              + ('.' if pick == shipped else ' — the shipped window is not the pick here.'), '']
+    lines += ['', f'The rule (the lowest Ct / 0.30 + Cz / 0.70 over the 18 cases, {noun}s '
+              f'within 0.01 of it tied, {smallest}) picks **{pick}**; the shipped '
+              f'`{name}` is **{shipped}**'
+              + ('.' if pick == shipped else f' — the shipped {noun} is not the pick here.'),
+              '']
     return lines
 
 
 def write_report(reference_dir, out, img_dir, models=MODELS,
                  periodic: Optional[Dict[str, Dict[str, object]]] = None,
                  with_offline: bool = True,
-                 windows: Optional[Dict[int, Dict[str, object]]] = None,
+                 sweeps: Optional[Dict[str, Dict[int, Dict[str, object]]]] = None,
                  held: Sequence[HeldSetting] = ()) -> Dict[str, Dict[str, object]]:
     """``npam study maneuvers``: every maneuver's onboard variants, a table and figures.
 
@@ -561,8 +578,8 @@ def write_report(reference_dir, out, img_dir, models=MODELS,
     model offline over each whole motion beside the marched path
     (:func:`offline_section`); with ``periodic``
     (:func:`periodic_paths`) the section that says which vortex path is the
-    default and why; with ``windows`` (:func:`window_scores`) the marched
-    path against its window (:func:`window_section`); with ``held``
+    default and why; with ``sweeps`` (``{parameter: march_scores result}``)
+    the marched path against each swept parameter (:func:`march_section`); with ``held``
     (:func:`held_runs`) the marched path's strokes against the settings they
     are flown at (:func:`npam_ros.analysis.held_settings.settings_section`).
     """
@@ -616,8 +633,8 @@ def write_report(reference_dir, out, img_dir, models=MODELS,
         lines += [''] + offline_section(offline, results)
     if periodic:
         lines += [''] + periodic_section(periodic)
-    if windows:
-        lines += [''] + window_section(windows)
+    for name, scores in (sweeps or {}).items():
+        lines += [''] + march_section(scores, name)
     if held and any(label == MARCHED[0] for label, _ in models):
         lines += [''] + settings_section(
             held, {n: (ramps[n], results[n][MARCHED[0]]['strokes'])

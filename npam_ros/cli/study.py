@@ -152,14 +152,17 @@ def _cfd(a) -> int:
 
 def _maneuvers(a) -> int:
     periodic = None if a.no_periodic else man.periodic_paths(progress=not a.no_progress)
-    windows = None
-    if a.march_windows:
-        windows = man.window_scores(_windows(a.march_windows), a.reference_dir,
-                                    progress=not a.no_progress)
+    sweeps = {}
+    for name, text, option in (('march_window', a.march_windows, '--march-windows'),
+                               ('march_periods', a.march_periods, '--march-periods')):
+        if text:
+            sweeps[name] = man.march_scores(_sweep_values(text, name, option),
+                                            a.reference_dir, progress=not a.no_progress,
+                                            name=name)
     held = () if a.no_held else man.held_runs(a.reference_dir, [REFERENCE_DIR, SETTINGS_DIR],
                                               progress=not a.no_progress)
     results = man.write_report(a.reference_dir, a.out, a.img, periodic=periodic,
-                               windows=windows, held=held)
+                               sweeps=sweeps, held=held)
     for name, res in results.items():
         for label, r in res.items():
             print(f'{name:12s} {label:36s} Ct {r["ct"].eps_avg:.3f}  Cz {r["cz"].eps_avg:.3f}  '
@@ -169,17 +172,18 @@ def _maneuvers(a) -> int:
     return 0
 
 
-def _windows(text: str) -> List[int]:
-    """``--march-windows`` as integers; CliError naming the option and its range."""
+def _sweep_values(text: str, name: str, option: str) -> List[int]:
+    """``option``'s values of parameter ``name`` as integers; CliError naming its range."""
     from npam_ros.estimator.parameters import SPECS
-    spec = SPECS['march_window']
+    spec = SPECS[name]
     try:
         vals = [int(v) for v in text.split(',')]
     except ValueError:
         vals = []
     if not vals or any(not spec.low <= v <= spec.high for v in vals):
-        raise CliError(f'--march-windows = {text!r} is invalid: allowed comma-separated '
-                       f'integers {spec.low:g} to {spec.high:g} (steps)')
+        unit = ' (steps)' if name == 'march_window' else ' (periods)'
+        raise CliError(f'{option} = {text!r} is invalid: allowed comma-separated '
+                       f'integers {spec.low:g} to {spec.high:g}{unit}')
     return vals
 
 
@@ -329,6 +333,10 @@ def add_parser(sub) -> None:
     p.add_argument('--march-windows', default='', metavar='W,...',
                    help='also score the marched vortex path with each march_window (steps; '
                         'periodic runs and maneuvers) in a section of its own')
+    p.add_argument('--march-periods', default='', metavar='P,...',
+                   help='also score the marched vortex path with each march_periods (the '
+                        'same-phase average; periodic runs and maneuvers) in a section of '
+                        'its own')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
     p.set_defaults(func=_maneuvers)
 

@@ -70,6 +70,8 @@ PERIOD_AVERAGING = 64
 """Samples over which a stream's sample period is averaged (exponentially)."""
 SILENT_STREAM_NS = 250_000_000
 """A stream whose newest stamp is this far behind the other stream's is silent (0.25 s)."""
+MARCH_MIN_SCALE = 0.05
+"""The smallest amplitude (h0/c, θ0 [rad]) that scales ``march_repeat_tolerance``."""
 
 
 def _done(value) -> Future:
@@ -426,10 +428,18 @@ class EstimatorCore:
         if upd.state is None or upd.model != 'vortex' or self.config.vortex_path != 'march' \
                 or not isinstance(upd.state, ExtendedSampler):
             return upd
-        return replace(upd, state=MarchSampler(upd.state, self._marcher_for(upd),
-                                               upd.kinematics_period_hat
-                                               / self.config.march_steps_per_period,
-                                               self._vortex_law(), self.config.march_window))
+        return replace(upd, state=self._march_sampler(upd, upd.state))
+
+    def _march_sampler(self, upd: ModelUpdate, base: ExtendedSampler) -> MarchSampler:
+        """A marched sampler over ``base`` for ``upd``'s motion (its period and amplitudes)."""
+        cfg, kin = self.config, upd.kinematics
+        period = upd.kinematics_period_hat
+        a_h = max(kin.h0 / upd.scale.chord, MARCH_MIN_SCALE)
+        a_theta = max(kin.theta0, MARCH_MIN_SCALE)
+        return MarchSampler(base, self._marcher_for(upd), period / cfg.march_steps_per_period,
+                            self._vortex_law(), cfg.march_window, cfg.march_periods,
+                            cfg.march_repeat_tolerance, period,
+                            (a_h, upd.k * a_h, a_theta, upd.k * a_theta))
 
     def _vortex_law(self) -> ScalarMomentLaw:
         """The vortex model's moment law about this wing's pivot (``vortex_file``)."""
@@ -657,8 +667,7 @@ class EstimatorCore:
         act = self._active
         if act is not None and isinstance(act.state, MarchSampler):
             self._marcher = None
-            fresh = MarchSampler(act.state.base, self._marcher_for(act), act.state.dt_step,
-                                 act.state.law, act.state.window)
+            fresh = self._march_sampler(act, act.state.base)
             self._active = replace(act, state=fresh)
 
     def _stroke_mean(self, stamp_ns: int, t0: int, n: int) -> List[Event]:

@@ -22,7 +22,8 @@ from dataclasses import dataclass, replace
 from enum import Enum
 import math
 import time
-from typing import List, Optional, Tuple, Union
+from bisect import bisect_left
+from typing import List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -158,6 +159,7 @@ class ModelUpdate:
             # inline: never behind real time; the share of real time a step costs
             budget = st.dt_step * self.scale.time_unit
             kv += [('march_steps', str(st.steps)), ('march_vortices', str(st.marcher.nv)),
+                   ('march_periods_averaged', str(st.comb.used)),
                    ('march_step_cpu_ms', f'{st.cpu_s * 1e3:.3f}'),
                    ('march_real_time_load', f'{st.cpu_s / budget:.3f}' if budget > 0 else '0'),
                    ('march_behind_s', '0')]
@@ -281,6 +283,71 @@ class ExtendedSampler:
             self.last, self.acc = other.last, other.acc
 
 
+class SamePhaseMean:
+    """The mean of a signal over the same phase of the newest periods, while the motion repeats.
+
+    A causal comb filter: each :meth:`add` of a value ``v(t)`` returns the
+    mean of ``v(t)`` and ``v(t − pT)`` for p = 1 … ``periods`` − 1 (linear
+    interpolation between the stored steps), stopping at the first p whose
+    motion state ``x(t − pT)`` differs from ``x(t)`` by more than
+    ``tolerance`` times its scale in any component — so a motion that
+    changes is followed at once, with the newest value alone.  It averages
+    the scatter of the point-vortex wake over periods as the periodic
+    model's phase average does (docs/vortex_model.md, "Single periods and
+    the far-wake bound"), without the periodic assumption.
+    """
+
+    __slots__ = ('periods', 'tolerance', 'times', 'states', 'values', 'used')
+
+    def __init__(self, periods: int, tolerance: float):
+        """Average over ``periods`` (≥ 1; 1: the newest value alone) within ``tolerance``."""
+        self.periods = int(periods)
+        self.tolerance = float(tolerance)
+        self.times: List[float] = []
+        self.states: List[Tuple[float, ...]] = []
+        self.values: List[Tuple[float, float]] = []
+        self.used = 1
+        """Periods the newest mean took (1 … ``periods``)."""
+
+    def add(self, t: float, state: Tuple[float, ...], value: Tuple[float, float],
+            period: float, scale: Sequence[float], keep: bool = True) -> Tuple[float, float]:
+        """Store ``value`` of time ``t`` and motion ``state``; the same-phase mean.
+
+        ``period`` is the motion's period T (same unit as ``t``), ``scale``
+        one positive scale per component of ``state``; with ``keep`` False
+        the value is neither stored nor averaged (a transient).
+        """
+        sx, sz, used = value[0], value[1], 1
+        times, tol = self.times, self.tolerance
+        if not keep:
+            self.used = 1
+            return sx, sz
+        if self.periods > 1 and times and t > times[-1]:
+            for p in range(1, self.periods):
+                tp = t - p * period
+                i = bisect_left(times, tp)
+                if i == 0 or i == len(times):
+                    break
+                w = (tp - times[i - 1]) / (times[i] - times[i - 1])
+                a, b = self.states[i - 1], self.states[i]
+                if any(abs(ai + w * (bi - ai) - xi) > tol * si
+                       for ai, bi, xi, si in zip(a, b, state, scale)):
+                    break
+                va, vb = self.values[i - 1], self.values[i]
+                sx += va[0] + w * (vb[0] - va[0])
+                sz += va[1] + w * (vb[1] - va[1])
+                used += 1
+        if self.periods > 1:
+            times.append(t)
+            self.states.append(tuple(state))
+            self.values.append((value[0], value[1]))
+            old = bisect_left(times, t - (self.periods - 1) * period * 1.5) - 1
+            if old > 64:
+                del times[:old], self.states[:old], self.values[:old]
+        self.used = used
+        return sx / used, sz / used
+
+
 class MarchSampler:
     """Per-sample force of ``model = vortex``, ``vortex_path = march``: the marched model.
 
@@ -290,21 +357,27 @@ class MarchSampler:
     The marcher steps at the first sample at or after each time of the
     schedule ``t0 + j dt_step`` [c/U∞] (uneven steps of whole sample
     intervals, on average ``dt_step``); every sample gets the extended model's force plus
-    the difference ``ΔF̂ = F̂_vortex − F̂_extended`` averaged over the newest
-    ``window`` steps (between steps the extended model carries the fast part;
-    with ``window`` 1 the newest step's alone).
+    the difference ``ΔF̂ = F̂_vortex − F̂_extended``, averaged first over the
+    same phase of the newest ``periods`` periods while the motion repeats
+    (:class:`SamePhaseMean`, period ``period`` [c/U∞], state scales ``scale``)
+    and then over the newest ``window`` steps (between steps the extended
+    model carries the fast part; with ``window`` 1 and ``periods`` 1 the
+    newest step's alone).
     """
 
     __slots__ = ('base', 'marcher', 'dt_step', 'law', 't_step', 'delta', 'steps', 'cpu_s',
-                 'window', 'recent')
+                 'window', 'recent', 'comb', 'period', 'scale')
     # t_step: the next scheduled step time [c/U∞]; recent: the newest ΔF̂ of the window
 
     def __init__(self, base: ExtendedSampler, marcher, dt_step: float, law: ScalarMomentLaw,
-                 window: int = 1):
+                 window: int = 1, periods: int = 1, tolerance: float = 0.0,
+                 period: float = 0.0, scale: Sequence[float] = (1.0, 1.0, 1.0, 1.0)):
         """Wrap ``base`` with ``marcher``, stepping every ``dt_step`` [c/U∞] or more.
 
         ``law`` turns the vortex force into its moment (the vortex file's moment
-        law); ``window`` (≥ 1) steps' ΔF̂ are averaged (a causal moving mean).
+        law); ``window`` (≥ 1) steps' ΔF̂ are averaged (a causal moving mean)
+        after ``periods`` periods' same-phase mean within ``tolerance`` of the
+        motion's ``scale`` of (ĥ, ḣ, θ, θ̇).
         """
         self.base = base
         self.marcher = marcher
@@ -312,6 +385,9 @@ class MarchSampler:
         self.law = law
         self.window = int(window)
         self.recent: List[Tuple[float, float]] = []
+        self.comb = SamePhaseMean(periods, tolerance)
+        self.period = float(period)
+        self.scale = tuple(float(v) for v in scale)
         self.t_step: Optional[float] = None
         self.delta = (0.0, 0.0)
         self.steps = 0
@@ -336,7 +412,9 @@ class MarchSampler:
             self.steps += 1
             if self.steps >= 3:        # the impulse history holds a derivative from here
                 rec = self.recent
-                rec.append((vx - fx, vz - fz))
+                mx, mz = self.comb.add(t, (h, hdot, theta, thetadot), (vx, vz), self.period,
+                                       self.scale, self.steps * self.dt_step > self.period)
+                rec.append((mx - fx, mz - fz))
                 if len(rec) > self.window:
                     del rec[0]
                 k = len(rec)
@@ -347,12 +425,15 @@ class MarchSampler:
         return fx, fz, self.law.moment(fx, fz, hdot, hdd, theta, thetadot, tdd)
 
     def inherit(self, other) -> None:
-        """Continue the previous update's marcher, its step clock and its difference."""
+        """Continue the previous update's marcher, its step clock, differences and history."""
         self.base.inherit(getattr(other, 'base', other))
         if isinstance(other, MarchSampler):
             self.marcher, self.t_step = other.marcher, other.t_step
             self.delta, self.steps, self.cpu_s = other.delta, other.steps, other.cpu_s
             self.recent = other.recent[-self.window:]
+            mine, theirs = self.comb, other.comb
+            mine.times, mine.states, mine.values = theirs.times, theirs.states, theirs.values
+            mine.used = theirs.used
 
 
 class NpamSampler:
