@@ -22,7 +22,7 @@ $NPAM study moment --out docs/moment_results.md --img docs/img/moment --jobs 2 \
     --write-npam-cop npam_ros/data/npam_cop_constants.csv \
     --write-vortex-moment npam_ros/data/vortex_constants.json   # uses the vortex study's cache
 $NPAM study maneuvers --out docs/maneuver_results.md --img docs/img/maneuvers \
-    --march-windows 1,2,3,4,5,7,9,12,16        # ~12 min
+    --march-windows 1,2,3,4,5,7,9,12,16 --march-periods 1,2,3,4,5   # a few minutes
 $NPAM params-file --out config/estimator.yaml
 # prints the L1-against-L0 table that docs/cfd.md ("Choice of the base level") quotes
 .venv/bin/python scripts/mesh_check.py

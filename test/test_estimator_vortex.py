@@ -278,7 +278,7 @@ def test_a_new_march_window_at_run_time_keeps_the_wake_and_its_newest_correction
     feed(core, 600)
     st = core.active.state
     marcher, recent = st.marcher, list(st.recent)
-    assert st.window == 5 and len(recent) == 5
+    assert st.window == 4 and len(recent) == 4
     cfg, upd = core.prepare_config(core.config.with_values({'march_window': 2}))
     core.adopt_config(cfg, upd)
     st = core.active.state
@@ -287,3 +287,20 @@ def test_a_new_march_window_at_run_time_keeps_the_wake_and_its_newest_correction
     feed(core, 40, start=600)
     assert core.active.state.steps > n and core.active.state.marcher is marcher
     assert len(core.active.state.recent) == 2
+
+
+def test_a_new_march_periods_at_run_time_keeps_the_same_phase_history():
+    """Reconfiguring march_periods carries the stored periods on: the new average uses them
+    at once (here 2 of the 2 now asked for, after three periods of a repeating motion)."""
+    from test_estimator_core import feed
+    core = EstimatorCore(EstimatorConfig(model='vortex', vortex_path='march'))
+    feed(core, 800)
+    st = core.active.state
+    assert st.comb.periods == 5 and st.comb.used == 2    # period 1 (the start) not stored
+    times = list(st.comb.times)
+    cfg, upd = core.prepare_config(core.config.with_values({'march_periods': 2}))
+    core.adopt_config(cfg, upd)
+    st = core.active.state
+    assert st.comb.periods == 2 and st.comb.times == times
+    feed(core, 40, start=800)
+    assert core.active.state.comb.used == 2

@@ -474,9 +474,11 @@ def periodic_section(results: Dict[str, Dict[str, object]]) -> list:
                   f'2–4 averaged (`npam study vortex`: {sc["in_sample_ct"]:.3f} / '
                   f'{sc["in_sample_cz"]:.3f} on the 18 cases), which a single period does not '
                   'reach (docs/vortex_model.md, "Single periods and the far-wake bound").  '
-                  'The marched path averages its correction over the newest '
-                  f'`march_window` = {SPECS["march_window"].default} steps, a causal mean that '
-                  'removes the same scatter of the point-vortex wake (docs/vortex_model.md).']
+                  'The marched path averages its vortex force over the same phase of the '
+                  f'newest `march_periods` = {SPECS["march_periods"].default} periods while '
+                  'the motion repeats and its correction over the newest '
+                  f'`march_window` = {SPECS["march_window"].default} steps, causal means that '
+                  'remove the same scatter of the point-vortex wake (docs/vortex_model.md).']
     best = min(score_of, key=score_of.get)
     lines += ['', f'Lower on periodic motion (ε_avg Ct / 0.30 + ε_avg Cz / 0.70 over the 18 '
               f'cases): **{best}**; the shipped default is **{default}**'

@@ -117,7 +117,7 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
     ParamSpec('march_steps_per_period', 125, 'vortex_path march: model steps per period of '
               'the identified motion (a step is taken at the first sample at least that far '
               'from the previous one)', 16, 1000),
-    ParamSpec('march_window', 5, 'vortex_path march: steps over which the marched '
+    ParamSpec('march_window', 4, 'vortex_path march: steps over which the marched '
               'correction (vortex - extended force) is averaged, newest last (a causal '
               'moving mean: the point-vortex wake\'s scatter averaged, the extended model\'s '
               'fast part kept); 1 = the newest step alone', 1, 20),

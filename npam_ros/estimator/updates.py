@@ -43,6 +43,8 @@ NOMINAL_SAMPLE_DT = 1e-3
 """Sample interval [s] assumed by the extended model's lag before the first identification."""
 EXTRAPOLATION = 0.1
 """k, h0/c and θ0 further than this (relative) from the thesis's database give a WARN."""
+MARCH_SETTLE = 1.0
+"""Periods after a marched wake starts (from rest, or again) that the same-phase mean never uses."""
 
 
 class TableState(str, Enum):
@@ -413,7 +415,8 @@ class MarchSampler:
             if self.steps >= 3:        # the impulse history holds a derivative from here
                 rec = self.recent
                 mx, mz = self.comb.add(t, (h, hdot, theta, thetadot), (vx, vz), self.period,
-                                       self.scale, self.steps * self.dt_step > self.period)
+                                       self.scale,
+                                       self.steps * self.dt_step > MARCH_SETTLE * self.period)
                 rec.append((mx - fx, mz - fz))
                 if len(rec) > self.window:
                     del rec[0]
