@@ -44,7 +44,7 @@ NOMINAL_SAMPLE_DT = 1e-3
 EXTRAPOLATION = 0.1
 """k, h0/c and θ0 further than this (relative) from the thesis's database give a WARN."""
 MARCH_SETTLE = 1.0
-"""Periods after a marched wake starts (from rest, or again) that the same-phase mean never uses."""
+"""Periods after a marched wake starts (from rest, or again) that the same-phase mean skips."""
 
 
 class TableState(str, Enum):
