@@ -70,3 +70,35 @@ def test_one_period_is_the_newest_value_and_keeps_no_history():
         t = j * T / 125
         assert comb.add(t, state(t), (j, 2 * j), T, SCALE) == (j, 2 * j)
     assert comb.used == 1 and comb.times == []
+
+
+def test_a_time_not_after_the_newest_is_neither_averaged_nor_stored():
+    """A repeated or earlier time (a clock that stepped back) gives the value alone."""
+    comb = SamePhaseMean(3, 0.02)
+    for j in range(400):
+        t = j * T / 125
+        comb.add(t, state(t), (1.0, 1.0), T, SCALE)
+    n = len(comb.times)
+    assert comb.add(t, state(t), (7.0, 7.0), T, SCALE) == (7.0, 7.0)
+    assert comb.add(t - 1.0, state(t - 1.0), (5.0, 5.0), T, SCALE) == (5.0, 5.0)
+    assert len(comb.times) == n and comb.used == 1
+    t += T / 125
+    assert comb.add(t, state(t), (4.0, 1.0), T, SCALE) == (2.0, 1.0) and comb.used == 3
+
+
+def test_sensor_noise_below_the_tolerance_still_averages_and_above_it_does_not():
+    """States with Gaussian noise of 0.3 % of each scale (a 6-sigma margin to the 2 %
+    tolerance) average every period; with 5 % noise the motion never counts as repeating."""
+    rng = np.random.default_rng(7)
+    for noise, want in ((0.003, 3), (0.05, 1)):
+        comb, used = SamePhaseMean(3, 0.02), []
+        for j in range(5 * 125):
+            t = j * T / 125
+            x = tuple(v + noise * s * rng.standard_normal() for v, s in zip(state(t), SCALE))
+            comb.add(t, x, (0.0, 0.0), T, SCALE)
+            used.append(comb.used)
+        later = np.array(used[3 * 125:])
+        if want == 3:
+            assert (later == 3).all()
+        else:
+            assert np.mean(later == 1) > 0.99

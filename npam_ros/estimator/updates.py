@@ -316,15 +316,16 @@ class SamePhaseMean:
         """Store ``value`` of time ``t`` and motion ``state``; the same-phase mean.
 
         ``period`` is the motion's period T (same unit as ``t``), ``scale``
-        one positive scale per component of ``state``; with ``keep`` False
-        the value is neither stored nor averaged (a transient).
+        one positive scale per component of ``state``; with ``keep`` False,
+        or ``t`` not after the newest stored time, the value is neither
+        stored nor averaged.
         """
         sx, sz, used = value[0], value[1], 1
         times, tol = self.times, self.tolerance
-        if not keep:
+        if not keep or (times and not t > times[-1]):   # a transient, or time not forward
             self.used = 1
             return sx, sz
-        if self.periods > 1 and times and t > times[-1]:
+        if self.periods > 1 and times:
             for p in range(1, self.periods):
                 tp = t - p * period
                 i = bisect_left(times, tp)
