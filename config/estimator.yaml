@@ -63,10 +63,11 @@
     #   averaged, newest last (a causal moving mean: the point-vortex wake's scatter averaged,
     #   the extended model's fast part kept); 1 = the newest step alone
     march_window: 4
-    # vortex_path march: periods over which the marched correction is averaged at the same
+    # vortex_path march: periods over which the marched vortex force is averaged at the same
     #   phase while the motion repeats (the point-vortex wake's scatter from period to period
     #   averaged, as the periodic table does); a period whose motion differs by more than
-    #   march_repeat_tolerance is not used; 1 = the newest period alone
+    #   march_repeat_tolerance, and the first period after a start, are not used; 1 = the
+    #   newest period alone
     march_periods: 5
     # vortex_path march, march_periods > 1: the largest difference between the motion now and
     #   one period before, as a fraction of its amplitude in each of h, hdot, theta, thetadot,
