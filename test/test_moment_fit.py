@@ -166,6 +166,34 @@ def test_added_mass_power_is_the_small_angle_closed_form(phi_deg, pivot):
     assert abs(mf.added_mass_power(plunge, t, pivot)) < 1e-12
 
 
+def test_the_pitch_added_mass_gain_is_recovered_and_the_in_phase_harmonic_is_exact():
+    """References made as a force plus (γ − 1) times its pitch added mass, γ = 0.6: the
+    least-squares fit gives γ back (1e-10), and with_pitch_gain(γ) rebuilds the reference;
+    the in-phase harmonic of a cos(k t̂) + b sin(k t̂) + c is a."""
+    from npam_ros.models.unsteady import Motion, pitch_added_mass_force
+    gamma, cases, runs = 0.6, [], {}
+    for name in ('0002', '1003', '2005'):
+        kin = thesis_case(name).kinematics
+        t = kin.period_samples(300)
+        fx, fz = 0.2 * np.sin(kin.k * t) - 0.1, 1.5 * np.cos(kin.k * t + 0.3)
+        px, pz = pitch_added_mass_force(Motion.from_kinematics(kin, t), 0.25, kin.beta)
+        tt = np.concatenate([t + j * kin.period for j in range(3)])
+        hist = ForceHistory(tt, np.tile(fx + (gamma - 1) * px, 3),
+                            np.tile(fz + (gamma - 1) * pz, 3), h_hat=kin.plunge(tt),
+                            theta=kin.pitch(tt), m_hat=0.0 * tt, kinematics=kin,
+                            metadata={'case': name})
+        c = xf.reference_case(name, hist, 0.25)
+        cases.append(c)
+        runs[name] = (t, fx, fz, 0.0 * t)
+    assert mf.fit_pitch_gain(cases, runs) == pytest.approx(gamma, abs=1e-10)
+    c = cases[1]
+    t, gx, gz, _ = mf.with_pitch_gain(c, runs[c.name], gamma)
+    np.testing.assert_allclose(np.interp(c.t, t, gz, period=c.kin.period), c.fz, atol=1e-9)
+    kin = c.kin
+    f = 0.7 * np.cos(kin.k * t) - 0.4 * np.sin(kin.k * t) + 2.0
+    assert mf.in_phase_harmonic(kin, t, f) == pytest.approx(0.7, abs=1e-12)
+
+
 @pytest.mark.slow
 def test_the_study_writes_its_report_on_a_small_synthetic_reference(tmp_path):
     """Three grid cases and one off-grid run made by the extended model with known moment
@@ -206,7 +234,8 @@ def test_the_study_writes_its_report_on_a_small_synthetic_reference(tmp_path):
     text = out.read_text()
     for head in ('## The rule, stated before the results', '## 18-case means',
                  '## Per case', '## Off the grid', '## Power and efficiency', '## Figures',
-                 'Centre of pressure measured at rest', mf.VORTEX, mf.VORTEX_LAWS[0].label):
+                 'Centre of pressure measured at rest', mf.VORTEX, mf.VORTEX_LAWS[0].label,
+                 '### The pitch-coupled added mass', mf.PITCH_GAIN + ' + moment law'):
         assert head in text, head
     for fig in ('moment_1003.png', 'moment_2000.png', 'moment_1003-k0.8.png',
                 'moment_errors.png', 'moment_power.png'):

@@ -72,6 +72,33 @@ def test_added_mass_is_minus_time_derivative_of_the_impulse():
     assert abs(fx.mean()) < 1e-12 and abs(fz.mean()) < 1e-12
 
 
+def test_pitch_added_mass_is_the_pitch_part_and_theodorsens_pitch_lift_at_small_angles():
+    """The pitch-coupled normal force plus the plunge part −(π/4) ḧ cos(θ−β) e_n and the
+    chordwise (π/4) θ̇ v_n e_c is the whole added-mass force; at small angles it is
+    Theodorsen's (π/4)(θ̇ + (½ − x_p) θ̈), and without pitch it is zero."""
+    from npam_ros.models.unsteady import pitch_added_mass_force
+    kin = Kinematics.from_degrees(h0=0.8, k=1.2, theta_m_deg=10, theta0_deg=35, phi_deg=80,
+                                  beta_deg=15)
+    t = kin.period_samples(400)
+    m = Motion.from_kinematics(kin, t)
+    px, pz = pitch_added_mass_force(m, 0.3, kin.beta)
+    s, c = np.sin(m.theta), np.cos(m.theta)
+    a_h = -ADDED_MASS * m.hddot * np.cos(m.theta - kin.beta)
+    b = ADDED_MASS * normal_velocity(m.hdot, m.theta, m.thetadot, 0.3, kin.beta) * m.thetadot
+    fx, fz = added_mass_force(m, 0.3, kin.beta)
+    np.testing.assert_allclose(px + a_h * s - b * c, fx, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(pz + a_h * c + b * s, fz, rtol=0, atol=1e-12)
+    small = Kinematics(h0=1.0, k=K, theta_m=0.0, theta0=0.01, phi=math.radians(110))
+    ms = Motion.from_kinematics(small, small.period_samples(400))
+    _, pz = pitch_added_mass_force(ms, 0.25)
+    want = ADDED_MASS * (ms.thetadot + 0.25 * ms.thetaddot)
+    # first order in θ0 (the ḣ θ̇ sin θ term): 1.41 θ0 at h0/c = 1, k = 1.41
+    assert np.max(np.abs(pz - want)) < 1.5 * K * 0.01 * np.max(np.abs(want))
+    heave = Motion.from_kinematics(Kinematics(h0=1.0, k=K, theta_m=0.1, theta0=0.0),
+                                   small.period_samples(50))
+    assert not np.any(pitch_added_mass_force(heave)[1])
+
+
 def test_added_mass_signs_in_our_frame():
     # wing accelerating upward (ḧ > 0) at θ = 0: the fluid pushes it down
     m = Motion(np.array([0.0]), np.array([1.0]), np.array([0.0]), np.array([0.0]),

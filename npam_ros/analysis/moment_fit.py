@@ -50,7 +50,8 @@ from npam_ros.analysis.dns_report import analyse_case
 from npam_ros.analysis.fitting import lift_drag_from_forces
 from npam_ros.analysis.statistics import error_stats, ErrorStats, interpolate_onto
 from npam_ros.core.conventions import (moment_coefficient, power_coefficient,
-                                       propulsive_efficiency, thrust_coefficient)
+                                       propulsive_efficiency, thrust_coefficient,
+                                       vertical_coefficient)
 from npam_ros.core.kinematics import Kinematics
 from npam_ros.io.force_history import read_force_history
 from npam_ros.models.cases import nearest_case
@@ -60,7 +61,8 @@ from npam_ros.models.moment import (MomentLaw, normal_force, npam_moment, NpamCo
 from npam_ros.models.npam import predict as npam_predict
 from npam_ros.models.momentum import InducedVelocity
 from npam_ros.models.unsteady import (added_mass_force, ExtendedModel, Motion, moment_basis,
-                                      noncirculatory_moment, Terms, theodorsen_garrick)
+                                      noncirculatory_moment, pitch_added_mass_force, Terms,
+                                      theodorsen_garrick)
 from npam_ros.models.vortex import VortexParams
 
 GOAL_CM = 0.10
@@ -587,6 +589,133 @@ def law_rows(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.ReferenceCa
 
 
 # ---------------------------------------------------------------------------
+# The vortex force with its pitch-coupled added mass at a fitted gain
+
+PITCH_GAIN = 'vortex force, pitch added mass at gain γ fitted'
+"""Label stem of the rows whose vortex force holds the pitch added mass at a gain γ."""
+
+
+def with_pitch_gain(case: xf.ReferenceCase, run, gamma: float):
+    """``run`` (t̂, F̂x, F̂z, M̂) with its pitch-coupled added mass at gain ``gamma``.
+
+    ``F̂ = F̂_vortex + (γ − 1) F̂_p``, ``F̂_p`` of
+    :func:`npam_ros.models.unsteady.pitch_added_mass_force` (which the
+    vortex model's impulse holds at γ = 1, theory).  The moment is kept.
+    """
+    t, fx, fz, m = run
+    px, pz = pitch_added_mass_force(Motion.from_kinematics(case.kin, t), case.pivot,
+                                    case.kin.beta)
+    return t, fx + (gamma - 1.0) * px, fz + (gamma - 1.0) * pz, m
+
+
+def fit_pitch_gain(cases: Sequence[xf.ReferenceCase], runs: VortexRuns) -> float:
+    """γ of ``F̂_vortex + (γ − 1) F̂_p`` by linear least squares on the cases' (F̂x, F̂z).
+
+    Each case weighs the same (its rows scaled by ``1/√n``); the model is
+    interpolated periodically onto the case's phases.
+    """
+    num = den = 0.0
+    for c in cases:
+        t, fx, fz, _ = runs[c.name]
+        px, pz = pitch_added_mass_force(Motion.from_kinematics(c.kin, t), c.pivot, c.kin.beta)
+        on = [np.interp(c.t, t, y, period=c.kin.period) for y in (fx, fz, px, pz)]
+        num += float(np.dot(c.fx - on[0], on[2]) + np.dot(c.fz - on[1], on[3])) / c.n
+        den += float(np.dot(on[2], on[2]) + np.dot(on[3], on[3])) / c.n
+    return 1.0 + num / den
+
+
+def in_phase_harmonic(kin: Kinematics, t, f) -> float:
+    """First-harmonic coefficient of ``f`` in phase with the plunge rate ḣ ∝ cos(k t̂).
+
+    ``2⟨f cos(k t̂)⟩`` over a uniformly sampled period: for β = 0 the plunge
+    power ``−2⟨F̂z ḣ⟩`` is ``−h0 k`` times that of F̂z.
+    """
+    t = np.asarray(t, dtype=float)
+    return float(2.0 * np.mean(np.asarray(f, dtype=float) * np.cos(kin.k * t)))
+
+
+def pitch_gain_rows(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.ReferenceCase],
+                    runs: VortexRuns, specs: Sequence[MomentSpec]) -> Dict[str, object]:
+    """The vortex moment laws on the force with its pitch added mass at a fitted gain γ.
+
+    Leave one case out: γ (:func:`fit_pitch_gain`) and the law's constants
+    are fitted on the other cases, the case is scored; off the grid with
+    both fitted on every case.  Returns ``rows``, ``off_rows`` (lists, one
+    per spec), ``gamma`` (on every case), ``gammas`` (per fold) and
+    ``force`` (per case, the LOCO force's :func:`extended_fit.score`).
+    """
+    gammas = {c.name: fit_pitch_gain([o for o in cases if o.name != c.name], runs)
+              for c in cases}
+    gamma = fit_pitch_gain(cases, runs)
+    rows = [Row(f'{PITCH_GAIN} + {s.label[len("vortex force + "):]}', kind='LOCO',
+                n_fitted=1 + len(s.fit), constants=f'{1 + len(s.fit)} LOCO') for s in specs]
+    force = {}
+    for c in cases:
+        g = gammas[c.name]
+        preds = {o.name: vortex_prediction(o, with_pitch_gain(o, runs[o.name], g))
+                 for o in cases}
+        others = [o for o in cases if o.name != c.name]
+        t, fx, fz, _ = with_pitch_gain(c, runs[c.name], g)
+        force[c.name] = xf.score(c, t, thrust_coefficient(fx), vertical_coefficient(fz))
+        for row, spec in zip(rows, specs):
+            vals = fit_moment_constants(others, preds, spec)
+            row.scores[c.name] = score_wrench(c, extended_wrench(preds[c.name], vals))
+    preds = {o.name: vortex_prediction(o, with_pitch_gain(o, runs[o.name], gamma))
+             for o in list(cases) + list(offgrid)}
+    off_rows = []
+    for row, spec in zip(rows, specs):
+        vals = fit_moment_constants(cases, preds, spec)
+        row.fitted = f'γ = {gamma:.3f}, ' + ', '.join(f'{k} = {vals[k]:.3f}'
+                                                      for k in MOMENT_NAMES)
+        off = Row(row.label, kind=row.kind, n_fitted=row.n_fitted)
+        for c in offgrid:
+            off.scores[c.name] = score_wrench(c, extended_wrench(preds[c.name], vals))
+        off_rows.append(off)
+    return {'rows': rows, 'off_rows': off_rows, 'gamma': gamma, 'gammas': gammas,
+            'force': force}
+
+
+def pitch_lines(cases: Sequence[xf.ReferenceCase], runs: VortexRuns,
+                pitch: Dict[str, object], psum: Dict[str, Dict]) -> List[str]:
+    """Markdown: the in-phase first harmonic of F̂z, and the pitch added mass at a gain γ."""
+    lines = ['### The pitch-coupled added mass', '',
+             'The plunge power is the first harmonic of F̂z in phase with ḣ (−h0 k times its '
+             'coefficient, `in_phase_harmonic`).  Per case, that coefficient of the DNS, of the '
+             'vortex model, and of the pitch-coupled part of the added-mass force that the '
+             'vortex model holds at theory gain (`pitch_added_mass_force`, Kirchhoff: (π/4)[ḣ θ̇ '
+             'sin(θ−β) + θ̇ cos θ + (½ − x_p) θ̈] e_n):', '',
+             '| case | F̂z DNS | F̂z vortex | vortex − DNS | pitch added mass |',
+             '|---|---|---|---|---|']
+    for c in cases:
+        t, _, fz, _ = runs[c.name]
+        _, pz = pitch_added_mass_force(Motion.from_kinematics(c.kin, t), c.pivot, c.kin.beta)
+        d, m, p = (in_phase_harmonic(c.kin, c.t, c.fz), in_phase_harmonic(c.kin, t, fz),
+                   in_phase_harmonic(c.kin, t, pz))
+        lines.append(f'| {c.name} | {d:+.3f} | {m:+.3f} | {m - d:+.3f} | {p:+.3f} |')
+    gam = list(pitch['gammas'].values())
+    force = pitch['force']
+    ct = float(np.mean([force[c.name].ct.eps_avg for c in cases]))
+    cz = float(np.mean([force[c.name].cz.eps_avg for c in cases]))
+    shipped = [xf.score(c, runs[c.name][0], thrust_coefficient(runs[c.name][1]),
+                        vertical_coefficient(runs[c.name][2])) for c in cases]
+    ct0 = float(np.mean([r.ct.eps_avg for r in shipped]))
+    cz0 = float(np.mean([r.cz.eps_avg for r in shipped]))
+    lines += ['', f'The rows "{PITCH_GAIN} + …" above hold that term at a gain γ fitted by least '
+              'squares on the force (F̂x, F̂z) of the other cases (leave one case out; theory 1): '
+              f'γ = {pitch["gamma"]:.3f} on every case, {min(gam):.3f}–{max(gam):.3f} over the '
+              f'folds.  Their force scores LOCO ε_avg Ct / Cz {ct:.3f} / {cz:.3f} against the '
+              f'shipped vortex force\'s {ct0:.3f} / {cz0:.3f} (selection score Ct / 0.30 + '
+              f'Cz / 0.70 {ct / 0.3 + cz / 0.7:.3f} against {ct0 / 0.3 + cz0 / 0.7:.3f}).  '
+              'Their power:', '', '| row | mean rel. error C̄_P | mean \\|Δη\\| |',
+              '|---|---|---|']
+    for r in pitch['rows']:
+        m = psum.get(r.label)
+        if m is not None:
+            lines.append(f'| {r.label} | {100 * m["rel_cp"]:.1f} % | {_fmt(m["eta"])} |')
+    return lines
+
+
+# ---------------------------------------------------------------------------
 # The selection rule
 
 ELIGIBLE = ('none', 'LOCO', 'per case')
@@ -890,6 +1019,7 @@ def write_report(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.Referen
     v_head = {}
     runs = runs_off = None
     v_laws: Dict[str, Row] = {}
+    pitch: Optional[Dict[str, object]] = None
     preds: Dict[str, ForcePrediction] = {}
     if vortex is not None:
         runs = vortex_runs(cases, vortex, jobs, cache, progress)
@@ -916,6 +1046,9 @@ def write_report(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.Referen
         rows += lr
         off_rows.update({r.label: r for r in lo_})
         v_laws = {r.label: r for r in lr}
+        pitch = pitch_gain_rows(cases, offgrid, both, VORTEX_LAWS)
+        rows += pitch['rows']
+        off_rows.update({r.label: r for r in pitch['off_rows']})
 
     # the numerics' spread: the vortex model at 250 steps; the DNS: the finer mesh
     spread_parts = {}
@@ -1077,6 +1210,8 @@ def write_report(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.Referen
         lines += ['', 'Correlation over the cases of the plunge part\'s excess (model − DNS) '
                   'with the added-mass force\'s plunge power: '
                   f'{float(np.corrcoef(excess, am_part)[0, 1]):.2f}.']
+    if pitch is not None:
+        lines += [''] + pitch_lines(cases, runs, pitch, psum)
     mp = mesh_power(reference_dir, cases) if reference_dir is not None else {}
     if mp:
         lines += [''] + mesh_power_lines(

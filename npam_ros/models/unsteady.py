@@ -189,6 +189,28 @@ def added_mass_force(motion: Motion, pivot: float = 0.25, beta: float = 0.0) -> 
     return a * s - b * c, a * c + b * s
 
 
+def pitch_added_mass_force(motion: Motion, pivot: float = 0.25, beta: float = 0.0) -> Pair:
+    """The pitch-coupled part of the normal added-mass force ``(F̂x, F̂z)``.
+
+    The terms of :func:`added_mass_force`'s ``−(π/4) v̇_n e_n`` that the
+    pitch rate and acceleration carry (Kirchhoff/Lamb; Lamb 1932 §§118–124)::
+
+        F̂_p = (π/4) [ḣ θ̇ sin(θ−β) + θ̇ cos θ + (½ − x_p) θ̈] e_n
+
+    In the small-angle limit ``F̂z ≈ (π/4)(θ̇ + (½ − x_p) θ̈)``: Theodorsen's
+    (1935) non-circulatory ``U α̇`` and ``b a α̈`` lift.  The rest of the
+    added-mass force is ``−(π/4) ḧ cos(θ−β) e_n`` and the chordwise
+    ``(π/4) θ̇ v_n e_c``.  Over a period it does work against the plunge
+    (:func:`npam_ros.analysis.moment_fit.added_mass_power`).
+    """
+    th = np.asarray(motion.theta, dtype=float)
+    td = np.asarray(motion.thetadot, dtype=float)
+    a = ADDED_MASS * (np.asarray(motion.hdot, dtype=float) * td * np.sin(th - beta)
+                      + td * np.cos(th)
+                      + (0.5 - pivot) * np.asarray(motion.thetaddot, dtype=float))
+    return a * np.sin(th), a * np.cos(th)
+
+
 ADDED_INERTIA = math.pi / 128.0
 """Added moment of inertia of a plate about its mid-chord over ρc⁴: ``π(c/2)⁴/8``."""
 
