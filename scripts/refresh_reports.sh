@@ -20,7 +20,8 @@ $NPAM study vortex --out docs/vortex_results.md --img docs/img/vortex \
 $NPAM study moment --out docs/moment_results.md --img docs/img/moment --jobs 2 \
     --write-constants npam_ros/data/extended_constants.json \
     --write-npam-cop npam_ros/data/npam_cop_constants.csv \
-    --write-vortex-moment npam_ros/data/vortex_constants.json   # uses the vortex study's cache
+    --write-vortex-moment npam_ros/data/vortex_constants.json \
+    --write-vortex-power npam_ros/data/vortex_power.json   # uses the vortex study's cache
 $NPAM study maneuvers --out docs/maneuver_results.md --img docs/img/maneuvers \
     --march-windows 1,2,3,4,5,7,9,12,16 --march-periods 1,2,3,4,5   # a few minutes
 $NPAM params-file --out config/estimator.yaml

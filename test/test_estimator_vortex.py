@@ -304,3 +304,51 @@ def test_a_new_march_periods_at_run_time_keeps_the_same_phase_history():
     assert st.comb.periods == 2 and st.comb.times == times
     feed(core, 40, start=800)
     assert core.active.state.comb.used == 2
+
+
+@pytest.mark.parametrize('path', ['march', 'table'])
+def test_the_power_file_adds_its_pitch_added_mass_gain_to_every_published_force(
+        monkeypatch, path):
+    """vortex_file = the shipped vortex_power.json (γ < 1): every wrench's force is the
+    shipped file's plus (γ − 1) F̂_p of that sample's state and accelerations (the extended
+    sampler's), exactly; the moment follows its own law."""
+    from npam_ros.core.conventions import to_wing_frame
+    from npam_ros.core.resources import data_file
+    from npam_ros.estimator import SampleForce
+    from npam_ros.estimator.updates import ExtendedSampler
+    from npam_ros.models.constants import load_vortex_pitch_gain
+    from npam_ros.models.unsteady import Motion, pitch_added_mass_force
+    from test_estimator_core import feed
+    power = str(data_file('vortex_power.json'))
+    gamma = load_vortex_pitch_gain(power)
+    assert 0.0 < gamma < 1.0
+    seen = []
+    plain = ExtendedSampler.sample
+
+    def recorded(self, h, hdot, theta, thetadot, t=0.0):
+        out = plain(self, h, hdot, theta, thetadot, t)
+        seen.append((hdot, theta, thetadot, out[4]))
+        return out
+
+    monkeypatch.setattr(ExtendedSampler, 'sample', recorded)
+
+    def run(vortex_file):
+        seen.clear()
+        core = EstimatorCore(EstimatorConfig(model='vortex', vortex_path=path,
+                                             vortex_file=vortex_file, update_worker='inline'))
+        events = feed(core, 700)
+        f = np.array([e.force for e in events if isinstance(e, SampleForce)])
+        tq = np.array([e.torque for e in events if isinstance(e, SampleForce)])
+        return f, tq, np.array(seen), core.active
+
+    base, tq0, states, act = run('')
+    withg, tq1, states1, _ = run(power)
+    np.testing.assert_array_equal(states, states1)
+    sc = act.scale
+    mo = Motion(states[:, 0], np.zeros(len(states)), states[:, 1], states[:, 2], states[:, 3])
+    px, pz = pitch_added_mass_force(mo, act.state.law.pivot, act.state.law.beta)
+    add = np.array([to_wing_frame(x * sc.force_unit, z * sc.force_unit)
+                    for x, z in zip((gamma - 1) * px, (gamma - 1) * pz)])
+    np.testing.assert_allclose(withg - base, add, rtol=1e-9, atol=1e-12 * np.abs(base).max())
+    assert np.abs(add).max() > 0.05 * np.abs(base).max()       # a visible change
+    assert not np.allclose(tq1, tq0)

@@ -193,6 +193,50 @@ def test_vortex_file_moment_law_round_trip(tmp_path):
         MomentLaw(cop_law='cubic')
 
 
+def test_the_wrench_law_holds_the_pitch_added_mass_at_its_gain():
+    """``ScalarMomentLaw.wrench`` with pitch_gain γ: the force + (γ − 1) F̂_p of the vectorised
+    ``pitch_added_mass_force`` and the moment law's moment of that force, per sample, to
+    round-off; with γ = 1 the force is untouched."""
+    from npam_ros.models.moment import MomentLaw
+    from npam_ros.models.unsteady import (force_law_moment, pitch_added_mass_force,
+                                          ScalarMomentLaw)
+    kin = Kinematics(h0=0.9, k=1.3, theta_m=0.15, theta0=0.5, phi=2.0, beta=0.1)
+    t = kin.period_samples(200)
+    mo = Motion.from_kinematics(kin, t)
+    fx, fz = 0.3 * np.cos(kin.k * t), 1.2 * np.sin(kin.k * t + 0.4)
+    law = MomentLaw(0.29, 0.16, 0.0, 'sin2')
+    px, pz = pitch_added_mass_force(mo, 0.3, kin.beta)
+    want_x, want_z = fx + (0.68 - 1) * px, fz + (0.68 - 1) * pz
+    want_m = force_law_moment(mo, want_x, want_z, law, 0.3, kin.beta)
+    sl = ScalarMomentLaw(law, 0.3, kin.beta, 0.68)
+    got = np.array([sl.wrench(*map(float, r)) for r in zip(
+        fx, fz, mo.hdot, mo.hddot, mo.theta, mo.thetadot, mo.thetaddot)])
+    np.testing.assert_allclose(got[:, 0], want_x, atol=1e-12)
+    np.testing.assert_allclose(got[:, 1], want_z, atol=1e-12)
+    np.testing.assert_allclose(got[:, 2], want_m, atol=1e-12)
+    one = ScalarMomentLaw(law, 0.3, kin.beta)
+    assert one.wrench(0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7)[:2] == (0.1, 0.2)
+
+
+def test_vortex_file_pitch_gain_round_trip_and_refusal(tmp_path):
+    """Without a force object the gain is theory, 1; written, it loads back with the rest
+    kept; out of [0, 2] or not a number it is refused naming the field."""
+    from npam_ros.models.constants import (DEFAULT_VORTEX, load_vortex, load_vortex_moment,
+                                           load_vortex_pitch_gain, save_vortex_force)
+    assert load_vortex_pitch_gain() == 1.0
+    p = tmp_path / 'v.json'
+    p.write_text(DEFAULT_VORTEX.read_text())
+    save_vortex_force(p, 0.7, {'note': 'test'})
+    assert load_vortex_pitch_gain(p) == 0.7
+    assert load_vortex(p) == load_vortex() and load_vortex_moment(p) == load_vortex_moment()
+    for bad in (2.5, 'x', -0.1):
+        doc = json.loads(p.read_text())
+        doc['force']['pitch_added_mass_gain'] = bad
+        p.write_text(json.dumps(doc))
+        with pytest.raises(ValueError, match='force.pitch_added_mass_gain'):
+            load_vortex_pitch_gain(p)
+
+
 def test_npam_moment_extension_and_its_table(tmp_path):
     """NPAM's moment: its whole normal force at x_cp± per sign of α_eff; the table round trip."""
     cop = NpamCop('1003', 0.35, 0.45)

@@ -229,7 +229,7 @@ def test_the_study_writes_its_report_on_a_small_synthetic_reference(tmp_path):
                str(tmp_path / 'docs' / 'img'), '--cache', str(tmp_path / 'runs.npz'),
                '--vortex-file', str(vortex), '--write-constants', str(ext_file),
                '--write-npam-cop', str(cop_file), '--write-vortex-moment', str(vortex),
-               '--no-progress'])
+               '--write-vortex-power', str(tmp_path / 'power.json'), '--no-progress'])
     assert rc == 0
     text = out.read_text()
     for head in ('## The rule, stated before the results', '## 18-case means',
@@ -249,6 +249,12 @@ def test_the_study_writes_its_report_on_a_small_synthetic_reference(tmp_path):
     assert law is not None and json.loads(vortex.read_text())['params']['steps_per_period'] == 40
     table = npam_cop_table(cop_file)
     assert set(table) <= {'0002', '1003', '2000'} and table
+    from npam_ros.models.constants import load_vortex, load_vortex_pitch_gain
+    power = tmp_path / 'power.json'
+    assert load_vortex(power) == load_vortex(vortex) and load_vortex_moment(power) is not None
+    prov = json.loads(power.read_text())['force']['provenance']
+    assert prov['fitted_on'] == ['0002', '1003', '2000'] and 0 <= prov['rel_error_cp'] < 1
+    assert 0.0 <= load_vortex_pitch_gain(power) <= 2.0
 
 
 def test_shipped_moment_constants_say_how_they_were_chosen():
@@ -321,3 +327,27 @@ def test_the_mesh_comparison_of_power_scales_with_the_fine_meshs_forces(tmp_path
     assert rows[-1] == ('Mean relative error of C̄_P of M over the 2 cases: 7.5 % against L0, '
                         '7.3 % against the finest mesh run (L1 for 1003, L0 elsewhere).')
     assert mf.mesh_power(REFERENCE_DIR, cases) and not mf.mesh_power(tmp_path / 'none', cases)
+
+
+def test_the_shipped_power_file_is_closer_to_the_dns_power_where_the_pitch_terms_work():
+    """The shipped vortex_power.json against our OpenFOAM runs at φ = 130° (0005, 1005),
+    where the pitch-coupled added mass does most work: its C̄_P is nearer the DNS's than the
+    shipped vortex file's, each within 15 % (the shipped file: 17–18 %), and its force and
+    moment are those of its own gain and law (periodic_wrench)."""
+    from npam_ros.core.resources import data_file
+    from npam_ros.models.constants import load_vortex, load_vortex_moment, \
+        load_vortex_pitch_gain
+    from npam_ros.models.vortex import periodic_wrench
+    power = data_file('vortex_power.json')
+    assert load_vortex(power) == load_vortex()
+    gamma = load_vortex_pitch_gain(power)
+    from npam_ros.core.resources import REFERENCE_DIR
+    for c in [c for c in xf.load_reference_cases(REFERENCE_DIR) if c.name in ('0005', '1005')]:
+        d = mf.dns_power(c).cp
+        t, fx, fz, m = periodic_wrench(c.kin, load_vortex(), c.pivot, load_vortex_moment())
+        t2, gx, gz, gm = periodic_wrench(c.kin, load_vortex(power), c.pivot,
+                                         load_vortex_moment(power), gamma)
+        shipped = abs(mf.power_means(c.kin, t, fx, fz, m).cp - d) / d
+        with_gain = abs(mf.power_means(c.kin, t2, gx, gz, gm).cp - d) / d
+        assert with_gain < shipped and with_gain < 0.15 and shipped > 0.15, \
+            (c.name, shipped, with_gain)

@@ -55,7 +55,8 @@ from npam_ros.core.conventions import (moment_coefficient, power_coefficient,
 from npam_ros.core.kinematics import Kinematics
 from npam_ros.io.force_history import read_force_history
 from npam_ros.models.cases import nearest_case
-from npam_ros.models.constants import load_extended, save_extended, save_vortex_moment
+from npam_ros.models.constants import load_extended, save_extended, save_vortex, \
+    save_vortex_force, save_vortex_moment
 from npam_ros.models.moment import (MomentLaw, normal_force, npam_moment, NpamCop,
                                     separation_shape, write_npam_cop_table)
 from npam_ros.models.npam import predict as npam_predict
@@ -715,6 +716,33 @@ def pitch_lines(cases: Sequence[xf.ReferenceCase], runs: VortexRuns,
     return lines
 
 
+def write_power_file(path, cases: Sequence[xf.ReferenceCase], runs: VortexRuns,
+                     vortex: VortexParams, pitch: Dict[str, object]) -> None:
+    """A vortex file of the pitch-gain row best in power: parameters, γ, its moment law.
+
+    γ and the law's constants are those fitted on every case
+    (:func:`pitch_gain_rows`); the estimator runs it with ``vortex_file``.
+    """
+    names = [c.name for c in cases]
+    summary = power_summary(cases, pitch['rows'])
+    top = min(pitch['rows'], key=lambda r: power_score(summary[r.label]))
+    spec = VORTEX_LAWS[pitch['rows'].index(top)]
+    gamma = pitch['gamma']
+    preds = {c.name: vortex_prediction(c, with_pitch_gain(c, runs[c.name], gamma))
+             for c in cases}
+    vals = fit_moment_constants(cases, preds, spec)
+    info = {'generated_by': 'npam study moment --write-vortex-power', 'variant': top.label,
+            'fitted_on': names, 'rel_error_cp': summary[top.label]['rel_cp'],
+            'eta_error': summary[top.label]['eta'], 'loco_eps_avg_cm': top.mean(),
+            'rule': 'the pitch-gain row best in power (docs/moment_results.md); constants '
+                    'on every case listed'}
+    save_vortex(path, vortex, {'generated_by': info['generated_by'],
+                               'params': 'those of the vortex file the study ran'})
+    save_vortex_moment(path, MomentLaw(vals['xcp0'], vals['xcp_sep'], vals['g_am_moment'],
+                                       spec.cop_law), info)
+    save_vortex_force(path, gamma, info)
+
+
 # ---------------------------------------------------------------------------
 # The selection rule
 
@@ -934,8 +962,8 @@ def write_report(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.Referen
                  out_md, img_dir, vortex: Optional[VortexParams] = None,
                  calibration: Sequence = (), jobs: int = 1, cache=None,
                  constants_path=None, npam_cop_path=None, vortex_moment_path=None,
-                 sensitivity: bool = True, reference_dir=None, progress: bool = False
-                 ) -> Dict[str, object]:
+                 sensitivity: bool = True, reference_dir=None, progress: bool = False,
+                 vortex_power_path=None) -> Dict[str, object]:
     """Score every model's moment, power and efficiency; write the report and figures.
 
     ``vortex``: the vortex model's parameters (None: no vortex rows);
@@ -944,8 +972,10 @@ def write_report(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.Referen
     write the selected extended moment (fitted on every case) into that
     extended-model file; ``npam_cop_path``: write NPAM's per-case centre of
     pressure table there; ``vortex_moment_path``: write the selected moment
-    law on the vortex model's force into that vortex file.  Returns the
-    headline numbers.
+    law on the vortex model's force into that vortex file;
+    ``vortex_power_path``: write a vortex file of the model best in power
+    among the pitch-gain rows (the vortex parameters, its gain γ and its
+    moment law, both fitted on every case).  Returns the headline numbers.
     """
     cases, offgrid = [c for c in cases if c.m is not None], [c for c in offgrid if c.m is not None]
     names = [c.name for c in cases]
@@ -1078,6 +1108,8 @@ def write_report(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.Referen
             'fitted_on': names, 'loco_eps_avg_cm': v_best.mean(),
             'rule': 'the best moment law on the vortex force by the rule of '
                     'docs/moment_results.md; constants on every case listed'})
+    if vortex_power_path is not None and pitch is not None:
+        write_power_file(vortex_power_path, cases, runs, vortex, pitch)
     if constants_path is not None:
         fit = e_fits[e_best.label]
         write_extended_moment(constants_path, fit['values'], fit['cop_law'], e_best.label,

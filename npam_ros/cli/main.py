@@ -55,7 +55,7 @@ from npam_ros.io.force_history import (check_reference, ForceHistory, last_perio
 from npam_ros.models import cases
 from npam_ros.models.coefficients import Coefficients
 from npam_ros.models.constants import DEFAULT_VORTEX, load_extended, load_vortex, \
-    load_vortex_moment
+    load_vortex_moment, load_vortex_pitch_gain
 from npam_ros.models.moment import npam_cop_of, npam_moment
 from npam_ros.models.npam import DEFAULT_SAMPLES, NpamResult, predict
 from npam_ros.models.results import PeriodForces
@@ -312,12 +312,14 @@ def _vortex_prediction(args, kin: Kinematics) -> Tuple[object, dict, str, np.nda
     """
     params = load_vortex(args.vortex_file)
     law = load_vortex_moment(args.vortex_file)
-    t, fx, fz, m = periodic_wrench(kin, params, MOMENT_PIVOT, law)
+    gain = load_vortex_pitch_gain(args.vortex_file)
+    t, fx, fz, m = periodic_wrench(kin, params, MOMENT_PIVOT, law, gain)
     r = PeriodForces(t, fx, fz)
     mfx, mfz = float(r.fx.mean()), float(r.fz.mean())
     d = {'model': 'vortex (LDVM)', 'vortex_file': str(args.vortex_file or DEFAULT_VORTEX),
          'lesp_crit': params.lesp_crit, 'friction': params.friction,
-         'reynolds': params.reynolds, 'vortex_mean_ct': float(r.ct.mean()),
+         'reynolds': params.reynolds, 'pitch_added_mass_gain': gain,
+         'vortex_mean_ct': float(r.ct.mean()),
          'vortex_mean_cz': float(r.cz.mean()), 'mean_fx': mfx, 'mean_fz': mfz,
          'mean_ct': thrust_coefficient(mfx), 'mean_cz': vertical_coefficient(mfz),
          'converged': None, 'iterations': None, 'u_i': None, 'w_i': None, 'cl0': None,

@@ -6,7 +6,8 @@
   the vortex model's LESP criterion and score it
   (:mod:`npam_ros.analysis.vortex_fit`);
 * ``npam study moment --out MD --img DIR [--write-constants JSON]
-  [--write-npam-cop CSV] [--write-vortex-moment JSON]`` — the pitching
+  [--write-npam-cop CSV] [--write-vortex-moment JSON] [--write-vortex-power
+  JSON]`` — the pitching
   moment, power and efficiency of
   every model against the DNS (:mod:`npam_ros.analysis.moment_fit`);
 * ``npam study cfd --cases … [--jobs N] [--scheduler ADDRESS]`` — run and
@@ -124,6 +125,7 @@ def _moment(a) -> int:
                            jobs=a.jobs, cache=a.cache or None,
                            constants_path=a.write_constants, npam_cop_path=a.write_npam_cop,
                            vortex_moment_path=a.write_vortex_moment,
+                           vortex_power_path=a.write_vortex_power,
                            sensitivity=not a.no_sensitivity, reference_dir=a.reference_dir,
                            progress=not a.no_progress)
     print(json.dumps(head, indent=1, default=str))
@@ -290,6 +292,10 @@ def add_parser(sub) -> None:
                    help='write the selected moment law on the vortex force into this vortex '
                         'file (the shipped one: npam_ros/data/vortex_constants.json; run after '
                         'npam study vortex)')
+    p.add_argument('--write-vortex-power', metavar='JSON',
+                   help='write a vortex file of the model best in power (the pitch added '
+                        'mass at its fitted gain and its moment law; the shipped one: '
+                        'npam_ros/data/vortex_power.json)')
     p.set_defaults(func=_moment)
 
     p = jobs.add_parser('cfd', help='run and post-process OpenFOAM reference cases',

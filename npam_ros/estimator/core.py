@@ -442,9 +442,13 @@ class EstimatorCore:
                             (a_h, upd.k * a_h, a_theta, upd.k * a_theta))
 
     def _vortex_law(self) -> ScalarMomentLaw:
-        """The vortex model's moment law about this wing's pivot (``vortex_file``)."""
+        """The vortex model's wrench law about this wing's pivot (``vortex_file``).
+
+        Its moment law and the gain of the force's pitch-coupled added mass.
+        """
         cfg = self.config
-        return ScalarMomentLaw(cfg.vortex_moment_law(), cfg.pivot, cfg.beta)
+        return ScalarMomentLaw(cfg.vortex_moment_law(), cfg.pivot, cfg.beta,
+                               cfg.vortex_pitch_gain())
 
     def _marcher_for(self, upd: ModelUpdate):
         """The marcher of ``upd``'s wing and flow: the one in use, or a fresh one.

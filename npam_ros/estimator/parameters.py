@@ -26,7 +26,7 @@ from npam_ros.core.validation import interval, InvalidValue
 from npam_ros.models.cases import CASE_NAMES, thesis_case
 from npam_ros.models.coefficients import Coefficients, E_MODELS
 from npam_ros.models.constants import load_extended_fresh, load_vortex_fresh, \
-    load_vortex_moment_fresh
+    load_vortex_moment_fresh, load_vortex_pitch_gain_fresh
 from npam_ros.models.moment import MomentLaw
 from npam_ros.models.unsteady import ExtendedModel
 from npam_ros.models.vortex import VortexParams
@@ -362,6 +362,7 @@ class _ConfigMethods:
             try:
                 self.vortex_params()
                 self.vortex_moment_law()
+                self.vortex_pitch_gain()
             except ValueError as exc:
                 raise ParameterError('vortex_file', f'vortex_file = {self.vortex_file!r} is '
                                      f'invalid: {exc}') from None
@@ -379,6 +380,14 @@ class _ConfigMethods:
         the bad field.
         """
         return load_vortex_moment_fresh(self.vortex_file) or MomentLaw()
+
+    def vortex_pitch_gain(self) -> float:
+        """The gain of the vortex force's pitch-coupled added mass in ``vortex_file`` (1: theory).
+
+        :func:`npam_ros.models.constants.load_vortex_pitch_gain`; ValueError
+        naming the bad field.
+        """
+        return load_vortex_pitch_gain_fresh(self.vortex_file)
 
     def extended_model(self) -> ExtendedModel:
         """The extended model of ``extended_file`` (ValueError naming the bad field)."""

@@ -426,7 +426,7 @@ class MarchSampler:
         dx, dz = self.delta
         fx += dx
         fz += dz
-        return fx, fz, self.law.moment(fx, fz, hdot, hdd, theta, thetadot, tdd)
+        return self.law.wrench(fx, fz, hdot, hdd, theta, thetadot, tdd)
 
     def inherit(self, other) -> None:
         """Continue the previous update's marcher, its step clock, differences and history."""

@@ -40,6 +40,7 @@ from pathlib import Path
 from typing import Any, Callable, Dict, Optional, Tuple, Union
 
 from npam_ros.core.resources import data_file
+from npam_ros.core.validation import check_range
 from npam_ros.models.moment import MomentLaw
 from npam_ros.models.unsteady import ExtendedConstants, ExtendedModel, Terms
 from npam_ros.models.vortex import VortexParams
@@ -175,6 +176,36 @@ def load_vortex_moment(path: Optional[Union[str, Path]] = None) -> Optional[Mome
         raise ValueError(f'vortex constants file {str(path)!r}: {exc}') from None
 
 
+def load_vortex_pitch_gain(path: Optional[Union[str, Path]] = None) -> float:
+    """The gain γ of the vortex force's pitch-coupled added mass in a vortex file (1: theory).
+
+    The ``force`` object's ``pitch_added_mass_gain``
+    (:func:`npam_ros.models.unsteady.pitch_added_mass_force`; the force is
+    ``F̂_vortex + (γ − 1) F̂_p``), 1 when the file has none; ValueError
+    naming the field outside [0, 2].
+    """
+    path = path or DEFAULT_VORTEX
+    doc = _read_vortex_file(path)
+    raw = doc.get('force') if isinstance(doc, dict) else None
+    if raw is None:
+        return 1.0
+    value = raw.get('pitch_added_mass_gain', 1.0) if isinstance(raw, dict) else raw
+    try:
+        return check_range('force.pitch_added_mass_gain', value, 0.0, 2.0)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f'vortex constants file {str(path)!r}: {exc}') from None
+
+
+def save_vortex_force(path: Union[str, Path], pitch_gain: float, provenance: dict) -> None:
+    """Add (or replace) the ``force`` object of the vortex file at ``path``; the rest is kept."""
+    with open(path, encoding='utf-8') as f:
+        doc = json.load(f)
+    doc['force'] = {'pitch_added_mass_gain': float(pitch_gain), 'provenance': dict(provenance)}
+    with open(path, 'w', encoding='utf-8') as f:
+        json.dump(doc, f, indent=1, ensure_ascii=False)
+        f.write('\n')
+
+
 def save_vortex_moment(path: Union[str, Path], law: MomentLaw, provenance: dict) -> None:
     """Add (or replace) the ``moment`` object of the vortex file at ``path``; the rest is kept."""
     with open(path, encoding='utf-8') as f:
@@ -209,6 +240,11 @@ def load_vortex_moment_fresh(path: str) -> Optional[MomentLaw]:
     return _load_fresh(load_vortex_moment, path, DEFAULT_VORTEX)
 
 
+def load_vortex_pitch_gain_fresh(path: str) -> float:
+    """The pitch added-mass gain of the vortex file at ``path`` ('' = shipped), re-read."""
+    return _load_fresh(load_vortex_pitch_gain, path, DEFAULT_VORTEX)
+
+
 def load_extended_fresh(path: str) -> ExtendedDefaults:
     """The extended-model file at ``path`` ('' = shipped), re-read when it changes on disk."""
     return _load_fresh(load_extended, path, DEFAULT_PATH)
@@ -216,6 +252,6 @@ def load_extended_fresh(path: str) -> ExtendedDefaults:
 
 __all__ = ['DEFAULT_PATH', 'DEFAULT_VORTEX', 'ExtendedDefaults', 'load_extended',
            'load_extended_fresh', 'load_vortex', 'load_vortex_fresh', 'load_vortex_moment',
-           'load_vortex_moment_fresh',
+           'load_vortex_moment_fresh', 'load_vortex_pitch_gain', 'load_vortex_pitch_gain_fresh',
            'model_from_dict', 'model_to_dict', 'save_extended', 'save_vortex',
-           'save_vortex_moment']
+           'save_vortex_force', 'save_vortex_moment']

@@ -841,16 +841,31 @@ class ScalarMomentLaw:
     ``M̂ = (x_p − x_cp(α)) (F̂ − F̂_am)·e_n + g_am_moment M̂_nc`` with
     ``(F̂ − F̂_am)·e_n = F̂·e_n + (π/4) v̇_n`` (:func:`added_mass_force`),
     ``α = θ − atan2(ḣ cos β, 1 − ḣ sin β)`` and ``M̂_nc`` of
-    :func:`noncirculatory_moment`; nose up > 0, ``M/(ρ U∞² c²)``.
+    :func:`noncirculatory_moment`; nose up > 0, ``M/(ρ U∞² c²)``.  With
+    ``pitch_gain`` γ, :meth:`wrench` first holds the force's pitch-coupled
+    added mass at γ: ``F̂ + (γ − 1) F̂_p`` (:func:`pitch_added_mass_force`).
     """
 
-    __slots__ = ('pivot', 'lever', 'xsep', 'sq', 'g', 'beta', 'sbeta', 'cbeta')
+    __slots__ = ('pivot', 'lever', 'xsep', 'sq', 'g', 'beta', 'sbeta', 'cbeta', 'g1')
 
-    def __init__(self, law: MomentLaw, pivot: float = 0.25, beta: float = 0.0):
+    def __init__(self, law: MomentLaw, pivot: float = 0.25, beta: float = 0.0,
+                 pitch_gain: float = 1.0):
         """The law's constants about the pivot ``x_p = pivot`` for plunge direction ``beta``."""
         self.pivot, self.lever = pivot, pivot - law.xcp0
         self.xsep, self.sq, self.g = law.xcp_sep, law.cop_law == 'sin2', law.g_am_moment
         self.beta, self.sbeta, self.cbeta = beta, math.sin(beta), math.cos(beta)
+        self.g1 = float(pitch_gain) - 1.0
+
+    def wrench(self, fx: float, fz: float, hdot: float, hddot: float, theta: float,
+               thetadot: float, thetaddot: float) -> Tuple[float, float, float]:
+        """``(F̂x, F̂z, M̂)``: the force with its pitch added mass at the gain, and its moment."""
+        if self.g1:
+            a = self.g1 * ADDED_MASS * (hdot * thetadot * math.sin(theta - self.beta)
+                                        + thetadot * math.cos(theta)
+                                        + (0.5 - self.pivot) * thetaddot)
+            fx += a * math.sin(theta)
+            fz += a * math.cos(theta)
+        return fx, fz, self.moment(fx, fz, hdot, hddot, theta, thetadot, thetaddot)
 
     def moment(self, fx: float, fz: float, hdot: float, hddot: float, theta: float,
                thetadot: float, thetaddot: float) -> float:

@@ -112,7 +112,7 @@ from npam_ros.core.section import naca_thickness_slope
 from npam_ros.core.validation import check_positive, check_range
 from npam_ros.models.jit import compiled
 from npam_ros.models.moment import MomentLaw
-from npam_ros.models.unsteady import force_law_moment, Motion
+from npam_ros.models.unsteady import force_law_moment, Motion, pitch_added_mass_force
 
 N_THETA = 64
 """Midpoint nodes in ϑ ∈ (0, π) on the chord (Fourier integrals, bound vortices)."""
@@ -610,7 +610,7 @@ def periodic_forces(kin: Kinematics, params: VortexParams = VortexParams(),
 
 
 def periodic_wrench(kin: Kinematics, params: VortexParams = VortexParams(), pivot: float = 0.25,
-                    law: Optional[MomentLaw] = None
+                    law: Optional[MomentLaw] = None, pitch_gain: float = 1.0
                     ) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``(t̂, F̂x, F̂z, M̂)`` of the periodic response over one period (phase-averaged).
 
@@ -619,11 +619,16 @@ def periodic_wrench(kin: Kinematics, params: VortexParams = VortexParams(), pivo
     phases ``t̂ = j T̂/n``, ``n = steps_per_period``: the angular impulse of
     the module doc, or with ``law`` the moment law on this force
     (:func:`npam_ros.models.unsteady.force_law_moment`; the shipped law:
-    :func:`npam_ros.models.constants.load_vortex_moment`).
+    :func:`npam_ros.models.constants.load_vortex_moment`).  With
+    ``pitch_gain`` γ the force holds its pitch-coupled added mass at γ,
+    ``F̂ + (γ − 1) F̂_p`` (:func:`npam_ros.models.unsteady.pitch_added_mass_force`).
     """
     r = simulate(kin, params, pivot)
     fx, fz, *_ = phase_average(r, params)
     t = kin.period_samples(params.steps_per_period)
+    if pitch_gain != 1.0:
+        px, pz = pitch_added_mass_force(Motion.from_kinematics(kin, t), pivot, kin.beta)
+        fx, fz = fx + (pitch_gain - 1.0) * px, fz + (pitch_gain - 1.0) * pz
     if law is None:
         return t, fx, fz, phase_average_moment(r, params)
     return t, fx, fz, force_law_moment(Motion.from_kinematics(kin, t), fx, fz, law, pivot,

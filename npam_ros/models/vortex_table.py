@@ -192,7 +192,7 @@ class VortexSampler:
         dfx, dfz = self.dfx, self.dfz
         fx += dfx[j] + w * (dfx[j + 1] - dfx[j])
         fz += dfz[j] + w * (dfz[j + 1] - dfz[j])
-        return fx, fz, self.law.moment(fx, fz, hdot, hdd, theta, thetadot, tdd)
+        return self.law.wrench(fx, fz, hdot, hdd, theta, thetadot, tdd)
 
     def inherit(self, other) -> None:
         """Continue the Wagner-lag states of the previous sampler (see the base's)."""
