@@ -342,7 +342,7 @@ def test_the_power_file_adds_its_pitch_added_mass_gain_to_every_published_force(
         return f, tq, np.array(seen), core.active
 
     base, tq0, states, act = run('')
-    withg, tq1, states1, _ = run(power)
+    withg, tq1, states1, act_power = run(power)
     np.testing.assert_array_equal(states, states1)
     sc = act.scale
     mo = Motion(states[:, 0], np.zeros(len(states)), states[:, 1], states[:, 2], states[:, 3])
@@ -350,5 +350,7 @@ def test_the_power_file_adds_its_pitch_added_mass_gain_to_every_published_force(
     add = np.array([to_wing_frame(x * sc.force_unit, z * sc.force_unit)
                     for x, z in zip((gamma - 1) * px, (gamma - 1) * pz)])
     np.testing.assert_allclose(withg - base, add, rtol=1e-9, atol=1e-12 * np.abs(base).max())
+    assert dict(act.status())['vortex_pitch_added_mass_gain'] == '1.0'
+    assert float(dict(act_power.status())['vortex_pitch_added_mass_gain']) == pytest.approx(gamma)
     assert np.abs(add).max() > 0.05 * np.abs(base).max()       # a visible change
     assert not np.allclose(tq1, tq0)

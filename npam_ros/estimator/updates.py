@@ -157,6 +157,9 @@ class ModelUpdate:
             kv.append(('vortex_table', self.vortex.value + self.vortex_detail))
         kv.append(('model_path', self.model_path))
         st = self.state
+        law = getattr(st, 'law', None)
+        if isinstance(law, ScalarMomentLaw):       # the vortex paths' wrench law
+            kv.append(('vortex_pitch_added_mass_gain', repr(law.g1 + 1.0)))
         if isinstance(st, MarchSampler):
             # inline: never behind real time; the share of real time a step costs
             budget = st.dt_step * self.scale.time_unit
