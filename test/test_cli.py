@@ -179,6 +179,30 @@ def test_predict_vortex_model_is_the_library_and_scores_against_the_dns(capsys, 
     assert code == 2 and 'vortex constants file' in err and 'missing.json' in err
 
 
+def test_predict_with_the_power_file_holds_its_gain_and_comes_nearer_the_dns_power(capsys):
+    """Case 0005 (φ = 130°): with vortex_power.json the period's force is the shipped
+    file's plus (γ − 1) F̂_p, the text says the gain, and its mean C_P is nearer the DNS's."""
+    from npam_ros.core.resources import data_file
+    from npam_ros.models.cases import reference_path
+    from npam_ros.models.constants import load_vortex_pitch_gain
+    power, ref = str(data_file('vortex_power.json')), str(reference_path('0005'))
+    gamma = load_vortex_pitch_gain(power)
+    runs = {}
+    for name, extra in (('shipped', []), ('power', ['--vortex-file', power])):
+        code, out, _ = run(capsys, 'predict', '--case', '0005', '--model', 'vortex', '--json',
+                           '--reference', ref, *extra)
+        assert code == 0
+        runs[name] = json.loads(out)
+    assert runs['power']['pitch_added_mass_gain'] == pytest.approx(gamma)
+    assert runs['shipped']['pitch_added_mass_gain'] == 1.0
+    err = {k: abs(v['comparison']['power']['cp_model'] - v['comparison']['power']['cp_ref'])
+           for k, v in runs.items()}
+    assert err['power'] < 0.8 * err['shipped'], err
+    code, out, _ = run(capsys, 'predict', '--case', '0005', '--model', 'vortex',
+                       '--vortex-file', power)
+    assert f'pitch-coupled added mass of the force at gain {gamma:.3f}' in out
+
+
 REF_1003 = str(__import__('npam_ros.models.cases', fromlist=['x']).reference_path('1003'))
 
 

@@ -398,6 +398,9 @@ def cmd_predict(args) -> int:
     elif args.model == 'vortex':
         rows.insert(2, ('', f"pivot c/4; NPAM Option {args.option} gives mean Ct, Cz "
                             f"{out['npam']['mean_ct']:+.6f}  {out['npam']['mean_cz']:+.6f}"))
+        if out.get('pitch_added_mass_gain', 1.0) != 1.0:
+            rows.insert(3, ('', f"pitch-coupled added mass of the force at gain "
+                                f"{out['pitch_added_mass_gain']:.3f} (theory 1; vortex file)"))
     rows.append(('moment', out['moment_model']))
     if comp is not None:
         rows += [('vs reference', f'{args.reference} ({reference_kind(ref)})'),
