@@ -351,3 +351,16 @@ def test_the_shipped_power_file_is_closer_to_the_dns_power_where_the_pitch_terms
         with_gain = abs(mf.power_means(c.kin, t2, gx, gz, gm).cp - d) / d
         assert with_gain < shipped and with_gain < 0.15 and shipped > 0.15, \
             (c.name, shipped, with_gain)
+
+
+def test_above_harmonic_leaves_exactly_the_higher_harmonics():
+    """y = 1 + 2 cos(k t̂) − sin(2 k t̂) + 0.5 cos(3 k t̂): above harmonic 2 is the third
+    harmonic exactly (mean |·| = 0.5 · 2/π), above 3 nothing."""
+    kin = thesis_case('1003').kinematics
+    t = kin.period_samples(4000)
+    third = 0.5 * np.cos(3 * kin.k * t)
+    y = 1 + 2 * np.cos(kin.k * t) - np.sin(2 * kin.k * t) + third
+    np.testing.assert_allclose(mf.above_harmonic(kin, t, y, 2), third, atol=1e-12)
+    above = mf.above_harmonic(kin, t, y, 2)
+    assert np.mean(np.abs(above)) == pytest.approx(1 / math.pi, rel=1e-4)
+    assert np.abs(mf.above_harmonic(kin, t, y, 3)).max() < 1e-12

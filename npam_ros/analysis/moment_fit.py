@@ -635,6 +635,42 @@ def in_phase_harmonic(kin: Kinematics, t, f) -> float:
     return float(2.0 * np.mean(np.asarray(f, dtype=float) * np.cos(kin.k * t)))
 
 
+def above_harmonic(kin: Kinematics, t, y, harmonics: int) -> np.ndarray:
+    """``y`` less its least-squares Fourier series of harmonics 0 … ``harmonics`` of k t̂.
+
+    ``t`` [c/U∞] spans one period; the mean |result| is the ε_avg that a
+    model exact in those harmonics and without the rest would score.
+    """
+    t = np.asarray(t, dtype=float)
+    cols = [np.ones_like(t)] + [f(n * kin.k * t) for n in range(1, harmonics + 1)
+                                for f in (np.cos, np.sin)]
+    a = np.column_stack(cols)
+    coef, *_ = np.linalg.lstsq(a, np.asarray(y, dtype=float), rcond=None)
+    return np.asarray(y, dtype=float) - a @ coef
+
+
+def harmonic_lines(cases: Sequence[xf.ReferenceCase], best: Row) -> List[str]:
+    """Markdown: how much of the DNS's C_m lies above each harmonic, and the best model's error."""
+    lines = ['How much of the DNS\'s C_m lies above the first harmonics: the 18-case mean '
+             'ε_avg of a model exact in harmonics 0 … H of the flapping frequency and '
+             'without the rest (`above_harmonic`), and the best model\'s error split the '
+             'same way:', '',
+             '| H | DNS content above H | best model: error in 0 … H | error above H |',
+             '|---|---|---|---|']
+    for h in (1, 2, 3, 4):
+        dns, low, high = [], [], []
+        for c in cases:
+            if c.name not in best.scores:
+                continue
+            e = best.scores[c.name].cm_model - c.cm
+            above = above_harmonic(c.kin, c.t, e, h)
+            dns.append(np.mean(np.abs(above_harmonic(c.kin, c.t, c.cm, h))))
+            high.append(np.mean(np.abs(above)))
+            low.append(np.mean(np.abs(e - above)))
+        lines.append(f'| {h} | {np.mean(dns):.3f} | {np.mean(low):.3f} | {np.mean(high):.3f} |')
+    return lines
+
+
 def pitch_gain_rows(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.ReferenceCase],
                     runs: VortexRuns, specs: Sequence[MomentSpec]) -> Dict[str, object]:
     """The vortex moment laws on the force with its pitch added mass at a fitted gain γ.
@@ -1163,8 +1199,9 @@ def write_report(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.Referen
     lines += ['', f'**Best model: {best.label}** — LOCO ε_avg(C_m) {best.mean(names=names):.3f}'
               + (f', off the grid {best_off.mean(names=off_names):.3f}'
                  if best_off is not None and off_names and best_off.scores else '')
-              + f' (goal {GOAL_CM} / {GOAL_OFFGRID_FACTOR * GOAL_CM:.2f}).', '',
-              '## 18-case means (LOCO unless marked) and off the grid', '',
+              + f' (goal {GOAL_CM} / {GOAL_OFFGRID_FACTOR * GOAL_CM:.2f}).', '']
+    lines += harmonic_lines(cases, best)
+    lines += ['', '## 18-case means (LOCO unless marked) and off the grid', '',
               '| model | constants | ε_avg C_m | ε_max C_m | σ C_m | off-grid ε_avg C_m |',
               '|---|---|---|---|---|---|']
     for r in rows:
