@@ -63,7 +63,7 @@ from npam_ros.models.npam import predict as npam_predict
 from npam_ros.models.momentum import InducedVelocity
 from npam_ros.models.unsteady import (added_mass_force, ExtendedModel, Motion, moment_basis,
                                       noncirculatory_moment, pitch_added_mass_force, Terms,
-                                      theodorsen_garrick)
+                                      theodorsen_garrick, with_pitch_added_mass)
 from npam_ros.models.vortex import VortexParams
 
 GOAL_CM = 0.10
@@ -604,9 +604,8 @@ def with_pitch_gain(case: xf.ReferenceCase, run, gamma: float):
     vortex model's impulse holds at γ = 1, theory).  The moment is kept.
     """
     t, fx, fz, m = run
-    px, pz = pitch_added_mass_force(Motion.from_kinematics(case.kin, t), case.pivot,
-                                    case.kin.beta)
-    return t, fx + (gamma - 1.0) * px, fz + (gamma - 1.0) * pz, m
+    return (t, *with_pitch_added_mass(Motion.from_kinematics(case.kin, t), fx, fz, gamma,
+                                      case.pivot, case.kin.beta), m)
 
 
 def fit_pitch_gain(cases: Sequence[xf.ReferenceCase], runs: VortexRuns) -> float:
@@ -678,8 +677,9 @@ def pitch_gain_rows(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.Refe
     Leave one case out: γ (:func:`fit_pitch_gain`) and the law's constants
     are fitted on the other cases, the case is scored; off the grid with
     both fitted on every case.  Returns ``rows``, ``off_rows`` (lists, one
-    per spec), ``gamma`` (on every case), ``gammas`` (per fold) and
-    ``force`` (per case, the LOCO force's :func:`extended_fit.score`).
+    per spec, as ``specs``), ``gamma`` (on every case), ``gammas`` (per fold), ``values``
+    (per spec, its law's constants on every case at ``gamma``) and ``force``
+    (per case, the LOCO force's :func:`extended_fit.score`).
     """
     gammas = {c.name: fit_pitch_gain([o for o in cases if o.name != c.name], runs)
               for c in cases}
@@ -699,9 +699,10 @@ def pitch_gain_rows(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.Refe
             row.scores[c.name] = score_wrench(c, extended_wrench(preds[c.name], vals))
     preds = {o.name: vortex_prediction(o, with_pitch_gain(o, runs[o.name], gamma))
              for o in list(cases) + list(offgrid)}
-    off_rows = []
+    off_rows, values = [], []
     for row, spec in zip(rows, specs):
         vals = fit_moment_constants(cases, preds, spec)
+        values.append(vals)
         row.fitted = f'γ = {gamma:.3f}, ' + ', '.join(f'{k} = {vals[k]:.3f}'
                                                       for k in MOMENT_NAMES)
         off = Row(row.label, kind=row.kind, n_fitted=row.n_fitted)
@@ -709,7 +710,7 @@ def pitch_gain_rows(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.Refe
             off.scores[c.name] = score_wrench(c, extended_wrench(preds[c.name], vals))
         off_rows.append(off)
     return {'rows': rows, 'off_rows': off_rows, 'gamma': gamma, 'gammas': gammas,
-            'force': force}
+            'specs': list(specs), 'values': values, 'force': force}
 
 
 def pitch_lines(cases: Sequence[xf.ReferenceCase], runs: VortexRuns,
@@ -752,8 +753,8 @@ def pitch_lines(cases: Sequence[xf.ReferenceCase], runs: VortexRuns,
     return lines
 
 
-def write_power_file(path, cases: Sequence[xf.ReferenceCase], runs: VortexRuns,
-                     vortex: VortexParams, pitch: Dict[str, object]) -> None:
+def write_power_file(path, cases: Sequence[xf.ReferenceCase], vortex: VortexParams,
+                     pitch: Dict[str, object]) -> None:
     """A vortex file of the pitch-gain row best in power: parameters, γ, its moment law.
 
     γ and the law's constants are those fitted on every case
@@ -762,11 +763,8 @@ def write_power_file(path, cases: Sequence[xf.ReferenceCase], runs: VortexRuns,
     names = [c.name for c in cases]
     summary = power_summary(cases, pitch['rows'])
     top = min(pitch['rows'], key=lambda r: power_score(summary[r.label]))
-    spec = VORTEX_LAWS[pitch['rows'].index(top)]
-    gamma = pitch['gamma']
-    preds = {c.name: vortex_prediction(c, with_pitch_gain(c, runs[c.name], gamma))
-             for c in cases}
-    vals = fit_moment_constants(cases, preds, spec)
+    j = pitch['rows'].index(top)
+    spec, vals, gamma = pitch['specs'][j], pitch['values'][j], pitch['gamma']
     info = {'generated_by': 'npam study moment --write-vortex-power', 'variant': top.label,
             'fitted_on': names, 'rel_error_cp': summary[top.label]['rel_cp'],
             'eta_error': summary[top.label]['eta'], 'loco_eps_avg_cm': top.mean(),
@@ -1145,7 +1143,7 @@ def write_report(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.Referen
             'rule': 'the best moment law on the vortex force by the rule of '
                     'docs/moment_results.md; constants on every case listed'})
     if vortex_power_path is not None and pitch is not None:
-        write_power_file(vortex_power_path, cases, runs, vortex, pitch)
+        write_power_file(vortex_power_path, cases, vortex, pitch)
     if constants_path is not None:
         fit = e_fits[e_best.label]
         write_extended_moment(constants_path, fit['values'], fit['cop_law'], e_best.label,

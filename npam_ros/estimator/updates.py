@@ -363,12 +363,13 @@ class MarchSampler:
     The marcher steps at the first sample at or after each time of the
     schedule ``t0 + j dt_step`` [c/U∞] (uneven steps of whole sample
     intervals, on average ``dt_step``); every sample gets the extended model's force plus
-    the difference ``ΔF̂ = F̂_vortex − F̂_extended``, averaged first over the
-    same phase of the newest ``periods`` periods while the motion repeats
-    (:class:`SamePhaseMean`, period ``period`` [c/U∞], state scales ``scale``)
-    and then over the newest ``window`` steps (between steps the extended
-    model carries the fast part; with ``window`` 1 and ``periods`` 1 the
-    newest step's alone).
+    the difference ``ΔF̂ = F̂_vortex − F̂_extended`` of the newest ``window``
+    steps, averaged, where each step's ``F̂_vortex`` is first averaged over
+    the same phase of the newest ``periods`` periods while the motion repeats
+    (:class:`SamePhaseMean`, period ``period`` [c/U∞], state scales ``scale``);
+    between steps the extended model carries the fast part, and with
+    ``window`` 1 and ``periods`` 1 the newest step's alone.  ``law`` (the
+    vortex file's wrench law) then gives the published force and moment.
     """
 
     __slots__ = ('base', 'marcher', 'dt_step', 'law', 't_step', 'delta', 'steps', 'cpu_s',
@@ -380,10 +381,10 @@ class MarchSampler:
                  period: float = 0.0, scale: Sequence[float] = (1.0, 1.0, 1.0, 1.0)):
         """Wrap ``base`` with ``marcher``, stepping every ``dt_step`` [c/U∞] or more.
 
-        ``law`` turns the vortex force into its moment (the vortex file's moment
-        law); ``window`` (≥ 1) steps' ΔF̂ are averaged (a causal moving mean)
-        after ``periods`` periods' same-phase mean within ``tolerance`` of the
-        motion's ``scale`` of (ĥ, ḣ, θ, θ̇).
+        ``law`` is the vortex file's wrench law (:class:`ScalarMomentLaw`);
+        ``window`` (≥ 1) steps' ΔF̂ are averaged (a causal moving mean), each
+        from the vortex force's mean over ``periods`` periods' same phase
+        within ``tolerance`` of the motion's ``scale`` of (ĥ, ḣ, θ, θ̇).
         """
         self.base = base
         self.marcher = marcher
@@ -404,8 +405,8 @@ class MarchSampler:
                       t: float = 0.0) -> Tuple[float, float, float]:
         """``(F̂x, F̂z, M̂)`` of one sample at time ``t`` [c/U∞] (model frame, nondimensional).
 
-        ``M̂`` is the moment law on the corrected force
-        (:class:`~npam_ros.models.unsteady.ScalarMomentLaw`).
+        The force and ``M̂`` of the wrench law on the corrected force
+        (:meth:`~npam_ros.models.unsteady.ScalarMomentLaw.wrench`).
         """
         fx, fz, _, hdd, tdd = self.base.sample(h, hdot, theta, thetadot, t)
         ts = self.t_step

@@ -211,6 +211,19 @@ def pitch_added_mass_force(motion: Motion, pivot: float = 0.25, beta: float = 0.
     return a * np.sin(th), a * np.cos(th)
 
 
+def with_pitch_added_mass(motion: Motion, fx, fz, gain: float, pivot: float = 0.25,
+                          beta: float = 0.0) -> Pair:
+    """A force ``(F̂x, F̂z)`` with its pitch-coupled added mass at ``gain`` instead of 1.
+
+    ``F̂ + (γ − 1) F̂_p`` (:func:`pitch_added_mass_force`) on the samples of ``motion``;
+    ``gain`` 1 returns it unchanged.
+    """
+    if gain == 1.0:
+        return fx, fz
+    px, pz = pitch_added_mass_force(motion, pivot, beta)
+    return fx + (gain - 1.0) * px, fz + (gain - 1.0) * pz
+
+
 ADDED_INERTIA = math.pi / 128.0
 """Added moment of inertia of a plate about its mid-chord over ρc⁴: ``π(c/2)⁴/8``."""
 

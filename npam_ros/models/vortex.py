@@ -112,7 +112,7 @@ from npam_ros.core.section import naca_thickness_slope
 from npam_ros.core.validation import check_positive, check_range
 from npam_ros.models.jit import compiled
 from npam_ros.models.moment import MomentLaw
-from npam_ros.models.unsteady import force_law_moment, Motion, pitch_added_mass_force
+from npam_ros.models.unsteady import force_law_moment, Motion, with_pitch_added_mass
 
 N_THETA = 64
 """Midpoint nodes in ϑ ∈ (0, π) on the chord (Fourier integrals, bound vortices)."""
@@ -626,9 +626,8 @@ def periodic_wrench(kin: Kinematics, params: VortexParams = VortexParams(), pivo
     r = simulate(kin, params, pivot)
     fx, fz, *_ = phase_average(r, params)
     t = kin.period_samples(params.steps_per_period)
-    if pitch_gain != 1.0:
-        px, pz = pitch_added_mass_force(Motion.from_kinematics(kin, t), pivot, kin.beta)
-        fx, fz = fx + (pitch_gain - 1.0) * px, fz + (pitch_gain - 1.0) * pz
+    fx, fz = with_pitch_added_mass(Motion.from_kinematics(kin, t), fx, fz, pitch_gain, pivot,
+                                   kin.beta)
     if law is None:
         return t, fx, fz, phase_average_moment(r, params)
     return t, fx, fz, force_law_moment(Motion.from_kinematics(kin, t), fx, fz, law, pivot,

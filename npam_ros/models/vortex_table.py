@@ -180,8 +180,8 @@ class VortexSampler:
                       t: float = 0.0) -> Tuple[float, float, float]:
         """``(F̂x, F̂z, M̂)`` of one sample at time ``t`` [c/U∞] (model frame, nondimensional).
 
-        ``M̂`` is the moment law on the corrected force
-        (:class:`~npam_ros.models.unsteady.ScalarMomentLaw`).
+        The force and ``M̂`` of the wrench law on the corrected force
+        (:meth:`~npam_ros.models.unsteady.ScalarMomentLaw.wrench`).
         """
         fx, fz, _, hdd, tdd = self.base.sample(h, hdot, theta, thetadot, t)
         x = self.phase(h, hdot) * self.scale
