@@ -237,6 +237,9 @@ def test_the_study_writes_its_report_on_a_small_synthetic_reference(tmp_path):
                  'Centre of pressure measured at rest', mf.VORTEX, mf.VORTEX_LAWS[0].label,
                  '### The pitch-coupled added mass', mf.PITCH_GAIN + ' + moment law'):
         assert head in text, head
+    header = next(line for line in text.splitlines() if line.startswith('| case | σ C_m DNS'))
+    keys = [k.strip() for k in header.strip('|').split('|')][2:]
+    assert len(keys) == len(set(keys)) == 20, keys       # every column has its own key
     for fig in ('moment_1003.png', 'moment_2000.png', 'moment_1003-k0.8.png',
                 'moment_errors.png', 'moment_power.png'):
         assert (tmp_path / 'docs' / 'img' / fig).stat().st_size > 1000, fig
@@ -364,3 +367,24 @@ def test_above_harmonic_leaves_exactly_the_higher_harmonics():
     above = mf.above_harmonic(kin, t, y, 2)
     assert np.mean(np.abs(above)) == pytest.approx(1 / math.pi, rel=1e-4)
     assert np.abs(mf.above_harmonic(kin, t, y, 3)).max() < 1e-12
+
+
+def test_the_centre_of_pressure_ceiling_is_exact_for_a_centre_moving_at_the_first_harmonic():
+    """A case whose moment is its own normal force (less added mass) at x_cp = 0.3 +
+    0.1 cos(k t̂) − 0.05 sin(k t̂), plus 0.7 × the pitch-rate term: H = 1 with free
+    non-circulatory gains reproduces it to round-off; H = 0, or no free gains, cannot."""
+    from npam_ros.models.unsteady import Motion, added_mass_force, noncirculatory_moment_parts
+    truth = _truth()
+
+    def moment(kin, r):
+        motion = Motion.from_kinematics(kin, r.t)
+        ax, az = added_mass_force(motion, 0.25, kin.beta)
+        fn = normal_force(r.fx - ax, r.fz - az, motion.theta)
+        x_cp = 0.3 + 0.1 * np.cos(kin.k * r.t) - 0.05 * np.sin(kin.k * r.t)
+        return (0.25 - x_cp) * fn + 0.7 * noncirculatory_moment_parts(motion, 0.25, 0.0)[2]
+
+    c = _synthetic('1003', truth, periods=1, n=400, moment=moment)
+    assert mf.cop_ceiling(c, 1, free_added_mass=True) < 1e-10
+    assert mf.cop_ceiling(c, 0, free_added_mass=True) > 0.01
+    assert mf.cop_ceiling(c, 1) > 1e-3
+    assert mf.cop_ceiling(c, 3, free_added_mass=True) < 1e-10   # more freedom, still exact

@@ -62,7 +62,8 @@ from npam_ros.models.moment import (MomentLaw, normal_force, npam_moment, NpamCo
 from npam_ros.models.npam import predict as npam_predict
 from npam_ros.models.momentum import InducedVelocity
 from npam_ros.models.unsteady import (added_mass_force, ExtendedModel, Motion, moment_basis,
-                                      noncirculatory_moment, pitch_added_mass_force, Terms,
+                                      noncirculatory_moment, noncirculatory_moment_parts,
+                                      pitch_added_mass_force, Terms,
                                       theodorsen_garrick, with_pitch_added_mass)
 from npam_ros.models.vortex import VortexParams
 
@@ -640,12 +641,61 @@ def above_harmonic(kin: Kinematics, t, y, harmonics: int) -> np.ndarray:
     ``t`` [c/U∞] spans one period; the mean |result| is the ε_avg that a
     model exact in those harmonics and without the rest would score.
     """
+    a = harmonic_columns(kin, t, harmonics)
+    coef, *_ = np.linalg.lstsq(a, np.asarray(y, dtype=float), rcond=None)
+    return np.asarray(y, dtype=float) - a @ coef
+
+
+def harmonic_columns(kin: Kinematics, t, harmonics: int) -> np.ndarray:
+    """``[1, cos k t̂, sin k t̂, …, cos H k t̂, sin H k t̂]`` as columns, ``H = harmonics``."""
     t = np.asarray(t, dtype=float)
     cols = [np.ones_like(t)] + [f(n * kin.k * t) for n in range(1, harmonics + 1)
                                 for f in (np.cos, np.sin)]
-    a = np.column_stack(cols)
-    coef, *_ = np.linalg.lstsq(a, np.asarray(y, dtype=float), rcond=None)
-    return np.asarray(y, dtype=float) - a @ coef
+    return np.column_stack(cols)
+
+
+def cop_ceiling(case: xf.ReferenceCase, harmonics: int, free_added_mass: bool = False
+                ) -> float:
+    """ε_avg(C_m) of the best centre of pressure free in phase, fitted on the case itself.
+
+    The DNS's own chord-normal force less the plate's added mass,
+    ``F̂_n = (F̂ − F̂_am)·e_n`` (:func:`npam_ros.models.unsteady.added_mass_force`),
+    acts at ``x_cp(t̂) = a_0 + Σ_{j ≤ H} (a_j cos j k t̂ + b_j sin j k t̂)``
+    (``H = harmonics``): ``M̂ = (x_p − x_cp) F̂_n`` (:mod:`npam_ros.models.moment`),
+    with ``free_added_mass`` plus a free gain on each term of the
+    non-circulatory moment (:func:`npam_ros.models.unsteady.noncirculatory_moment_parts`).
+    The coefficients are fitted by linear least squares on the case's own
+    C_m: no law of that form, with any force, does better on the case — a
+    bound, not a model.
+    """
+    motion = Motion.from_kinematics(case.kin, case.t)
+    ax, az = added_mass_force(motion, case.pivot, case.kin.beta)
+    fn = normal_force(case.fx - ax, case.fz - az, motion.theta)
+    cols = -fn[:, None] * harmonic_columns(case.kin, case.t, harmonics)
+    if free_added_mass:
+        parts = noncirculatory_moment_parts(motion, case.pivot, case.kin.beta)
+        cols = np.column_stack([cols, *parts])
+    coef, *_ = np.linalg.lstsq(cols, case.m - case.pivot * fn, rcond=None)
+    m = case.pivot * fn + cols @ coef
+    return float(np.mean(np.abs(moment_coefficient(m) - case.cm)))
+
+
+def ceiling_lines(cases: Sequence[xf.ReferenceCase]) -> List[str]:
+    """Markdown: the 18-case mean of :func:`cop_ceiling` for H = 0 … 3, without and with the
+    non-circulatory gains free."""
+    lines = ['How far a centre of pressure can go: the DNS\'s own normal force (less its '
+             'added mass) at a centre of pressure free in phase (a Fourier series of '
+             'harmonics 0 … H), fitted on each case itself (`cop_ceiling`; 2H + 1 '
+             'constants per case, in-sample): no law M̂ = (x_p − x_cp) F̂_n on any force '
+             'does better; the last column also frees a gain on each of the three terms of '
+             'the non-circulatory moment.', '',
+             '| H | x_cp(t̂) free, 18-case mean ε_avg C_m | + free non-circulatory gains |',
+             '|---|---|---|']
+    for h in (0, 1, 2, 3):
+        a = np.mean([cop_ceiling(c, h) for c in cases])
+        b = np.mean([cop_ceiling(c, h, free_added_mass=True) for c in cases])
+        lines.append(f'| {h} | {a:.3f} | {b:.3f} |')
+    return lines
 
 
 def harmonic_lines(cases: Sequence[xf.ReferenceCase], best: Row) -> List[str]:
@@ -1199,6 +1249,7 @@ def write_report(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.Referen
                  if best_off is not None and off_names and best_off.scores else '')
               + f' (goal {GOAL_CM} / {GOAL_OFFGRID_FACTOR * GOAL_CM:.2f}).', '']
     lines += harmonic_lines(cases, best)
+    lines += [''] + ceiling_lines(cases)
     lines += ['', '## 18-case means (LOCO unless marked) and off the grid', '',
               '| model | constants | ε_avg C_m | ε_max C_m | σ C_m | off-grid ε_avg C_m |',
               '|---|---|---|---|---|---|']
@@ -1326,6 +1377,9 @@ def _short(label: str) -> str:
         labels = [x.label for x in specs]
         if label in labels:
             return f'{prefix}{1 + labels.index(label)}'
+    pitch = [f'{PITCH_GAIN} + {x.label[len("vortex force + "):]}' for x in VORTEX_LAWS]
+    if label in pitch:
+        return f'Vγ+law{1 + pitch.index(label)}'
     for key, short in (('zero', 'zero'), ('Theodorsen', 'Theod.'), ('per case', 'NPAM+CoP'),
                        ('one x_cp', 'NPAM+CoP glob.'), ('× one gain', 'V×g'),
                        ('vortical parts', 'V split'), ('vortex model', 'vortex')):

@@ -283,6 +283,19 @@ def noncirculatory_moment(motion: Motion, pivot: float = 0.25, beta: float = 0.0
     motion for any pivot, and the moment then moves with it as statics
     says, by ``(x_p2 − x_p1)`` times the added-mass normal force.
     """
+    inertia, mid_chord, pitch_rate = noncirculatory_moment_parts(motion, pivot, beta)
+    return inertia + mid_chord + pitch_rate
+
+
+def noncirculatory_moment_parts(motion: Motion, pivot: float = 0.25, beta: float = 0.0
+                                ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The three terms of :func:`noncirculatory_moment`, whose sum it is (M̂, nose up > 0).
+
+    ``−(π/128) θ̈`` (the plate's added inertia about the mid-chord),
+    ``(½ − x_p)(π/4) v̇_n`` (the added-mass force at the mid-chord, about the
+    pivot) and ``−(π/16) v_c θ̇`` (the pitch-rate moment about the quarter
+    chord), with ``v̇_n, v_c`` of :func:`added_mass_moment`.
+    """
     th = np.asarray(motion.theta, dtype=float)
     td = np.asarray(motion.thetadot, dtype=float)
     tdd = np.asarray(motion.thetaddot, dtype=float)
@@ -291,7 +304,7 @@ def noncirculatory_moment(motion: Motion, pivot: float = 0.25, beta: float = 0.0
     vn_dot = (np.asarray(motion.hddot, dtype=float) * np.cos(th - beta)
               - hd * td * np.sin(th - beta) - td * np.cos(th) - d * tdd)
     vc = hd * np.sin(th - beta) + np.cos(th)
-    return -ADDED_INERTIA * tdd + d * ADDED_MASS * vn_dot - 0.25 * ADDED_MASS * vc * td
+    return -ADDED_INERTIA * tdd, d * ADDED_MASS * vn_dot, -0.25 * ADDED_MASS * vc * td
 
 
 def theodorsen_noncirculatory_lift(hddot, thetadot, thetaddot, pivot: float = 0.25):
@@ -1207,7 +1220,7 @@ class ExtendedState:
 __all__ = ['ADDED_MASS', 'JONES_A', 'JONES_B', 'Motion', 'harmonic_accelerations',
            'CausalDerivative', 'normal_velocity', 'added_mass_force',
            'theodorsen_noncirculatory_lift', 'added_mass_moment', 'ADDED_INERTIA',
-           'noncirculatory_moment', 'effective_angle', 'moment_basis', 'MOMENT_CONTRIBUTION_OF',
+           'noncirculatory_moment', 'noncirculatory_moment_parts', 'effective_angle', 'moment_basis', 'MOMENT_CONTRIBUTION_OF',
            'force_law_moment',
            'rotational_circulation', 'theodorsen',
            'jones_transfer', 'wagner_jones', 'periodic_filter', 'periodic_jones_travel',
