@@ -681,8 +681,7 @@ def cop_ceiling(case: xf.ReferenceCase, harmonics: int, free_added_mass: bool = 
 
 
 def ceiling_lines(cases: Sequence[xf.ReferenceCase]) -> List[str]:
-    """Markdown: the 18-case mean of :func:`cop_ceiling` for H = 0 … 3, without and with the
-    non-circulatory gains free."""
+    """Markdown: the 18-case mean of :func:`cop_ceiling` for H = 0 … 3, with and without gains."""
     lines = ['How far a centre of pressure can go: the DNS\'s own normal force (less its '
              'added mass) at a centre of pressure free in phase (a Fourier series of '
              'harmonics 0 … H), fitted on each case itself (`cop_ceiling`; 2H + 1 '
