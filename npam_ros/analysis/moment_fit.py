@@ -1041,34 +1041,72 @@ def mesh_power_lines(mesh: Dict[str, Tuple[PowerMeans, PowerMeans]],
     return lines
 
 
-def write_report(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.ReferenceCase],
-                 out_md, img_dir, vortex: Optional[VortexParams] = None,
-                 calibration: Sequence = (), jobs: int = 1, cache=None,
-                 constants_path=None, npam_cop_path=None, vortex_moment_path=None,
-                 sensitivity: bool = True, reference_dir=None, progress: bool = False,
-                 vortex_power_path=None) -> Dict[str, object]:
-    """Score every model's moment, power and efficiency; write the report and figures.
+@dataclass
+class MomentStudy:
+    """Every model's rows of the moment study, and what the report and shipped files need.
 
-    ``vortex``: the vortex model's parameters (None: no vortex rows);
-    ``calibration``: runs at rest whose static centre of pressure gives the
-    measured law (:func:`measured_centre_of_pressure`); ``constants_path``:
-    write the selected extended moment (fitted on every case) into that
-    extended-model file; ``npam_cop_path``: write NPAM's per-case centre of
-    pressure table there; ``vortex_moment_path``: write the selected moment
-    law on the vortex model's force into that vortex file;
-    ``vortex_power_path``: write a vortex file of the model best in power
-    among the pitch-gain rows (the vortex parameters, its gain γ and its
-    moment law, both fitted on every case).  Returns the headline numbers.
+    Built by :func:`score_models`.  ``rows`` (18 cases, LOCO unless marked)
+    and ``off_rows`` (by label, off the grid); ``cops`` NPAM's per-case
+    centre of pressure and its fit (:func:`fit_npam_cop`); ``e_rows`` and
+    ``e_fits`` the extended model's rows and fitted constants;
+    ``measured, static`` the centre of pressure measured at rest
+    (:func:`measured_centre_of_pressure`); ``spread_parts, mesh`` the
+    spread of ε_avg that is not the model's; ``best, e_best, v_best`` the
+    selected rows (:func:`best_model`); the vortex model's ``runs`` (grid
+    and off-grid), ``preds``, ``v_laws``, ``pitch`` (:func:`pitch_gain_rows`)
+    and ``v_head`` (its fitted gains).
     """
-    cases, offgrid = [c for c in cases if c.m is not None], [c for c in offgrid if c.m is not None]
-    names = [c.name for c in cases]
-    if len(names) < 2:
-        raise ValueError(f'{len(names)} case(s) with a moment is invalid: allowed >= 2')
-    off_names = [c.name for c in offgrid]
-    rows: List[Row] = []
-    off_rows: Dict[str, Row] = {}
 
-    # the thesis (zero moment), Theodorsen
+    cases: List[xf.ReferenceCase]
+    offgrid: List[xf.ReferenceCase]
+    rows: List[Row]
+    off_rows: Dict[str, Row]
+    zero: Row
+    theo: Row
+    npam_row: Row
+    cops: Dict[str, Tuple[NpamCop, Dict[str, float]]]
+    e_rows: List[Row]
+    e_fits: Dict[str, Dict]
+    measured: Optional[Tuple[float, float]]
+    static: List[Dict[str, float]]
+    spread_parts: Dict[str, float]
+    mesh: Dict[str, float]
+    spread: float
+    best: Row
+    e_best: Row
+    v_best: Optional[Row] = None
+    vortex: Optional[VortexParams] = None
+    runs: VortexRuns = field(default_factory=dict)
+    preds: Dict[str, ForcePrediction] = field(default_factory=dict)
+    pitch: Optional[Dict[str, object]] = None
+    v_head: Dict[str, object] = field(default_factory=dict)
+    reference_dir: Optional[object] = None
+
+    @property
+    def names(self) -> List[str]:
+        """The grid cases' names."""
+        return [c.name for c in self.cases]
+
+    @property
+    def off_names(self) -> List[str]:
+        """The off-grid runs' names."""
+        return [c.name for c in self.offgrid]
+
+    @property
+    def best_off(self) -> Optional[Row]:
+        """The best model's off-grid row (None if it has none)."""
+        return self.off_rows.get(self.best.label)
+
+    def best_off_mean(self) -> float:
+        """The best model's off-grid mean ε_avg(C_m) (NaN without off-grid scores)."""
+        o = self.best_off
+        return o.mean(names=self.off_names) if o is not None and self.off_names and o.scores \
+            else math.nan
+
+
+def baseline_rows(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.ReferenceCase]
+                  ) -> Tuple[Row, Row, Row, Row]:
+    """The thesis (zero moment, NPAM's force) and Theodorsen (1935): grid and off-grid rows."""
     zero, zero_off = Row('zero moment (the thesis: NPAM has none)'), Row('zero')
     theo = Row('Theodorsen (1935)', constants='0')
     theo_off = Row('Theodorsen (1935)')
@@ -1080,90 +1118,112 @@ def write_report(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.Referen
         r = theodorsen_garrick(c.kin, c.t, c.pivot)
         (theo if target == 'grid' else theo_off).scores[c.name] = score_wrench(
             c, Wrench(r.t, r.fx, r.fz, r.m))
-    rows += [zero, theo]
-    off_rows[zero.label], off_rows[theo.label] = zero_off, theo_off
+    return zero, zero_off, theo, theo_off
 
-    # NPAM + centre of pressure (ours, not the thesis's)
-    cops = {}
-    for c in cases:
-        cops[c.name] = fit_npam_cop(c)
-    npam_row = Row('NPAM Opt 2 + x_cp± per case (ours, not the thesis\'s)', kind='per case',
+
+def npam_rows(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.ReferenceCase]
+              ) -> Tuple[List[Row], Dict[str, Row], Dict[str, Tuple[NpamCop, Dict[str, float]]]]:
+    """NPAM with a centre of pressure (ours): per case in-sample, and one for all cases LOCO.
+
+    Off the grid a run takes its nearest grid case's centre of pressure, or
+    the one fitted on every case.  Returns the rows, the off-grid rows by
+    label and the per-case fits (:func:`fit_npam_cop`).
+    """
+    cops = {c.name: fit_npam_cop(c) for c in cases}
+    per_case = Row('NPAM Opt 2 + x_cp± per case (ours, not the thesis\'s)', kind='per case',
                    constants='2 per case (in-sample)', n_fitted=2 * len(cases))
-    for c in cases:
-        w = npam_wrench(c, cops[c.name][0])
-        if w is not None:
-            npam_row.scores[c.name] = score_wrench(c, w)
-    npam_off = Row(npam_row.label)
-    for c in offgrid:
-        near = nearest_case(c.kin.theta_m, c.kin.phi).name
-        if near in cops:
-            w = npam_wrench(c, cops[near][0], own=False)
-            if w is not None:
-                npam_off.scores[c.name] = score_wrench(c, w)
     glob = Row('NPAM Opt 2 + one x_cp± for all cases (LOCO)', kind='LOCO', constants='2 LOCO',
                n_fitted=2)
     for c in cases:
-        g = fit_global_cop([o for o in cases if o.name != c.name])
-        w = npam_wrench(c, g)
-        if w is not None:
-            glob.scores[c.name] = score_wrench(c, w)
+        for row, cop in ((per_case, cops[c.name][0]),
+                         (glob, fit_global_cop([o for o in cases if o.name != c.name]))):
+            w = npam_wrench(c, cop)
+            if w is not None:
+                row.scores[c.name] = score_wrench(c, w)
     g_all = fit_global_cop(cases)
     glob.fitted = f'x_cp+ = {g_all.xcp_pos:.3f}, x_cp− = {g_all.xcp_neg:.3f}'
-    glob_off = Row(glob.label)
+    per_case_off, glob_off = Row(per_case.label), Row(glob.label)
     for c in offgrid:
-        w = npam_wrench(c, g_all, own=False)
-        if w is not None:
-            glob_off.scores[c.name] = score_wrench(c, w)
-    rows += [npam_row, glob]
-    off_rows[npam_row.label], off_rows[glob.label] = npam_off, glob_off
+        near = nearest_case(c.kin.theta_m, c.kin.phi).name
+        for row, cop in ((per_case_off, cops[near][0] if near in cops else None),
+                         (glob_off, g_all)):
+            w = npam_wrench(c, cop, own=False) if cop is not None else None
+            if w is not None:
+                row.scores[c.name] = score_wrench(c, w)
+    return [per_case, glob], {per_case.label: per_case_off, glob.label: glob_off}, cops
 
-    # extended model
+
+def vortex_model_rows(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.ReferenceCase],
+                      vortex: VortexParams, jobs: int = 1, cache=None,
+                      progress: bool = False) -> Dict[str, object]:
+    """The vortex model's rows: its own moment, the empirical gains, the laws, the pitch gain.
+
+    Returns ``rows``, ``off_rows`` (by label), ``runs`` (grid and off-grid),
+    ``preds`` (:func:`vortex_prediction`), ``v_laws`` (the law rows by
+    label), ``pitch`` (:func:`pitch_gain_rows`), ``own`` (the row of its
+    own moment) and ``head`` (the empirical gains fitted on every case).
+    """
+    runs = vortex_runs(cases, vortex, jobs, cache, progress)
+    both = {**runs, **(vortex_runs(offgrid, vortex, jobs, cache, progress) if offgrid else {})}
+    own = vortex_row(VORTEX, cases, runs)
+    rows, off_rows = [own], {own.label: vortex_row(own.label, offgrid, both)}
+    label = 'vortex × one gain (empirical calibration)'
+    lo, of, g = gain_rows(label, cases, offgrid, both,
+                          lambda c: ([both[c.name][3]], both[c.name][0]), ['gain'])
+    rows.append(lo)
+    off_rows[label] = of
+    label = 'vortex, non-circulatory and vortical parts with gains (empirical)'
+    lo, of, g2 = gain_rows(label, cases, offgrid, both,
+                           lambda c: (list(vortex_split(c, both[c.name])), both[c.name][0]),
+                           ['g_nc', 'g_vortical'])
+    rows.append(lo)
+    off_rows[label] = of
+    preds = {c.name: vortex_prediction(c, both[c.name]) for c in list(cases) + list(offgrid)}
+    lr, lo_ = law_rows(cases, offgrid, preds, VORTEX_LAWS)
+    rows += lr
+    off_rows.update({r.label: r for r in lo_})
+    pitch = pitch_gain_rows(cases, offgrid, both, VORTEX_LAWS)
+    rows += pitch['rows']
+    off_rows.update({r.label: r for r in pitch['off_rows']})
+    return {'rows': rows, 'off_rows': off_rows, 'runs': both, 'preds': preds,
+            'v_laws': {r.label: r for r in lr}, 'pitch': pitch, 'own': own,
+            'head': {'gain': float(g[0]), 'split_gains': [float(x) for x in g2]}}
+
+
+def score_models(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.ReferenceCase],
+                 vortex: Optional[VortexParams] = None, calibration: Sequence = (),
+                 jobs: int = 1, cache=None, sensitivity: bool = True, reference_dir=None,
+                 progress: bool = False) -> MomentStudy:
+    """Score every model's moment and power on the cases with a moment; select the best.
+
+    Arguments as :func:`write_report`.  The spread of ε_avg that is not the
+    model's is the larger of the DNS's mesh change (L1 against L0, where
+    ``reference_dir`` has finer runs) and the vortex model's at twice the
+    steps per period (``sensitivity``).
+    """
+    cases = [c for c in cases if c.m is not None]
+    offgrid = [c for c in offgrid if c.m is not None]
+    if len(cases) < 2:
+        raise ValueError(f'{len(cases)} case(s) with a moment is invalid: allowed >= 2')
+    zero, zero_off, theo, theo_off = baseline_rows(cases, offgrid)
+    rows = [zero, theo]
+    off_rows = {zero.label: zero_off, theo.label: theo_off}
+    n_rows, n_off, cops = npam_rows(cases, offgrid)
+    rows += n_rows
+    off_rows.update(n_off)
     measured, static = None, []
     usable = [p for p in calibration if os.path.exists(p)]
     if len(usable) >= 2:
         measured, static = measured_centre_of_pressure(usable)
     ext = load_extended(None)
-    force_spec = xf.spec_by_label(ext.label)
-    e_rows, e_off, e_fits = extended_rows(cases, offgrid, force_spec, measured)
+    e_rows, e_off, e_fits = extended_rows(cases, offgrid, xf.spec_by_label(ext.label), measured)
     rows += e_rows
     off_rows.update({r.label: r for r in e_off})
-
-    # vortex model
-    v_head = {}
-    runs = runs_off = None
-    v_laws: Dict[str, Row] = {}
-    pitch: Optional[Dict[str, object]] = None
-    preds: Dict[str, ForcePrediction] = {}
+    v: Dict[str, object] = {}
     if vortex is not None:
-        runs = vortex_runs(cases, vortex, jobs, cache, progress)
-        runs_off = vortex_runs(offgrid, vortex, jobs, cache, progress) if offgrid else {}
-        v = vortex_row(VORTEX, cases, runs)
-        rows.append(v)
-        off_rows[v.label] = vortex_row(v.label, offgrid, runs_off)
-        label = 'vortex × one gain (empirical calibration)'
-        lo, of, g = gain_rows(label, cases, offgrid, {**runs, **runs_off},
-                              lambda c: ([({**runs, **runs_off})[c.name][3]],
-                                         ({**runs, **runs_off})[c.name][0]), ['gain'])
-        rows.append(lo)
-        off_rows[label] = of
-        label = 'vortex, non-circulatory and vortical parts with gains (empirical)'
-        both = {**runs, **runs_off}
-        lo, of, g2 = gain_rows(label, cases, offgrid, both,
-                               lambda c: (list(vortex_split(c, both[c.name])),
-                                          both[c.name][0]), ['g_nc', 'g_vortical'])
-        rows.append(lo)
-        off_rows[label] = of
-        v_head = {'gain': float(g[0]), 'split_gains': [float(x) for x in g2]}
-        preds = {c.name: vortex_prediction(c, both[c.name]) for c in list(cases) + list(offgrid)}
-        lr, lo_ = law_rows(cases, offgrid, preds, VORTEX_LAWS)
-        rows += lr
-        off_rows.update({r.label: r for r in lo_})
-        v_laws = {r.label: r for r in lr}
-        pitch = pitch_gain_rows(cases, offgrid, both, VORTEX_LAWS)
-        rows += pitch['rows']
-        off_rows.update({r.label: r for r in pitch['off_rows']})
-
-    # the numerics' spread: the vortex model at 250 steps; the DNS: the finer mesh
+        v = vortex_model_rows(cases, offgrid, vortex, jobs, cache, progress)
+        rows += v['rows']
+        off_rows.update(v['off_rows'])
     spread_parts = {}
     mesh = mesh_spread(reference_dir, cases) if reference_dir is not None else {}
     if mesh:
@@ -1174,42 +1234,54 @@ def write_report(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.Referen
                            jobs, cache, progress)
         fr = vortex_row('fine', cases, fine)
         spread_parts[f'vortex model, {2 * vortex.steps_per_period} steps per period '
-                     '(18-case mean ε_avg, change)'] = abs(fr.mean() - v.mean())
+                     '(18-case mean ε_avg, change)'] = abs(fr.mean() - v['own'].mean())
     spread = max(spread_parts.values()) if spread_parts else 0.0
-    best = best_model(rows, spread)
-    best_off = off_rows.get(best.label)
+    return MomentStudy(
+        cases, offgrid, rows, off_rows, zero, theo, n_rows[0], cops, e_rows, e_fits, measured,
+        static, spread_parts, mesh, spread, best_model(rows, spread),
+        best_model(e_rows, spread),
+        best_model(list(v['v_laws'].values()), spread) if vortex is not None else None,
+        vortex, v.get('runs', {}), v.get('preds', {}), v.get('pitch'), v.get('head', {}),
+        reference_dir)
 
-    # shipped files
-    e_best = best_model(e_rows, spread)
-    v_best = best_model(list(v_laws.values()), spread) if vortex is not None else None
-    if vortex_moment_path is not None and v_best is not None:
-        spec = next(s for s in VORTEX_LAWS if s.label == v_best.label)
-        vals = fit_moment_constants(cases, preds, spec)
+
+def write_shipped_files(s: MomentStudy, constants_path=None, npam_cop_path=None,
+                        vortex_moment_path=None, vortex_power_path=None) -> None:
+    """Write the selected constants into the files given (None: not written).
+
+    ``constants_path``: the extended model's best moment (fitted on every
+    case) into that extended-model file; ``npam_cop_path``: NPAM's per-case
+    centre-of-pressure table; ``vortex_moment_path``: the best moment law on
+    the vortex force into that vortex file; ``vortex_power_path``: a vortex
+    file of the pitch-gain row best in power (:func:`write_power_file`).
+    """
+    names = s.names
+    if vortex_moment_path is not None and s.v_best is not None:
+        spec = next(x for x in VORTEX_LAWS if x.label == s.v_best.label)
+        vals = fit_moment_constants(s.cases, s.preds, spec)
         law = MomentLaw(vals['xcp0'], vals['xcp_sep'], vals['g_am_moment'], spec.cop_law)
         save_vortex_moment(vortex_moment_path, law, {
-            'generated_by': 'npam study moment --write-vortex-moment', 'variant': v_best.label,
-            'fitted_on': names, 'loco_eps_avg_cm': v_best.mean(),
+            'generated_by': 'npam study moment --write-vortex-moment', 'variant': s.v_best.label,
+            'fitted_on': names, 'loco_eps_avg_cm': s.v_best.mean(),
             'rule': 'the best moment law on the vortex force by the rule of '
                     'docs/moment_results.md; constants on every case listed'})
-    if vortex_power_path is not None and pitch is not None:
-        write_power_file(vortex_power_path, cases, vortex, pitch)
+    if vortex_power_path is not None and s.pitch is not None:
+        write_power_file(vortex_power_path, s.cases, s.vortex, s.pitch)
     if constants_path is not None:
-        fit = e_fits[e_best.label]
-        write_extended_moment(constants_path, fit['values'], fit['cop_law'], e_best.label,
-                              names, e_best.mean())
+        fit = s.e_fits[s.e_best.label]
+        write_extended_moment(constants_path, fit['values'], fit['cop_law'], s.e_best.label,
+                              names, s.e_best.mean())
     if npam_cop_path is not None:
-        write_npam_cop_table(npam_cop_path, [(cops[n][0], cops[n][1]) for n in names], [
+        write_npam_cop_table(npam_cop_path, [(s.cops[n][0], s.cops[n][1]) for n in names], [
             "npam_ros: NPAM's centre of pressure per case (ours, not the thesis's)",
             'fitted by npam study moment (analysis.moment_fit.fit_npam_cop) on our OpenFOAM '
             'runs (mesh L0, pivot c/4): C_m = (x_p - x_cp) C_N per sign of the chapter-3 '
             'alpha_eff, last 5 periods phase-averaged',
             'xcp_pos, xcp_neg: chords from the leading edge; rms_cm: rms of the fit in C_m'])
 
-    # report
-    img_dir = Path(img_dir)
-    img_dir.mkdir(parents=True, exist_ok=True)
-    out_md = Path(out_md)
-    rel = os.path.relpath(img_dir, out_md.parent)
+
+def rule_lines(s: MomentStudy) -> List[str]:
+    """Markdown: the report's title, the selection rule, the spread, the best model, ceilings."""
     lines = [
         '# Pitching moment, power and efficiency against our Navier–Stokes runs (generated)',
         '',
@@ -1231,27 +1303,32 @@ def write_report(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.Referen
         'centre of pressure or the gain of one physical term (theory value ¼ or 1), or NPAM '
         'constants per case as the thesis fits its own (in-sample, marked).  A row with more '
         'fitted constants wins over one with fewer only if it is lower by more than the '
-        f'spread below ({spread:.3f}).',
+        f'spread below ({s.spread:.3f}).',
         '* Empirical calibrations (a gain on a whole model output) are not eligible: they are '
         'shown to measure how far the shape is right.',
         '* The extended model\'s shipped moment is the best of its own rows by the same rule.',
         '',
         'Spread of ε_avg(C_m) that is not the model\'s:', '',
     ]
-    for k, v in spread_parts.items():
-        lines.append(f'* {k}: {v:.3f}')
-    if mesh:
+    lines += [f'* {k}: {v:.3f}' for k, v in s.spread_parts.items()]
+    if s.mesh:
         lines.append('* per case, mesh L1 against L0: ' + ', '.join(
-            f'{k} {v:.3f}' for k, v in mesh.items()))
-    lines += ['', f'**Best model: {best.label}** — LOCO ε_avg(C_m) {best.mean(names=names):.3f}'
-              + (f', off the grid {best_off.mean(names=off_names):.3f}'
-                 if best_off is not None and off_names and best_off.scores else '')
+            f'{k} {v:.3f}' for k, v in s.mesh.items()))
+    off = s.best_off_mean()
+    lines += ['', f'**Best model: {s.best.label}** — LOCO ε_avg(C_m) '
+              f'{s.best.mean(names=s.names):.3f}'
+              + (f', off the grid {off:.3f}' if not math.isnan(off) else '')
               + f' (goal {GOAL_CM} / {GOAL_OFFGRID_FACTOR * GOAL_CM:.2f}).', '']
-    lines += harmonic_lines(cases, best)
-    lines += [''] + ceiling_lines(cases)
-    lines += ['', '## 18-case means (LOCO unless marked) and off the grid', '',
-              '| model | constants | ε_avg C_m | ε_max C_m | σ C_m | off-grid ε_avg C_m |',
-              '|---|---|---|---|---|---|']
+    lines += harmonic_lines(s.cases, s.best)
+    return lines + [''] + ceiling_lines(s.cases)
+
+
+def score_lines(s: MomentStudy) -> List[str]:
+    """Markdown: the 18-case means, the constants, the static centre, the per-case tables."""
+    rows, off_rows, names, off_names = s.rows, s.off_rows, s.names, s.off_names
+    lines = ['## 18-case means (LOCO unless marked) and off the grid', '',
+             '| model | constants | ε_avg C_m | ε_max C_m | σ C_m | off-grid ε_avg C_m |',
+             '|---|---|---|---|---|---|']
     for r in rows:
         o = off_rows.get(r.label)
         off = o.mean(names=off_names) if o is not None and o.scores and len(o.scores) == len(
@@ -1261,44 +1338,46 @@ def write_report(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.Referen
                      f'{r.mean("eps_max", names):.3f} | {r.mean("sigma", names):.3f} | '
                      f'{_fmt(off)} |')
     lines += ['', 'Fitted on all 18 cases (the off-grid rows use these):', '']
-    for r in rows:
-        if r.fitted:
-            lines.append(f'* {r.label}: {r.fitted}')
-    if measured is not None:
+    lines += [f'* {r.label}: {r.fitted}' for r in rows if r.fitted]
+    if s.measured is not None:
         lines += ['', 'Centre of pressure measured at rest (`calibration/steady-a*`, last period; '
-                  f'law x_cp0 + x_sep sin² α: x_cp0 = {measured[0]:.3f}, '
-                  f'x_sep = {measured[1]:.3f}):',
+                  f'law x_cp0 + x_sep sin² α: x_cp0 = {s.measured[0]:.3f}, '
+                  f'x_sep = {s.measured[1]:.3f}):',
                   '', '| α | F̂_n | M̂ | x_cp |', '|---|---|---|---|']
         lines += [f'| {p["alpha_deg"]:g}° | {p["fn"]:.4f} | {p["m"]:.4f} | {p["xcp"]:.3f} |'
-                  for p in static]
+                  for p in s.static]
+    keys = ' | '.join(_short(r.label) for r in rows)
     lines += ['', '## Per case: ε_avg(C_m) (LOCO unless marked)', '',
-              '| case | σ C_m DNS | ' + ' | '.join(_short(r.label) for r in rows) + ' |',
-              '|---|---|' + '---|' * len(rows)]
-    for c in cases:
+              f'| case | σ C_m DNS | {keys} |', '|---|---|' + '---|' * len(rows)]
+    for c in s.cases:
         lines.append(f'| {c.name} | {np.std(c.cm):.3f} | ' + ' | '.join(
             _fmt(r.scores[c.name].cm.eps_avg) if c.name in r.scores else '—' for r in rows)
             + ' |')
-    if offgrid:
+    if s.offgrid:
         lines += ['', '## Off the grid: ε_avg(C_m) per run', '',
-                  '| run | σ C_m DNS | ' + ' | '.join(_short(r.label) for r in rows) + ' |',
-                  '|---|---|' + '---|' * len(rows)]
-        for c in offgrid:
+                  f'| run | σ C_m DNS | {keys} |', '|---|---|' + '---|' * len(rows)]
+        for c in s.offgrid:
             lines.append(f'| {c.name} | {np.std(c.cm):.3f} | ' + ' | '.join(
                 _fmt(off_rows[r.label].scores[c.name].cm.eps_avg)
                 if r.label in off_rows and c.name in off_rows[r.label].scores else '—'
                 for r in rows) + ' |')
-    lines += ['', '## Column key', '']
-    lines += [f'* {_short(r.label)}: {r.label}' for r in rows]
-    psum = power_summary(cases, rows)
-    lines += ['', '## Power and efficiency', '',
-              'C̄_P = −2 ⟨F̂·ṙ_p + M̂ θ̇⟩ (the power the wing supplies, over ½ρU∞³c), '
-              'η = C̄t / C̄_P where both are positive; each model with its own force and moment.',
-              '', '| model | mean rel. error C̄_P | mean \\|Δη\\| (cases) |', '|---|---|---|']
+    return lines + ['', '## Column key', ''] + [f'* {_short(r.label)}: {r.label}' for r in rows]
+
+
+def power_lines(s: MomentStudy, psum: Dict[str, Dict], p_best: Row
+                ) -> Tuple[List[str], Dict[str, float]]:
+    """Markdown: power and efficiency of every model, per case, where the power is, the mesh.
+
+    Returns the lines and the best model's power summary (:func:`power_table`).
+    """
+    best, cases = s.best, s.cases
+    lines = ['## Power and efficiency', '',
+             'C̄_P = −2 ⟨F̂·ṙ_p + M̂ θ̇⟩ (the power the wing supplies, over ½ρU∞³c), '
+             'η = C̄t / C̄_P where both are positive; each model with its own force and moment.',
+             '', '| model | mean rel. error C̄_P | mean \\|Δη\\| (cases) |', '|---|---|---|']
     for label, m in psum.items():
         lines.append(f'| {label} | {100 * m["rel_cp"]:.1f} % | {_fmt(m["eta"])} '
                      f'({m["eta_cases"]}) |')
-    p_best = min((r for r in rows if r.label in psum and r.eligible),
-                 key=lambda r: power_score(psum[r.label]))
     lines += ['', f'The model best in power (lowest mean relative error of C̄_P / '
               f'{GOAL_POWER} + mean |Δη| / {GOAL_ETA} among the eligible rows): '
               f'**{p_best.label}**.', '', f'Per case, the best model in C_m ({best.label}):',
@@ -1327,46 +1406,78 @@ def write_report(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.Referen
         lines += ['', 'Correlation over the cases of the plunge part\'s excess (model − DNS) '
                   'with the added-mass force\'s plunge power: '
                   f'{float(np.corrcoef(excess, am_part)[0, 1]):.2f}.']
-    if pitch is not None:
-        lines += [''] + pitch_lines(cases, runs, pitch, psum)
-    mp = mesh_power(reference_dir, cases) if reference_dir is not None else {}
+    if s.pitch is not None:
+        lines += [''] + pitch_lines(cases, s.runs, s.pitch, psum)
+    mp = mesh_power(s.reference_dir, cases) if s.reference_dir is not None else {}
     if mp:
         lines += [''] + mesh_power_lines(
-            mp, {k: s.power for k, s in p_best.scores.items()}, f'the model best in power '
+            mp, {k: x.power for k, x in p_best.scores.items()}, f'the model best in power '
             f'({p_best.label})', {c.name: dns_power(c) for c in cases})
-    # figures
-    figs = []
-    show = [r for r in rows if r.label in (theo.label, npam_row.label, e_best.label,
-                                           best.label)
+    return lines, best_power
+
+
+def write_figures(s: MomentStudy, p_best: Row, img_dir: Path) -> List[str]:
+    """The figures: C_m over a period of three cases and the off-grid runs, errors, power."""
+    rows, names = s.rows, s.names
+    show = [r for r in rows if r.label in (s.theo.label, s.npam_row.label, s.e_best.label,
+                                           s.best.label)
             or r.label.startswith('vortex model') or r.label.startswith('vortex ×')]
-    for c in [c for c in cases if c.name in ('0002', '1003', '2000')] + list(offgrid):
-        src = rows if c.name in names else [off_rows.get(r.label) for r in rows]
-        series = {}
-        for r, s in zip(rows, src):
-            if r in show and s is not None and c.name in s.scores:
-                series[r.label] = (c.t, s.scores[c.name].cm_model)
+    figs = []
+    for c in [c for c in s.cases if c.name in ('0002', '1003', '2000')] + list(s.offgrid):
+        src = rows if c.name in names else [s.off_rows.get(r.label) for r in rows]
+        series = {r.label: (c.t, x.scores[c.name].cm_model) for r, x in zip(rows, src)
+                  if r in show and x is not None and c.name in x.scores}
         figs.append(plot_moments(c, series, img_dir / f'moment_{c.name.replace("/", "_")}.png'))
-    figs.append(plot_case_errors(names, [r for r in rows if r in show or r is zero],
+    figs.append(plot_case_errors(names, [r for r in rows if r in show or r is s.zero],
                                  img_dir / 'moment_errors.png'))
-    figs.append(plot_power(cases, [r for r in rows if r.label in (best.label, p_best.label)
-                                   or r is zero], img_dir / 'moment_power.png'))
+    figs.append(plot_power(s.cases, [r for r in rows if r.label in (s.best.label, p_best.label)
+                                     or r is s.zero], img_dir / 'moment_power.png'))
+    return figs
+
+
+def write_report(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.ReferenceCase],
+                 out_md, img_dir, vortex: Optional[VortexParams] = None,
+                 calibration: Sequence = (), jobs: int = 1, cache=None,
+                 constants_path=None, npam_cop_path=None, vortex_moment_path=None,
+                 sensitivity: bool = True, reference_dir=None, progress: bool = False,
+                 vortex_power_path=None) -> Dict[str, object]:
+    """Score every model's moment, power and efficiency; write the report and figures.
+
+    ``vortex``: the vortex model's parameters (None: no vortex rows);
+    ``calibration``: runs at rest whose static centre of pressure gives the
+    measured law (:func:`measured_centre_of_pressure`); ``reference_dir``:
+    where finer-mesh runs give the DNS's spread; the ``*_path`` arguments:
+    :func:`write_shipped_files`.  Returns the headline numbers.
+    """
+    s = score_models(cases, offgrid, vortex, calibration, jobs, cache, sensitivity,
+                     reference_dir, progress)
+    write_shipped_files(s, constants_path, npam_cop_path, vortex_moment_path, vortex_power_path)
+    img_dir, out_md = Path(img_dir), Path(out_md)
+    img_dir.mkdir(parents=True, exist_ok=True)
+    rel = os.path.relpath(img_dir, out_md.parent)
+    psum = power_summary(s.cases, s.rows)
+    p_best = min((r for r in s.rows if r.label in psum and r.eligible),
+                 key=lambda r: power_score(psum[r.label]))
+    power, best_power = power_lines(s, psum, p_best)
+    lines = rule_lines(s) + [''] + score_lines(s) + [''] + power
+    figs = write_figures(s, p_best, img_dir)
     lines += ['', '## Figures', '']
     lines += [f'![{os.path.basename(p)}]({rel}/{os.path.basename(p)})' for p in figs]
     out_md.parent.mkdir(parents=True, exist_ok=True)
     out_md.write_text('\n'.join(lines) + '\n', encoding='utf-8')
-    head = {'best': best.label, 'best_loco_cm': best.mean(names=names),
-            'best_offgrid_cm': best_off.mean(names=off_names)
-            if best_off is not None and off_names and best_off.scores else math.nan,
-            'spread': spread, 'extended_shipped': e_best.label,
-            'extended_loco_cm': e_best.mean(names=names),
+    names, off_names = s.names, s.off_names
+    head = {'best': s.best.label, 'best_loco_cm': s.best.mean(names=names),
+            'best_offgrid_cm': s.best_off_mean(),
+            'spread': s.spread, 'extended_shipped': s.e_best.label,
+            'extended_loco_cm': s.e_best.mean(names=names),
             'power_rel_cp': best_power['rel_cp'], 'power_eta': best_power['eta'],
-            'power_best': p_best.label, 'vortex_law': v_best.label if v_best else '',
-            'rows': {r.label: r.mean(names=names) for r in rows},
-            'offgrid': {k: r.mean(names=off_names) for k, r in off_rows.items()
+            'power_best': p_best.label, 'vortex_law': s.v_best.label if s.v_best else '',
+            'rows': {r.label: r.mean(names=names) for r in s.rows},
+            'offgrid': {k: r.mean(names=off_names) for k, r in s.off_rows.items()
                         if r.scores and off_names}, 'power': psum}
-    head.update(v_head)
-    if measured is not None:
-        head['measured_cop'] = measured
+    head.update(s.v_head)
+    if s.measured is not None:
+        head['measured_cop'] = s.measured
     return head
 
 
