@@ -237,6 +237,28 @@ def test_vortex_file_pitch_gain_round_trip_and_refusal(tmp_path):
             load_vortex_pitch_gain(p)
 
 
+def test_new_vortex_parameters_drop_the_law_fitted_on_the_old_force(tmp_path):
+    """save_vortex over the shipped file: the same parameters (to round-off) keep its moment
+    law and pitch gain; a new LESP_c drops both, says so, and the file then serves none."""
+    from dataclasses import replace
+    from npam_ros.models.constants import (DEFAULT_VORTEX, load_vortex, load_vortex_moment,
+                                           load_vortex_pitch_gain, save_vortex,
+                                           save_vortex_force)
+    p = tmp_path / 'v.json'
+    p.write_text(DEFAULT_VORTEX.read_text())
+    save_vortex_force(p, 0.7, {'note': 'test'})
+    law, params = load_vortex_moment(p), load_vortex(p)
+    assert law is not None
+    nudged = replace(params, suction=params.suction * (1 + 1e-15))
+    assert save_vortex(p, nudged, {'note': 'same'}) == []
+    assert load_vortex_moment(p) == law and load_vortex_pitch_gain(p) == 0.7
+    assert save_vortex(p, replace(params, lesp_crit=0.25), {'note': 'new'}) == ['moment',
+                                                                                'force']
+    assert load_vortex_moment(p) is None and load_vortex_pitch_gain(p) == 1.0
+    assert load_vortex(p).lesp_crit == 0.25
+    assert save_vortex(tmp_path / 'new.json', params, {}) == []      # no file before
+
+
 def test_npam_moment_extension_and_its_table(tmp_path):
     """NPAM's moment: its whole normal force at x_cp± per sign of α_eff; the table round trip."""
     cop = NpamCop('1003', 0.35, 0.45)

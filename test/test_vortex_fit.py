@@ -229,6 +229,8 @@ def test_measured_studies_take_their_constants_from_the_runs_at_rest():
     assert prm.lesp_local
     assert one('freestream LESP').params == replace(prm, lesp_local=False)
     assert one('potential-flow suction').params == replace(prm, suction=1.0)
+    assert prm.diffusion == 0.0
+    assert one('viscous core growth').params == replace(prm, diffusion=1.0)
     assert not any(s.label.startswith('realised suction') for s in studies)
     kut = one('relaxed trailing edge')
     assert 0.4 < kut.params.kutta < 0.6                   # 0.515: half the Kutta lift at 5°
@@ -243,7 +245,7 @@ def test_measured_studies_take_their_constants_from_the_runs_at_rest():
     both = one('local-speed LESP and realised suction', glob).params
     assert both.lesp_local and both.suction == pytest.approx(prm.suction)
     assert [s.label.split(' ')[0] for s in measured_studies(prm, None, None)] == [
-        'flat', 'freestream', 'potential-flow']           # no files: no others
+        'flat', 'freestream', 'viscous', 'potential-flow']   # no files: no others
 
 
 @pytest.mark.slow

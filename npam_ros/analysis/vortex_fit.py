@@ -699,8 +699,9 @@ def write_report(cases: Sequence[ReferenceCase], offgrid: Sequence[ReferenceCase
                   'difference smaller than that is not a difference of the model.']
     if studies:
         lines += ['', '## Studies: variants scored beside the shipped model', '',
-                  'Each variant changes one thing, with its constant measured (never fitted to '
-                  'the 18 cases); LESP_c is chosen again on its grid by the same rule, LOCO.  '
+                  'Each variant changes one thing, with its constant measured or from '
+                  'theory (never fitted to the 18 cases); LESP_c is chosen again on its '
+                  'grid by the same rule, LOCO.  '
                   'Adopted only if it lowers the LOCO selection score by more than the '
                   'numerical spread above and does not raise the LOCO ε_avg of a '
                   'coefficient that then misses its goal.', '',
@@ -802,7 +803,7 @@ def write_report(cases: Sequence[ReferenceCase], offgrid: Sequence[ReferenceCase
         om = mean_stats(list(off.values()))
         head.update(offgrid_ct=om['ct_eps_avg'], offgrid_cz=om['cz_eps_avg'])
     if constants_path is not None:
-        save_vortex(constants_path, best, {
+        head['constants_dropped'] = save_vortex(constants_path, best, {
             'generated_by': 'npam study vortex --write-constants',
             'reference': 'npam_ros OpenFOAM runs (docs/cfd.md), mesh level L0',
             'chosen_from': list(lesps), 'fitted_on': names,
@@ -813,13 +814,15 @@ def write_report(cases: Sequence[ReferenceCase], offgrid: Sequence[ReferenceCase
 
 
 def measured_studies(params: VortexParams, rest_a5, rest_a0) -> List[Study]:
-    """The variants of the report, each with its constant measured on the runs at rest.
+    """The variants of the report, each with its constant measured at rest or from theory.
 
     ``rest_a5`` (at rest at 5°) gives the realised suction
     (:func:`measured_suction`) and the trailing-edge condition κ
     (:func:`measured_kutta`); the wall shear of ``rest_a0`` (at rest at 0°,
     :func:`viscous_file`) the friction factor of the skin friction alone.
-    Missing files leave their studies out.  A model that already realises a
+    A model whose vortex cores keep their size is scored with the viscous
+    core growth of theory.  Missing files leave their studies out.  A model
+    that already realises a
     measured suction (``params.suction < 1``) is scored against the whole
     potential-flow suction instead; one with a thickness, against the flat
     plate.
@@ -836,6 +839,10 @@ def measured_studies(params: VortexParams, rest_a5, rest_a0) -> List[Study]:
         out.append(Study('local-speed LESP (cap LESP_c × edge speed)', local, LOCAL_LESP_GRID,
                          'no constant (the criterion\'s reference speed)'))
     grid = lesp_grid(params)
+    if params.diffusion == 0.0:
+        out.append(Study('viscous core growth (Lamb–Oseen, diffusion 1)',
+                         replace(params, diffusion=1.0), grid,
+                         source=f'theory: δ² grows by 5.03 age/Re at Re = {params.reynolds:g}'))
     if params.suction < 1.0:
         out.append(Study('potential-flow suction (1)', replace(params, suction=1.0), grid,
                          source='suction 1: no viscous loss at the leading edge'))

@@ -35,9 +35,10 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, fields
 from functools import lru_cache
 import json
+import math
 import os
 from pathlib import Path
-from typing import Any, Callable, Dict, Optional, Tuple, Union
+from typing import Any, Callable, Dict, List, Optional, Tuple, Union
 
 from npam_ros.core.resources import data_file
 from npam_ros.core.validation import check_range
@@ -122,12 +123,52 @@ def save_extended(path: str, label: str, model: ExtendedModel, fitted_on,
     return path
 
 
-def save_vortex(path: Union[str, Path], params: VortexParams, provenance: dict) -> None:
-    """Store vortex-model parameters with how they were chosen (JSON)."""
+FITTED_ON_FORCE = ('moment', 'force')
+"""Objects of a vortex file fitted on the model's force (:func:`save_vortex_moment`,
+:func:`save_vortex_force`): valid only with the parameters they were fitted with."""
+
+
+def save_vortex(path: Union[str, Path], params: VortexParams, provenance: dict) -> List[str]:
+    """Store vortex-model parameters with how they were chosen (JSON); returns what it dropped.
+
+    A file already at ``path`` keeps its objects of :data:`FITTED_ON_FORCE`
+    if its parameters are ``params`` (to 1e-9 relative): they were fitted on
+    this very force.  If the parameters change they are dropped, and their
+    names returned, so that a moment law is never served with a force it
+    was not fitted on.
+    """
+    kept, dropped = {}, []
+    try:
+        with open(path, encoding='utf-8') as f:
+            old = json.load(f)
+    except (OSError, ValueError):
+        old = None
+    if isinstance(old, dict):
+        present = [k for k in FITTED_ON_FORCE if k in old]
+        if _same_params(old.get('params'), asdict(params)):
+            kept = {k: old[k] for k in present}
+        else:
+            dropped = present
     with open(path, 'w', encoding='utf-8') as f:
         json.dump({'model': 'vortex (LDVM)', 'params': asdict(params),
-                   'provenance': provenance}, f, indent=1, ensure_ascii=False)
+                   'provenance': provenance, **kept}, f, indent=1, ensure_ascii=False)
         f.write('\n')
+    return dropped
+
+
+def _same_params(old, new: Dict[str, Any]) -> bool:
+    """Whether a file's ``params`` object holds ``new`` (numbers to 1e-9 relative)."""
+    if not isinstance(old, dict) or set(old) != set(new):
+        return False
+    for k, v in new.items():
+        w = old[k]
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            if w != v:
+                return False
+        elif not isinstance(w, (int, float)) or isinstance(w, bool) or not (
+                w == v or math.isclose(w, v, rel_tol=1e-9)):
+            return False
+    return True
 
 
 def _read_vortex_file(path) -> Any:
@@ -250,7 +291,8 @@ def load_extended_fresh(path: str) -> ExtendedDefaults:
     return _load_fresh(load_extended, path, DEFAULT_PATH)
 
 
-__all__ = ['DEFAULT_PATH', 'DEFAULT_VORTEX', 'ExtendedDefaults', 'load_extended',
+__all__ = ['DEFAULT_PATH', 'DEFAULT_VORTEX', 'ExtendedDefaults', 'FITTED_ON_FORCE',
+           'load_extended',
            'load_extended_fresh', 'load_vortex', 'load_vortex_fresh', 'load_vortex_moment',
            'load_vortex_moment_fresh', 'load_vortex_pitch_gain', 'load_vortex_pitch_gain_fresh',
            'model_from_dict', 'model_to_dict', 'save_extended', 'save_vortex',
