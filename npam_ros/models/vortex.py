@@ -269,6 +269,33 @@ def bound_circulation(a: np.ndarray) -> float:
     return math.pi * (a[0] + 0.5 * a[1] + _b(a))
 
 
+def shed(a_all: np.ndarray, g_free: float, v_le: float, params: VortexParams
+         ) -> Tuple[np.ndarray, float, float]:
+    """The sheet and the circulations of the vortices shed in one step (LDVM, module doc).
+
+    ``a_all``: the sheet (:func:`relaxed_sheet`, shape ``(5, 3)``) of the
+    flow without new vortices and per unit circulation of the new trailing-
+    and leading-edge vortices; ``g_free`` the free vortices' circulation and
+    ``v_le`` the leading edge's kinematic air speed (U∞ c, U∞).  Kelvin's
+    theorem ``Γ_b + Γ_free + Γ_TEV + Γ_LEV = 0`` gives ``Γ_TEV`` with no LEV;
+    if then ``|A0|`` exceeds LESP_c (× ``|v_le|`` with ``lesp_local``), the
+    LEV is shed with ``A0`` held at ±that value (Ramesh et al. 2014).
+    Returns the sheet ``A``, ``Γ_TEV`` and ``Γ_LEV``.
+    """
+    a_base, a_t, a_l = a_all[:, 0], a_all[:, 1], a_all[:, 2]
+    kb, kt, kl = bound_circulation(a_base), bound_circulation(a_t), bound_circulation(a_l)
+    g_tev = -(kb + g_free) / (kt + 1.0)
+    a = a_base + g_tev * a_t
+    g_lev = 0.0
+    crit = params.lesp_crit * abs(v_le) if params.lesp_local else params.lesp_crit
+    if abs(a[0]) > crit:
+        target = math.copysign(crit, a[0])
+        m = np.array([[a_t[0], a_l[0]], [kt + 1.0, kl + 1.0]])
+        g_tev, g_lev = np.linalg.solve(m, [target - a_base[0], -(kb + g_free)])
+        a = a_base + g_tev * a_t + g_lev * a_l
+    return a, g_tev, g_lev
+
+
 def bound_impulse(a: np.ndarray, r_le: np.ndarray, e_t: np.ndarray) -> np.ndarray:
     """``Σ Γ (z, −x)`` of the bound sheet: ``Γ_b (z, −x)_LE + M1 (e_tz, −e_tx)``.
 
@@ -465,18 +492,7 @@ def simulate(kin: Kinematics, params: VortexParams = VortexParams(),
                                 (unit * e_n.conjugate()).real])
         # u·e_n of complex u and e_n is Re(u conj(e_n))
         a_all = relaxed_sheet(fourier_coefficients(proj), params.kutta)
-        a_base, a_t, a_l = a_all[:, 0], a_all[:, 1], a_all[:, 2]
-        g_free = float(gam[:nv].sum()) + frozen_g
-        kb, kt, kl = bound_circulation(a_base), bound_circulation(a_t), bound_circulation(a_l)
-        g_tev = -(kb + g_free) / (kt + 1.0)
-        a = a_base + g_tev * a_t
-        g_lev = 0.0
-        crit = params.lesp_crit * abs(v_le) if params.lesp_local else params.lesp_crit
-        if abs(a[0]) > crit:
-            target = math.copysign(crit, a[0])
-            m = np.array([[a_t[0], a_l[0]], [kt + 1.0, kl + 1.0]])
-            g_tev, g_lev = np.linalg.solve(m, [target - a_base[0], -(kb + g_free)])
-            a = a_base + g_tev * a_t + g_lev * a_l
+        a, g_tev, g_lev = shed(a_all, float(gam[:nv].sum()) + frozen_g, v_le, params)
         a0[n] = a[0]
         pos[nv], gam[nv], from_le[nv], born[nv] = p_tev, g_tev, False, t[n]
         nv += 1

@@ -41,10 +41,10 @@ import numpy as np
 from npam_ros.core.validation import check_finite, check_range
 from npam_ros.models import vortex
 from npam_ros.models.jit import compiled
-from npam_ros.models.vortex import (blob_velocity, bound_circulation, bound_impulse,
-                                    bound_moments, fourier_coefficients, friction_force,
-                                    LAMB_OSEEN, N_THETA, node_circulations, relaxed_sheet,
-                                    thickness_force, VortexParams, XI)
+from npam_ros.models.vortex import (blob_velocity, bound_impulse, bound_moments,
+                                    fourier_coefficients, friction_force, LAMB_OSEEN, N_THETA,
+                                    node_circulations, relaxed_sheet, shed, thickness_force,
+                                    VortexParams, XI)
 
 
 def warm_up() -> float:
@@ -241,18 +241,7 @@ class VortexMarcher:
         proj = np.column_stack([(u * e_n.conjugate()).real + w_kin,
                                 (unit * e_n.conjugate()).real])
         a_all = relaxed_sheet(fourier_coefficients(proj), prm.kutta)
-        a_base, a_t, a_l = a_all[:, 0], a_all[:, 1], a_all[:, 2]
-        g_free = float(gam.sum()) + self.frozen_g
-        kb, kt, kl = bound_circulation(a_base), bound_circulation(a_t), bound_circulation(a_l)
-        g_tev = -(kb + g_free) / (kt + 1.0)
-        a = a_base + g_tev * a_t
-        g_lev = 0.0
-        crit = prm.lesp_crit * abs(v_le) if prm.lesp_local else prm.lesp_crit
-        if abs(a[0]) > crit:
-            target = math.copysign(crit, a[0])
-            mat = np.array([[a_t[0], a_l[0]], [kt + 1.0, kl + 1.0]])
-            g_tev, g_lev = np.linalg.solve(mat, [target - a_base[0], -(kb + g_free)])
-            a = a_base + g_tev * a_t + g_lev * a_l
+        a, g_tev, g_lev = shed(a_all, float(gam.sum()) + self.frozen_g, v_le, prm)
         self.a0 = float(a[0])
         self.pos[nv], self.gam[nv], self.from_le[nv], self.born[nv] = p_tev, g_tev, False, t
         self.count[nv] = 1.0
