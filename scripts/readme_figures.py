@@ -45,7 +45,7 @@ from typing import Dict, List, Optional, Tuple
 
 REPO = Path(__file__).resolve().parent.parent
 FIGURES = REPO / 'docs' / 'readme_figures.json'
-FILES = ('README.md', 'bags/README.md', 'docs/extended_model.md')
+FILES = ('README.md', 'bags/README.md', 'docs/extended_model.md', 'docs/vortex_model.md')
 """Files whose markers this script rewrites (paths from the repository root)."""
 MARKER = re.compile(r'<!-- fig:([a-z0-9_]+) -->(.*?)<!-- /fig -->', re.S)
 
@@ -63,6 +63,19 @@ STUDY_ROWS = {
     'vortex_flat_ct': ('docs/vortex_results.md', '## 18-case means',
                        'vortex, flat plate (no pressure force on the thickness)', (1,)),
 }
+_CM_MEANS = ('docs/moment_results.md', '## 18-case means (LOCO unless marked)')
+for _name, _label in (('cm_zero', 'zero moment (the thesis: NPAM has none)'),
+                      ('cm_theodorsen', 'Theodorsen (1935)'),
+                      ('cm_vortex_own', 'vortex model, its angular-impulse moment '
+                                        '(no moment constant)'),
+                      ('cm_best', 'vortex force + moment law: centre of pressure fitted, '
+                                  'no non-circulatory moment'),
+                      ('cm_law_gain', 'vortex force + moment law: all three fitted')):
+    STUDY_ROWS[f'{_name}_loco'] = (*_CM_MEANS, _label, (2,))
+    STUDY_ROWS[f'{_name}_offgrid'] = (*_CM_MEANS, _label, (5,))
+for _name, _h in (('cm_ceiling_fixed', '0'), ('cm_ceiling_h2', '2')):
+    STUDY_ROWS[_name] = ('docs/moment_results.md', 'How far a centre of pressure can go',
+                         _h, (1,))
 """Study figures read from a table row of a generated report, cells joined by `` / ``."""
 
 REPLAYS = {
