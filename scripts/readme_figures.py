@@ -45,7 +45,8 @@ from typing import Dict, List, Optional, Tuple
 
 REPO = Path(__file__).resolve().parent.parent
 FIGURES = REPO / 'docs' / 'readme_figures.json'
-FILES = ('README.md', 'bags/README.md', 'docs/extended_model.md', 'docs/vortex_model.md')
+FILES = ('README.md', 'bags/README.md', 'docs/extended_model.md', 'docs/vortex_model.md',
+         'docs/ros_interface.md')
 """Files whose markers this script rewrites (paths from the repository root)."""
 MARKER = re.compile(r'<!-- fig:([a-z0-9_]+) -->(.*?)<!-- /fig -->', re.S)
 
