@@ -64,6 +64,7 @@ STUDY_ROWS = {
     'vortex_flat_ct': ('docs/vortex_results.md', '## 18-case means',
                        'vortex, flat plate (no pressure force on the thickness)', (1,)),
 }
+"""Study figures read from a table row of a generated report, cells joined by `` / ``."""
 _CM_MEANS = ('docs/moment_results.md', '## 18-case means (LOCO unless marked)')
 for _name, _label in (('cm_zero', 'zero moment (the thesis: NPAM has none)'),
                       ('cm_theodorsen', 'Theodorsen (1935)'),
@@ -77,7 +78,49 @@ for _name, _label in (('cm_zero', 'zero moment (the thesis: NPAM has none)'),
 for _name, _h in (('cm_ceiling_fixed', '0'), ('cm_ceiling_h2', '2')):
     STUDY_ROWS[_name] = ('docs/moment_results.md', 'How far a centre of pressure can go',
                          _h, (1,))
-"""Study figures read from a table row of a generated report, cells joined by `` / ``."""
+
+_HELD = ('docs/maneuver_results.md', '## The settings the change passes through')
+_POWER = ('docs/moment_results.md', '## Power and efficiency')
+_BEST_CM = 'vortex force + moment law: centre of pressure fitted, no non-circulatory moment'
+STUDY_CELLS = {
+    # name: (document, heading the table follows, first cell of the row, cell) as written
+    'held_kthm_during': (*_HELD, 'k-thm-down', 2),
+    'held_kthm_held': (*_HELD, 'k-thm-down', 3),
+    'held_kthm_ratio': (*_HELD, 'k-thm-down', 4),
+    'held_kthm_after': (*_HELD, 'k-thm-down', 5),
+    'held_kthm_end': (*_HELD, 'k-thm-down', 6),
+    'held_kthm_after_ratio': (*_HELD, 'k-thm-down', 7),
+    'held_fast_ratio': (*_HELD, 'k-thm-fast', 4),
+    'power_best_cp': (*_POWER, _BEST_CM, 1),
+    'power_best_eta': (*_POWER, _BEST_CM, 2),
+}
+"""Study figures that are one table cell of a generated report, as it writes it."""
+for _run in ('1003', 'kthm-25', 'kthm-50', 'kthm-75', 'kthm-100'):
+    STUDY_ROWS[f'held_{_run.replace("-", "")}_cz'] = (*_HELD, _run, (8,))
+_VORTEX = 'docs/vortex_results.md'
+for _name, _after, _label, _cols in (
+        ('vortex_flat_loco', '## 18-case means',
+         'vortex, flat plate (no pressure force on the thickness)', (1, 4)),
+        ('vortex_steps250_ct', '## Numerical sensitivity', '250 steps per period', (1,)),
+        ('vortex_steps250', '## Numerical sensitivity', '250 steps per period', (1, 2)),
+        ('vortex_periods6_ct', '## Numerical sensitivity', '6 periods, average of periods 2–6',
+         (1,)),
+        ('vortex_wake12_ct', '## Numerical sensitivity', 'far wake cut at 12 c', (1,)),
+        ('vortex_lesp0175', '## Every LESP_c of the grid', '0.175', (1, 2)),
+        ('vortex_lesp0225', '## Every LESP_c of the grid', '0.225', (1, 2)),
+        ('vortex_2002', '## Per case, leave one case out', '2002', (1, 4)),
+        ('vortex_2000', '## Per case, leave one case out', '2000', (1, 4)),
+        ('vortex_0000', '## Per case, leave one case out', '0000', (1, 4)),
+        ('vortex_0005_cz', '## Per case, leave one case out', '0005', (4,)),
+        ('vortex_0004_cz', '## Per case, leave one case out', '0004', (4,)),
+        ('disc_0005', "## NPAM's momentum core", '0005', (3, 4))):
+    STUDY_ROWS[_name] = (_VORTEX, _after, _label, _cols)
+STUDY_CELLS['vortex_flat_offgrid'] = (_VORTEX, '## Studies', 'flat plate (no pressure force on '
+                                      'the thickness)', 7)
+STUDY_PROSE = {'vortex_numerics_spread': (_VORTEX, r'selection score by up to ([0-9.]+)')}
+"""Study figures that are a number in a generated report's text: (document, regex, group 1)."""
+STUDY_RATIOS = {'held_kthm_settings_ratio': ('held_kthm_held', 'held_kthm_end')}
+"""Figures that are the ratio of two others (two decimals)."""
 
 REPLAYS = {
     'demo': ['demo'],
@@ -128,6 +171,15 @@ def study_figures() -> Dict[str, str]:
     for name, (doc, after, label, cols) in STUDY_ROWS.items():
         row = table_row(doc, after, label)
         out[name] = ' / '.join(f'{float(row[c]):.3f}' for c in cols)
+    for name, (doc, after, label, col) in STUDY_CELLS.items():
+        out[name] = table_row(doc, after, label)[col].split(' (')[0]
+    for name, (doc, pattern) in STUDY_PROSE.items():
+        found = re.search(pattern, (REPO / doc).read_text(encoding='utf-8'))
+        if found is None:
+            raise ValueError(f'{doc}: no text {pattern!r}: the report changed its wording')
+        out[name] = found.group(1).rstrip('.')
+    for name, (num, den) in STUDY_RATIOS.items():
+        out[name] = f'{float(out[num]) / float(out[den]):.2f}'
     vortex = json.loads((REPO / 'npam_ros' / 'data' / 'vortex_constants.json').read_text())
     params, scores = vortex['params'], vortex['provenance']['scores']
     out['vortex_loco'] = _pair(scores['loco_ct'], scores['loco_cz'])
