@@ -43,6 +43,16 @@ def test_estimator_help_lists_every_parameter_with_default_and_range(tmp_path):
         in out
 
 
+def test_a_parameters_summary_never_cuts_inside_parentheses():
+    from npam_ros.estimator.parameters import ParamSpec, PARAMETERS
+    spec = ParamSpec('f', '', "a file (JSON, see x: y); '' = the shipped one")
+    assert spec.summary() == 'a file (JSON, see x: y)'
+    assert ParamSpec('g', 1, 'plain: more').summary() == 'plain'
+    for p in PARAMETERS:
+        s = p.summary()
+        assert s and s.count('(') == s.count(')'), (p.name, s)
+
+
 @pytest.mark.parametrize('name,text,reason', [
     ('estimator', None, 'no such file'),
     ('recorder', None, 'no such file'),

@@ -43,7 +43,8 @@ class StrokeMean:
     thrust ``T̄ = force[0]`` (NaN unless both are positive,
     :func:`npam_ros.core.conventions.propulsive_efficiency`);
     ``duration_ns`` the stroke's length, ``gap_ns`` its longest interval
-    between estimates (a gap beyond 1.5 sample periods is also a fault).
+    between estimates (a gap beyond ``STROKE_GAP_PERIODS`` sample periods
+    of :mod:`npam_ros.estimator.core` is also a fault).
     """
 
     stamp_ns: int

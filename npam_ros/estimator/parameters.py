@@ -74,6 +74,15 @@ class ParamSpec:
     read_only: bool = False
     unit: str = ''
 
+    def summary(self) -> str:
+        """The description up to its first ``:``, ``;`` or ``, `` outside parentheses."""
+        depth, text = 0, self.description
+        for i, ch in enumerate(text):
+            depth += (ch == '(') - (ch == ')')
+            if depth == 0 and (ch in ':;' or text.startswith(', ', i)):
+                return text[:i]
+        return text
+
 
 _C1003 = thesis_case('1003').coefficients
 

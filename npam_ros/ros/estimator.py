@@ -670,7 +670,7 @@ def help_text() -> str:
                    ' | '.join(p.choices) if p.choices else
                    interval(p.low, p.high) + unit if p.low is not None else '')
         text = f'  {p.name} = {default}{unit}' + (f'  ({allowed})' if allowed else '')
-        lines.append(text + '  ' + p.description.split(':')[0].split(';')[0].split(', ')[0])
+        lines.append(text + '  ' + p.summary())
     lines += ['', 'Runs until SIGINT or SIGTERM (exit 0); an unusable parameters file exits 2.']
     return '\n'.join(lines) + '\n'
 

@@ -47,7 +47,8 @@ name               default                    meaning
 =================  =========================  ==========================================
 topics             plunge_state, pitch_state, topics to record (relative names resolve in
                    wrench, stroke_wrench,     the node namespace)
-                   diagnostics, dns/wrench
+                   stroke_power, diagnostics,
+                   dns/wrench
 output             npam_bag_<date-time>       bag directory, or a ``.mcap`` file path
 max_bag_size       0                          split at this many bytes per file (0: never)
 max_bag_duration   0.0                        split at this many seconds per file (0: never)
