@@ -56,8 +56,9 @@
     #   of one edge more than 1 + D chords downstream merge (circulation and impulse kept)
     #   while they stand for at most 1 + floor((x - 1)/D) shed vortices; 0 = no merging
     march_merge_distance: 0.5
-    # vortex_path march: model steps per period of the identified motion (a step is taken at
-    #   the first sample at least that far from the previous one)
+    # vortex_path march: model steps per period of the identified motion (a step at the first
+    #   sample at or after each time of the schedule t0 + j T/steps: whole sample intervals, on
+    #   average T/steps)
     march_steps_per_period: 125
     # vortex_path march: steps over which the marched correction (vortex - extended force) is
     #   averaged, newest last (a causal moving mean: the point-vortex wake's scatter averaged,

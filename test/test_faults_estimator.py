@@ -658,10 +658,10 @@ def test_core_u_inf_topic_bad_silent_and_back():
     now = [0.0]
     core = EstimatorCore(EstimatorConfig(u_inf_source='topic'), clock=lambda: now[0])
     assert core.set_u_inf(0.6) == []
-    for bad in (0.0, -1.0, math.nan, math.inf):
+    for bad in (0.0, -1.0, math.nan, math.inf, 5000.0, 1):
         (f,) = core.set_u_inf(bad)
         assert f.key == 'u_inf' and f.message == (
-            f'u_inf (topic) = {bad!r} m/s is invalid: allowed [1e-06, inf) m/s; keeping the '
+            f'u_inf (topic) = {bad!r} m/s is invalid: allowed [1e-06, 1000] m/s; keeping the '
             'previous value')
     assert core.current_u_inf() == (0.6, 'topic')  # the bad readings changed nothing
     events = feed(core, range(900))

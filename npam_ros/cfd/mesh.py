@@ -64,7 +64,8 @@ class MeshLevel:
         return self.n_around * self.n_layers
 
 
-#: Resolution levels.  ``S`` is for smoke tests only; ``L1`` is the base level.
+#: Resolution levels.  ``S`` is for smoke tests only; ``L0`` is the base level of the
+#: reference data (``queue.BASE_LEVEL``), ``L1`` its check.
 LEVELS: Dict[str, MeshLevel] = {
     'S': MeshLevel('S', 64, 24, 5e-3, steps_per_period=1500),
     'L0': MeshLevel('L0', 160, 56, 1.6e-3, steps_per_period=4000),

@@ -52,7 +52,7 @@ def parse_section(name: str, text) -> float:
 
 
 def section_name(thickness: float) -> str:
-    """``'NACA 0012'`` for t/c 0.12 (t/c in whole percent), else ``'NACA 00xx (t/c = …)'``."""
+    """``'NACA 0012'`` for t/c 0.12 (whole percent), else ``'NACA 4-digit symmetric, t/c = …'``."""
     pct = 100.0 * float(thickness)
     if abs(pct - round(pct)) < 1e-9:
         return f'NACA 00{int(round(pct)):02d}'

@@ -97,8 +97,8 @@ class EstimatorCore:
     Feed samples with :meth:`add_plunge`, :meth:`add_pitch` (or
     :meth:`add_joints`); each returns the list of events to publish, in order.
     ``submit(fn, *args) -> Future`` runs stroke updates (default inline; the
-    node passes a thread pool's ``submit``).  ``history`` keeps the last
-    updates with the stamp they took effect at.
+    node passes its worker pool's ``submit``, by default a process pool's).
+    ``history`` keeps the last updates with the stamp they took effect at.
     """
 
     def __init__(self, config: EstimatorConfig = EstimatorConfig(),
@@ -215,11 +215,16 @@ class EstimatorCore:
         return self._install(upd, self.history[-1][0] if self.history else 0)
 
     def set_u_inf(self, value: float) -> List[Event]:
-        """A U∞ reading from the topic [m/s]; rejected (Fault) unless finite and > 0."""
+        """A U∞ reading from the topic [m/s]: a float in the ``u_inf`` parameter's range.
+
+        Anything else (an int, NaN, ≤ 0, beyond the range) is a Fault naming the
+        range, and the previous value is kept.
+        """
         spec = SPECS['u_inf']
-        if not (isinstance(value, float) and math.isfinite(value) and value >= spec.low):
+        if not (isinstance(value, float) and math.isfinite(value)
+                and spec.low <= value <= spec.high):
             return [Fault('u_inf', f'u_inf (topic) = {value!r} m/s is invalid: allowed '
-                          f'{interval(spec.low, None)} m/s; keeping the previous value')]
+                          f'{interval(spec.low, spec.high)} m/s; keeping the previous value')]
         self.u_inf_topic = (value, self._clock())
         return []
 

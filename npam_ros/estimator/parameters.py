@@ -124,8 +124,8 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
               'chords downstream merge (circulation and impulse kept) while they stand for '
               'at most 1 + floor((x - 1)/D) shed vortices; 0 = no merging', 0.0, 100.0),
     ParamSpec('march_steps_per_period', 125, 'vortex_path march: model steps per period of '
-              'the identified motion (a step is taken at the first sample at least that far '
-              'from the previous one)', 16, 1000),
+              'the identified motion (a step at the first sample at or after each time of the '
+              'schedule t0 + j T/steps: whole sample intervals, on average T/steps)', 16, 1000),
     ParamSpec('march_window', 4, 'vortex_path march: steps over which the marched '
               'correction (vortex - extended force) is averaged, newest last (a causal '
               'moving mean: the point-vortex wake\'s scatter averaged, the extended model\'s '

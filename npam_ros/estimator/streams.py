@@ -311,7 +311,7 @@ class Pairer:
                 out.append(PairedSample(stamp, h, hdot, res[0], res[1]))
             while len(pitch) > 1 and pitch[1][0] <= stamp:
                 pitch.popleft()
-        # pitch samples older than every pending plunge stamp minus the tolerance are useless
+        # pitch samples older than every pending plunge stamp (or the last one) are useless
         horizon = (self._plunge[0][0] if self._plunge else
                    (self._last_plunge if self._last_plunge is not None else None))
         while horizon is not None and len(pitch) > 1 and pitch[1][0] <= horizon:

@@ -379,7 +379,7 @@ class MarchSampler:
     def __init__(self, base: ExtendedSampler, marcher, dt_step: float, law: ScalarMomentLaw,
                  window: int = 1, periods: int = 1, tolerance: float = 0.0,
                  period: float = 0.0, scale: Sequence[float] = (1.0, 1.0, 1.0, 1.0)):
-        """Wrap ``base`` with ``marcher``, stepping every ``dt_step`` [c/U∞] or more.
+        """Wrap ``base`` with ``marcher``, stepping on the schedule of ``dt_step`` [c/U∞].
 
         ``law`` is the vortex file's wrench law (:class:`ScalarMomentLaw`);
         ``window`` (≥ 1) steps' ΔF̂ are averaged (a causal moving mean), each

@@ -503,7 +503,7 @@ def _write_yaml_atomically(path: Path, data: Dict[str, Any], sync: bool) -> None
     """Write ``data`` as YAML to ``path`` through a temporary file (OSError on failure)."""
     tmp = path.with_name(path.name + '.tmp')
     with open(tmp, 'w', encoding='utf-8') as stream:
-        # libyaml's emitter where installed: a tenth of the pure-Python one's time
+        # libyaml's emitter where installed (faster than the pure-Python one)
         yaml.dump(data, stream, Dumper=getattr(yaml, 'CSafeDumper', yaml.SafeDumper),
                   default_flow_style=False, sort_keys=False)
         if sync:

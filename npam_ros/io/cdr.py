@@ -2,7 +2,7 @@
 
 The estimator's hot path decodes every ``sensor_msgs/JointState`` and
 encodes every ``geometry_msgs/WrenchStamped`` with these functions:
-rclpy's generic (de)serialisation costs several times the estimator's own
+rclpy's generic (de)serialisation would cost more than the estimator's own
 per-sample work (``benchmarks/bench_sample_path.py`` prints both).  The
 offline readers of bags (:mod:`npam_ros.io.bag_forces`) use them too, so
 reading forces out of a bag needs no ROS installation.

@@ -296,7 +296,7 @@ def _kinematics_metadata(kin: Kinematics) -> Dict[str, str]:
 COMPACT_FORMAT = ('%.8f', '%.6g')
 """``(t̂, other columns)`` formats of the shipped reference data: t̂ to 1e-8, forces
 and kinematics to 6 significant digits (1e-6 relative, well below the solver's error),
-so 18 cases × 6 periods × 240 samples stay under 2 MB."""
+so 18 cases × 6 periods × 250 samples stay under 2 MB."""
 
 
 def write_force_history(path: PathLike, history: ForceHistory,

@@ -1,12 +1,12 @@
 """A Fast DDS participant profile for high-rate publishers and readers (recorder, replay).
 
 Fast DDS delivers same-host samples through shared memory.  With its
-default transports a reliable publisher of small messages overruns them
-within milliseconds at 50k msg/s; samples are then dropped and re-sent after
-NACKs, and the repair traffic costs the reader more than the data.  The limit
-sits on the publisher's side (a recorder-only profile changed nothing);
+default transports a reliable publisher of small messages at a high rate
+overruns them; samples are then dropped and re-sent after NACKs, and the
+repair traffic costs the reader more than the data.  The limit sits on the
+publisher's side, so both ends take the profile;
 ``benchmarks/bench_recorder.py`` prints the recorder's CPU per message and
-the losses with and without the profile.
+the losses with and without it.
 
 :func:`profile_xml` builds a profile with a larger shared-memory segment and
 port queue and an explicit UDPv4 transport; when discovery is restricted to

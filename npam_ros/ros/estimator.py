@@ -35,8 +35,8 @@ Hot path: the state subscriptions are served by :class:`SubscriptionPump`
 and each ``wrench`` encoded, by :mod:`npam_ros.io.cdr`.
 
 Run: ``ros2 run npam_ros estimator`` or ``npam-estimator``; without
-``--params-file`` the installed ``share/npam_ros/config/estimator.yaml`` (or the
-source tree's ``config/estimator.yaml``) is loaded.
+``--params-file`` the source tree's ``config/estimator.yaml``, else the
+installed ``share/npam_ros/config/estimator.yaml``, is loaded.
 """
 
 from __future__ import annotations
@@ -84,7 +84,7 @@ NODE_NAME = 'estimator'
 LEVELS = {'OK': DiagnosticStatus.OK, 'WARN': DiagnosticStatus.WARN,
           'ERROR': DiagnosticStatus.ERROR}
 SWITCH_INTERVAL = 2e-4
-"""GIL switch interval [s] while an update runs in the worker thread (default 5 ms)."""
+"""GIL switch interval [s] of a node whose updates run in a thread pool (Python's is 5 ms)."""
 FAULT_REPEAT = 1.0
 """Seconds between two diagnostics of the same fault key (all are counted)."""
 
@@ -146,7 +146,7 @@ def drop_realtime() -> bool:
     """Leave a real-time policy inherited from the node (``SCHED_FIFO``/``RR`` → ``OTHER``).
 
     A node run at real-time priority (``chrt -f``) hands it to the update
-    worker it spawns; the stroke updates (milliseconds each) would then compete
+    worker it spawns; the stroke updates would then compete
     with the sample path at the same priority.  Dropping it needs no
     privilege.  True when the policy was changed.
     """
@@ -621,10 +621,10 @@ class EstimatorNode(Node):
             self.get_logger().error(f'heartbeat failed: {type(exc).__name__}: {exc}')
 
     def _submit_table(self, fn, *args):
-        """Run a vortex table (seconds) in a worker of its own, started at the first one.
+        """Run a vortex table in a worker of its own, started at the first one.
 
         Stroke updates keep their worker, so a table never makes one late; the
-        worker is started (a second or two) in a thread, never under the lock
+        worker is started in a thread, never under the lock
         of the sample path.
         """
         def run():
@@ -671,7 +671,8 @@ def help_text() -> str:
                    interval(p.low, p.high) + unit if p.low is not None else '')
         text = f'  {p.name} = {default}{unit}' + (f'  ({allowed})' if allowed else '')
         lines.append(text + '  ' + p.summary())
-    lines += ['', 'Runs until SIGINT or SIGTERM (exit 0); an unusable parameters file exits 2.']
+    lines += ['', 'Runs until SIGINT, SIGTERM or SIGHUP (exit 0); an unusable parameters file '
+              'exits 2.']
     return '\n'.join(lines) + '\n'
 
 

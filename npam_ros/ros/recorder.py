@@ -13,8 +13,9 @@ split by size or duration.
   an incompatible QoS is reported on ``diagnostics`` (WARN) and, with
   ``qos_reliability = auto``, the topic is subscribed again with a QoS that
   matches every publisher (best effort, volatile).
-* Messages are taken in a tight loop after each executor wake-up, so the
-  node records far more than the executor's per-callback rate.
+* Messages are taken in a tight loop after each wake-up of the recorder's
+  own wait set (the executor is only polled in between), so the node
+  records far more than an executor's per-callback rate.
 * SIGINT, SIGTERM and SIGHUP stop the node; everything already in the DDS
   queues is taken, the bag is closed and the counts are logged, so every
   message the node received is on disk.
@@ -482,8 +483,8 @@ class Recorder(Node):
     def maybe_checkpoint(self) -> None:
         """Flush when due: finish the open chunk, update ``metadata.yaml``, report.
 
-        A flush starts every 0.9 ``flush_period`` (at most 0.1 s early), so
-        that with the loop's own latency (a batch being taken, the flush
+        A flush starts ``min(0.1 s, 0.1 flush_period)`` before each
+        ``flush_period`` is up, so that with the loop's own latency (a batch being taken, the flush
         itself) no received message waits in memory longer than
         ``flush_period``.
         """
@@ -535,8 +536,7 @@ def spin(node: Recorder, executor: SingleThreadedExecutor, stop: Callable[[], bo
 
     The subscriptions are waited on with a wait set of their own (as
     :func:`rclpy.wait_for_message` does) and drained in one go after every
-    wake-up, which costs a few microseconds per message instead of one
-    executor round per message; timers, discovery, QoS events and services
+    wake-up, instead of one executor round per message; timers, discovery, QoS events and services
     still run through ``executor``, polled every ``period`` seconds.  The
     bag is flushed every ``flush_period`` whatever the message rate.
     """
@@ -570,7 +570,8 @@ def help_text() -> str:
     doc = __doc__
     usage = doc[doc.index('Usage::'):doc.index('The log time')].replace('Usage::', 'usage:')
     return (doc.splitlines()[0] + '\n\n' + textwrap.dedent(usage).rstrip()
-            + '\n\nRecords until SIGINT, SIGTERM or SIGHUP (exit 0).\n')
+            + '\n\nRecords until SIGINT, SIGTERM or SIGHUP: exit 0, or 1 if a message could '
+            'not be written.\n')
 
 
 def main(args: Optional[List[str]] = None) -> int:
