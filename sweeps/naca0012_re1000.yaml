@@ -3,7 +3,7 @@
 # viscous constants come from, the three off-grid validation runs and the L1
 # mesh study of cases 1003 and 2000.  `npam sweep sweeps/naca0012_re1000.yaml`
 # regenerates it (finished results are skipped; --postprocess-only rewrites them
-# from the run directories; ~30 core-hours from scratch).
+# from the run directories; 8.2 core-hours from scratch, as their JSONs record).
 name: naca0012-re1000
 description: NACA 0012 at Re 1000, the thesis's grid (k 1.41, h0/c 1, theta0 30 deg)
 output: ../npam_ros/data/reference
