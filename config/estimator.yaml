@@ -140,7 +140,7 @@
     update_delay: 0.05
     # longest wait of the sample path for an update not yet computed at its apply point; after
     #   it the update is late (a fault), the update in use goes on and the late one applies
-    #   when it is computed [s]
+    #   when it is computed (a replay waits the maximum) [s]
     update_timeout: 0.05
     # largest normalised residual RMS of a valid identification
     max_rel_rms: 0.1

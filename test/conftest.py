@@ -4,12 +4,10 @@ DDS discovery must stay on loopback in every process any test starts, so the
 environment is fixed here, before any test imports rclpy; the domain ID is the
 one the environment names (42 by default) on pytest-xdist's first worker, 100
 more on the second (``_process_support.worker_domain``).  ``NPAM_SKIP_OPENFOAM=1``
-skips the tests marked ``openfoam`` (as ``scripts/setup.sh`` then skips installing it).
+deselects the tests marked ``openfoam`` (as ``scripts/setup.sh`` then skips installing it).
 """
 
 import os
-
-import pytest
 
 from _process_support import worker_domain
 
@@ -22,10 +20,15 @@ os.environ.setdefault('MPLBACKEND', 'Agg')
 
 
 def pytest_collection_modifyitems(config, items):
-    """``NPAM_SKIP_OPENFOAM=1``: every ``openfoam`` test is skipped, OpenFOAM installed or not."""
+    """``NPAM_SKIP_OPENFOAM=1``: every ``openfoam`` test is deselected (reported as such).
+
+    The one explicit opt-out, for a machine set up without OpenFOAM
+    (``scripts/setup.sh`` with the same variable); otherwise a missing tool
+    fails its tests.
+    """
     if os.environ.get('NPAM_SKIP_OPENFOAM') != '1':
         return
-    skip = pytest.mark.skip(reason='NPAM_SKIP_OPENFOAM=1')
-    for item in items:
-        if item.get_closest_marker('openfoam') is not None:
-            item.add_marker(skip)
+    dropped = [i for i in items if i.get_closest_marker('openfoam') is not None]
+    if dropped:
+        config.hook.pytest_deselected(items=dropped)
+        items[:] = [i for i in items if i.get_closest_marker('openfoam') is None]

@@ -4,7 +4,6 @@ import json
 import math
 import os
 import re
-import shutil
 import subprocess
 
 import numpy as np
@@ -267,7 +266,6 @@ def test_queue_helpers(tmp_path, monkeypatch):
 
 @pytest.mark.slow
 @pytest.mark.openfoam
-@pytest.mark.skipif(shutil.which('pimpleFoam') is None, reason='pimpleFoam not on PATH')
 def test_pimplefoam_smoke(tmp_path):
     """A few real pimpleFoam steps: finite forces, and the moved mesh follows the kinematics."""
     cfg = C.CaseConfig('1003', 'S', periods=1)

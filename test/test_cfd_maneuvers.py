@@ -5,7 +5,6 @@ import json
 import math
 import os
 import re
-import shutil
 import subprocess
 
 import numpy as np
@@ -281,7 +280,6 @@ def test_the_rate_columns_round_trip_and_old_files_read_as_before(tmp_path):
 
 @pytest.mark.slow
 @pytest.mark.openfoam
-@pytest.mark.skipif(shutil.which('pimpleFoam') is None, reason='pimpleFoam not on PATH')
 def test_pimplefoam_moves_the_mesh_as_the_ramp_says(tmp_path):
     """A ramp within the first steps (θm 10° → 0°, k and h0 changing): the mesh follows it.
 

@@ -5,6 +5,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -244,10 +245,17 @@ def test_runtime_parameters_validated_with_reasons(driver, estimator):
     for text in ("e_model = 'linear'", 'chord = -1 m is invalid', "rho = 'heavy' is invalid"):
         assert wait_until(lambda: any(
             text in s.message for m in list(diags) for s in m.status), 5), text
-    # the accepted change re-ran the update: mean forces scale with rho (1.0 / 1.2)
-    assert wait_until(lambda: any(
-        s.name == 'estimator: update' and diag_values(s).get('kinematics_source')
-        for m in list(diags) for s in m.status), 5)
+    # the accepted change re-ran the update: mean forces scale with rho (1.0 / 1.2); the
+    # parameters' defaults are the nominal update's mean forces at rho 1.2
+    from npam_ros.estimator.parameters import SPECS
+    want = [SPECS[f'mean_force_{a}'].default / 1.2 for a in 'xz']
+
+    def rescaled(s):
+        v = diag_values(s)
+        return s.name == 'estimator: update' and all(
+            abs(float(v.get(f'mean_force_{a}_n', 'nan')) / w - 1.0) < 1e-6
+            for a, w in zip('xz', want))
+    assert wait_until(lambda: any(rescaled(s) for m in list(diags) for s in m.status), 5)
     assert estimator.poll() is None
 
 
@@ -258,22 +266,33 @@ def test_u_inf_from_topic(driver, estimator):
 
     def statuses():
         return [s for m in list(diags) for s in m.status]
-    for _ in range(5):
-        pub.publish(Float64(data=0.6))
-        time.sleep(0.05)
-    res = driver.call(SetParameters, '/estimator/set_parameters',
-                      SetParameters.Request(parameters=[string('u_inf_source', 'topic')]))
-    assert res.results[0].successful
-    # the accepted change re-runs the update with the topic's U_inf: k = 2 pi f c / U
-    assert wait_until(lambda: any(s.name == 'estimator: update'
-                                  and diag_values(s).get('u_inf_mps') == '0.6'
-                                  for s in statuses()), 5)
+    # the topic stays fresh (u_inf_timeout 1 s) until the update has used it, however slow
+    fresh = threading.Event()
+
+    def feed():
+        while not fresh.is_set():
+            pub.publish(Float64(data=0.6))
+            time.sleep(0.05)
+    feeder = threading.Thread(target=feed, daemon=True)
+    feeder.start()
+    try:
+        time.sleep(0.25)                                    # the first readings arrive
+        res = driver.call(SetParameters, '/estimator/set_parameters',
+                          SetParameters.Request(parameters=[string('u_inf_source', 'topic')]))
+        assert res.results[0].successful
+        # the accepted change re-runs the update with the topic's U_inf: k = 2 pi f c / U
+        assert wait_until(lambda: any(s.name == 'estimator: update'
+                                      and diag_values(s).get('u_inf_mps') == '0.6'
+                                      for s in statuses()), 5)
+    finally:
+        fresh.set()
+        feeder.join()
     upd = [diag_values(s) for s in statuses() if s.name == 'estimator: update'
            and diag_values(s).get('u_inf_mps') == '0.6'][0]
     assert upd['u_inf_source'] == 'topic'
     assert float(upd['k']) == pytest.approx(2 * math.pi * 3.74 * 0.03 / 0.6, rel=1e-12)
     pub.publish(Float64(data=-1.0))
-    assert wait_until(lambda: any('u_inf (topic) = -1.0 m/s is invalid: allowed [1e-06, inf)'
+    assert wait_until(lambda: any('u_inf (topic) = -1.0 m/s is invalid: allowed [1e-06, 1000]'
                                   in s.message and s.level == b'\x01' for s in statuses()), 5)
     # silent for longer than u_inf_timeout (1 s): the heartbeat falls back to the parameter
     time.sleep(1.2)
@@ -400,9 +419,7 @@ def test_the_update_worker_leaves_a_real_time_policy_inherited_from_the_node():
             ' d())')
     run = subprocess.run(['chrt', '-f', '1', sys.executable, '-c', code], capture_output=True,
                          text=True, timeout=60)
-    if run.returncode != 0 and 'Operation not permitted' in run.stderr:
-        pytest.skip('SCHED_FIFO not permitted here (needs CAP_SYS_NICE)')
-    assert run.returncode == 0, run.stderr
+    assert run.returncode == 0, run.stderr     # SCHED_FIFO needs CAP_SYS_NICE (root here)
     assert run.stdout.split() == ['True', 'True', 'True', 'False']   # dropped once, then no-op
 
 
@@ -474,8 +491,6 @@ ROS2 = os.path.join(os.path.dirname(sys.executable), 'ros2')
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(not os.access(ROS2, os.X_OK), reason='ros2 command-line tools not '
-                    'installed (bash ../shared/ros2-pytools/install.sh .venv)')
 def test_ros2_param_set_of_an_integer_for_a_double(driver, typed):
     """The real ``ros2 param set /node u_inf 1`` (ros2cli types ``1`` as an integer)."""
     env = ros_env(DOMAIN)

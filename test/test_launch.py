@@ -19,9 +19,8 @@ from _estimator_support import diag_values, Driver, REPO, ros_env, stop, wait_un
 from npam_ros.ros import rosbag as mcap_io
 
 ROS2 = os.path.join(os.path.dirname(sys.executable), 'ros2')
-pytestmark = [pytest.mark.dds, pytest.mark.slow,
-              pytest.mark.skipif(not os.access(ROS2, os.X_OK), reason='ros2 command-line tools '
-                                 'not installed (bash ../shared/ros2-pytools/install.sh .venv)')]
+pytestmark = [pytest.mark.dds, pytest.mark.slow]
+# the ros2 command-line tools: bash ../shared/ros2-pytools/install.sh .venv (scripts/setup.sh)
 
 DOMAIN = 116
 PY = f'python{sys.version_info.major}.{sys.version_info.minor}'

@@ -35,11 +35,7 @@ def wheel_and_venv(tmp_path_factory):
     py = venv / 'bin' / 'python'
     built = _run([py, '-m', 'pip', 'wheel', '-q', '--no-deps', '-w', tmp / 'dist', REPO],
                  cwd=tmp)
-    if built.returncode != 0 and any(w in built.stdout + built.stderr for w in (
-            'NewConnectionError', 'No matching distribution found for setuptools',
-            'Temporary failure in name resolution')):
-        pytest.skip('PyPI unreachable: pip cannot fetch the build backend')
-    assert built.returncode == 0, built.stdout + built.stderr
+    assert built.returncode == 0, built.stdout + built.stderr     # (needs PyPI's setuptools)
     (wheel,) = (tmp / 'dist').glob('npam_ros-*.whl')
     return tmp, py, wheel
 

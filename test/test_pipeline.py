@@ -90,10 +90,7 @@ def test_demo_pipeline_equals_offline_library_and_compares_with_dns(tmp_path):
     # the README quotes this run's figures (scripts/readme_figures.py): the same figures
     # (the vortex model's within the tolerance of another CPU's realisation)
     kept = json.loads(FIGURES.FIGURES.read_text())
-    try:
-        got = FIGURES.demo_figures(d)
-    except FIGURES.ComputedLate as exc:
-        pytest.skip(f'the README figures depend on timing on a machine this busy: {exc}')
+    got = FIGURES.demo_figures(d)        # ComputedLate (a late update) fails the test
     assert FIGURES.differing(got, kept) == [] and len(got) == 4, (got, kept)
 
 

@@ -163,8 +163,5 @@ def test_the_replay_figures_reproduce(tmp_path):
     ``test_pipeline.py::test_demo_pipeline_equals_offline_library_and_compares_with_dns``.
     """
     kept = json.loads(figures.FIGURES.read_text())
-    try:
-        got = figures.replay_figures(tmp_path, 85, demo=False)
-    except figures.ComputedLate as exc:
-        pytest.skip(f'figures depend on timing on a machine this busy: {exc}')
+    got = figures.replay_figures(tmp_path, 85, demo=False)   # a late update fails here
     assert figures.differing(got, kept) == [], (got, kept)

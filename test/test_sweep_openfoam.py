@@ -8,7 +8,6 @@ complete time directory and that its force history has every time step.
 
 import json
 import os
-import shutil
 import signal
 import time
 
@@ -21,9 +20,7 @@ from npam_ros.cfd import queue as Q
 from npam_ros.cfd.sweep import load_sweep
 from npam_ros.io.force_history import read_force_history
 
-pytestmark = [pytest.mark.openfoam, pytest.mark.slow,
-              pytest.mark.skipif(shutil.which('pimpleFoam') is None,
-                                 reason='pimpleFoam not on PATH')]
+pytestmark = [pytest.mark.openfoam, pytest.mark.slow]
 
 MINI = """name: mini
 output: out

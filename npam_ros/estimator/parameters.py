@@ -197,8 +197,8 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
               'at which the new update is applied', 0.0, 10.0, unit='s'),
     ParamSpec('update_timeout', 0.05, 'longest wait of the sample path for an update not '
               'yet computed at its apply point; after it the update is late (a fault), the '
-              'update in use goes on and the late one applies when it is computed', 0.0, 1.0,
-              unit='s'),
+              'update in use goes on and the late one applies when it is computed (a replay '
+              'waits the maximum)', 0.0, 30.0, unit='s'),
     ParamSpec('max_rel_rms', 0.1, 'largest normalised residual RMS of a valid '
               'identification', 1e-9, 10.0),
     ParamSpec('plausibility_factor', 20.0, 'the plausibility envelope, in multiples of the '
