@@ -123,7 +123,12 @@ def test_a_failed_table_is_a_fault_and_the_extended_model_stays():
     assert faults and faults[0].key == 'model.vortex' and 'worker died' in faults[0].message
     assert core.update.vortex.startswith('failed')
     _, _, forces, _ = feed(core, 400)
-    assert forces and all(np.isfinite(f).all() for f in forces.values())
+    ext = EstimatorCore(EstimatorConfig(model='extended', update_worker='inline'))
+    _, _, want, _ = feed(ext, 400)
+    assert forces and forces.keys() == want.keys()
+    for k in want:                      # the extended model's force, sample by sample
+        np.testing.assert_allclose(np.asarray(forces[k])[:3], np.asarray(want[k])[:3],
+                                   rtol=1e-12, atol=1e-15)
 
 
 def test_bad_vortex_file_and_viscosity_are_rejected_naming_the_field(tmp_path):
