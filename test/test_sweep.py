@@ -240,7 +240,7 @@ def _synthetic_run(cfg):
 
 @pytest.mark.slow
 def test_the_engine_writes_results_into_the_output_and_skips_them_next_time(
-        tmp_path, monkeypatch):
+        tmp_path, monkeypatch, capsys):
     """Two synthetic finished cases through `npam sweep` (workers as threads): CSV, viscous part
     and provenance (section, Re, key) in the sweep's output; a second run skips them."""
     monkeypatch.setenv('NPAM_RUNS', str(tmp_path / 'runs'))
@@ -267,7 +267,11 @@ def test_the_engine_writes_results_into_the_output_and_skips_them_next_time(
     longer = C.CaseConfig('a', 'L0', 3, motion=sweep.cases[0].cfg.motion, thickness=0.09,
                           reynolds=2000, group='w')
     assert not Q.result_is_current(longer, str(tmp_path / 'out' / 'a'))
+    stamps = {f: f.stat().st_mtime_ns for f in (tmp_path / 'out').rglob('*.*')}
+    capsys.readouterr()
     assert npam(['sweep', path, '--threads', '--no-progress']) == 0     # all current: no cluster
+    assert 'every result is current (2 skipped)' in capsys.readouterr().out
+    assert {f: f.stat().st_mtime_ns for f in (tmp_path / 'out').rglob('*.*')} == stamps
 
 
 def test_a_task_returns_its_files_and_the_client_writes_them(tmp_path, monkeypatch):
