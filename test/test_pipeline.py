@@ -120,16 +120,20 @@ def test_replay_test_passes_and_compare_reads_the_recording(tmp_path):
                                           metadata={'case': '0002'}))
     p = npam('replay-test', str(REPO / 'bags' / 'case_0002.mcap'), '--reference', str(ref),
              '--max-eps-ct', '0.05', '--max-eps-cz', '0.05', '--out', str(tmp_path),
-             *CASE_0002, domain=63)
+             '--json', *CASE_0002, domain=63)
     assert p.returncode == 0, p.stdout + p.stderr
-    assert 'npam: PASS' in p.stdout and '0 dropped' in p.stdout
+    assert 'npam: PASS' in p.stderr
+    replayed = json.loads(p.stdout)
+    assert replayed['dropped'] == 0 and replayed['comparison']['ct']['eps_avg'] < 0.05
     # offline compare of the recorded bag with the library: the same numbers
     q = npam('compare', '--bag', str(tmp_path / 'recorded.mcap'), '--reference', str(ref),
              '--json', domain=64)
     assert q.returncode == 0, q.stderr
     d = json.loads(q.stdout)
-    assert d['comparison']['ct']['eps_avg'] < 0.05
-    assert np.isfinite(d['comparison']['cz']['sigma'])
+    for coef in ('ct', 'cz'):
+        for stat in ('eps_avg', 'eps_max', 'sigma'):
+            assert d['comparison'][coef][stat] == pytest.approx(
+                replayed['comparison'][coef][stat], rel=1e-9), (coef, stat)
 
 
 def _replay_equals_offline(tmp_path, model, domain, **values):
