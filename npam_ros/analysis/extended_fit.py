@@ -428,8 +428,8 @@ def recommended_spec() -> ModelSpec:
     sin 2α)`` (one constant for both signs of α: no jump at α = 0) plus the
     Kramer circulation (gain 1), lagged by Theodorsen's C(k); drag
     ``cd0 + cd2 α²``; added mass at gain 1.  Fitted: ``cl_pos`` (= cl_neg
-    = cl_0), ``cl_sin``, ``cd0``, ``cd2``.  Preliminary choice, made on
-    case 1003 alone (docs/extended_model.md).
+    = cl_0), ``cl_sin``, ``cd0``, ``cd2``; one of the :data:`CANDIDATES`
+    (docs/extended_model.md).
     """
     return ModelSpec(RECOMMENDED, Terms(added_mass=True, rotational=True, wagner='theodorsen',
                                         sine_lift=True),
@@ -438,7 +438,7 @@ def recommended_spec() -> ModelSpec:
 
 
 def default_specs() -> List[ModelSpec]:
-    """The variants of the issue's table.
+    """The variants of the extended study's table (docs/extended_results.md).
 
     The quasi-steady core (global constants), each term added to it on its
     own, the recommended model, the recommended model with each term
@@ -664,7 +664,7 @@ CANDIDATES = (RECOMMENDED, 'E*, theory lift (cl_sin = π, cl_0 = 0)',
 """Variants eligible to ship (few global constants, onboard-capable), chosen before the
 18-case run; :func:`select` picks one of them by leave-one-case-out score."""
 GOALS = (0.30, 0.70)
-"""Issue 6's goals for the 18-case mean ε_avg of Ct and Cz (leave-one-case-out)."""
+"""The goals for the 18-case mean ε_avg of Ct and Cz (leave-one-case-out)."""
 
 
 def selection_score(comp: 'Comparison', label: str) -> float:

@@ -1,10 +1,12 @@
 r"""Choosing the vortex model's one constant honestly, and its report against the DNS.
 
-The vortex model (:mod:`npam_ros.models.vortex`) has a single empirical constant,
-the critical leading-edge suction parameter ``LESP_c``; the skin friction is
-Blasius's laminar law at the run's Reynolds number (no constant).  Because
-the force is not linear in ``LESP_c``, it is chosen from a grid
-(:data:`LESP_GRID`): every case is simulated at every grid value once
+The vortex model (:mod:`npam_ros.models.vortex`) has a single constant fitted
+on the cases, the critical leading-edge suction parameter ``LESP_c``; its
+friction factor (× Blasius's laminar law) and realised suction are measured
+on the runs at rest (:func:`measured_friction`, :func:`measured_suction`).
+Because the force is not linear in ``LESP_c``, it is chosen from a grid
+(:func:`lesp_grid`: :data:`LOCAL_LESP_GRID` for the local-speed criterion,
+:data:`LESP_GRID` for the freestream one): every case is simulated at every grid value once
 (:func:`simulate_grid`, cached and checkpointed in an ``.npz`` file), and
 
 * in-sample: the value with the lowest 18-case selection score
@@ -14,11 +16,10 @@ the force is not linear in ``LESP_c``, it is chosen from a grid
   scored on the held-out case — :func:`leave_one_out`;
 * off the grid: the in-sample value, scored on runs no choice has seen.
 
-Command line (about 20 min on two cores for 18 cases × 9 values; re-runs
-read the cache)::
+Command line (re-runs read the cache)::
 
     npam study vortex --out docs/vortex_results.md --img docs/img/vortex \\
-        --write-constants
+        --write-constants npam_ros/data/vortex_constants.json
 """
 
 from __future__ import annotations
@@ -199,7 +200,7 @@ def simulate_grid(cases: Sequence[ReferenceCase], lesps: Sequence[float],
                   cache=None, progress: bool = False,
                   mapper: Optional[Callable[[Callable, Sequence], Iterable]] = None
                   ) -> Dict[Tuple[str, float], Run]:
-    """Every case at every ``LESP_c`` of ``lesps``: ``{(case, lesp): (t̂, F̂x, F̂z)}``.
+    """Every case at every ``LESP_c`` of ``lesps``: ``{(case, lesp): (t̂, F̂x, F̂z, M̂)}``.
 
     The vortex dynamics are simulated inviscid with the whole suction and
     the friction and lost suction of ``params`` added (:func:`add_viscous`).

@@ -51,7 +51,7 @@ from npam_ros.io.force_history import viscous_file
 #: Base (production) configuration whose results go to ``reference/<case>.*``.
 BASE_LEVEL = 'L0'
 BASE_PIVOT = 0.25
-#: Default output samples per period of the CSV (must be >= 200).
+#: Default output samples per period of the CSV (a minimum: every n-th step is kept).
 SAMPLES_PER_PERIOD = 240
 _FIELDS = ('U', 'p', 'phi', os.path.join('polyMesh', 'points'))
 _FOOTER = b'// ****'
@@ -241,8 +241,7 @@ SOLVER_ENV_DROPPED = ('MALLOC_TRIM_THRESHOLD_',)
 
 A Dask nanny starts its worker with ``MALLOC_TRIM_THRESHOLD_=65536`` to give
 Python's memory back to the system; in pimpleFoam it turns every time step's
-field temporaries into ``mmap``/``munmap`` pairs and page faults (about 20 %
-of its CPU in the kernel).
+field temporaries into ``mmap``/``munmap`` pairs and page faults.
 """
 
 

@@ -18,8 +18,9 @@ Sub-commands (``npam <cmd> --help`` for all options):
 * ``npam bag recover BAG`` — make a recording cut short (SIGKILL, power
   loss) readable by every reader again.
 
-Every sub-command takes ``--json`` for machine-readable output.  Bad input
-prints one line ``npam: error: …`` and exits with status 2.
+``predict``, ``fit``, ``compare``, ``demo``, ``replay-test``, ``report`` and
+``bag recover`` take ``--json`` for machine-readable output.  Bad input
+prints one line ``npam …: error: …`` and exits with status 2.
 """
 
 from __future__ import annotations

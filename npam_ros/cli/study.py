@@ -16,8 +16,10 @@
 * ``npam study cfd-status [--update-doc MD]`` — the status table of the runs
   (:mod:`npam_ros.cfd.report`).
 
-Every output path is given on the command line: nothing is written into the
-working directory's ``docs/`` or the installed package unless asked for.
+Reports, figures and constants files go where the command line says;
+``npam study cfd`` writes its results into the reference data
+(``npam_ros/data/reference``, :func:`npam_ros.cfd.queue.output_stem`) and the
+vortex studies cache their runs in ``--cache`` (``out/vortex_runs.npz``).
 """
 
 from __future__ import annotations
@@ -309,7 +311,7 @@ def add_parser(sub) -> None:
     p.add_argument('--pivot', type=float, default=cq.BASE_PIVOT, help='pitch axis x/c')
     p.add_argument('--steps-per-period', type=int, default=None)
     p.add_argument('--samples', type=int, default=cq.SAMPLES_PER_PERIOD,
-                   help='CSV samples per period (>= 200)')
+                   help='CSV samples per period (a minimum: every n-th time step is kept)')
     p.add_argument('--status', action='store_true', help='print status and exit')
     p.add_argument('--postprocess-only', action='store_true',
                    help='rewrite CSV/JSON of finished runs without running')

@@ -3,9 +3,9 @@
 Data: ``npam_ros/data/thesis_constants.csv``, extracted from the thesis's
 tables 3.1, 3.3, 3.5, 3.7, 3.8, 3.11 and 3.12 by
 ``scripts/extract_thesis_tables.py`` (provenance in the file header).  Case
-names follow table 3.1: ``TTPP`` with ``θm = 10·TT`` degrees and
-``φ = 30 + 20·PP`` degrees; every case has ``k = 1.41``, ``h0/c = 1``,
-``θ0 = 30°``, NACA 0012 at Re = 1000.
+names follow table 3.1: ``TTPP`` with ``θm = TT`` degrees and
+``φ = 30 + 20·PP`` degrees (``2005``: θm = 20°, φ = 130°); every case has
+``k = 1.41``, ``h0/c = 1``, ``θ0 = 30°``, NACA 0012 at Re = 1000.
 """
 
 from __future__ import annotations

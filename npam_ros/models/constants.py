@@ -1,8 +1,9 @@
 """The models' shipped constants: loaders and writers of the extended and vortex files.
 
-``npam_ros/data/extended_constants.json`` holds the recommended extended
-model (:func:`npam_ros.analysis.extended_fit.recommended_spec`) with its
-constants fitted on every reference case in ``npam_ros/data/reference`` (our
+``npam_ros/data/extended_constants.json`` holds the extended model that
+``npam study extended`` selects (:func:`npam_ros.analysis.extended_fit.select`,
+by leave-one-case-out score among its candidates) with its constants fitted
+on every reference case in ``npam_ros/data/reference`` (our
 OpenFOAM runs, docs/cfd.md), written by ``npam study extended``.  The
 estimator's ``model = extended`` loads it (:func:`load_extended`).  File
 layout (JSON object)::
@@ -22,7 +23,8 @@ force chosen by ``npam study moment --write-vortex-moment``
 (:func:`load_vortex_moment`; absent: the angular-impulse moment).  The
 extended file's moment constants (``g_am_moment``, ``xcp0``, ``xcp_sep``,
 ``terms.cop_law``) are written by ``npam study moment --write-constants``;
-files without them load with the theory values (¼, 0, 1, ``sin2``).
+files without them load with the theory values (``g_am_moment`` 1,
+``xcp0`` ¼, ``xcp_sep`` 0, ``sin2``).
 
 All constants are nondimensional (docs/conventions.md); the files are
 validated on load and every error names the field and what is allowed.

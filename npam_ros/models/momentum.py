@@ -51,7 +51,7 @@ class InducedVelocity:
     """Induced velocity at the disc, components along x (u) and z (w).
 
     Nondimensional (units of U∞) when produced by :func:`induced_velocity`;
-    in m/s when produced by :func:`induced_velocity_si`.
+    in m/s when produced by :func:`solve_disc` with ``u_inf`` in m/s.
     """
 
     u: float

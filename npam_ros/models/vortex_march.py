@@ -50,7 +50,7 @@ from npam_ros.models.vortex import (blob_velocity, bound_impulse, bound_moments,
 def warm_up() -> float:
     """Compile the step, or load it from the cache, now; the seconds it took (0 if done).
 
-    The first compilation takes seconds; afterwards numba loads the cached
+    The first compilation is slow; afterwards numba loads the cached
     machine code.  The estimator calls this before it subscribes and before
     it adopts a configuration with the marched path, so the first wrench is
     never delayed by it.

@@ -123,8 +123,7 @@ def onboard_equivalent(extended: ExtendedModel) -> ExtendedModel:
     Onboard, a ``'theodorsen'`` lag runs as Jones' causal filter
     (:class:`~npam_ros.models.unsteady.ExtendedState`), whose periodic response is
     Jones' transfer function, not C(k): subtracting the C(k) period would
-    leave their difference (mean |ΔCt|, |ΔCz| ≈ 0.04 on case 0002) in the
-    estimate; with Jones' it is 0.005.
+    leave their difference in the estimate.
     """
     if extended.terms.wagner == 'theodorsen':
         return replace(extended, terms=replace(extended.terms, wagner='jones'))
