@@ -45,12 +45,12 @@ tools=../shared/ros2-pytools/install.sh
 if [ -f "$tools" ] && [ ! -x .venv/bin/ros2 ]; then
   echo "setup: installing the ROS 2 command-line tools from $tools (log: .venv/ros2-tools.log)"
   bash "$tools" .venv > .venv/ros2-tools.log 2>&1 \
-    || echo "setup: ROS 2 command-line tools not installed: the tests that need them are skipped"
+    || echo "setup: ROS 2 command-line tools not installed: scripts/test.sh deselects their tests"
 fi
 
 if [ "${NPAM_SKIP_OPENFOAM:-0}" != 1 ] && ! command -v pimpleFoam >/dev/null 2>&1 \
    && command -v apt-get >/dev/null 2>&1; then
   echo "setup: installing Debian's openfoam package with apt-get (about 490 MiB with MPI) for" \
-       "the CFD smoke test; NPAM_SKIP_OPENFOAM=1 skips it and the test"
-  apt_install openfoam || echo "setup: OpenFOAM not installed (needs root); its smoke test will be skipped"
+       "the CFD tests; NPAM_SKIP_OPENFOAM=1 skips it and those tests"
+  apt_install openfoam || echo "setup: OpenFOAM not installed (needs root): scripts/test.sh deselects its tests"
 fi

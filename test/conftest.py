@@ -19,16 +19,19 @@ os.environ.setdefault('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp')
 os.environ.setdefault('MPLBACKEND', 'Agg')
 
 
-def pytest_collection_modifyitems(config, items):
-    """``NPAM_SKIP_OPENFOAM=1``: every ``openfoam`` test is deselected (reported as such).
+OPT_OUTS = {'openfoam': 'NPAM_SKIP_OPENFOAM', 'ros2cli': 'NPAM_SKIP_ROS2CLI'}
+"""Markers whose tests an explicit variable deselects (``=1``), for a machine without the tool."""
 
-    The one explicit opt-out, for a machine set up without OpenFOAM
-    (``scripts/setup.sh`` with the same variable); otherwise a missing tool
-    fails its tests.
+
+def pytest_collection_modifyitems(config, items):
+    """``NPAM_SKIP_OPENFOAM=1`` / ``NPAM_SKIP_ROS2CLI=1``: deselect those tests (reported).
+
+    The explicit opt-outs ``scripts/test.sh`` sets, saying so, on a machine
+    where the tool could not be installed; otherwise a missing tool fails its
+    tests.
     """
-    if os.environ.get('NPAM_SKIP_OPENFOAM') != '1':
-        return
-    dropped = [i for i in items if i.get_closest_marker('openfoam') is not None]
+    off = [m for m, var in OPT_OUTS.items() if os.environ.get(var) == '1']
+    dropped = [i for i in items if any(i.get_closest_marker(m) is not None for m in off)]
     if dropped:
         config.hook.pytest_deselected(items=dropped)
-        items[:] = [i for i in items if i.get_closest_marker('openfoam') is None]
+        items[:] = [i for i in items if i not in dropped]

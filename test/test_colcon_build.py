@@ -91,6 +91,7 @@ def test_installed_estimator_starts_and_answers(install, tmp_path, with_params_f
 ROS2 = os.path.join(os.path.dirname(sys.executable), 'ros2')
 
 
+@pytest.mark.ros2cli
 @pytest.mark.parametrize('name', ['estimator', 'recorder', 'replay'])
 def test_ros2_run_finds_the_short_names(install, tmp_path, name):
     """``ros2 run npam_ros <name>`` of the colcon install (``--help``: no node starts)."""

@@ -491,6 +491,7 @@ ROS2 = os.path.join(os.path.dirname(sys.executable), 'ros2')
 
 
 @pytest.mark.slow
+@pytest.mark.ros2cli
 def test_ros2_param_set_of_an_integer_for_a_double(driver, typed):
     """The real ``ros2 param set /node u_inf 1`` (ros2cli types ``1`` as an integer)."""
     env = ros_env(DOMAIN)

@@ -19,7 +19,7 @@ from _estimator_support import diag_values, Driver, REPO, ros_env, stop, wait_un
 from npam_ros.ros import rosbag as mcap_io
 
 ROS2 = os.path.join(os.path.dirname(sys.executable), 'ros2')
-pytestmark = [pytest.mark.dds, pytest.mark.slow]
+pytestmark = [pytest.mark.dds, pytest.mark.slow, pytest.mark.ros2cli]
 # the ros2 command-line tools: bash ../shared/ros2-pytools/install.sh .venv (scripts/setup.sh)
 
 DOMAIN = 116

@@ -76,11 +76,13 @@ def test_npam_skip_openfoam_installs_nothing(checkout):
 def test_npam_skip_openfoam_deselects_the_openfoam_tests(tmp_path):
     (tmp_path / 'test_foam.py').write_text(
         'import pytest\n\n\n@pytest.mark.openfoam\ndef test_foam():\n    assert False\n\n\n'
+        '@pytest.mark.ros2cli\ndef test_cli():\n    assert False\n\n\n'
         'def test_other():\n    pass\n')
-    env = dict(os.environ, NPAM_SKIP_OPENFOAM='1', PYTHONPATH=os.path.join(REPO, 'test'))
+    env = dict(os.environ, NPAM_SKIP_OPENFOAM='1', NPAM_SKIP_ROS2CLI='1',
+               PYTHONPATH=os.path.join(REPO, 'test'))
     p = subprocess.run([sys.executable, '-m', 'pytest', '-q',
                         '-c', os.path.join(REPO, 'setup.cfg'), '-p', 'conftest',
                         '--rootdir', str(tmp_path), str(tmp_path / 'test_foam.py')],
                        capture_output=True, text=True, timeout=120, env=env, cwd=tmp_path)
-    assert '1 passed, 1 deselected' in p.stdout and 'skipped' not in p.stdout, \
+    assert '1 passed, 2 deselected' in p.stdout and 'skipped' not in p.stdout, \
         p.stdout + p.stderr
