@@ -42,8 +42,9 @@ def test_a_model_against_itself_scores_zero_and_strokes_follow_the_reversals():
     t0 = RAMP.period
     psi = RAMP.phase(np.array([t0, first.t_hat[-1]]))
     assert abs(len(r['strokes']) - (psi[1] - psi[0]) / math.pi) <= 1.5
-    for s in r['strokes']:
-        assert abs(float(RAMP.plunge_rate(np.array([0.5 * (s.t_start + s.t_end)]))[0])) > 0
+    for s in r['strokes']:        # each stroke moves the way its label says, mid-stroke
+        mid = float(RAMP.plunge_rate(np.array([0.5 * (s.t_start + s.t_end)]))[0])
+        assert np.sign(mid) == (1 if s.direction == 'up' else -1), s
 
 
 @pytest.mark.slow
