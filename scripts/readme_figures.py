@@ -187,7 +187,24 @@ def study_figures() -> Dict[str, str]:
     out['vortex_lesp'] = f'{params["lesp_crit"]:g}'
     out['vortex_friction'] = f'{params["friction"]:.3f}'
     out['vortex_suction'] = f'{params["suction"]:.3f}'
+    out['compare_1003'] = compare_figure()
     return out
+
+
+def compare_figure() -> str:
+    """ε_avg Ct / Cz (4 digits) of the README's ``npam compare`` example.
+
+    NPAM Option 2 on case 1003 against our OpenFOAM run, by ``npam predict
+    --reference`` (the same comparison).
+    """
+    p = subprocess.run([sys.executable, '-m', 'npam_ros.cli', 'predict', '--case', '1003',
+                        '--reference', 'npam_ros/data/reference/1003.csv', '--json'],
+                       cwd=REPO, capture_output=True, text=True, timeout=300,
+                       env=dict(os.environ, MPLBACKEND='Agg'))
+    if p.returncode != 0:
+        raise RuntimeError(f'npam predict exited {p.returncode}: {p.stderr.strip()}')
+    c = json.loads(p.stdout)['comparison']
+    return f'{c["ct"]["eps_avg"]:.4f} / {c["cz"]["eps_avg"]:.4f}'
 
 
 def _npam(args: List[str], out: Path, domain: int) -> dict:
