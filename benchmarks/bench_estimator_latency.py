@@ -307,7 +307,9 @@ def main() -> int:
             print(f'estimator - echo > 2 ms: {int(slow.sum())} samples, '
                   f'{100 * near[slow].mean():.0f} % of them within 20 ms of a stroke end '
                   f'({100 * near.mean():.0f} % of all samples are)')
-    statuses = [{kv.key: kv.value for kv in st.values} for m in list(diags) for st in m.status]
+    # the update statuses only (the heartbeat repeats the current update's keys)
+    statuses = [{kv.key: kv.value for kv in st.values} for m in list(diags) for st in m.status
+                if st.name == 'estimator: update']
     times = [float(kv['processing_time_ms']) for kv in statuses
              if kv.get('kinematics_source') == 'identified']
     if times:

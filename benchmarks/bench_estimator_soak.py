@@ -13,8 +13,9 @@ maneuver reference's metadata (``--motion k-down`` names
 history), flown forward and back again, phase-continuous, for the whole
 duration.  ``--param NAME:=VALUE`` sets an estimator parameter (checked
 before anything starts, as ``npam replay-test`` checks it), e.g.
-``--param model:=vortex --param vortex_path:=march``; the chord and U∞ of the
-states follow the configuration's scale.
+``--param model:=vortex --param vortex_path:=march``; with ``--motion`` the
+chord and U∞ of the states follow the configuration's scale (the default
+harmonic states are the bundled bags': 0.03 m, 3.74 Hz).
 
 Reported: samples sent, wrenches received, drops (sent − received, and the
 estimator's own ``lost_*`` / ``unpaired`` counters), latency (pitch publish →

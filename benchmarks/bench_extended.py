@@ -12,11 +12,12 @@ update: µs per sample of
   Theodorsen lag by FFT, cell-averaged sign switch), µs per sample.
 
 Then the estimator path: the model call and the whole core per paired sample for
-``model`` npam, extended and vortex (extended + the vortex table at the plunge
-phase), and the time of one vortex table (computed in the background; the
-model's compiled loop is loaded first, and that time printed apart).
+``model`` npam, extended and vortex with ``vortex_path`` table (extended + the
+vortex table at the plunge phase; the marched path is ``bench_wrench_cost.py``'s),
+and the time of one vortex table (computed in the background; the model's
+compiled loop is loaded first, and that time printed apart).
 
-Target (issue 6): extended ≤ 2× NPAM per sample.
+Target: extended ≤ 2× NPAM per sample.
 
     python benchmarks/bench_extended.py [--repeat 20] [--cases 0002 1003 2000]
 """
@@ -114,7 +115,7 @@ def estimator_path() -> None:
     ``ExtendedSampler.wrench_sample`` (force and moment; it also derives ḧ, θ̈ from the
     identified harmonic kinematics); the whole core is ``add_plunge`` +
     ``add_pitch`` of :class:`npam_ros.estimator.core.EstimatorCore` (pairing,
-    stream checks, force, stroke tracking) over 0.2 s of 1 kHz samples with
+    stream checks, force, stroke tracking) over 1 s of 1 kHz samples with
     no stroke end, the shipped model file, SI in and N out.
     """
     from npam_ros.estimator import compute_update, EstimatorConfig, EstimatorCore
@@ -159,10 +160,11 @@ def estimator_path() -> None:
               for i in range(1000)]
     cores = {}
 
-    def core_run(model):
+    def core_run(model, **values):
         def run():
             core = cores[model] = EstimatorCore(EstimatorConfig(model=model,
-                                                                update_worker='inline'))
+                                                                update_worker='inline',
+                                                                **values))
             t0 = time.perf_counter()
             for ns, h, hd, th, thd in stream:
                 core.add_plunge(ns, h, hd)
@@ -170,7 +172,8 @@ def estimator_path() -> None:
             run.elapsed.append(time.perf_counter() - t0)
         run.elapsed = []
         return run
-    rn, re_, rv = core_run('npam'), core_run('extended'), core_run('vortex')
+    rn, re_ = core_run('npam'), core_run('extended')
+    rv = core_run('vortex', vortex_path='table')
     best_pair_us(rn, re_, 7)
     best_pair_us(rn, rv, 7)
     c_n, c_e = min(rn.elapsed) * 1e6, min(re_.elapsed) * 1e6   # start-up excluded
@@ -178,7 +181,8 @@ def estimator_path() -> None:
     n = len(stream)
     print(f'estimator core per paired sample (pair + force + stroke tracking, {n} samples): '
           f'NPAM {c_n / n:.2f} us, extended {c_e / n:.2f} us (ratio {c_e / c_n:.2f}), '
-          f'vortex {c_v / n:.2f} us (ratio {c_v / c_n:.2f}) (target <= 2)')
+          f'vortex table path {c_v / n:.2f} us (ratio {c_v / c_n:.2f}) (target <= 2; the '
+          'marched path: bench_wrench_cost.py)')
 
 
 if __name__ == '__main__':

@@ -1,7 +1,7 @@
 """The vortex model marched step by step: cost per step and what bounding the wake costs.
 
 Usage: ``python benchmarks/bench_vortex_march.py [--bounds 20,8] [--max-vortices 0,200]
-[--merge 0,1]``
+[--merge 0,0.5]``
 
 Prints, for the compiled marcher (:class:`npam_ros.models.vortex_march.CompiledMarcher`):
 

@@ -4,8 +4,9 @@ The same measurement runs in this tree and in a detached ``git worktree`` of
 ``--baseline`` (default ``HEAD~1``), alternating rounds so that both see the
 same machine load: ``EstimatorCore.add_plunge`` + ``add_pitch`` (pairing,
 stream checks, the model's per-sample wrench, stroke tracking) over 1 s of
-1 kHz samples of the bundled motion, after 3 s of warm-up (updates and, for
-the vortex model, its table applied), for each model and vortex path.  It
+1 kHz samples of the bundled motion, after 0.3 s of warm-up (the nominal
+update and, for the vortex model's table path, its table applied), for each
+model and vortex path.  It
 prints the best-of-rounds thread CPU µs per paired sample of each tree (CPU
 time, so the VM's scheduling of other processes is not counted) and the ratio
 current / baseline; this is how the cost of a change of the sample path

@@ -7,9 +7,9 @@ the text between its markers.  ``--check`` rewrites nothing and exits 1 when
 a marker differs from the figure.
 
 * Study figures are read from what ``npam report`` and ``npam study``
-  generate (``docs/dns_report.md``, ``docs/extended_results.md``) and from the
-  shipped vortex constants, so ``scripts/refresh_reports.sh`` runs this after
-  them.
+  generate (``docs/dns_report.md`` and the ``docs/*_results.md`` reports), from
+  the shipped vortex constants and from ``npam predict``, so
+  ``scripts/refresh_reports.sh`` runs this after them.
 * Replay figures come from ``npam demo`` and ``npam replay-test`` runs of the
   bundled bags over loopback DDS (:data:`REPLAYS`); with
   ``--replays`` they are run again, otherwise taken from

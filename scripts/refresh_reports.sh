@@ -9,8 +9,16 @@ cd "$(dirname "$0")/.."
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-57}"
 NPAM=.venv/bin/npam
 export WM_PROJECT_DIR="${WM_PROJECT_DIR:-/usr/share/openfoam}"
-# rewrite every finished run's CSV/JSON with the current post-processing (e.g. new columns)
-$NPAM study cfd --cases all --postprocess-only --no-progress | grep -v 'not finished' || true
+# rewrite every finished run's CSV/JSON with the current post-processing (e.g. new columns):
+# the database (the 18 cases, the runs at rest, the off-grid runs, the L1 study of 1003 and
+# 2000), the other L1 runs, the maneuvers and the periodic runs at their settings
+$NPAM sweep sweeps/naca0012_re1000.yaml --postprocess-only --no-progress \
+    | grep -v 'not finished' || true
+$NPAM study cfd --cases 0004 0005 1005 2002 1003-a20 1003-h0.5 --level L1 --postprocess-only \
+    --no-progress | grep -v 'not finished' || true
+$NPAM study cfd --cases maneuvers --postprocess-only --no-progress | grep -v 'not finished' || true
+$NPAM sweep sweeps/maneuver_settings.yaml --postprocess-only --no-progress \
+    | grep -v 'not finished' || true
 $NPAM report --out docs/dns_report.md --img-dir docs/img/dns
 $NPAM study cfd-status --update-doc docs/cfd.md
 $NPAM study extended --out docs/extended_results.md --img docs/img/extended \
@@ -27,7 +35,8 @@ $NPAM study maneuvers --out docs/maneuver_results.md --img docs/img/maneuvers \
 $NPAM params-file --out config/estimator.yaml
 # prints the L1-against-L0 table that docs/cfd.md ("Choice of the base level") quotes
 .venv/bin/python scripts/mesh_check.py
-.venv/bin/python scripts/make_bags.py                      # bags/case_{0002,1003,2000}.mcap
-# the figures the README, bags/README.md and docs/extended_model.md quote (markers), from the
-# reports above and from replays of the bags over loopback DDS (a few minutes)
+.venv/bin/python scripts/make_bags.py     # every bundled bag (bags/*.mcap) and bags/README.md
+# the figures README.md, bags/README.md and docs/{extended_model,vortex_model,ros_interface}.md
+# quote (markers), from the reports above, npam predict and replays of the bags over loopback
+# DDS (a few minutes)
 .venv/bin/python scripts/readme_figures.py --replays

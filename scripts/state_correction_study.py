@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Study: can a fitted correction close the extended model's gap on the grid and transfer.
 
-The study behind docs/extended_model.md, "Grid-fitted corrections".  Starting
+The study behind docs/extended_model.md, "Where the rest of the error is, and what
+fitting it does".  Starting
 from the shipped extended model (npam_ros/data/extended_constants.json, its
 self-consistent induced velocity), the residual force of each reference case
 is fitted by a correction that depends on the instantaneous flow state only:
