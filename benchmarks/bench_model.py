@@ -38,7 +38,7 @@ def main() -> None:
     a = p.parse_args()
     print(f'{"case":6} {"E model":10} {"opt1 us":>9} {"opt2 us":>9} {"iters":>5} '
           f'{"sample us":>9} {"np1 us":>8}')
-    o1s, o2s, s1s = [], [], []
+    o1s, o2s, s1s, its = [], [], [], []
     for name in a.cases:
         case = thesis_case(name)
         kin, c = case.kinematics, case.coefficients
@@ -52,11 +52,13 @@ def main() -> None:
             o1s.append(o1)
             o2s.append(o2)
             s1s.append(s1)
+            its.append(r2.iterations)
             print(f'{name:6} {e:10} {o1:9.0f} {o2:9.0f} {r2.iterations:5d} {s1:9.2f} {v1:8.1f}')
     print(f'\nmedian over {len(o2s)} runs: Option 1 {statistics.median(o1s):.0f} us/period, '
           f'Option 2 {statistics.median(o2s):.0f} us/period (max {max(o2s):.0f}), '
           f'single sample {statistics.median(s1s):.2f} us '
-          f'({a.samples} samples per period)')
+          f'({a.samples} samples per period); Option 2 {statistics.mean(its):.1f} iterations '
+          'on average')
     print('targets: Option 2 <= 1000 us/period, single sample <= 20 us')
 
 
