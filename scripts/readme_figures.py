@@ -115,8 +115,6 @@ for _name, _after, _label, _cols in (
         ('vortex_0004_cz', '## Per case, leave one case out', '0004', (4,)),
         ('disc_0005', "## NPAM's momentum core", '0005', (3, 4))):
     STUDY_ROWS[_name] = (_VORTEX, _after, _label, _cols)
-STUDY_CELLS['vortex_flat_offgrid'] = (_VORTEX, '## Studies', 'flat plate (no pressure force on '
-                                      'the thickness)', 7)
 STUDY_PROSE = {'vortex_numerics_spread': (_VORTEX, r'selection score by up to ([0-9.]+)')}
 """Study figures that are a number in a generated report's text: (document, regex, group 1)."""
 STUDY_RATIOS = {'held_kthm_settings_ratio': ('held_kthm_held', 'held_kthm_end')}

@@ -597,6 +597,11 @@ PITCH_GAIN = 'vortex force, pitch added mass at gain γ fitted'
 """Label stem of the rows whose vortex force holds the pitch added mass at a gain γ."""
 
 
+def pitch_gain_label(spec: MomentSpec) -> str:
+    """The label of a moment law's row on the force with its pitch added mass at gain γ."""
+    return f'{PITCH_GAIN} + {spec.label[len("vortex force + "):]}'
+
+
 def with_pitch_gain(case: xf.ReferenceCase, run, gamma: float):
     """``run`` (t̂, F̂x, F̂z, M̂) with its pitch-coupled added mass at gain ``gamma``.
 
@@ -733,7 +738,7 @@ def pitch_gain_rows(cases: Sequence[xf.ReferenceCase], offgrid: Sequence[xf.Refe
     gammas = {c.name: fit_pitch_gain([o for o in cases if o.name != c.name], runs)
               for c in cases}
     gamma = fit_pitch_gain(cases, runs)
-    rows = [Row(f'{PITCH_GAIN} + {s.label[len("vortex force + "):]}', kind='LOCO',
+    rows = [Row(pitch_gain_label(s), kind='LOCO',
                 n_fitted=1 + len(s.fit), constants=f'{1 + len(s.fit)} LOCO') for s in specs]
     force = {}
     for c in cases:
@@ -1053,8 +1058,8 @@ class MomentStudy:
     (:func:`measured_centre_of_pressure`); ``spread_parts, mesh`` the
     spread of ε_avg that is not the model's; ``best, e_best, v_best`` the
     selected rows (:func:`best_model`); the vortex model's ``runs`` (grid
-    and off-grid), ``preds``, ``v_laws``, ``pitch`` (:func:`pitch_gain_rows`)
-    and ``v_head`` (its fitted gains).
+    and off-grid), ``preds``, ``pitch`` (:func:`pitch_gain_rows`) and
+    ``v_head`` (its fitted gains).
     """
 
     cases: List[xf.ReferenceCase]
@@ -1487,7 +1492,7 @@ def _short(label: str) -> str:
         labels = [x.label for x in specs]
         if label in labels:
             return f'{prefix}{1 + labels.index(label)}'
-    pitch = [f'{PITCH_GAIN} + {x.label[len("vortex force + "):]}' for x in VORTEX_LAWS]
+    pitch = [pitch_gain_label(x) for x in VORTEX_LAWS]
     if label in pitch:
         return f'Vγ+law{1 + pitch.index(label)}'
     for key, short in (('zero', 'zero'), ('Theodorsen', 'Theod.'), ('per case', 'NPAM+CoP'),

@@ -162,15 +162,9 @@ def _same_params(old, new: Dict[str, Any]) -> bool:
     """Whether a file's ``params`` object holds ``new`` (numbers to 1e-9 relative)."""
     if not isinstance(old, dict) or set(old) != set(new):
         return False
-    for k, v in new.items():
-        w = old[k]
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            if w != v:
-                return False
-        elif not isinstance(w, (int, float)) or isinstance(w, bool) or not (
-                w == v or math.isclose(w, v, rel_tol=1e-9)):
-            return False
-    return True
+    return all(old[k] == v or (isinstance(v, float) and isinstance(old[k], (int, float))
+                               and math.isclose(old[k], v, rel_tol=1e-9))
+               for k, v in new.items())
 
 
 def _read_vortex_file(path) -> Any:
