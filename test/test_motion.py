@@ -7,7 +7,8 @@ import pytest
 
 from npam_ros.core.kinematics import Kinematics
 from npam_ros.core.motion import (MOTION_FUNCTIONS, Motion, Ramp, Setting, TableMotion, blend,
-                                  check_motion, end_of, motion_dict, motion_from_dict)
+                                  check_motion, end_of, motion_dict, motion_from_dict,
+                                  upward_crossing_period)
 from npam_ros.core.validation import InvalidValue
 
 A = Kinematics.from_degrees(theta_m_deg=10.0)                           # case 1003
@@ -254,3 +255,12 @@ def test_the_vortex_model_marches_a_ramp_as_it_marches_kinematics():
     np.testing.assert_allclose(b.fz, a.fz, atol=1e-12)
     c = simulate(Ramp.stroke_aligned(A, B, 0.5, 1), params)        # and a real change runs
     assert np.all(np.isfinite(c.fz)) and not np.allclose(c.fz, a.fz)
+
+
+def test_upward_crossing_period_of_a_sampled_sine():
+    """Crossings placed by interpolation give the sine's period; a constant has none."""
+    t = np.linspace(0.0, 7.3, 1500)
+    h = 0.4 + np.sin(2.0 * math.pi * t / 1.7 + 0.3)
+    assert upward_crossing_period(t, h) == pytest.approx(1.7, rel=1e-4)
+    assert upward_crossing_period(t, np.ones_like(t)) is None
+    assert upward_crossing_period(t[:300], h[:300]) is None      # one crossing only

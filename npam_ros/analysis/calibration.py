@@ -38,10 +38,9 @@ import os
 from pathlib import Path
 from typing import Callable, Dict, Iterable, List, Optional, Sequence, Tuple
 
-import matplotlib.pyplot as plt
 from npam_ros.analysis import extended_fit as xf
 from npam_ros.analysis import vortex_fit as vf
-from npam_ros.analysis.plotting import plot_ct_cz
+from npam_ros.analysis.plotting import plot_ct_cz, plt, save_figure
 from npam_ros.core.conventions import thrust_coefficient as ct_of, vertical_coefficient as cz_of
 from npam_ros.core.section import section_name, SECTION_THICKNESS
 from npam_ros.io.force_history import read_force_history
@@ -295,10 +294,7 @@ def _lesp_figure(cal: Calibration, path) -> str:
     ax.set_xlabel('LESP_c (local-speed criterion)')
     ax.set_ylabel('case mean, in-sample')
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return str(path)
+    return save_figure(fig, path)
 
 
 def write_report(cal: Calibration, out_md, img_dir) -> Dict[str, float]:

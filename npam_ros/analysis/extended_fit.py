@@ -41,11 +41,10 @@ from pathlib import Path
 import re
 from typing import Dict, List, Optional, Sequence, Tuple
 
-import matplotlib.pyplot as plt
 import numpy as np
 
 from npam_ros.analysis.dns_report import analyse_case, load_references
-from npam_ros.analysis.plotting import plot_ct_cz
+from npam_ros.analysis.plotting import plot_ct_cz, plt, save_figure
 from npam_ros.analysis.statistics import (compare_coefficients, error_stats, ErrorStats,
                                           interpolate_onto)
 from npam_ros.core.conventions import ForceCoefficients, moment_coefficient
@@ -651,12 +650,7 @@ def plot_contributions(case: ReferenceCase, result: ExtendedResult, path,
     axes[1].set_xlabel('$t/T$')
     axes[1].set_xlim(0.0, 1.0)
     axes[0].legend(fontsize='small', ncol=2)
-    fig.suptitle(title or f'Case {case.name}: contribution of each term')
-    fig.tight_layout()
-    out = os.fspath(path)
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return out
+    return save_figure(fig, path, 120, title or f'Case {case.name}: contribution of each term')
 
 
 CANDIDATES = (RECOMMENDED, 'E*, theory lift (cl_sin = π, cl_0 = 0)',

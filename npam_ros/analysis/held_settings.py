@@ -163,7 +163,7 @@ def expected_error(strokes, ramp: Ramp, points: Sequence[tuple], phase: str,
 
 def plot_held(strokes, ramp: Ramp, points: Sequence[tuple], title: str, path) -> str:
     """Per-stroke ε_avg Cz of a maneuver and the held error at each stroke's settings (PNG)."""
-    from npam_ros.analysis.plotting import plt
+    from npam_ros.analysis.plotting import plt, save_figure
     mid = [0.5 * (st.t_start + st.t_end) for st in strokes]
     fig, ax = plt.subplots(figsize=(8.0, 3.8))
     ax.axvspan(ramp.t_a, ramp.t_b, color='0.9', label='change')
@@ -176,10 +176,7 @@ def plot_held(strokes, ramp: Ramp, points: Sequence[tuple], title: str, path) ->
     ax.set_title(title)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc='upper right')
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return str(path)
+    return save_figure(fig, path)
 
 
 def _measured(strokes, phase: str, what: str = 'cz') -> float:

@@ -39,7 +39,7 @@ from npam_ros.analysis.comparison import (change_window, compare_in_time, during
                                           stroke_errors)
 from npam_ros.analysis.held_settings import held_setting, HeldSetting, maneuver_ramp, \
     on_line, settings_section
-from npam_ros.analysis.plotting import plt
+from npam_ros.analysis.plotting import plt, save_figure
 from npam_ros.analysis.statistics import ErrorStats
 from npam_ros.core.conventions import moment_coefficient, thrust_coefficient, \
     vertical_coefficient
@@ -131,10 +131,7 @@ def _save(fig, axes, title: str, path) -> str:
     """Title, the shared legend below the panels, write ``path`` (PNG) and close; the path."""
     axes[0].set_title(title)
     fig.legend(loc='lower center', ncol=2, fontsize=7, frameon=False)
-    fig.tight_layout(rect=(0, 0.12, 1, 1))
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return str(path)
+    return save_figure(fig, path, rect=(0, 0.12, 1, 1))
 
 
 def plot_stroke_errors(results: Dict[str, Dict[str, object]], title: str,

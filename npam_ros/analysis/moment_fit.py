@@ -41,13 +41,13 @@ import os
 from pathlib import Path
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
-import matplotlib.pyplot as plt
 import numpy as np
 
 from npam_ros.analysis import extended_fit as xf
 from npam_ros.analysis import vortex_fit as vf
 from npam_ros.analysis.dns_report import analyse_case
 from npam_ros.analysis.fitting import lift_drag_from_forces
+from npam_ros.analysis.plotting import plt, save_figure
 from npam_ros.analysis.statistics import error_stats, ErrorStats, interpolate_onto
 from npam_ros.core.conventions import (moment_coefficient, power_coefficient,
                                        propulsive_efficiency, thrust_coefficient,
@@ -922,10 +922,7 @@ def plot_moments(case: xf.ReferenceCase, series: Dict[str, Tuple[np.ndarray, np.
     ax.set_title(f'Case {case.name}: pitching moment over a period')
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7, ncol=2, loc='upper center', bbox_to_anchor=(0.5, -0.14))
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return str(path)
+    return save_figure(fig, path)
 
 
 def plot_case_errors(names: Sequence[str], rows: Sequence[Row], path) -> str:
@@ -943,10 +940,7 @@ def plot_case_errors(names: Sequence[str], rows: Sequence[Row], path) -> str:
     ax.set_ylabel('ε_avg(C_m)')
     ax.legend(fontsize=7)
     ax.grid(True, axis='y', alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return str(path)
+    return save_figure(fig, path)
 
 
 def plot_power(cases: Sequence[xf.ReferenceCase], rows: Sequence[Row], path) -> str:
@@ -966,10 +960,7 @@ def plot_power(cases: Sequence[xf.ReferenceCase], rows: Sequence[Row], path) -> 
         ax.set_ylabel(f'{name}, model')
         ax.grid(True, alpha=0.3)
     axes[0].legend(fontsize=6, loc='upper left')
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return str(path)
+    return save_figure(fig, path)
 
 
 def _fine_cases(reference_dir, cases: Sequence[xf.ReferenceCase]):

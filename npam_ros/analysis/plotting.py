@@ -34,6 +34,25 @@ Series = Union[Tuple[Sequence[float], Sequence[float]],
                      Optional[Sequence[float]]]]
 
 
+def save_figure(fig, path: PathLike, dpi: int = 110, title: Optional[str] = None,
+                rect: Optional[Tuple[float, float, float, float]] = None) -> str:
+    """Title ``fig`` (when given), lay it out within ``rect``, write ``path`` (PNG), close it.
+
+    Returns ``path`` as a string.  Every figure of the package ends here, so
+    a figure is never left open and the layout is the same for all.
+    """
+    if title:
+        fig.suptitle(title)
+    if rect is None:
+        fig.tight_layout()
+    else:
+        fig.tight_layout(rect=rect)
+    out = os.fspath(path)
+    fig.savefig(out, dpi=dpi)
+    plt.close(fig)
+    return out
+
+
 def _folded(t: np.ndarray, y: np.ndarray, period: float) -> Tuple[np.ndarray, np.ndarray]:
     """Fold ``y(t)`` onto one period: phase t/T̂ sorted in [0, 1], closed at 1.
 
@@ -129,13 +148,7 @@ def plot_ct_cz(t_hat, period: float, series: Dict[str, Series], h_hat=None,
         handles.append(h_line)
         labels.append(h_line.get_label())
     axes[0].legend(handles, labels, loc='best', fontsize='small')
-    if title:
-        fig.suptitle(title)
-    fig.tight_layout()
-    out = os.fspath(path)
-    fig.savefig(out, dpi=dpi)
-    plt.close(fig)
-    return out
+    return save_figure(fig, path, dpi, title)
 
 
 def plot_forces_periods(history, period: float, path: PathLike = 'forces_periods.png',
@@ -179,10 +192,4 @@ def plot_forces_periods(history, period: float, path: PathLike = 'forces_periods
     for ax in axes:
         ax.grid(True, alpha=0.3)
     axes[0].legend(loc='best', fontsize='small')
-    if title:
-        fig.suptitle(title)
-    fig.tight_layout()
-    out = os.fspath(path)
-    fig.savefig(out, dpi=dpi)
-    plt.close(fig)
-    return out
+    return save_figure(fig, path, dpi, title)

@@ -32,14 +32,13 @@ import os
 from pathlib import Path
 from typing import Callable, Dict, Iterable, List, Optional, Sequence, Tuple
 
-import matplotlib.pyplot as plt
 import numpy as np
 from tqdm import tqdm
 
 from npam_ros.analysis.extended_fit import (CaseScore, GOALS, leave_one_out as ext_loco,
                                             npam_scores, reference_case, ReferenceCase, score,
                                             spec_by_label)
-from npam_ros.analysis.plotting import plot_ct_cz
+from npam_ros.analysis.plotting import plot_ct_cz, plt, save_figure
 from npam_ros.analysis.statistics import interpolate_onto
 from npam_ros.core.conventions import (moment_coefficient as cm_of, thrust_coefficient as ct_of,
                                        vertical_coefficient as cz_of)
@@ -496,10 +495,7 @@ def plot_wake(case: ReferenceCase, params: VortexParams, path) -> str:
     ax.set_title(f'Case {case.name}: wake of the vortex model after {params.periods} periods '
                  f'(LESP_c {params.lesp_crit:g})')
     ax.legend(fontsize=7, loc='upper right', ncol=3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return str(path)
+    return save_figure(fig, path)
 
 
 def chord_frame(theta, ct, cz) -> Tuple[np.ndarray, np.ndarray]:
@@ -609,10 +605,7 @@ def plot_chordwise(cases: Sequence[ReferenceCase], runs: Dict[str, Run],
         ax.set_xlabel('t / T')
     axes[0][0].set_ylabel('C_T (> 0: towards the trailing edge)')
     axes[0][0].legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return str(path)
+    return save_figure(fig, path)
 
 
 def write_report(cases: Sequence[ReferenceCase], offgrid: Sequence[ReferenceCase],

@@ -481,7 +481,13 @@ def _spline_slopes(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return s
 
 
-def _crossing_period(t: np.ndarray, h: np.ndarray) -> Optional[float]:
+def upward_crossing_period(t, h) -> Optional[float]:
+    """Mean spacing of the upward zero crossings of ``h − mean(h)`` (units of t); None if < 2.
+
+    Each crossing is placed by linear interpolation between the samples
+    around it.
+    """
+    t, h = np.asarray(t, dtype=float), np.asarray(h, dtype=float)
     h = h - np.mean(h)
     i = np.flatnonzero((h[:-1] <= 0.0) & (h[1:] > 0.0))
     if i.size < 2:
@@ -542,7 +548,7 @@ class TableMotion:
                                'allowed (-1.5708, 1.5708) (degrees given?)')
         period = self.period
         if period is None:
-            period = _crossing_period(t, h)
+            period = upward_crossing_period(t, h)
             if period is None:
                 raise InvalidValue('period (reference period) [c/U_inf]',
                                    'period (reference period) [c/U_inf] = None is invalid: '

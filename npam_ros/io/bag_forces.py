@@ -37,9 +37,9 @@ import numpy as np
 from npam_ros.core.units import Scale
 from npam_ros.io.bag import BagReader
 from npam_ros.io.cdr import parse_joint_state, parse_wrench_stamped
-from npam_ros.io.force_history import ForceHistory, PERIOD_RTOL, upward_crossing_period
+from npam_ros.io.force_history import ForceHistory, PERIOD_RTOL
 from npam_ros.core.kinematics import Kinematics
-from npam_ros.core.motion import Motion, motion_from_dict
+from npam_ros.core.motion import Motion, motion_from_dict, upward_crossing_period
 
 PLUNGE_TOPIC = '/plunge_state'
 REFERENCE_TOPIC = '/dns/wrench'

@@ -456,17 +456,6 @@ MAGNITUDE_FACTOR = 20.0
 """Largest ratio of the reference's to the model's force RMS before units are suspect."""
 
 
-def upward_crossing_period(t, h) -> Optional[float]:
-    """Mean spacing of the upward zero crossings of ``h − mean(h)``; None if fewer than 2."""
-    t, h = np.asarray(t, dtype=float), np.asarray(h, dtype=float)
-    h = h - np.mean(h)
-    i = np.flatnonzero((h[:-1] <= 0.0) & (h[1:] > 0.0))
-    if i.size < 2:
-        return None
-    tz = t[i] - h[i] * (t[i + 1] - t[i]) / (h[i + 1] - h[i])
-    return float(np.mean(np.diff(tz)))
-
-
 def check_reference(ref: ForceHistory, kin: Kinematics, source: str = 'reference',
                     model_fx=None, model_fz=None) -> List[str]:
     """Refuse a reference that cannot be compared with a model of kinematics ``kin``.
