@@ -115,6 +115,21 @@ for _name, _after, _label, _cols in (
         ('vortex_0004_cz', '## Per case, leave one case out', '0004', (4,)),
         ('disc_0005', "## NPAM's momentum core", '0005', (3, 4))):
     STUDY_ROWS[_name] = (_VORTEX, _after, _label, _cols)
+_MANEUVERS = 'docs/maneuver_results.md'
+for _name, _after, _label in (
+        ('npam', '## Mean over the maneuvers', 'NPAM (table)'),
+        ('extended', '## Mean over the maneuvers', 'extended, harmonic accelerations'),
+        ('vortex', '## Mean over the maneuvers', 'vortex, time-marched')):
+    STUDY_ROWS[f'choose_{_name}_maneuvers'] = (_MANEUVERS, _after, _label, (1, 2))
+    STUDY_ROWS[f'choose_{_name}_maneuvers_cm'] = (_MANEUVERS, _after, _label, (3,))
+STUDY_ROWS['choose_npam_grid_cm'] = (*_CM_MEANS, 'NPAM Opt 2 + x_cp± per case (ours, not the '
+                                      "thesis's)", (2,))
+STUDY_ROWS['choose_extended_grid_cm'] = (*_CM_MEANS, 'E: centre of pressure fitted, no '
+                                          'non-circulatory moment', (2,))
+_PATHS = ('## Periodic motion: which vortex path is the default', 'march (default)')
+STUDY_ROWS['choose_vortex_grid'] = (_MANEUVERS, *_PATHS, (1, 2))
+STUDY_ROWS['choose_vortex_grid_cm'] = (_MANEUVERS, *_PATHS, (3,))
+STUDY_ROWS['choose_vortex_offgrid'] = (_MANEUVERS, *_PATHS, (4, 5))
 STUDY_PROSE = {'vortex_numerics_spread': (_VORTEX, r'selection score by up to ([0-9.]+)')}
 """Study figures that are a number in a generated report's text: (document, regex, group 1)."""
 STUDY_RATIOS = {'held_kthm_settings_ratio': ('held_kthm_held', 'held_kthm_end')}
