@@ -11,7 +11,7 @@ from npam_ros.core.motion import motion_dict, Ramp, Setting
 from npam_ros.core.resources import REFERENCE_DIR
 from npam_ros.estimator import EstimatorConfig
 from npam_ros.estimator.parameters import SPECS
-from npam_ros.io.force_history import ForceHistory, read_force_history
+from npam_ros.io.force_history import ForceHistory, motion_from_metadata, read_force_history
 
 RAMP = Ramp(Setting.from_degrees(1.0, 1.41, 10, 30, 90), Setting.from_degrees(1.0, 1.10, 10,
                                                                               30, 90),
@@ -269,3 +269,45 @@ def test_study_maneuvers_refuses_a_window_out_of_range(capsys, tmp_path):
     assert code == 2 and "--march-periods = '9' is invalid: allowed comma-separated " \
         'integers 1 to 8 (periods)' in err
     assert not (tmp_path / 'r.md').exists()
+
+
+def test_the_mesh_section_scores_the_finer_run_against_the_reference(tmp_path):
+    """A "finer run" that is the reference with F̂z × 1.1: its row is ε Ct = 0 and ε Cz =
+    0.1 mean |Cz| over the compared samples (a closed form); the marched path's row
+    against the reference is the report's own, against the finer run the same Ct."""
+    ref_path = REFERENCE_DIR / 'maneuvers' / 'k-thm-fast.csv'
+    (tmp_path / 'refs').mkdir()
+    (tmp_path / 'refs' / 'k-thm-fast.csv').write_text(ref_path.read_text())
+    (tmp_path / 'refs' / 'k-down.csv').write_text(
+        (REFERENCE_DIR / 'maneuvers' / 'k-down.csv').read_text())
+    ref = read_force_history(ref_path)
+    fine_dir = tmp_path / 'L1'
+    fine_dir.mkdir()
+    lines = ref_path.read_text().splitlines()
+    head = [x for x in lines if x.startswith('#')]
+    cols = next(x for x in lines if not x.startswith('#')).split(',')
+    data = np.loadtxt(ref_path, delimiter=',', comments='#', skiprows=len(head) + 1)
+    data[:, cols.index('fz_hat')] *= 1.1
+    with open(fine_dir / 'k-thm-fast.csv', 'w') as f:
+        f.write('\n'.join(head + [','.join(cols)]) + '\n')
+        np.savetxt(f, data, delimiter=',', fmt='%.10g')
+    models = (M.MARCHED,)
+    res = M.write_report(tmp_path / 'refs', tmp_path / 'm.md', tmp_path / 'img', models=models,
+                         mesh_dir=fine_dir)
+    text = (tmp_path / 'm.md').read_text()
+    assert '## The reference\'s own spread: the maneuvers on mesh L1' in text
+    rows = {x.split('|')[2].strip(): x.split('|') for x in text.splitlines()
+            if x.startswith('| k-thm-fast |') and x.split('|')[2].strip() in M.MESH_LABELS}
+    assert set(rows) == set(M.MESH_LABELS)                 # k-down has no finer run: no rows
+    assert not any(x.startswith('| k-down | finer') for x in text.splitlines())
+    mesh = rows[M.MESH_LABELS[0]]
+    assert float(mesh[3]) == 0.0
+    kept = ref.t_hat >= M.SETTLE_PERIODS * motion_from_metadata(ref.metadata, 'ref').period
+    assert float(mesh[4]) == pytest.approx(0.1 * np.mean(np.abs(2.0 * ref.fz_hat[kept])),
+                                           abs=5e-4)
+    own = res['k-thm-fast'][M.MARCHED[0]]
+    assert float(rows[M.MESH_LABELS[1]][3]) == pytest.approx(own['ct'].eps_avg, abs=5e-4)
+    assert float(rows[M.MESH_LABELS[1]][4]) == pytest.approx(own['cz'].eps_avg, abs=5e-4)
+    assert rows[M.MESH_LABELS[2]][3] == rows[M.MESH_LABELS[1]][3]      # F̂x unchanged
+    assert rows[M.MESH_LABELS[2]][4] != rows[M.MESH_LABELS[1]][4]
+    assert (tmp_path / 'img' / 'k-thm-fast_mesh.png').stat().st_size > 10_000

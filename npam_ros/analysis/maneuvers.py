@@ -55,7 +55,7 @@ __all__ = ['change_window', 'on_reference_times', 'StrokeError', 'stroke_errors'
            'plot_stroke_errors', 'plot_in_time', 'thrust_vertical', 'MODELS',
            'compare_onboard', 'write_report', 'SAMPLE_RATE', 'offline_vortex_history',
            'offline_section', 'march_scores', 'march_section', 'during_over_ends',
-           'MARCHED', 'held_runs']
+           'MARCHED', 'held_runs', 'mesh_scores', 'mesh_section', 'MESH_LABELS']
 """Public names; the comparison's are re-exported from :mod:`npam_ros.analysis.comparison`."""
 
 SAMPLE_RATE = 1000.0
@@ -341,6 +341,53 @@ def compare_onboard(reference: ForceHistory, base: Optional[EstimatorConfig] = N
     return out
 
 
+MESH_LABELS = ('finer mesh against the reference', 'vortex, time-marched against the reference',
+               'vortex, time-marched against the finer mesh')
+"""Rows of :func:`mesh_scores`: the two meshes' difference and the marched path against each."""
+
+
+def mesh_scores(reference: ForceHistory, fine: ForceHistory,
+                marched: Dict[str, object]) -> Dict[str, object]:
+    """A maneuver's reference against the same run on a finer mesh, and the marched path on both.
+
+    ``fine`` is the maneuver run again on a finer mesh (and its Δt): scored as
+    if it were a model against ``reference`` (:func:`score_maneuver`, sample
+    by sample after the first period), its ε is the reference's own
+    discretisation spread, stroke by stroke through the change.
+    ``marched`` is :data:`MARCHED`'s score against ``reference``; the same
+    onboard path is scored against ``fine`` too (:func:`compare_onboard`:
+    the motions are the same, so is the estimate).  Returns ``rows`` (keys
+    :data:`MESH_LABELS`) and ``change`` (:func:`change_window`).
+    """
+    on_fine = compare_onboard(fine, models=(MARCHED,))[MARCHED[0]]
+    return {'rows': dict(zip(MESH_LABELS, (score_maneuver(fine, reference), marched, on_fine))),
+            'change': change_window(reference)}
+
+
+def mesh_section(scores: Dict[str, Dict[str, object]], level: str, img_dir, doc_dir) -> list:
+    """Markdown lines: per maneuver run on mesh ``level`` too, the rows of :func:`mesh_scores`."""
+    lines = [f'## The reference\'s own spread: the maneuvers on mesh {level}', '',
+             f'Maneuvers run again on mesh {level} (docs/cfd.md: finer mesh, smaller Δt; '
+             f'`npam_ros/data/reference/studies/{level}/`), scored against the L0 reference as '
+             'a model would be (sample by sample after the first period, strokes before, '
+             'during and after the change), and the marched path (the best onboard model) '
+             'against each mesh.  Where the two meshes differ most during the change, the '
+             'reference is least certain there.', '',
+             '| maneuver | comparison | ε_avg Ct | ε_avg Cz | mean stroke ε_avg Cz before / '
+             'during / after | during / after (Ct, Cz) |', '|---|---|---|---|---|---|']
+    for name, score in scores.items():
+        rows = score['rows']
+        for label, r in rows.items():
+            da = r['during_over_after']
+            lines.append(f'| {name} | {label} | {r["ct"].eps_avg:.3f} | {r["cz"].eps_avg:.3f} | '
+                         f'{_phases(r["strokes"])} | {da["ct"]:.2f}, {da["cz"]:.2f} |')
+        fig = plot_stroke_errors(rows, f'{name}: mesh L0 against {level}, ε_avg per stroke',
+                                 score['change'],
+                                 Path(img_dir) / f'{name}_mesh.png')
+        lines += ['', f'![mesh spread, {name}]({Path(fig).relative_to(doc_dir)})', '']
+    return lines
+
+
 def held_runs(maneuver_dir, directories: Sequence, progress: bool = True
               ) -> List[HeldSetting]:
     """The periodic runs of ``directories`` at settings a maneuver's change passes through.
@@ -567,7 +614,8 @@ def write_report(reference_dir, out, img_dir, models=MODELS,
                  periodic: Optional[Dict[str, Dict[str, object]]] = None,
                  with_offline: bool = True,
                  sweeps: Optional[Dict[str, Dict[int, Dict[str, object]]]] = None,
-                 held: Sequence[HeldSetting] = ()) -> Dict[str, Dict[str, object]]:
+                 held: Sequence[HeldSetting] = (),
+                 mesh_dir=None) -> Dict[str, Dict[str, object]]:
     """``npam study maneuvers``: every maneuver's onboard variants, a table and figures.
 
     For each ``<reference_dir>/*.csv`` maneuver: ε_avg / ε_max / σ of Ct and Cz
@@ -580,7 +628,10 @@ def write_report(reference_dir, out, img_dir, models=MODELS,
     default and why; with ``sweeps`` (``{parameter: march_scores result}``)
     the marched path against each swept parameter (:func:`march_section`); with ``held``
     (:func:`held_runs`) the marched path's strokes against the settings they
-    are flown at (:func:`npam_ros.analysis.held_settings.settings_section`).
+    are flown at (:func:`npam_ros.analysis.held_settings.settings_section`); with
+    ``mesh_dir`` (a directory of the same maneuvers on a finer mesh, named as
+    the level: ``studies/L1``) each maneuver found there against its finer
+    run (:func:`mesh_section`).
     """
     out, img_dir = Path(out), Path(img_dir)
     img_dir.mkdir(parents=True, exist_ok=True)
@@ -638,5 +689,12 @@ def write_report(reference_dir, out, img_dir, models=MODELS,
         lines += [''] + settings_section(
             held, {n: (ramps[n], results[n][MARCHED[0]]['strokes'])
                    for n in results if ramps[n] is not None}, img_dir, out.parent)
+    fine = {n: Path(mesh_dir) / f'{n}.csv' for n in results} if mesh_dir else {}
+    fine = {n: f for n, f in fine.items() if f.is_file()}
+    if fine and any(label == MARCHED[0] for label, _ in models):
+        scores = {n: mesh_scores(read_force_history(Path(reference_dir) / f'{n}.csv'),
+                                 read_force_history(f), results[n][MARCHED[0]])
+                  for n, f in fine.items()}
+        lines += [''] + mesh_section(scores, Path(mesh_dir).name, img_dir, out.parent)
     out.write_text('\n'.join(lines) + '\n', encoding='utf-8')
     return results

@@ -166,7 +166,7 @@ def _maneuvers(a) -> int:
     held = () if a.no_held else man.held_runs(a.reference_dir, [REFERENCE_DIR, SETTINGS_DIR],
                                               progress=not a.no_progress)
     results = man.write_report(a.reference_dir, a.out, a.img, periodic=periodic,
-                               sweeps=sweeps, held=held)
+                               sweeps=sweeps, held=held, mesh_dir=a.mesh_dir or None)
     for name, res in results.items():
         for label, r in res.items():
             print(f'{name:12s} {label:36s} Ct {r["ct"].eps_avg:.3f}  Cz {r["cz"].eps_avg:.3f}  '
@@ -338,6 +338,9 @@ def add_parser(sub) -> None:
     p.add_argument('--no-held', action='store_true',
                    help='skip the section on the periodic runs at the settings a change '
                         'passes through (the database and reference/settings)')
+    p.add_argument('--mesh-dir', default=str(REFERENCE_DIR / 'studies' / 'L1'),
+                   help='the maneuvers run again on a finer mesh (directory named as the '
+                        'level; each *.csv found there gets the mesh section; "": none)')
     p.add_argument('--march-windows', default='', metavar='W,...',
                    help='also score the marched vortex path with each march_window (steps; '
                         'periodic runs and maneuvers) in a section of its own')
