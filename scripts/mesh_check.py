@@ -8,8 +8,10 @@ Ct and Cz of L1 against L0 (the thesis statistics, docs/dns_report.md), and
 the shipped vortex model's periodic force
 (:func:`~npam_ros.models.vortex.periodic_wrench`) scored against each mesh.
 A model error much larger than the L1-against-L0 one is the model's, not
-the mesh's.  The power is checked by ``npam study moment``
-(docs/moment_results.md).  Usage::
+the mesh's.  Maneuvers run on L1 (they do not repeat) are compared in the
+time domain by ``npam study maneuvers`` instead (docs/maneuver_results.md).
+The power is checked by ``npam study moment`` (docs/moment_results.md).
+Usage::
 
     .venv/bin/python scripts/mesh_check.py
 """
@@ -37,7 +39,7 @@ def coarse_runs(reference_dir: Path) -> Dict[str, xf.ReferenceCase]:
 def check_lines(reference_dir: Path = REFERENCE_DIR) -> List[str]:
     """A Markdown table, one row per case run on both meshes."""
     coarse = coarse_runs(reference_dir)
-    fine = xf.load_reference_cases(reference_dir / 'studies' / 'L1', names=())
+    fine = xf.load_reference_cases(reference_dir / 'studies' / 'L1', names=sorted(coarse))
     params = load_vortex()
     lines = ['| case | L1 against L0: ε_avg Ct / Cz | vortex against L0 | vortex against L1 |',
              '|---|---|---|---|']
