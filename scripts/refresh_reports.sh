@@ -11,11 +11,12 @@ NPAM=.venv/bin/npam
 export WM_PROJECT_DIR="${WM_PROJECT_DIR:-/usr/share/openfoam}"
 # rewrite every finished run's CSV/JSON with the current post-processing (e.g. new columns):
 # the database (the 18 cases, the runs at rest, the off-grid runs, the L1 study of 1003 and
-# 2000), the other L1 runs, the maneuvers and the periodic runs at their settings
+# 2000), the other L1 runs (the maneuver k-thm-down among them), the maneuvers and the
+# periodic runs at their settings
 $NPAM sweep sweeps/naca0012_re1000.yaml --postprocess-only --no-progress \
     | grep -v 'not finished' || true
-$NPAM study cfd --cases 0004 0005 1005 2002 1003-a20 1003-h0.5 --level L1 --postprocess-only \
-    --no-progress | grep -v 'not finished' || true
+$NPAM study cfd --cases 0004 0005 1005 2002 1003-a20 1003-h0.5 k-thm-down --level L1 \
+    --postprocess-only --no-progress | grep -v 'not finished' || true
 $NPAM study cfd --cases maneuvers --postprocess-only --no-progress | grep -v 'not finished' || true
 $NPAM sweep sweeps/maneuver_settings.yaml --postprocess-only --no-progress \
     | grep -v 'not finished' || true
