@@ -163,6 +163,10 @@ def test_compare_refuses_what_a_maneuver_or_a_periodic_reference_cannot_take(
     code, _, err = run(capsys, 'compare', '--reference',
                        str(REFERENCE_DIR / '1003.csv'), '--param', 'model:=vortex')
     assert code == 2 and '--param model:=vortex is invalid with a periodic reference' in err
+    code, out, err = run(capsys, 'predict', '--reference', str(tmp_path / 'ref.csv'))
+    assert code == 2 and err.count('\n') == 1 and out == ''
+    assert 'is a maneuver (its motion does not repeat): allowed a periodic reference' in err
+    assert f'npam compare --reference {tmp_path / "ref.csv"} --param model:=vortex' in err
 
 
 def test_compare_of_a_shipped_maneuver_runs_the_onboard_estimator_offline(capsys):

@@ -345,6 +345,13 @@ def cmd_predict(args) -> int:
     (JSON) and drawn beside it.
     """
     ref = _load_reference(args.reference)
+    if ref is not None:
+        motion = reference_motion(ref, f'reference {args.reference}')
+        if motion is not None and not is_periodic(motion):
+            raise CliError(f'reference {args.reference} is a maneuver (its motion does not '
+                           'repeat): allowed a periodic reference; predict gives one period '
+                           '(compare a maneuver with: npam compare --reference '
+                           f'{args.reference} --param model:=vortex)')
     name, kin, coeffs = model_from_args(args, ref)
     r, source = run_model(args, kin, coeffs, name, ref)
     out = _result_dict(name, r, source)
