@@ -5,6 +5,7 @@ import json
 import numpy as np
 import pytest
 
+from npam_ros.core.resources import REFERENCE_DIR
 from npam_ros.models.cases import thesis_case
 from npam_ros.cli.main import main
 from npam_ros.analysis.fitting import forces_from_lift_drag
@@ -113,7 +114,16 @@ def test_compare_identical_is_zero_and_thresholds_exit_1(capsys, tmp_path):
     (['predict', '--h0', '0'], 'h0'),
     (['predict', '--option', '1', '--mean-fx', '0.1'], '--mean-fz'),
     (['predict', '--option', '1', '--mean-fx', '5', '--mean-fz', '0'], 'mean force'),
-    (['fit', '/nonexistent/file.csv'], 'file.csv'),
+    (['fit', '/nonexistent/file.csv'], 'forces /nonexistent/file.csv: no such file (allowed a '
+                                       'force-history CSV'),
+    (['compare', '--reference', '/nonexistent/r.csv'],
+     '--reference /nonexistent/r.csv: no such file (allowed a force-history CSV or a bag'),
+    (['compare', '--reference', str(REFERENCE_DIR / '1003.csv'), '--model', '/no/m.csv'],
+     '--model /no/m.csv: no such file'),
+    (['predict', '--theta-m-deg', '400'],
+     'theta_m_deg (mean pitch) = 400 deg is invalid: allowed (-90, 90) deg'),
+    (['predict', '--theta0-deg', '90'],
+     'theta0_deg (pitch amplitude) = 90 deg is invalid: allowed [0, 90) deg'),
 ])
 def test_bad_input_is_one_line_and_exit_2(capsys, argv, needle):
     code, out, err = run(capsys, *argv)
@@ -276,15 +286,21 @@ def test_explicit_kinematics_are_not_labelled_as_the_case(capsys):
     assert json.loads(out)['case'] == '0002'
 
 
-@pytest.mark.parametrize('argv', [['predict', '--bogus'], ['predict', '--option', '3'],
-                                  ['nonsense'], ['compare'], ['study', 'vortex', '--jobs', 'x']])
-def test_argument_errors_are_one_line_and_exit_2(capsys, argv):
+@pytest.mark.parametrize('argv, needle', [
+    (['predict', '--bogus'], '--bogus'), (['predict', '--option', '3'], '--option'),
+    (['nonsense'], 'nonsense'), (['compare'], '--reference'),
+    (['study', 'vortex', '--jobs', 'x'], '--jobs'),
+    (['compare', '--reference', 'r.csv', '--max-eps-ct', '-1'],
+     "argument --max-eps-ct: '-1' is invalid: allowed a finite eps_avg >= 0"),
+    (['replay-test', 'b.mcap', '--max-eps-cm', 'nan'],
+     "argument --max-eps-cm: 'nan' is invalid: allowed a finite eps_avg >= 0")])
+def test_argument_errors_are_one_line_and_exit_2(capsys, argv, needle):
     with pytest.raises(SystemExit) as exc:
         main(argv)
     out, err = capsys.readouterr()
     assert exc.value.code == 2 and out == ''
     assert err.count('\n') == 1 and err.startswith('npam') and ': error: ' in err
-    assert '--help)' in err and 'usage:' not in err
+    assert '--help)' in err and 'usage:' not in err and needle in err
 
 
 def test_plot_legends_say_what_the_reference_is(capsys, tmp_path, monkeypatch):

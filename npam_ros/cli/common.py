@@ -2,12 +2,24 @@
 
 from __future__ import annotations
 
+import argparse
 import math
 from typing import List, Sequence, Tuple
 
 
 class CliError(Exception):
     """An error to print as one line before exiting with status 2."""
+
+
+def threshold(text: str) -> float:
+    """An ε_avg threshold flag: a finite number ≥ 0, else argparse's one-line error."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value >= 0.0):
+        raise argparse.ArgumentTypeError(f'{text!r} is invalid: allowed a finite eps_avg >= 0')
+    return value
 
 
 def table(rows: Sequence[Tuple[str, str]]) -> str:

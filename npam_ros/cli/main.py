@@ -42,7 +42,8 @@ from npam_ros.analysis.fitting import fit_all
 from npam_ros.analysis.plotting import plot_ct_cz, plot_forces_periods
 from npam_ros.analysis.dns_report import default_reference_dir, write_report
 from npam_ros.cli import bag as bag_cmd, study
-from npam_ros.cli.common import CliError, stats_rows, stroke_rows, table, threshold_failures
+from npam_ros.cli.common import CliError, stats_rows, stroke_rows, table, threshold, \
+    threshold_failures
 from npam_ros.cli.replay import cmd_demo, cmd_replay_test
 from npam_ros.core.conventions import moment_coefficient, thrust_coefficient, \
     vertical_coefficient
@@ -212,7 +213,16 @@ def _load_reference(path: Optional[str]) -> Optional[ForceHistory]:
     p = Path(path)
     if p.suffix == '.mcap' or p.is_dir():
         return reference_from_bag(p)
-    return read_force_history(p)
+    return _read_history('--reference', path, 'a force-history CSV or a bag (.mcap, or its '
+                                              'directory)')
+
+
+def _read_history(flag: str, path: str, allowed: str = 'a force-history CSV, '
+                  'docs/force_history_format.md') -> ForceHistory:
+    """The force history ``flag`` names; CliError (one line) when there is no such file."""
+    if not Path(path).is_file():
+        raise CliError(f'{flag} {path}: no such file (allowed {allowed})')
+    return read_force_history(path)
 
 
 # ---------------------------------------------------------------------------
@@ -423,7 +433,7 @@ def cmd_predict(args) -> int:
 
 def cmd_fit(args) -> int:
     """``npam fit``: chapter-3 constants and statistics of a force history."""
-    hist = read_force_history(args.forces)
+    hist = _read_history('forces', args.forces)
     kin = hist.kinematics
     if kin is None:
         kin = model_from_args(args)[1]
@@ -518,7 +528,7 @@ def _compare_maneuver(args, ref: ForceHistory, motion, out: dict) -> int:
         model = model_from_bag(Path(args.bag), None, origin_ns=origin)
         label = f'recorded wrench of {Path(args.bag).name}'
     elif args.model:
-        model = read_force_history(args.model)
+        model = _read_history('--model', args.model)
         other = reference_motion(model, f'model {args.model}')
         if other is not None and motion_dict(other) != motion_dict(motion):
             raise CliError(f'model {args.model}: metadata motion = {motion_dict(other)} is '
@@ -600,7 +610,7 @@ def cmd_compare(args) -> int:
         model = model_from_bag(Path(args.bag), kin)
         label = f'recorded wrench of {Path(args.bag).name}'
     elif args.model:
-        model = read_force_history(args.model)
+        model = _read_history('--model', args.model)
         check_reference(model, kin, f'model {args.model}')
         label = args.model
     else:
@@ -690,10 +700,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--reference', required=True, help='reference force history or bag')
     p.add_argument('--model', help='model force history (default: run NPAM)')
     p.add_argument('--bag', help='recorded bag whose `wrench` is the model')
-    p.add_argument('--max-eps-ct', type=float, help='exit 1 if Ct eps_avg exceeds this')
-    p.add_argument('--max-eps-cz', type=float, help='exit 1 if Cz eps_avg exceeds this')
-    p.add_argument('--max-eps-cm', type=float, help='exit 1 if Cm eps_avg exceeds this (or '
-                                                    'either side has no moment)')
+    p.add_argument('--max-eps-ct', type=threshold, help='exit 1 if Ct eps_avg exceeds this')
+    p.add_argument('--max-eps-cz', type=threshold, help='exit 1 if Cz eps_avg exceeds this')
+    p.add_argument('--max-eps-cm', type=threshold,
+                   help='exit 1 if Cm eps_avg exceeds this (or either side has no moment)')
     p.add_argument('--param', action='append', metavar='NAME:=VALUE',
                    help='maneuver reference without --model/--bag: an estimator parameter of '
                         'the offline run (e.g. --param model:=vortex --param '
@@ -716,10 +726,10 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument('bag', help='MCAP bag with plunge_state and pitch_state')
             p.add_argument('--reference', help='reference force history or bag (default: the '
                                                "bag's dns/wrench or its case's bundled data)")
-            p.add_argument('--max-eps-ct', type=float, help='Ct eps_avg threshold')
-            p.add_argument('--max-eps-cz', type=float, help='Cz eps_avg threshold')
-            p.add_argument('--max-eps-cm', type=float, help='Cm eps_avg threshold (fails '
-                                                            'when a side has no moment)')
+            p.add_argument('--max-eps-ct', type=threshold, help='Ct eps_avg threshold')
+            p.add_argument('--max-eps-cz', type=threshold, help='Cz eps_avg threshold')
+            p.add_argument('--max-eps-cm', type=threshold,
+                           help='Cm eps_avg threshold (fails when a side has no moment)')
             p.add_argument('--settle-periods', type=float, default=0.0, metavar='N',
                            help='leave the first N periods of the recording out of the '
                                 'comparison (the estimator runs on nominal kinematics until '

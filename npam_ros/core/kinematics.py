@@ -22,6 +22,17 @@ import numpy as np
 from npam_ros.core.validation import check_finite, check_positive, check_range
 
 
+def check_angles_deg(theta_m_deg: float, theta0_deg: float, phi_deg: float) -> None:
+    """Refuse, in degrees and naming the argument, pitch angles outside the motion's ranges.
+
+    θm in (−90°, 90°), θ0 in [0°, 90°), φ finite: the ranges every motion
+    checks in radians (eq. 3.1).  InvalidValue (one line) otherwise.
+    """
+    check_range('theta_m_deg (mean pitch)', theta_m_deg, -90.0, 90.0, True, True, ' deg')
+    check_range('theta0_deg (pitch amplitude)', theta0_deg, 0.0, 90.0, False, True, ' deg')
+    check_finite('phi_deg (pitch phase)', phi_deg)
+
+
 @dataclass(frozen=True)
 class Kinematics:
     """Harmonic plunge-and-pitch motion (nondimensional, angles in rad).
@@ -59,7 +70,12 @@ class Kinematics:
     def from_degrees(cls, h0: float = 1.0, k: float = 1.41, theta_m_deg: float = 0.0,
                      theta0_deg: float = 30.0, phi_deg: float = 90.0,
                      beta_deg: float = 0.0) -> 'Kinematics':
-        """Build from angles in degrees (the thesis's table 3.1 units)."""
+        """Build from angles in degrees (the thesis's table 3.1 units).
+
+        An angle out of range is refused in degrees, naming the argument.
+        """
+        check_angles_deg(theta_m_deg, theta0_deg, phi_deg)
+        check_range('beta_deg (stroke-plane tilt)', beta_deg, -90.0, 90.0, True, True, ' deg')
         return cls(h0=h0, k=k, theta_m=math.radians(theta_m_deg),
                    theta0=math.radians(theta0_deg), phi=math.radians(phi_deg),
                    beta=math.radians(beta_deg))

@@ -37,7 +37,7 @@ from typing import Dict, Optional, Protocol, Tuple, Union, runtime_checkable
 
 import numpy as np
 
-from npam_ros.core.kinematics import Kinematics
+from npam_ros.core.kinematics import check_angles_deg, Kinematics
 from npam_ros.core.validation import (InvalidValue, check_array, check_finite, check_positive,
                                       check_range)
 
@@ -156,7 +156,8 @@ class Setting:
     @classmethod
     def from_degrees(cls, h0: float = 1.0, k: float = 1.41, theta_m_deg: float = 0.0,
                      theta0_deg: float = 30.0, phi_deg: float = 90.0) -> 'Setting':
-        """Build from angles in degrees (the thesis's table 3.1 units)."""
+        """Build from angles in degrees (the thesis's table 3.1 units); refused in degrees."""
+        check_angles_deg(theta_m_deg, theta0_deg, phi_deg)
         return cls(k, h0, math.radians(theta_m_deg), math.radians(theta0_deg),
                    math.radians(phi_deg))
 
