@@ -224,3 +224,40 @@ def test_symmetric_motion_gives_a_symmetric_estimate_from_the_first_periods():
         a = np.interp(base + ph, t, ct)
         b = np.interp(base + ph + 0.5 * period, t, ct)
         assert np.max(np.abs(a - b)) < 0.01 * np.ptp(a), k
+
+
+@pytest.mark.parametrize('values', [{'model': 'extended'},
+                                    {'model': 'vortex', 'vortex_path': 'march'},
+                                    {'model': 'npam', 'coefficient_source': 'explicit',
+                                     'cl_pos': 1.2, 'cl_neg': -0.8, 'cd_pos': 1.1,
+                                     'cd_neg': 0.7}],
+                         ids=['extended', 'vortex-march', 'npam'])
+def test_mirrored_states_give_the_mirrored_wrench(values):
+    """States mirrored in the stroke plane (ĥ → −ĥ, θ → −θ, the nominal θm too) give the
+    mirrored wrench to round-off once the start has left the filters: F_x the same, F_z
+    and the pitching moment (torque.y) of opposite sign.  NPAM's Cl± and Cd± swap with the
+    mirror (α_eff changes sign); its moment does not: x_cp± stay tied to the sign of α_eff,
+    so only its force is checked."""
+    from npam_ros.analysis.maneuvers import state_samples
+    from npam_ros.core.kinematics import Kinematics
+    from npam_ros.estimator import run_offline
+    cfg = EstimatorConfig(update_worker='inline').with_values(values)
+    swap = {'nominal_theta_m': -cfg.nominal_theta_m}
+    if values['model'] == 'npam':
+        swap.update(cl_pos=-values['cl_neg'], cl_neg=-values['cl_pos'],
+                    cd_pos=values['cd_neg'], cd_neg=values['cd_pos'])
+    kin = Kinematics.from_degrees(theta_m_deg=10.0, phi_deg=90.0)
+    states = list(state_samples(kin, cfg.scale, 7 * kin.period))
+    a = run_offline(cfg, states)
+    b = run_offline(cfg.with_values(swap), [(j, s, -p, -v) for j, s, p, v in states])
+    assert np.array_equal(a.stamps_ns, b.stamps_ns)
+    late = slice(len(a.stamps_ns) * 5 // 7, None)            # the last two periods
+    f, g = a.forces[late], b.forces[late]
+    scale = np.abs(f).max()
+    assert np.abs(f[:, 0] - g[:, 0]).max() < 1e-12 * scale
+    assert np.abs(f[:, 2] + g[:, 2]).max() < 1e-12 * scale
+    assert np.abs(f[:, 2]).max() > 0.1 * scale                 # not a zero force
+    if values['model'] != 'npam':
+        ty, tyb = a.torques[late, 1], b.torques[late, 1]
+        assert np.abs(ty).max() > 0.0
+        assert np.abs(ty + tyb).max() < 1e-12 * np.abs(ty).max()

@@ -457,3 +457,39 @@ def test_small_amplitude_moment_converges_to_theodorsen():
             assert abs(m.mean()) < 0.01 * np.abs(lin.m).max()
         assert errors[1][0] <= errors[0][0] + 1e-3 and errors[1][1] < errors[0][1]
         assert errors[1][0] < 0.03 and errors[1][1] < 3.0
+
+
+class _Mirrored:
+    """A motion mirrored in the stroke plane: ĥ → −ĥ, θ → −θ, β → −β (the same period)."""
+
+    def __init__(self, kin: Kinematics):
+        self.kin, self.beta, self.period = kin, -kin.beta, kin.period
+
+    def plunge(self, t):
+        return -self.kin.plunge(t)
+
+    def plunge_rate(self, t):
+        return -self.kin.plunge_rate(t)
+
+    def pitch(self, t):
+        return -self.kin.pitch(t)
+
+    def pitch_rate(self, t):
+        return -self.kin.pitch_rate(t)
+
+
+def test_the_mirrored_motion_gives_the_mirrored_wrench_exactly():
+    """The whole model (LEV shedding, thickness force, friction, angular impulse) is
+    symmetric about the chord line: the mirrored motion gives F̂x the same and F̂z, M̂ and
+    the shed circulations opposite, to round-off, however chaotic the wake."""
+    from dataclasses import replace
+    from npam_ros.models.constants import load_vortex
+    kin = Kinematics.from_degrees(theta_m_deg=10.0, phi_deg=70.0, beta_deg=5.0)
+    prm = replace(load_vortex(), periods=3)
+    a, b = simulate(kin, prm, 0.25), simulate(_Mirrored(kin), prm, 0.25)
+    assert np.abs(a.lev).max() > 0.0                            # leading-edge vortices shed
+    np.testing.assert_allclose(b.fx, a.fx, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(b.fz, -a.fz, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(b.m, -a.m, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(b.fx_thickness, a.fx_thickness, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(b.wake_gamma, -a.wake_gamma, rtol=0, atol=1e-12)
