@@ -15,7 +15,8 @@ The latency benchmark (bench_estimator_latency.py) measures the same work
 end to end through DDS beside an echo node, where the VM's own scheduling
 pauses dominate the tail.  Usage::
 
-    .venv/bin/python benchmarks/bench_sample_path.py [--duration 30] [--fifo 50]
+    .venv/bin/python benchmarks/bench_sample_path.py [--duration 30] [--fifo 50] \
+        [--model vortex] [--freq 30]
 """
 
 from __future__ import annotations
@@ -39,11 +40,13 @@ from npam_ros.io import cdr as wire
 
 FREQ, H0, THETA_M, THETA0, PHI, PSI = 3.74, 0.03, math.radians(10), math.radians(30), \
     math.radians(90), 0.4
+K_1003 = 1.41
+"""Reduced frequency of case 1003: ``--freq`` sets U∞ = 2π f c / k to keep it."""
 
 
-def motion(i: int, dt: float):
+def motion(i: int, dt: float, freq: float = FREQ):
     """Sample ``i`` of the motion: (stamp ns, h [m], ḣ [m/s], θ [rad], θ̇ [rad/s])."""
-    w = 2.0 * math.pi * FREQ
+    w = 2.0 * math.pi * freq
     tau = i * dt
     return (1_700_000_000_000_000_000 + int(round(tau * 1e9)), H0 * math.sin(w * tau + PSI),
             w * H0 * math.cos(w * tau + PSI), THETA_M + THETA0 * math.sin(w * tau + PSI + PHI),
@@ -66,18 +69,24 @@ def main() -> int:
     ap.add_argument('--fifo', type=int, default=0, metavar='PRIO',
                     help='run under SCHED_FIFO at this priority (the worker drops it)')
     ap.add_argument('--worker', default='process', choices=('process', 'thread', 'inline'))
+    ap.add_argument('--model', default='npam', choices=('npam', 'extended', 'vortex'),
+                    help='model (vortex: its default path, march)')
+    ap.add_argument('--freq', type=float, default=FREQ,
+                    help='flapping frequency [Hz] of case 1003 (U∞ follows, k = 1.41): 30 '
+                         'at 1 kHz gives 33 samples a period, fewer than the marched steps')
     args = ap.parse_args()
     if args.fifo:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.fifo))
     pool = make_pool(args.worker)
-    core = EstimatorCore(EstimatorConfig(), pool.submit) if pool else EstimatorCore(
-        EstimatorConfig())
+    cfg = EstimatorConfig(model=args.model, nominal_frequency=args.freq,
+                          u_inf=2.0 * math.pi * args.freq * EstimatorConfig().chord / K_1003)
+    core = EstimatorCore(cfg, pool.submit) if pool else EstimatorCore(cfg)
     dt = 1.0 / args.rate
     n = int(args.duration * args.rate)
     # the messages as they come off the wire (serialised JointState)
     msgs = []
     for i in range(n):
-        ns, h, hd, th, thd = motion(i, dt)
+        ns, h, hd, th, thd = motion(i, dt, args.freq)
         sec, nsec = divmod(ns, 1_000_000_000)
         head = Header(stamp=Time(sec=sec, nanosec=nsec))
         msgs.append(tuple(serialize_message(JointState(header=head, name=[name], position=[x],
@@ -109,8 +118,14 @@ def main() -> int:
     if pool:
         pool.shutdown()
     all_t = np.array(times + stroke_times)
-    print(f'{n} samples at {args.rate:g} Hz ({2 * n} messages), update worker {args.worker}, '
-          f'{"SCHED_FIFO " + str(args.fifo) if args.fifo else "SCHED_OTHER"}')
+    print(f'{n} samples at {args.rate:g} Hz ({2 * n} messages), model {args.model}, wing at '
+          f'{args.freq:g} Hz ({args.rate / args.freq:.0f} samples a period), update worker '
+          f'{args.worker}, {"SCHED_FIFO " + str(args.fifo) if args.fifo else "SCHED_OTHER"}')
+    if args.model == 'vortex':
+        status = dict(core.active.status())
+        print(f'marched steps {status.get("march_steps")}, CPU per step '
+              f'{status.get("march_step_cpu_ms")} ms, real-time load '
+              f'{status.get("march_real_time_load")}')
     print(f'every message      {stats(all_t)}')
     print(f'not a stroke end   {stats(np.array(times))}')
     print(f'stroke ends ({len(stroke_times):4d})  {stats(np.array(stroke_times))}')

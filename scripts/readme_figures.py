@@ -130,6 +130,7 @@ _PATHS = ('## Periodic motion: which vortex path is the default', 'march (defaul
 STUDY_ROWS['choose_vortex_grid'] = (_MANEUVERS, *_PATHS, (1, 2))
 STUDY_ROWS['choose_vortex_grid_cm'] = (_MANEUVERS, *_PATHS, (3,))
 STUDY_ROWS['choose_vortex_offgrid'] = (_MANEUVERS, *_PATHS, (4, 5))
+STUDY_ROWS['sparse_33'] = (_MANEUVERS, '## Samples sparser than the steps', '33', (2, 3))
 STUDY_PROSE = {'vortex_numerics_spread': (_VORTEX, r'selection score by up to ([0-9.]+)')}
 """Study figures that are a number in a generated report's text: (document, regex, group 1)."""
 STUDY_RATIOS = {'held_kthm_settings_ratio': ('held_kthm_held', 'held_kthm_end')}

@@ -359,3 +359,48 @@ def test_the_power_file_adds_its_pitch_added_mass_gain_to_every_published_force(
     assert float(dict(act_power.status())['vortex_pitch_added_mass_gain']) == pytest.approx(gamma)
     assert np.abs(add).max() > 0.05 * np.abs(base).max()       # a visible change
     assert not np.allclose(tq1, tq0)
+
+
+@pytest.mark.parametrize('samples', [17, 33, 267])
+def test_sparse_samples_are_substepped_on_the_schedule(monkeypatch, samples):
+    """With fewer state samples a period than model steps (a fast wing), the marched path
+    still steps on its schedule: every scheduled time t0 + j T/125 gets one step, taken at
+    that time on the state interpolated between the two samples around it (within the
+    cubic Hermite error of the true motion), the last of an interval at the sample itself.
+    At 267 samples a period (the bags) no step is interpolated: every step is at a sample."""
+    import math
+    from npam_ros.analysis.maneuvers import state_samples
+    from npam_ros.core.kinematics import Kinematics
+    from npam_ros.estimator import run_offline
+    from npam_ros.models.vortex_march import CompiledMarcher
+    calls = []
+    plain = CompiledMarcher.step
+
+    def recorded(self, t, h, hdot, theta, thetadot):
+        calls.append((id(self), t, h, hdot, theta, thetadot))
+        return plain(self, t, h, hdot, theta, thetadot)
+
+    monkeypatch.setattr(CompiledMarcher, 'step', recorded)
+    kin = Kinematics.from_degrees(theta_m_deg=10.0, phi_deg=90.0)
+    cfg = EstimatorConfig(update_worker='inline', model='vortex', vortex_path='march')
+    sc = cfg.scale
+    rate = samples / (kin.period * sc.time_unit)
+    run = run_offline(cfg, state_samples(kin, sc, 3 * kin.period, rate))
+    t_samples = run.stamps_ns * 1e-9 / sc.time_unit
+    ids = [c[0] for c in calls]
+    wing = max(set(ids), key=ids.count)           # not the compile-ahead marcher's steps
+    t, h, hd, th, thd = np.array([c[1:] for c in calls if c[0] == wing]).T
+    assert np.all(np.diff(t) > 0)
+    n_steps = cfg.march_steps_per_period
+    assert abs(t.size - n_steps * (t_samples[-1] - t_samples[0]) / kin.period) < 3
+    on_sample = np.isin(t, t_samples)
+    if samples > n_steps:
+        assert on_sample.all()
+    else:
+        assert on_sample.sum() == pytest.approx(t_samples.size, abs=2)   # one per interval
+        # interpolated states: the Hermite error of n samples a period, O(n^-4) in ĥ and θ
+        tol = 2.0 * (2 * math.pi / samples) ** 4 / 384
+        assert np.abs(h - kin.plunge(t)).max() < tol * kin.h0
+        assert np.abs(th - kin.pitch(t)).max() < tol * kin.theta0
+        assert np.abs(hd - kin.plunge_rate(t)).max() < 10 * tol * samples * kin.k * kin.h0
+        assert (~on_sample).sum() > t.size // 2

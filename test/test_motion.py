@@ -7,8 +7,8 @@ import pytest
 
 from npam_ros.core.kinematics import Kinematics
 from npam_ros.core.motion import (MOTION_FUNCTIONS, Motion, Ramp, Setting, TableMotion, blend,
-                                  check_motion, end_of, motion_dict, motion_from_dict,
-                                  upward_crossing_period)
+                                  check_motion, end_of, hermite, motion_dict,
+                                  motion_from_dict, upward_crossing_period)
 from npam_ros.core.validation import InvalidValue
 
 A = Kinematics.from_degrees(theta_m_deg=10.0)                           # case 1003
@@ -272,3 +272,21 @@ def test_upward_crossing_period_of_a_sampled_sine():
     assert upward_crossing_period(t, h) == pytest.approx(1.7, rel=1e-4)
     assert upward_crossing_period(t, np.ones_like(t)) is None
     assert upward_crossing_period(t[:300], h[:300]) is None      # one crossing only
+
+
+def test_hermite_is_exact_for_a_cubic_and_fourth_order_on_a_sine():
+    """Value and rate of the cubic through two samples; a sine sampled n times a period is
+    interpolated to within (2π/n)⁴/384 of its amplitude (the cubic Hermite bound)."""
+    p = np.polynomial.Polynomial([0.3, -1.2, 0.7, 2.1])
+    dp = p.deriv()
+    for t in (0.5, 0.9, 1.37, 2.0):
+        y, v = hermite(0.5, p(0.5), dp(0.5), 2.0, p(2.0), dp(2.0), t)
+        assert y == pytest.approx(p(t), abs=1e-12) and v == pytest.approx(dp(t), abs=1e-12)
+    for n in (8, 17, 33):
+        d = 2 * math.pi / n
+        a, b = math.pi / 2 - d / 2, math.pi / 2 + d / 2    # the fourth derivative near -1
+        s = np.linspace(a, b, 41)
+        y = np.array([hermite(a, math.sin(a), math.cos(a), b, math.sin(b), math.cos(b), x)[0]
+                      for x in s])
+        err = np.abs(y - np.sin(s)).max()
+        assert err <= d ** 4 / 384 and err > 0.1 * d ** 4 / 384

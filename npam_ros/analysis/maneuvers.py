@@ -55,7 +55,8 @@ __all__ = ['change_window', 'on_reference_times', 'StrokeError', 'stroke_errors'
            'plot_stroke_errors', 'plot_in_time', 'thrust_vertical', 'MODELS',
            'compare_onboard', 'write_report', 'SAMPLE_RATE', 'offline_vortex_history',
            'offline_section', 'march_scores', 'march_section', 'during_over_ends',
-           'MARCHED', 'held_runs', 'mesh_scores', 'mesh_section', 'MESH_LABELS']
+           'MARCHED', 'held_runs', 'mesh_scores', 'mesh_section', 'MESH_LABELS',
+           'sparse_scores', 'sparse_section']
 """Public names; the comparison's are re-exported from :mod:`npam_ros.analysis.comparison`."""
 
 SAMPLE_RATE = 1000.0
@@ -420,7 +421,8 @@ MODEL_ROW = 'simulate'
 
 def periodic_paths(paths: Sequence[str] = ('table', 'march'),
                    progress: bool = True, with_model: bool = True,
-                   values: Optional[Dict[str, object]] = None
+                   values: Optional[Dict[str, object]] = None,
+                   samples_per_period: Optional[float] = None
                    ) -> Dict[str, Dict[str, object]]:
     """The onboard vortex model's paths on our periodic runs: ``{path: {case: CaseScore}}``.
 
@@ -435,7 +437,9 @@ def periodic_paths(paths: Sequence[str] = ('table', 'march'),
     ``with_model``, :data:`MODEL_ROW` holds the model itself scored the same
     way: ``vortex.simulate`` of the case's harmonic motion for as many periods,
     its last one (C_m by the shipped moment law, as the onboard paths).
-    ``values`` are further estimator parameters of every run.
+    ``values`` are further estimator parameters of every run;
+    ``samples_per_period`` feeds each case that many state samples a period
+    instead of 1 kHz.
     """
     from npam_ros.analysis.extended_fit import load_reference_cases, score
     from npam_ros.core.resources import OFFGRID_DIR, REFERENCE_DIR
@@ -455,7 +459,9 @@ def periodic_paths(paths: Sequence[str] = ('table', 'march'),
                                   nominal_theta_m=kin.theta_m, nominal_theta0=kin.theta0,
                                   nominal_phi=kin.phi, **(values or {}))
             period = kin.period
-            run = run_offline(cfg, state_samples(kin, sc, PERIODIC_PERIODS * period))
+            rate = (SAMPLE_RATE if samples_per_period is None else
+                    samples_per_period / (period * sc.time_unit))
+            run = run_offline(cfg, state_samples(kin, sc, PERIODIC_PERIODS * period, rate))
             t = run.stamps_ns * 1e-9 / sc.time_unit
             ct, cz = thrust_vertical(-run.forces[:, 0] / sc.force_unit,
                                      run.forces[:, 2] / sc.force_unit)
@@ -530,6 +536,49 @@ def periodic_section(results: Dict[str, Dict[str, object]]) -> list:
                  else ' — the default is not the better path here.'),
               '']
     return lines
+
+
+def sparse_scores(samples: Sequence[int], progress: bool = True
+                  ) -> Dict[int, Dict[str, object]]:
+    """The marched path on the periodic runs fed each of ``samples`` state samples a period.
+
+    ``{n: periodic_paths(('march',), samples_per_period=n)['march']}``: a
+    wing flapping at ``f`` sampled at ``r`` gives ``r / f`` samples a period
+    (30 Hz at 1 kHz: 33), fewer than the model's steps when the wing is fast.
+    """
+    return {int(n): periodic_paths(('march',), progress, with_model=False,
+                                   samples_per_period=float(n))['march'] for n in samples}
+
+
+def sparse_section(scores: Dict[int, Dict[str, object]],
+                   periodic: Optional[Dict[str, Dict[str, object]]] = None) -> list:
+    """Markdown lines: the marched path against the number of state samples a period."""
+    steps = SPECS['march_steps_per_period'].default
+    lines = ['## Samples sparser than the steps: a fast wing', '',
+             f'The marched path steps the model {steps} times a period '
+             '(`march_steps_per_period`).  A wing flapping at f Hz with its states sampled '
+             'at r Hz gives r / f samples a period: 267 for the bundled bags (3.74 Hz at 1 '
+             'kHz), 33 for a 30 Hz wing at 1 kHz.  Where a sample interval holds several '
+             'scheduled steps, all but the last are taken at their own times on the state '
+             'interpolated between the two samples (cubic Hermite on the positions and '
+             'rates; docs/vortex_model.md, "Steps").  The periodic runs as above, each fed '
+             f'{PERIODIC_PERIODS} periods of n samples a period, the last period scored:', '',
+             '| samples a period | a wing at 1 kHz flapping at | ε_avg Ct (18) | ε_avg Cz (18) '
+             '| ε_avg C_m (18) | ε_avg Ct (off-grid) | ε_avg Cz (off-grid) |',
+             '|---|---|---|---|---|---|---|']
+    rows = dict(scores)
+    if periodic and 'march' in periodic:
+        rows.setdefault(0, periodic['march'])
+    for n in sorted(rows, key=lambda v: -v if v else -1e9):
+        res = rows[n]
+        g, o = res['grid'], res['offgrid']
+        vals = [_mean_eps(res, g, 'ct'), _mean_eps(res, g, 'cz'), _mean_eps(res, g, 'cm'),
+                _mean_eps(res, o, 'ct'), _mean_eps(res, o, 'cz')]
+        label = ('1 kHz (≈ 267 on the grid)', '3.7 Hz (the bags)') if n == 0 else \
+            (f'{n}', f'{1000.0 / n:.0f} Hz')
+        lines.append(f'| {label[0]} | {label[1]} | ' + ' | '.join(f'{v:.3f}' for v in vals)
+                     + ' |')
+    return lines + ['']
 
 
 MARCH_ONLY = (('march', MARCHED[1]),)
@@ -615,7 +664,8 @@ def write_report(reference_dir, out, img_dir, models=MODELS,
                  with_offline: bool = True,
                  sweeps: Optional[Dict[str, Dict[int, Dict[str, object]]]] = None,
                  held: Sequence[HeldSetting] = (),
-                 mesh_dir=None) -> Dict[str, Dict[str, object]]:
+                 mesh_dir=None, sparse: Optional[Dict[int, Dict[str, object]]] = None
+                 ) -> Dict[str, Dict[str, object]]:
     """``npam study maneuvers``: every maneuver's onboard variants, a table and figures.
 
     For each ``<reference_dir>/*.csv`` maneuver: ε_avg / ε_max / σ of Ct and Cz
@@ -631,7 +681,8 @@ def write_report(reference_dir, out, img_dir, models=MODELS,
     are flown at (:func:`npam_ros.analysis.held_settings.settings_section`); with
     ``mesh_dir`` (a directory of the same maneuvers on a finer mesh, named as
     the level: ``studies/L1``) each maneuver found there against its finer
-    run (:func:`mesh_section`).
+    run (:func:`mesh_section`); with ``sparse`` (:func:`sparse_scores`) the
+    marched path fed fewer samples a period (:func:`sparse_section`).
     """
     out, img_dir = Path(out), Path(img_dir)
     img_dir.mkdir(parents=True, exist_ok=True)
@@ -683,6 +734,8 @@ def write_report(reference_dir, out, img_dir, models=MODELS,
         lines += [''] + offline_section(offline, results)
     if periodic:
         lines += [''] + periodic_section(periodic)
+    if sparse:
+        lines += [''] + sparse_section(sparse, periodic)
     for name, scores in (sweeps or {}).items():
         lines += [''] + march_section(scores, name)
     if held and any(label == MARCHED[0] for label, _ in models):

@@ -163,10 +163,15 @@ def _maneuvers(a) -> int:
             sweeps[name] = man.march_scores(_sweep_values(text, name, option),
                                             a.reference_dir, progress=not a.no_progress,
                                             name=name)
+    sparse = (man.sparse_scores(_sweep_values(a.samples_per_period, 'samples_per_period',
+                                              '--samples-per-period'),
+                                progress=not a.no_progress)
+              if a.samples_per_period else None)
     held = () if a.no_held else man.held_runs(a.reference_dir, [REFERENCE_DIR, SETTINGS_DIR],
                                               progress=not a.no_progress)
     results = man.write_report(a.reference_dir, a.out, a.img, periodic=periodic,
-                               sweeps=sweeps, held=held, mesh_dir=a.mesh_dir or None)
+                               sweeps=sweeps, held=held, mesh_dir=a.mesh_dir or None,
+                               sparse=sparse)
     for name, res in results.items():
         for label, r in res.items():
             print(f'{name:12s} {label:36s} Ct {r["ct"].eps_avg:.3f}  Cz {r["cz"].eps_avg:.3f}  '
@@ -176,18 +181,24 @@ def _maneuvers(a) -> int:
     return 0
 
 
+SAMPLES_PER_PERIOD = (8, 100000)
+"""Range of ``--samples-per-period`` (state samples a period)."""
+
+
 def _sweep_values(text: str, name: str, option: str) -> List[int]:
     """``option``'s values of parameter ``name`` as integers; CliError naming its range."""
     from npam_ros.estimator.parameters import SPECS
-    spec = SPECS[name]
+    low, high = SAMPLES_PER_PERIOD if name == 'samples_per_period' else \
+        (SPECS[name].low, SPECS[name].high)
     try:
         vals = [int(v) for v in text.split(',')]
     except ValueError:
         vals = []
-    if not vals or any(not spec.low <= v <= spec.high for v in vals):
-        unit = ' (steps)' if name == 'march_window' else ' (periods)'
+    if not vals or any(not low <= v <= high for v in vals):
+        unit = {'march_window': ' (steps)', 'samples_per_period': ' (samples)'}.get(
+            name, ' (periods)')
         raise CliError(f'{option} = {text!r} is invalid: allowed comma-separated '
-                       f'integers {spec.low:g} to {spec.high:g}{unit}')
+                       f'integers {low:g} to {high:g}{unit}')
     return vals
 
 
@@ -338,6 +349,10 @@ def add_parser(sub) -> None:
     p.add_argument('--no-held', action='store_true',
                    help='skip the section on the periodic runs at the settings a change '
                         'passes through (the database and reference/settings)')
+    p.add_argument('--samples-per-period', default='', metavar='N,...',
+                   help='also score the marched path on the periodic runs fed N state '
+                        'samples a period (a fast wing: 33 is 30 Hz at 1 kHz) in a section '
+                        'of its own')
     p.add_argument('--mesh-dir', default=str(REFERENCE_DIR / 'studies' / 'L1'),
                    help='the maneuvers run again on a finer mesh (directory named as the '
                         'level; each *.csv found there gets the mesh section; "": none)')

@@ -482,6 +482,28 @@ def _spline_slopes(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return s
 
 
+def hermite(t0: float, y0: float, v0: float, t1: float, y1: float, v1: float,
+            t: float) -> Tuple[float, float]:
+    """``(y, dy/dt)`` at ``t`` of the cubic Hermite interpolant of two samples (value and rate).
+
+    The cubic through ``(t0, y0)`` and ``(t1, y1)`` with slopes ``v0``, ``v1``
+    there (de Boor 2001, ch. IV): ``y = h00 y0 + h10 Δ v0 + h01 y1 + h11 Δ v1``
+    with ``Δ = t1 − t0``, ``τ = (t − t0)/Δ`` and the Hermite basis
+    ``h00 = 2τ³ − 3τ² + 1``, ``h10 = τ³ − 2τ² + τ``, ``h01 = −2τ³ + 3τ²``,
+    ``h11 = τ³ − τ²``.  Exact for a cubic; for a harmonic motion sampled
+    ``n`` times a period the error is ``O(n⁻⁴)``.  Any units (``v`` in y per t).
+    """
+    d = t1 - t0
+    u = (t - t0) / d
+    u2 = u * u
+    u3 = u2 * u
+    y = ((2.0 * u3 - 3.0 * u2 + 1.0) * y0 + (u3 - 2.0 * u2 + u) * d * v0
+         + (3.0 * u2 - 2.0 * u3) * y1 + (u3 - u2) * d * v1)
+    v = ((6.0 * u2 - 6.0 * u) * (y0 - y1) / d + (3.0 * u2 - 4.0 * u + 1.0) * v0
+         + (3.0 * u2 - 2.0 * u) * v1)
+    return y, v
+
+
 def upward_crossing_period(t, h) -> Optional[float]:
     """Mean spacing of the upward zero crossings of ``h − mean(h)`` (units of t); None if < 2.
 

@@ -28,6 +28,7 @@ from typing import List, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from npam_ros.core.conventions import to_wing_frame
+from npam_ros.core.motion import hermite
 from npam_ros.core.units import KinematicsSI, Scale
 from npam_ros.estimator.identification import identify_period, Identification
 from npam_ros.estimator.parameters import EstimatorConfig
@@ -45,6 +46,10 @@ EXTRAPOLATION = 0.1
 """k, h0/c and θ0 further than this (relative) from the thesis's database give a WARN."""
 MARCH_SETTLE = 1.0
 """Periods after a marched wake starts (from rest, or again) that the same-phase mean skips."""
+SUBSTEP_SPAN = 0.25
+"""Longest sample interval [periods] the marched path interpolates sub-steps across."""
+MAX_SUBSTEPS = 64
+"""Most sub-steps the marched path takes between two samples."""
 
 
 class TableState(str, Enum):
@@ -362,10 +367,16 @@ class MarchSampler:
     updates (the wake is carried from step to step, whatever the motion).
     The marcher steps at the first sample at or after each time of the
     schedule ``t0 + j dt_step`` [c/U∞] (uneven steps of whole sample
-    intervals, on average ``dt_step``); every sample gets the extended model's force plus
-    the difference ``ΔF̂ = F̂_vortex − F̂_extended`` of the newest ``window``
-    steps, averaged, where each step's ``F̂_vortex`` is first averaged over
-    the same phase of the newest ``periods`` periods while the motion repeats
+    intervals, on average ``dt_step``).  When one sample interval holds
+    several scheduled times (samples sparser than the steps: a fast wing),
+    all but the last are stepped at their own times on the state
+    interpolated between the two samples (:func:`~npam_ros.core.motion.hermite`
+    on ĥ, ḣ and θ, θ̇; the extended force linearly), so the model keeps
+    ``dt_step`` whatever the sample rate; across an interval longer than
+    :data:`SUBSTEP_SPAN` periods (a gap) it steps once.  Every sample gets the
+    extended model's force plus the difference ``ΔF̂ = F̂_vortex − F̂_extended``
+    of the newest ``window`` steps, averaged, where each step's ``F̂_vortex`` is
+    first averaged over the same phase of the newest ``periods`` periods while the motion repeats
     (:class:`SamePhaseMean`, period ``period`` [c/U∞], state scales ``scale``);
     between steps the extended model carries the fast part, and with
     ``window`` 1 and ``periods`` 1 the newest step's alone.  ``law`` (the
@@ -373,7 +384,7 @@ class MarchSampler:
     """
 
     __slots__ = ('base', 'marcher', 'dt_step', 'law', 't_step', 'delta', 'steps', 'cpu_s',
-                 'window', 'recent', 'comb', 'period', 'scale')
+                 'window', 'recent', 'comb', 'period', 'scale', 'prev')
     # t_step: the next scheduled step time [c/U∞]; recent: the newest ΔF̂ of the window
 
     def __init__(self, base: ExtendedSampler, marcher, dt_step: float, law: ScalarMomentLaw,
@@ -400,6 +411,8 @@ class MarchSampler:
         self.steps = 0
         self.cpu_s = 0.0
         """Exponentially averaged CPU time of a step [s] (diagnostics)."""
+        self.prev: Optional[Tuple[float, ...]] = None
+        """The previous sample: ``(t̂, ĥ, ḣ, θ, θ̇, F̂x, F̂z)`` (extended force), for sub-steps."""
 
     def wrench_sample(self, h: float, hdot: float, theta: float, thetadot: float,
                       t: float = 0.0) -> Tuple[float, float, float]:
@@ -409,34 +422,57 @@ class MarchSampler:
         (:meth:`~npam_ros.models.unsteady.ScalarMomentLaw.wrench`).
         """
         fx, fz, _, hdd, tdd = self.base.sample(h, hdot, theta, thetadot, t)
-        ts = self.t_step
+        ts, prev = self.t_step, self.prev
+        self.prev = (t, h, hdot, theta, thetadot, fx, fz)
         if ts is None or t >= ts:
-            c0 = time.thread_time()
-            vx, vz, _ = self.marcher.step(t, h, hdot, theta, thetadot)
-            self.cpu_s += 0.05 * (time.thread_time() - c0 - self.cpu_s)
+            if ts is None:
+                nxt = t + self.dt_step
+            else:
+                k = int((t - ts) // self.dt_step) + 1      # scheduled times in (t_prev, t]
+                if (k > 1 and prev is not None and prev[0] < ts
+                        and t - prev[0] <= SUBSTEP_SPAN * self.period):
+                    for j in range(min(k, MAX_SUBSTEPS + 1) - 1):
+                        self._substep(ts + j * self.dt_step, prev, self.prev)
+                nxt = ts + k * self.dt_step
+            self._step(t, h, hdot, theta, thetadot, fx, fz)
             # the next step on the schedule t0 + j dt_step (on average steps_per_period)
-            self.t_step = t + self.dt_step if ts is None else max(ts + self.dt_step, t)
-            self.steps += 1
-            if self.steps >= 3:        # the impulse history holds a derivative from here
-                rec = self.recent
-                mx, mz = self.comb.add(t, (h, hdot, theta, thetadot), (vx, vz), self.period,
-                                       self.scale,
-                                       self.steps * self.dt_step > MARCH_SETTLE * self.period)
-                rec.append((mx - fx, mz - fz))
-                if len(rec) > self.window:
-                    del rec[0]
-                k = len(rec)
-                self.delta = (sum(d[0] for d in rec) / k, sum(d[1] for d in rec) / k)
+            self.t_step = nxt
         dx, dz = self.delta
         fx += dx
         fz += dz
         return self.law.wrench(fx, fz, hdot, hdd, theta, thetadot, tdd)
 
+    def _substep(self, s: float, a: Tuple[float, ...], b: Tuple[float, ...]) -> None:
+        """A step at ``s`` [c/U∞] between samples ``a`` and ``b`` (:attr:`prev` tuples)."""
+        h, hdot = hermite(a[0], a[1], a[2], b[0], b[1], b[2], s)
+        theta, thetadot = hermite(a[0], a[3], a[4], b[0], b[3], b[4], s)
+        w = (s - a[0]) / (b[0] - a[0])
+        self._step(s, h, hdot, theta, thetadot, a[5] + w * (b[5] - a[5]),
+                   a[6] + w * (b[6] - a[6]))
+
+    def _step(self, t: float, h: float, hdot: float, theta: float, thetadot: float,
+              fx: float, fz: float) -> None:
+        """March the vortex model to ``t`` and update the correction (extended force fx, fz)."""
+        c0 = time.thread_time()
+        vx, vz, _ = self.marcher.step(t, h, hdot, theta, thetadot)
+        self.cpu_s += 0.05 * (time.thread_time() - c0 - self.cpu_s)
+        self.steps += 1
+        if self.steps >= 3:        # the impulse history holds a derivative from here
+            rec = self.recent
+            mx, mz = self.comb.add(t, (h, hdot, theta, thetadot), (vx, vz), self.period,
+                                   self.scale,
+                                   self.steps * self.dt_step > MARCH_SETTLE * self.period)
+            rec.append((mx - fx, mz - fz))
+            if len(rec) > self.window:
+                del rec[0]
+            k = len(rec)
+            self.delta = (sum(d[0] for d in rec) / k, sum(d[1] for d in rec) / k)
+
     def inherit(self, other) -> None:
         """Continue the previous update's marcher, its step clock, differences and history."""
         self.base.inherit(getattr(other, 'base', other))
         if isinstance(other, MarchSampler):
-            self.marcher, self.t_step = other.marcher, other.t_step
+            self.marcher, self.t_step, self.prev = other.marcher, other.t_step, other.prev
             self.delta, self.steps, self.cpu_s = other.delta, other.steps, other.cpu_s
             self.recent = other.recent[-self.window:]
             mine, theirs = self.comb, other.comb
