@@ -32,7 +32,8 @@ $NPAM study moment --out docs/moment_results.md --img docs/img/moment --jobs 2 \
     --write-vortex-moment npam_ros/data/vortex_constants.json \
     --write-vortex-power npam_ros/data/vortex_power.json   # uses the vortex study's cache
 $NPAM study maneuvers --out docs/maneuver_results.md --img docs/img/maneuvers \
-    --march-windows 1,2,3,4,5,7,9,12,16 --march-periods 1,2,3,4,5   # a few minutes
+    --march-windows 1,2,3,4,5,7,9,12,16 --march-periods 1,2,3,4,5 \
+    --samples-per-period 67,33,17   # a few minutes
 $NPAM params-file --out config/estimator.yaml
 # prints the L1-against-L0 table that docs/cfd.md ("Choice of the base level") quotes
 .venv/bin/python scripts/mesh_check.py

@@ -268,7 +268,31 @@ def test_study_maneuvers_refuses_a_window_out_of_range(capsys, tmp_path):
     err = capsys.readouterr().err
     assert code == 2 and "--march-periods = '9' is invalid: allowed comma-separated " \
         'integers 1 to 8 (periods)' in err
+    code = main(['study', 'maneuvers', '--out', str(tmp_path / 'r.md'), '--img',
+                 str(tmp_path), '--no-periodic', '--samples-per-period', '33,4'])
+    err = capsys.readouterr().err
+    assert code == 2 and "--samples-per-period = '33,4' is invalid: allowed comma-separated " \
+        'integers 8 to 100000 (samples)' in err
     assert not (tmp_path / 'r.md').exists()
+
+
+def test_sparse_section_lists_each_sample_count_with_the_1_khz_row_first():
+    """Rows in order of samples a period, the 1 kHz periodic row on top, means over the
+    grid and the off-grid cases, the equivalent flapping frequency at 1 kHz."""
+    from types import SimpleNamespace as NS
+
+    def res(ct, cz):
+        case = NS(ct=_stats(ct), cz=_stats(cz), cm=None)
+        return {'grid': ['0'], 'offgrid': ['x'], '0': case, 'x': NS(ct=_stats(ct / 2),
+                                                                    cz=_stats(cz / 2),
+                                                                    cm=None)}
+    text = M.sparse_section({17: res(0.4, 0.8), 33: res(0.3, 0.6)},
+                            {'march': res(0.2, 0.4)})
+    rows = [x for x in text if x.startswith('| ') and not x.startswith('| samples')]
+    assert rows == ['| 1 kHz (≈ 267 on the grid) | 3.7 Hz (the bags) | 0.200 | 0.400 | nan | '
+                    '0.100 | 0.200 |',
+                    '| 33 | 30 Hz | 0.300 | 0.600 | nan | 0.150 | 0.300 |',
+                    '| 17 | 59 Hz | 0.400 | 0.800 | nan | 0.200 | 0.400 |']
 
 
 def test_the_mesh_section_scores_the_finer_run_against_the_reference(tmp_path):
