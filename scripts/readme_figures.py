@@ -122,15 +122,22 @@ for _name, _after, _label in (
         ('vortex', '## Mean over the maneuvers', 'vortex, time-marched')):
     STUDY_ROWS[f'choose_{_name}_maneuvers'] = (_MANEUVERS, _after, _label, (1, 2))
     STUDY_ROWS[f'choose_{_name}_maneuvers_cm'] = (_MANEUVERS, _after, _label, (3,))
-STUDY_ROWS['choose_npam_grid_cm'] = (*_CM_MEANS, 'NPAM Opt 2 + x_cp± per case (ours, not the '
-                                      "thesis's)", (2,))
-STUDY_ROWS['choose_extended_grid_cm'] = (*_CM_MEANS, 'E: centre of pressure fitted, no '
-                                          'non-circulatory moment', (2,))
+STUDY_ROWS['choose_npam_grid_cm'] = (
+    *_CM_MEANS, "NPAM Opt 2 + x_cp± per case (ours, not the thesis's)", (2,))
+STUDY_ROWS['choose_extended_grid_cm'] = (
+    *_CM_MEANS, 'E: centre of pressure fitted, no non-circulatory moment', (2,))
 _PATHS = ('## Periodic motion: which vortex path is the default', 'march (default)')
 STUDY_ROWS['choose_vortex_grid'] = (_MANEUVERS, *_PATHS, (1, 2))
 STUDY_ROWS['choose_vortex_grid_cm'] = (_MANEUVERS, *_PATHS, (3,))
 STUDY_ROWS['choose_vortex_offgrid'] = (_MANEUVERS, *_PATHS, (4, 5))
 STUDY_ROWS['sparse_33'] = (_MANEUVERS, '## Samples sparser than the steps', '33', (2, 3))
+_MESH = (_MANEUVERS, "## The reference's own spread")
+STUDY_ROWS['mesh_kthm'] = (*_MESH, ('k-thm-down', 'finer mesh against the reference'), (2, 3))
+_ON_FINE = ('k-thm-down', 'vortex, time-marched against the finer mesh')
+STUDY_CELLS.update({
+    'mesh_kthm_phases': (*_MESH, ('k-thm-down', 'finer mesh against the reference'), 4),
+    'mesh_kthm_model_phases': (*_MESH, _ON_FINE, 4),
+    'mesh_kthm_model_ratio': (*_MESH, _ON_FINE, 5)})
 STUDY_PROSE = {'vortex_numerics_spread': (_VORTEX, r'selection score by up to ([0-9.]+)')}
 """Study figures that are a number in a generated report's text: (document, regex, group 1)."""
 STUDY_RATIOS = {'held_kthm_settings_ratio': ('held_kthm_held', 'held_kthm_end')}
@@ -163,14 +170,18 @@ def _cells(line: str) -> List[str]:
     return [c.strip().strip('*').strip() for c in line.strip().strip('|').split('|')]
 
 
-def table_row(doc: str, after: str, label: str) -> List[str]:
-    """The cells of the first table row of ``doc`` after the line holding ``after``."""
+def table_row(doc: str, after: str, label) -> List[str]:
+    """The cells of the first table row of ``doc`` after the line holding ``after``.
+
+    ``label`` is the row's first cell, or a tuple of its first cells.
+    """
+    want = list(label) if isinstance(label, tuple) else [label]
     lines = (REPO / doc).read_text(encoding='utf-8').splitlines()
     start = next((i for i, ln in enumerate(lines) if after in ln), None)
     if start is None:
         raise ValueError(f'{doc}: no line with {after!r}: the report changed its layout')
     for ln in lines[start:]:
-        if ln.startswith('|') and _cells(ln)[0] == label:
+        if ln.startswith('|') and _cells(ln)[:len(want)] == want:
             return _cells(ln)
     raise ValueError(f'{doc}: no row {label!r} after {after!r}')
 
