@@ -58,8 +58,8 @@
     march_merge_distance: 0.5
     # vortex_path march: model steps per period of the identified motion (a step at the first
     #   sample at or after each time of the schedule t0 + j T/steps: whole sample intervals, on
-    #   average T/steps; where an interval holds several, the earlier ones at their own times
-    #   on the state interpolated between the two samples)
+    #   average T/steps; with samples sparser than the steps, each step at its own time on the
+    #   state interpolated between the two samples)
     march_steps_per_period: 125
     # vortex_path march: steps over which the marched correction (vortex - extended force) is
     #   averaged, newest last (a causal moving mean: the point-vortex wake's scatter averaged,

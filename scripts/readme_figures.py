@@ -131,6 +131,8 @@ STUDY_ROWS['choose_vortex_grid'] = (_MANEUVERS, *_PATHS, (1, 2))
 STUDY_ROWS['choose_vortex_grid_cm'] = (_MANEUVERS, *_PATHS, (3,))
 STUDY_ROWS['choose_vortex_offgrid'] = (_MANEUVERS, *_PATHS, (4, 5))
 STUDY_ROWS['sparse_33'] = (_MANEUVERS, '## Samples sparser than the steps', '33', (2, 3))
+STUDY_ROWS['sparse_1khz'] = (_MANEUVERS, '## Samples sparser than the steps',
+                             '1 kHz (≈ 267 on the grid)', (2, 3))
 _MESH = (_MANEUVERS, "## The reference's own spread")
 STUDY_ROWS['mesh_kthm'] = (*_MESH, ('k-thm-down', 'finer mesh against the reference'), (2, 3))
 _ON_FINE = ('k-thm-down', 'vortex, time-marched against the finer mesh')

@@ -361,13 +361,13 @@ def test_the_power_file_adds_its_pitch_added_mass_gain_to_every_published_force(
     assert not np.allclose(tq1, tq0)
 
 
-@pytest.mark.parametrize('samples', [17, 33, 267])
-def test_sparse_samples_are_substepped_on_the_schedule(monkeypatch, samples):
-    """With fewer state samples a period than model steps (a fast wing), the marched path
-    still steps on its schedule: every scheduled time t0 + j T/125 gets one step, taken at
-    that time on the state interpolated between the two samples around it (within the
-    cubic Hermite error of the true motion), the last of an interval at the sample itself.
-    At 267 samples a period (the bags) no step is interpolated: every step is at a sample."""
+@pytest.mark.parametrize('samples', [17, 33, 100, 267])
+def test_sparse_samples_are_stepped_on_the_schedule(monkeypatch, samples):
+    """With fewer state samples a period than model steps (a fast wing) the marched path
+    steps exactly on its schedule t0 + j T/125, one step a scheduled time, on the state
+    interpolated between the two samples around it (within the cubic Hermite error of the
+    true motion, rates included).  With more samples than steps (267, the bags) every step
+    is at a sample, the first at or after its scheduled time."""
     import math
     from npam_ros.analysis.maneuvers import state_samples
     from npam_ros.core.kinematics import Kinematics
@@ -384,23 +384,45 @@ def test_sparse_samples_are_substepped_on_the_schedule(monkeypatch, samples):
     kin = Kinematics.from_degrees(theta_m_deg=10.0, phi_deg=90.0)
     cfg = EstimatorConfig(update_worker='inline', model='vortex', vortex_path='march')
     sc = cfg.scale
-    rate = samples / (kin.period * sc.time_unit)
-    run = run_offline(cfg, state_samples(kin, sc, 3 * kin.period, rate))
+    run = run_offline(cfg, state_samples(kin, sc, 3 * kin.period,
+                                         samples / (kin.period * sc.time_unit)))
     t_samples = run.stamps_ns * 1e-9 / sc.time_unit
     ids = [c[0] for c in calls]
     wing = max(set(ids), key=ids.count)           # not the compile-ahead marcher's steps
     t, h, hd, th, thd = np.array([c[1:] for c in calls if c[0] == wing]).T
+    dt = kin.period / cfg.march_steps_per_period
     assert np.all(np.diff(t) > 0)
-    n_steps = cfg.march_steps_per_period
-    assert abs(t.size - n_steps * (t_samples[-1] - t_samples[0]) / kin.period) < 3
-    on_sample = np.isin(t, t_samples)
-    if samples > n_steps:
-        assert on_sample.all()
-    else:
-        assert on_sample.sum() == pytest.approx(t_samples.size, abs=2)   # one per interval
-        # interpolated states: the Hermite error of n samples a period, O(n^-4) in ĥ and θ
-        tol = 2.0 * (2 * math.pi / samples) ** 4 / 384
-        assert np.abs(h - kin.plunge(t)).max() < tol * kin.h0
-        assert np.abs(th - kin.pitch(t)).max() < tol * kin.theta0
-        assert np.abs(hd - kin.plunge_rate(t)).max() < 10 * tol * samples * kin.k * kin.h0
-        assert (~on_sample).sum() > t.size // 2
+    assert abs(t.size - (t_samples[-1] - t_samples[0]) / dt) < 3
+    if samples > cfg.march_steps_per_period:
+        assert np.isin(t, t_samples).all()
+        return
+    # every interval one step of the schedule (the identified period differs from the
+    # nominal one by 4e-5, so the spacing by as much)
+    np.testing.assert_allclose(np.diff(t[1:]), dt, rtol=1e-4)
+    tol = 2.0 * (2 * math.pi / samples) ** 4 / 384        # Hermite error of n a period
+    late = t > t_samples[1]
+    assert np.abs(h - kin.plunge(t))[late].max() < tol * kin.h0
+    assert np.abs(th - kin.pitch(t))[late].max() < tol * kin.theta0
+    rate_tol = 8.0 * (2 * math.pi / samples) ** 3 / 72
+    assert np.abs(hd - kin.plunge_rate(t))[late].max() < rate_tol * kin.k * kin.h0
+    assert np.abs(thd - kin.pitch_rate(t))[late].max() < rate_tol * kin.k * kin.theta0
+
+
+def test_a_new_marcher_starts_a_new_wake_and_schedule():
+    """A change of what the marcher is built from (here the merge distance) gives the next
+    update a fresh marcher, and the sampler uses it: a new wake, its steps counted from 0;
+    an update that changes nothing of it continues the same marcher and its steps."""
+    from test_estimator_core import feed
+    core = EstimatorCore(EstimatorConfig(model='vortex', vortex_path='march',
+                                         update_worker='inline'))
+    feed(core, 600)
+    first = core.active.state
+    assert first.marcher is core._marcher[1] and first.steps > 200
+    feed(core, 300, start=600)
+    same = core.active.state
+    assert same is not first and same.marcher is first.marcher and same.steps > first.steps
+    core.set_config(core.config.with_values({'march_merge_distance': 1.5}))
+    feed(core, 5, start=900)
+    fresh = core.active.state
+    assert fresh.marcher is core._marcher[1] and fresh.marcher is not first.marcher
+    assert 1 <= fresh.steps <= 5

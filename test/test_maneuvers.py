@@ -286,8 +286,7 @@ def test_sparse_section_lists_each_sample_count_with_the_1_khz_row_first():
         return {'grid': ['0'], 'offgrid': ['x'], '0': case, 'x': NS(ct=_stats(ct / 2),
                                                                     cz=_stats(cz / 2),
                                                                     cm=None)}
-    text = M.sparse_section({17: res(0.4, 0.8), 33: res(0.3, 0.6)},
-                            {'march': res(0.2, 0.4)})
+    text = M.sparse_section({17: res(0.4, 0.8), 33: res(0.3, 0.6), 0: res(0.2, 0.4)})
     rows = [x for x in text if x.startswith('| ') and not x.startswith('| samples')]
     assert rows == ['| 1 kHz (≈ 267 on the grid) | 3.7 Hz (the bags) | 0.200 | 0.400 | nan | '
                     '0.100 | 0.200 |',
@@ -335,3 +334,19 @@ def test_the_mesh_section_scores_the_finer_run_against_the_reference(tmp_path):
     assert rows[M.MESH_LABELS[2]][3] == rows[M.MESH_LABELS[1]][3]      # F̂x unchanged
     assert rows[M.MESH_LABELS[2]][4] != rows[M.MESH_LABELS[1]][4]
     assert (tmp_path / 'img' / 'k-thm-fast_mesh.png').stat().st_size > 10_000
+
+
+def test_score_at_samples_judges_the_model_where_it_was_computed():
+    """Eight samples a period of the reference itself score 0 at the samples (linear
+    interpolation between them would not); a constant offset scores the offset."""
+    from npam_ros.analysis.extended_fit import load_reference_cases, score
+    case = load_reference_cases(REFERENCE_DIR, names=())[0]
+    per = case.kin.period
+    t = np.arange(8) * per / 8 + 0.013 * per
+    ct = np.interp(t, case.t, case.ct, period=per)
+    cz = np.interp(t, case.t, case.cz, period=per)
+    at = M.score_at_samples(case, t, ct, cz)
+    assert at.ct.eps_max < 1e-12 and at.cz.eps_max < 1e-12
+    assert score(case, t, ct, cz).cz.eps_avg > 0.05          # between the samples: not 0
+    off = M.score_at_samples(case, t, ct + 0.1, cz - 0.2)
+    assert off.ct.eps_avg == pytest.approx(0.1) and off.cz.eps_avg == pytest.approx(0.2)

@@ -56,7 +56,7 @@ __all__ = ['change_window', 'on_reference_times', 'StrokeError', 'stroke_errors'
            'compare_onboard', 'write_report', 'SAMPLE_RATE', 'offline_vortex_history',
            'offline_section', 'march_scores', 'march_section', 'during_over_ends',
            'MARCHED', 'held_runs', 'mesh_scores', 'mesh_section', 'MESH_LABELS',
-           'sparse_scores', 'sparse_section']
+           'sparse_scores', 'sparse_section', 'score_at_samples']
 """Public names; the comparison's are re-exported from :mod:`npam_ros.analysis.comparison`."""
 
 SAMPLE_RATE = 1000.0
@@ -382,7 +382,8 @@ def mesh_section(scores: Dict[str, Dict[str, object]], level: str, img_dir, doc_
             da = r['during_over_after']
             lines.append(f'| {name} | {label} | {r["ct"].eps_avg:.3f} | {r["cz"].eps_avg:.3f} | '
                          f'{_phases(r["strokes"])} | {da["ct"]:.2f}, {da["cz"]:.2f} |')
-        fig = plot_stroke_errors(rows, f'{name}: mesh L0 against {level}, ε_avg per stroke',
+        fig = plot_stroke_errors(rows, f'{name}: the two meshes, and the marched path against '
+                                 f'each, ε_avg per stroke',
                                  score['change'],
                                  Path(img_dir) / f'{name}_mesh.png')
         lines += ['', f'![mesh spread, {name}]({Path(fig).relative_to(doc_dir)})', '']
@@ -422,7 +423,7 @@ MODEL_ROW = 'simulate'
 def periodic_paths(paths: Sequence[str] = ('table', 'march'),
                    progress: bool = True, with_model: bool = True,
                    values: Optional[Dict[str, object]] = None,
-                   samples_per_period: Optional[float] = None
+                   samples_per_period: Optional[float] = None, at_samples: bool = False
                    ) -> Dict[str, Dict[str, object]]:
     """The onboard vortex model's paths on our periodic runs: ``{path: {case: CaseScore}}``.
 
@@ -439,7 +440,10 @@ def periodic_paths(paths: Sequence[str] = ('table', 'march'),
     its last one (C_m by the shipped moment law, as the onboard paths).
     ``values`` are further estimator parameters of every run;
     ``samples_per_period`` feeds each case that many state samples a period
-    instead of 1 kHz.
+    instead of 1 kHz; ``at_samples`` scores the estimate at its own samples
+    (:func:`score_at_samples`) instead of interpolating it onto the
+    reference's phase points, which sparse samples would make the score's
+    own error.
     """
     from npam_ros.analysis.extended_fit import load_reference_cases, score
     from npam_ros.core.resources import OFFGRID_DIR, REFERENCE_DIR
@@ -467,8 +471,8 @@ def periodic_paths(paths: Sequence[str] = ('table', 'march'),
                                      run.forces[:, 2] / sc.force_unit)
             cm = moment_coefficient(-run.torques[:, 1] / sc.moment_unit)
             last = (t >= (PERIODIC_PERIODS - 1) * period) & (t < PERIODIC_PERIODS * period)
-            res[c.name] = score(c, t[last] - (PERIODIC_PERIODS - 1) * period, ct[last],
-                                cz[last], cm=cm[last])
+            res[c.name] = (score_at_samples if at_samples else score)(
+                c, t[last] - (PERIODIC_PERIODS - 1) * period, ct[last], cz[last], cm=cm[last])
         out[path] = res
     if with_model:
         from npam_ros.models.constants import load_vortex_moment
@@ -538,37 +542,62 @@ def periodic_section(results: Dict[str, Dict[str, object]]) -> list:
     return lines
 
 
+def score_at_samples(case, t, ct, cz, cm=None):
+    """:func:`~npam_ros.analysis.extended_fit.score` at the model's own samples ``t`` [c/U∞].
+
+    The reference's period (its phase average, dense) is interpolated
+    periodically onto the samples, so a model given at a few samples a
+    period is judged where it was computed, not between them.
+    """
+    from npam_ros.analysis.extended_fit import CaseScore
+    from npam_ros.analysis.statistics import error_stats, interpolate_onto
+    per = case.kin.period
+    ref = [interpolate_onto(case.t, y, t, per) for y in (case.ct, case.cz)]
+    cm_stats = None
+    if cm is not None and case.m is not None:
+        cm_stats = error_stats(np.asarray(cm), interpolate_onto(case.t, case.cm, t, per))
+    return CaseScore(error_stats(np.asarray(ct), ref[0]), error_stats(np.asarray(cz), ref[1]),
+                     np.asarray(ct), np.asarray(cz), '', cm_stats, None)
+
+
 def sparse_scores(samples: Sequence[int], progress: bool = True
                   ) -> Dict[int, Dict[str, object]]:
     """The marched path on the periodic runs fed each of ``samples`` state samples a period.
 
-    ``{n: periodic_paths(('march',), samples_per_period=n)['march']}``: a
-    wing flapping at ``f`` sampled at ``r`` gives ``r / f`` samples a period
-    (30 Hz at 1 kHz: 33), fewer than the model's steps when the wing is fast.
+    ``{n: periodic_paths(('march',), samples_per_period=n, at_samples=True)['march']}``
+    and, under key 0, the same at 1 kHz: a wing flapping at ``f`` sampled at
+    ``r`` gives ``r / f`` samples a period (30 Hz at 1 kHz: 33), fewer than
+    the model's steps when the wing is fast.  Scored at the samples.
     """
-    return {int(n): periodic_paths(('march',), progress, with_model=False,
-                                   samples_per_period=float(n))['march'] for n in samples}
+    out = {0: periodic_paths(('march',), progress, with_model=False, at_samples=True)['march']}
+    out.update({int(n): periodic_paths(('march',), progress, with_model=False,
+                                       samples_per_period=float(n), at_samples=True)['march']
+                for n in samples})
+    return out
 
 
-def sparse_section(scores: Dict[int, Dict[str, object]],
-                   periodic: Optional[Dict[str, Dict[str, object]]] = None) -> list:
-    """Markdown lines: the marched path against the number of state samples a period."""
+def sparse_section(scores: Dict[int, Dict[str, object]]) -> list:
+    """Markdown lines: the marched path against the number of state samples a period.
+
+    ``scores`` as :func:`sparse_scores` gives them (key 0: 1 kHz).
+    """
     steps = SPECS['march_steps_per_period'].default
     lines = ['## Samples sparser than the steps: a fast wing', '',
              f'The marched path steps the model {steps} times a period '
              '(`march_steps_per_period`).  A wing flapping at f Hz with its states sampled '
              'at r Hz gives r / f samples a period: 267 for the bundled bags (3.74 Hz at 1 '
              'kHz), 33 for a 30 Hz wing at 1 kHz.  Where a sample interval holds several '
-             'scheduled steps, all but the last are taken at their own times on the state '
-             'interpolated between the two samples (cubic Hermite on the positions and '
-             'rates; docs/vortex_model.md, "Steps").  The periodic runs as above, each fed '
-             f'{PERIODIC_PERIODS} periods of n samples a period, the last period scored:', '',
+             'scheduled steps, each is taken at its own time on the state interpolated '
+             'between the two samples (cubic Hermite on the positions and rates; '
+             'docs/vortex_model.md, "Steps").  The periodic runs as above, each fed '
+             f'{PERIODIC_PERIODS} periods of n samples a period, the last period scored at '
+             'the estimate\'s own samples against the reference interpolated there (so the '
+             'score has no interpolation of the estimate between sparse samples; the 1 kHz '
+             'row is scored the same way):', '',
              '| samples a period | a wing at 1 kHz flapping at | ε_avg Ct (18) | ε_avg Cz (18) '
              '| ε_avg C_m (18) | ε_avg Ct (off-grid) | ε_avg Cz (off-grid) |',
              '|---|---|---|---|---|---|---|']
     rows = dict(scores)
-    if periodic and 'march' in periodic:
-        rows.setdefault(0, periodic['march'])
     for n in sorted(rows, key=lambda v: -v if v else -1e9):
         res = rows[n]
         g, o = res['grid'], res['offgrid']
@@ -735,7 +764,7 @@ def write_report(reference_dir, out, img_dir, models=MODELS,
     if periodic:
         lines += [''] + periodic_section(periodic)
     if sparse:
-        lines += [''] + sparse_section(sparse, periodic)
+        lines += [''] + sparse_section(sparse)
     for name, scores in (sweeps or {}).items():
         lines += [''] + march_section(scores, name)
     if held and any(label == MARCHED[0] for label, _ in models):

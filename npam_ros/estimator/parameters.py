@@ -125,8 +125,8 @@ PARAMETERS: Tuple[ParamSpec, ...] = (
               'at most 1 + floor((x - 1)/D) shed vortices; 0 = no merging', 0.0, 100.0),
     ParamSpec('march_steps_per_period', 125, 'vortex_path march: model steps per period of '
               'the identified motion (a step at the first sample at or after each time of the '
-              'schedule t0 + j T/steps: whole sample intervals, on average T/steps; where an '
-              'interval holds several, the earlier ones at their own times on the state '
+              'schedule t0 + j T/steps: whole sample intervals, on average T/steps; with '
+              'samples sparser than the steps, each step at its own time on the state '
               'interpolated between the two samples)', 16, 1000),
     ParamSpec('march_window', 4, 'vortex_path march: steps over which the marched '
               'correction (vortex - extended force) is averaged, newest last (a causal '

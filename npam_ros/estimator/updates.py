@@ -47,9 +47,7 @@ EXTRAPOLATION = 0.1
 MARCH_SETTLE = 1.0
 """Periods after a marched wake starts (from rest, or again) that the same-phase mean skips."""
 SUBSTEP_SPAN = 0.25
-"""Longest sample interval [periods] the marched path interpolates sub-steps across."""
-MAX_SUBSTEPS = 64
-"""Most sub-steps the marched path takes between two samples."""
+"""Longest sample interval [periods] the marched path interpolates steps across."""
 
 
 class TableState(str, Enum):
@@ -367,13 +365,16 @@ class MarchSampler:
     updates (the wake is carried from step to step, whatever the motion).
     The marcher steps at the first sample at or after each time of the
     schedule ``t0 + j dt_step`` [c/U∞] (uneven steps of whole sample
-    intervals, on average ``dt_step``).  When one sample interval holds
-    several scheduled times (samples sparser than the steps: a fast wing),
-    all but the last are stepped at their own times on the state
-    interpolated between the two samples (:func:`~npam_ros.core.motion.hermite`
-    on ĥ, ḣ and θ, θ̇; the extended force linearly), so the model keeps
-    ``dt_step`` whatever the sample rate; across an interval longer than
-    :data:`SUBSTEP_SPAN` periods (a gap) it steps once.  Every sample gets the
+    intervals, on average ``dt_step``).  When the samples are sparser than
+    the steps (a sample interval longer than ``dt_step``: a fast wing),
+    every scheduled time in the interval is stepped at its own time on the
+    state interpolated between the two samples
+    (:func:`~npam_ros.core.motion.hermite` on ĥ, ḣ and θ, θ̇; the extended
+    force linearly), so the model keeps ``dt_step`` whatever the sample
+    rate; across an interval longer than :data:`SUBSTEP_SPAN` periods (a
+    gap) it steps once, at the sample.  A marcher other than the previous
+    update's (new vortex parameters, scale, pivot or merge distance) starts
+    a new wake and a new schedule.  Every sample gets the
     extended model's force plus the difference ``ΔF̂ = F̂_vortex − F̂_extended``
     of the newest ``window`` steps, averaged, where each step's ``F̂_vortex`` is
     first averaged over the same phase of the newest ``periods`` periods while the motion repeats
@@ -422,21 +423,24 @@ class MarchSampler:
         (:meth:`~npam_ros.models.unsteady.ScalarMomentLaw.wrench`).
         """
         fx, fz, _, hdd, tdd = self.base.sample(h, hdot, theta, thetadot, t)
-        ts, prev = self.t_step, self.prev
-        self.prev = (t, h, hdot, theta, thetadot, fx, fz)
-        if ts is None or t >= ts:
-            if ts is None:
-                nxt = t + self.dt_step
-            else:
-                k = int((t - ts) // self.dt_step) + 1      # scheduled times in (t_prev, t]
-                if (k > 1 and prev is not None and prev[0] < ts
-                        and t - prev[0] <= SUBSTEP_SPAN * self.period):
-                    for j in range(min(k, MAX_SUBSTEPS + 1) - 1):
-                        self._substep(ts + j * self.dt_step, prev, self.prev)
-                nxt = ts + k * self.dt_step
+        ts, prev, dt = self.t_step, self.prev, self.dt_step
+        self.prev = now = (t, h, hdot, theta, thetadot, fx, fz)
+        if ts is None:
+            self._step(t, h, hdot, theta, thetadot, fx, fz)
+            self.t_step = t + dt
+        elif prev is not None and dt < t - prev[0] <= SUBSTEP_SPAN * self.period:
+            # sparser than the steps: every scheduled time in (t_prev, t] at its own time
+            if ts <= prev[0]:
+                ts += (math.floor((prev[0] - ts) / dt) + 1.0) * dt
+            j = 0
+            while ts + j * dt <= t:
+                self._substep(ts + j * dt, prev, now)
+                j += 1
+            self.t_step = ts + j * dt
+        elif t >= ts:
             self._step(t, h, hdot, theta, thetadot, fx, fz)
             # the next step on the schedule t0 + j dt_step (on average steps_per_period)
-            self.t_step = nxt
+            self.t_step = max(ts + dt, t)
         dx, dz = self.delta
         fx += dx
         fz += dz
@@ -469,10 +473,14 @@ class MarchSampler:
             self.delta = (sum(d[0] for d in rec) / k, sum(d[1] for d in rec) / k)
 
     def inherit(self, other) -> None:
-        """Continue the previous update's marcher, its step clock, differences and history."""
+        """Continue the previous update's step clock, differences and history on its marcher.
+
+        Only when ``other`` marches the same marcher: a new one (its key
+        changed, :meth:`EstimatorCore._marcher_for`) starts afresh.
+        """
         self.base.inherit(getattr(other, 'base', other))
-        if isinstance(other, MarchSampler):
-            self.marcher, self.t_step, self.prev = other.marcher, other.t_step, other.prev
+        if isinstance(other, MarchSampler) and other.marcher is self.marcher:
+            self.t_step, self.prev = other.t_step, other.prev
             self.delta, self.steps, self.cpu_s = other.delta, other.steps, other.cpu_s
             self.recent = other.recent[-self.window:]
             mine, theirs = self.comb, other.comb
