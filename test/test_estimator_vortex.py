@@ -426,3 +426,40 @@ def test_a_new_marcher_starts_a_new_wake_and_schedule():
     fresh = core.active.state
     assert fresh.marcher is core._marcher[1] and fresh.marcher is not first.marcher
     assert 1 <= fresh.steps <= 5
+
+
+@pytest.mark.parametrize('change, same', [(1.02, True), (1.10, False)])
+def test_a_measured_u_inf_keeps_the_marched_wake_and_its_clock(monkeypatch, change, same):
+    """u_inf from the topic, changed mid-run: t̂ goes on without a jump (each step one
+    scheduled interval of the new time unit later), and the wake carries on when U∞ moved
+    by no more than MARCH_U_TOLERANCE (here 2 %), a new one starts when it moved more
+    (10 %)."""
+    from npam_ros.estimator.core import MARCH_U_TOLERANCE
+    from npam_ros.models.vortex_march import CompiledMarcher
+    from test_estimator_core import feed
+    times = []
+    plain = CompiledMarcher.step
+
+    def recorded(self, t, *state):
+        times.append((id(self), t))
+        return plain(self, t, *state)
+
+    monkeypatch.setattr(CompiledMarcher, 'step', recorded)
+    core = EstimatorCore(EstimatorConfig(model='vortex', vortex_path='march',
+                                         update_worker='inline', u_inf_source='topic',
+                                         u_inf_timeout=3600.0), clock=lambda: 0.0)
+    core.set_u_inf(0.5)
+    feed(core, 800)
+    before = core.active.state.marcher
+    t_before = [t for i, t in times if i == id(before)][-1]
+    core.set_u_inf(0.5 * change)
+    feed(core, 600, start=800)
+    assert core.active.scale.u_inf == pytest.approx(0.5 * change)
+    after = core.active.state.marcher
+    assert (after is before) == same == (abs(change - 1) <= MARCH_U_TOLERANCE)
+    mine = np.array([t for i, t in times if i == id(after)])
+    if same:        # the same clock: no jump where the time unit changed
+        gaps = np.diff(mine[mine > t_before - 1.0])
+        assert gaps.max() < 1.5 * 2 * math.pi / (2 * math.pi * 3.74 * 0.06 / change) / 125
+    else:           # a new wake, from the change on
+        assert mine.min() >= t_before and core.active.state.steps < 600

@@ -72,6 +72,8 @@ SILENT_STREAM_NS = 250_000_000
 """A stream whose newest stamp is this far behind the other stream's is silent (0.25 s)."""
 MARCH_MIN_SCALE = 0.05
 """The smallest amplitude (h0/c, θ0 [rad]) that scales ``march_repeat_tolerance``."""
+MARCH_U_TOLERANCE = 0.05
+"""Relative change of U∞ past which the marched wake starts again (its units are U∞ c)."""
 
 
 def _done(value) -> Future:
@@ -158,7 +160,8 @@ class EstimatorCore:
         self._marcher = None          # (key, CompiledMarcher) of vortex_path = march
         self.march_start_s = _ready_to_march(self.config)
         """Seconds the marched path's compiled step took to compile or load (0: not used)."""
-        self._t_origin: Optional[int] = None   # stamp of t̂ = 0 for time-domain samplers
+        # (t̂, stamp, time unit) where t̂ of the time-domain samplers was last anchored
+        self._t_anchor: Optional[Tuple[float, int, float]] = None
         self._units: tuple = (None,)            # (scale, its per-sample factors) in use
         self.update = compute_update(self.config, self.config.nominal_kinematics, 'nominal')
         early: List[Event] = []
@@ -458,19 +461,26 @@ class EstimatorCore:
     def _marcher_for(self, upd: ModelUpdate):
         """The marcher of ``upd``'s wing and flow: the one in use, or a fresh one.
 
-        A new one starts whenever the vortex parameters, the scale (the time
-        unit of t̂), the pivot or the merge distance change; otherwise the wake
-        carries on.
+        A new one starts whenever the vortex parameters, the chord, the pivot,
+        the stroke plane or the merge distance change, or U∞ moves more than
+        :data:`MARCH_U_TOLERANCE` from the one the marcher was started at
+        (its Reynolds number and the units of its wake's circulation);
+        otherwise the wake carries on, t̂ continuing across the change of
+        its time unit c/U∞.
         """
         cfg, sc = self.config, upd.scale
-        re = sc.u_inf * sc.chord / cfg.kinematic_viscosity
-        prm = replace(cfg.vortex_params(), reynolds=re, far_wake=cfg.march_far_wake)
-        key = (prm, sc, cfg.pivot, cfg.beta, cfg.march_merge_distance)
-        if self._marcher is None or self._marcher[0] != key:
+        prm = replace(cfg.vortex_params(), far_wake=cfg.march_far_wake)
+        key = (prm, sc.chord, cfg.kinematic_viscosity, cfg.pivot, cfg.beta,
+               cfg.march_merge_distance)
+        old = self._marcher
+        if old is None or old[0] != key or \
+                abs(sc.u_inf / old[2] - 1.0) > MARCH_U_TOLERANCE:
             dt = upd.kinematics_period_hat / cfg.march_steps_per_period
-            self._marcher = (key, CompiledMarcher(prm, cfg.pivot, cfg.beta, dt,
+            re = sc.u_inf * sc.chord / cfg.kinematic_viscosity
+            self._marcher = (key, CompiledMarcher(replace(prm, reynolds=re), cfg.pivot,
+                                                  cfg.beta, dt,
                                                   merge_distance=cfg.march_merge_distance
-                                                  or None))
+                                                  or None), sc.u_inf)
         return self._marcher[1]
 
     # ------------------------------------------------------------------ vortex tables
@@ -607,11 +617,16 @@ class EstimatorCore:
                 units = self._units = (sc, sc.chord, sc.u_inf, sc.time_unit, sc.force_unit,
                                        sc.moment_unit)
             _, chord, u_inf, time_unit, unit, m_unit = units
-            if self._t_origin is None:
-                self._t_origin = s.stamp_ns
+            anchor = self._t_anchor
+            if anchor is None:
+                anchor = self._t_anchor = (0.0, s.stamp_ns, time_unit)
+            elif anchor[2] != time_unit:       # U∞ or chord changed: t̂ goes on from here
+                anchor = self._t_anchor = (
+                    anchor[0] + (s.stamp_ns - anchor[1]) * 1e-9 / anchor[2], s.stamp_ns,
+                    time_unit)
             fx_hat, fz_hat, m_hat = act.state.wrench_sample(
                 s.h / chord, s.hdot / u_inf, s.theta, s.thetadot * time_unit,
-                (s.stamp_ns - self._t_origin) * 1e-9 / time_unit)
+                anchor[0] + (s.stamp_ns - anchor[1]) * 1e-9 / time_unit)
             force = to_wing_frame(fx_hat * unit, fz_hat * unit)
             torque = torque_to_wing_frame(m_hat * m_unit)
             env = self._envelope
@@ -672,7 +687,7 @@ class EstimatorCore:
 
     def _restart_time(self) -> None:
         """Stamps went back (a bag loop): t̂ starts again, and so does a marched wake."""
-        self._t_origin = None
+        self._t_anchor = None
         act = self._active
         if act is not None and isinstance(act.state, MarchSampler):
             self._marcher = None
