@@ -339,14 +339,14 @@ def test_the_mesh_section_scores_the_finer_run_against_the_reference(tmp_path):
 def test_score_at_samples_judges_the_model_where_it_was_computed():
     """Eight samples a period of the reference itself score 0 at the samples (linear
     interpolation between them would not); a constant offset scores the offset."""
-    from npam_ros.analysis.extended_fit import load_reference_cases, score
+    from npam_ros.analysis.extended_fit import load_reference_cases, score, score_at_samples
     case = load_reference_cases(REFERENCE_DIR, names=())[0]
     per = case.kin.period
     t = np.arange(8) * per / 8 + 0.013 * per
     ct = np.interp(t, case.t, case.ct, period=per)
     cz = np.interp(t, case.t, case.cz, period=per)
-    at = M.score_at_samples(case, t, ct, cz)
+    at = score_at_samples(case, t, ct, cz)
     assert at.ct.eps_max < 1e-12 and at.cz.eps_max < 1e-12
     assert score(case, t, ct, cz).cz.eps_avg > 0.05          # between the samples: not 0
-    off = M.score_at_samples(case, t, ct + 0.1, cz - 0.2)
+    off = score_at_samples(case, t, ct + 0.1, cz - 0.2)
     assert off.ct.eps_avg == pytest.approx(0.1) and off.cz.eps_avg == pytest.approx(0.2)

@@ -318,6 +318,24 @@ def score(case: ReferenceCase, t, ct, cz, note: str = '', cm=None) -> CaseScore:
     return CaseScore(comp.ct, comp.cz, comp.ct_model, comp.cz_model, note, cm_stats, cm_on)
 
 
+def score_at_samples(case: ReferenceCase, t, ct, cz, cm=None) -> CaseScore:
+    """:func:`score` at the model's own samples ``t`` [c/U∞].
+
+    The reference's period (its phase average, dense) is interpolated
+    periodically onto the samples, so a model given at a few samples a
+    period is judged where it was computed, not between them.
+    """
+    per = case.kin.period
+    ct, cz = np.asarray(ct, dtype=float), np.asarray(cz, dtype=float)
+    cm_stats = None
+    if cm is not None and case.m is not None:
+        cm_stats = error_stats(np.asarray(cm, dtype=float),
+                               interpolate_onto(case.t, case.cm, t, per))
+    return CaseScore(error_stats(ct, interpolate_onto(case.t, case.ct, t, per)),
+                     error_stats(cz, interpolate_onto(case.t, case.cz, t, per)), ct, cz, '',
+                     cm_stats)
+
+
 def predict_case(case: ReferenceCase, spec: ModelSpec, outcome: FitOutcome,
                  self_consistent: bool = True) -> ExtendedResult:
     """Extended-model forces for a case: self-consistent v_i, or from the case means.

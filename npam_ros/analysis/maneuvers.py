@@ -56,7 +56,7 @@ __all__ = ['change_window', 'on_reference_times', 'StrokeError', 'stroke_errors'
            'compare_onboard', 'write_report', 'SAMPLE_RATE', 'offline_vortex_history',
            'offline_section', 'march_scores', 'march_section', 'during_over_ends',
            'MARCHED', 'held_runs', 'mesh_scores', 'mesh_section', 'MESH_LABELS',
-           'sparse_scores', 'sparse_section', 'score_at_samples']
+           'sparse_scores', 'sparse_section']
 """Public names; the comparison's are re-exported from :mod:`npam_ros.analysis.comparison`."""
 
 SAMPLE_RATE = 1000.0
@@ -441,11 +441,11 @@ def periodic_paths(paths: Sequence[str] = ('table', 'march'),
     ``values`` are further estimator parameters of every run;
     ``samples_per_period`` feeds each case that many state samples a period
     instead of 1 kHz; ``at_samples`` scores the estimate at its own samples
-    (:func:`score_at_samples`) instead of interpolating it onto the
-    reference's phase points, which sparse samples would make the score's
+    (:func:`~npam_ros.analysis.extended_fit.score_at_samples`) instead of
+    interpolating it onto the reference's phase points, which sparse samples would make the score's
     own error.
     """
-    from npam_ros.analysis.extended_fit import load_reference_cases, score
+    from npam_ros.analysis.extended_fit import load_reference_cases, score, score_at_samples
     from npam_ros.core.resources import OFFGRID_DIR, REFERENCE_DIR
     grid = load_reference_cases(REFERENCE_DIR)
     off = load_reference_cases(OFFGRID_DIR, names=())
@@ -542,24 +542,6 @@ def periodic_section(results: Dict[str, Dict[str, object]]) -> list:
     return lines
 
 
-def score_at_samples(case, t, ct, cz, cm=None):
-    """:func:`~npam_ros.analysis.extended_fit.score` at the model's own samples ``t`` [c/U∞].
-
-    The reference's period (its phase average, dense) is interpolated
-    periodically onto the samples, so a model given at a few samples a
-    period is judged where it was computed, not between them.
-    """
-    from npam_ros.analysis.extended_fit import CaseScore
-    from npam_ros.analysis.statistics import error_stats, interpolate_onto
-    per = case.kin.period
-    ref = [interpolate_onto(case.t, y, t, per) for y in (case.ct, case.cz)]
-    cm_stats = None
-    if cm is not None and case.m is not None:
-        cm_stats = error_stats(np.asarray(cm), interpolate_onto(case.t, case.cm, t, per))
-    return CaseScore(error_stats(np.asarray(ct), ref[0]), error_stats(np.asarray(cz), ref[1]),
-                     np.asarray(ct), np.asarray(cz), '', cm_stats, None)
-
-
 def sparse_scores(samples: Sequence[int], progress: bool = True
                   ) -> Dict[int, Dict[str, object]]:
     """The marched path on the periodic runs fed each of ``samples`` state samples a period.
@@ -597,9 +579,8 @@ def sparse_section(scores: Dict[int, Dict[str, object]]) -> list:
              '| samples a period | a wing at 1 kHz flapping at | ε_avg Ct (18) | ε_avg Cz (18) '
              '| ε_avg C_m (18) | ε_avg Ct (off-grid) | ε_avg Cz (off-grid) |',
              '|---|---|---|---|---|---|---|']
-    rows = dict(scores)
-    for n in sorted(rows, key=lambda v: -v if v else -1e9):
-        res = rows[n]
+    for n in sorted(scores, key=lambda v: (v != 0, -v)):        # 1 kHz first, then fewer
+        res = scores[n]
         g, o = res['grid'], res['offgrid']
         vals = [_mean_eps(res, g, 'ct'), _mean_eps(res, g, 'cz'), _mean_eps(res, g, 'cm'),
                 _mean_eps(res, o, 'ct'), _mean_eps(res, o, 'cz')]

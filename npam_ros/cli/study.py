@@ -163,8 +163,8 @@ def _maneuvers(a) -> int:
             sweeps[name] = man.march_scores(_sweep_values(text, name, option),
                                             a.reference_dir, progress=not a.no_progress,
                                             name=name)
-    sparse = (man.sparse_scores(_sweep_values(a.samples_per_period, 'samples_per_period',
-                                              '--samples-per-period'),
+    sparse = (man.sparse_scores(_integers(a.samples_per_period, '--samples-per-period',
+                                          *SAMPLES_PER_PERIOD, 'samples'),
                                 progress=not a.no_progress)
               if a.samples_per_period else None)
     held = () if a.no_held else man.held_runs(a.reference_dir, [REFERENCE_DIR, SETTINGS_DIR],
@@ -186,19 +186,21 @@ SAMPLES_PER_PERIOD = (8, 100000)
 
 
 def _sweep_values(text: str, name: str, option: str) -> List[int]:
-    """``option``'s values of parameter ``name`` as integers; CliError naming its range."""
+    """``option``'s values of estimator parameter ``name``: :func:`_integers` in its range."""
     from npam_ros.estimator.parameters import SPECS
-    low, high = SAMPLES_PER_PERIOD if name == 'samples_per_period' else \
-        (SPECS[name].low, SPECS[name].high)
+    return _integers(text, option, SPECS[name].low, SPECS[name].high,
+                     'steps' if name == 'march_window' else 'periods')
+
+
+def _integers(text: str, option: str, low: float, high: float, unit: str) -> List[int]:
+    """Comma-separated integers in ``[low, high]``; CliError naming the range and ``unit``."""
     try:
         vals = [int(v) for v in text.split(',')]
     except ValueError:
         vals = []
     if not vals or any(not low <= v <= high for v in vals):
-        unit = {'march_window': ' (steps)', 'samples_per_period': ' (samples)'}.get(
-            name, ' (periods)')
         raise CliError(f'{option} = {text!r} is invalid: allowed comma-separated '
-                       f'integers {low:g} to {high:g}{unit}')
+                       f'integers {low:g} to {high:g} ({unit})')
     return vals
 
 

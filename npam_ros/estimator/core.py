@@ -157,7 +157,7 @@ class EstimatorCore:
         self.u_inf_topic: Optional[Tuple[float, float]] = None  # (value, receipt time)
         self._pending: Optional[Tuple[int, Future]] = None
         self._requested_ns = 0
-        self._marcher = None          # (key, CompiledMarcher) of vortex_path = march
+        self._marcher = None          # (key, CompiledMarcher, its U∞) of vortex_path = march
         self.march_start_s = _ready_to_march(self.config)
         """Seconds the marched path's compiled step took to compile or load (0: not used)."""
         # (t̂, stamp, time unit) where t̂ of the time-domain samplers was last anchored

@@ -373,8 +373,8 @@ class MarchSampler:
     force linearly), so the model keeps ``dt_step`` whatever the sample
     rate; across an interval longer than :data:`SUBSTEP_SPAN` periods (a
     gap) it steps once, at the sample.  A marcher other than the previous
-    update's (new vortex parameters, scale, pivot or merge distance) starts
-    a new wake and a new schedule.  Every sample gets the
+    update's (:meth:`EstimatorCore._marcher_for` built a new one) starts a
+    new wake and a new schedule.  Every sample gets the
     extended model's force plus the difference ``ΔF̂ = F̂_vortex − F̂_extended``
     of the newest ``window`` steps, averaged, where each step's ``F̂_vortex`` is
     first averaged over the same phase of the newest ``periods`` periods while the motion repeats
